@@ -1,0 +1,104 @@
+"""Per-wavelength Phong kernels.
+
+Notation (public names in spectral_phong.illumination):
+k_a, k_d, k_s   ambient, diffuse, specular coefficients (PhongMaterial)
+n               specular exponent (PhongMaterial.shininess)
+O_d             diffuse reflectance spectrum (PhongMaterial.diffuse), (M, L)
+I_a, I_p        ambient and light spectra times intensity, (L,) and (P, L)
+f_att           attenuation: 0 none, 1 offset 1/(c1+U), 2 inverse square 1/U²,
+                3 foley min(1, 1/(c1 + c2 U + c3 U²)); U the light distance
+N, L, V, R      unit normal, to-light, to-viewer, and mirror direction of L
+S               shadow factor (0 or 1)
+"""
+
+import math
+
+import numpy as np
+
+from .._jit import jit, prange
+
+ATTENUATION_NONE, ATTENUATION_OFFSET, ATTENUATION_INVERSE_SQUARE, ATTENUATION_FOLEY = 0, 1, 2, 3
+_TINY_DISTANCE = 1e-12  # keeps 1/U² finite for a light sitting on the surface
+
+
+@jit
+def attenuation_factor(model, c1, c2, c3, distance):
+    """f_att of one light at distance U (DESIGN.md, "f_att")."""
+    if model == ATTENUATION_OFFSET:
+        return 1.0 / max(c1 + distance, _TINY_DISTANCE)
+    if model == ATTENUATION_INVERSE_SQUARE:
+        u = max(distance, _TINY_DISTANCE)
+        return 1.0 / (u * u)
+    if model == ATTENUATION_FOLEY:
+        return min(1.0, 1.0 / max(c1 + c2 * distance + c3 * distance * distance, _TINY_DISTANCE))
+    return 1.0
+
+
+@jit
+def light_weights(coefficients, attenuation, normal, to_viewer, to_light, light_distance, visibility, pixel, diffuse_out, specular_out):
+    """Per light p: S f_att k_d (N·L) and S f_att k_s (R·V)^n for one pixel."""
+    k_d, k_s, n = coefficients[1], coefficients[2], coefficients[3]
+    nx, ny, nz = normal[pixel, 0], normal[pixel, 1], normal[pixel, 2]
+    vx, vy, vz = to_viewer[pixel, 0], to_viewer[pixel, 1], to_viewer[pixel, 2]
+    for p in range(to_light.shape[1]):
+        lx, ly, lz = to_light[pixel, p, 0], to_light[pixel, p, 1], to_light[pixel, p, 2]
+        n_dot_l = nx * lx + ny * ly + nz * lz
+        if n_dot_l <= 0.0 or visibility[pixel, p] == 0.0:
+            diffuse_out[p] = 0.0
+            specular_out[p] = 0.0
+            continue
+        f_att = attenuation_factor(
+            int(attenuation[p, 0]), attenuation[p, 1], attenuation[p, 2], attenuation[p, 3], light_distance[pixel, p]
+        )
+        scale = visibility[pixel, p] * f_att
+        # R = 2 (N·L) N − L: reflect L about N.
+        rx, ry, rz = 2.0 * n_dot_l * nx - lx, 2.0 * n_dot_l * ny - ly, 2.0 * n_dot_l * nz - lz
+        r_dot_v = max(rx * vx + ry * vy + rz * vz, 0.0)
+        diffuse_out[p] = scale * k_d * n_dot_l
+        specular_out[p] = scale * k_s * r_dot_v**n
+
+
+_BLOCK = 64  # pixels per parallel task: amortises the per-task scratch arrays
+
+
+@jit(parallel=True)
+def shade_reference(
+    material_id, normal, to_viewer, to_light, light_distance, visibility,
+    attenuation, coefficients, diffuse, light_spd, ambient_spd,
+    cmf_weights, spectral_bin, spectral_bin_scale, xyz_out, spectral_out,
+):
+    """Reference method of ``shading.render``; oracle: tests/reference/phong.py.
+
+    Evaluates the classic Phong equation at every wavelength of the grid and
+    contracts it with ``cmf_weights`` (L, 3) into XYZ. Where ``spectral_out`` has
+    columns, also box-averages the radiance into them (bin -1: not kept).
+    """
+    n_pixels, n_lights, n_wavelengths = material_id.shape[0], light_spd.shape[0], light_spd.shape[1]
+    keep_spectral = spectral_out.shape[1] > 0
+    for block in prange((n_pixels + _BLOCK - 1) // _BLOCK):
+        diffuse_weight = np.empty(n_lights)
+        specular_weight = np.empty(n_lights)
+        for pixel in range(block * _BLOCK, min((block + 1) * _BLOCK, n_pixels)):
+            m = material_id[pixel]
+            if m < 0:
+                xyz_out[pixel, 0] = xyz_out[pixel, 1] = xyz_out[pixel, 2] = 0.0
+                if keep_spectral:
+                    spectral_out[pixel, :] = 0.0
+                continue
+            light_weights(coefficients[m], attenuation, normal, to_viewer, to_light, light_distance, visibility, pixel, diffuse_weight, specular_weight)
+            k_a = coefficients[m, 0]
+            x = y = z = 0.0
+            if keep_spectral:
+                spectral_out[pixel, :] = 0.0
+            for wl in range(n_wavelengths):
+                o_d = diffuse[m, wl]
+                # I_λ = I_aλ k_a O_dλ + Σ_p S f_att I_pλ [k_d O_dλ (N·L) + k_s (R·V)^n]
+                radiance = ambient_spd[wl] * k_a * o_d
+                for p in range(n_lights):
+                    radiance += light_spd[p, wl] * (diffuse_weight[p] * o_d + specular_weight[p])
+                x += radiance * cmf_weights[wl, 0]
+                y += radiance * cmf_weights[wl, 1]
+                z += radiance * cmf_weights[wl, 2]
+                if keep_spectral and spectral_bin[wl] >= 0:
+                    spectral_out[pixel, spectral_bin[wl]] += radiance * spectral_bin_scale[spectral_bin[wl]]
+            xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x, y, z

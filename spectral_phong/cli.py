@@ -1,0 +1,72 @@
+"""The ``spectral-phong`` command line (DESIGN.md, "Command line")."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from .output import WRITERS
+from .scene import METHODS, SceneError, builtin_scene_names, builtin_scene_path, load_scene
+from .shading import render
+from .spectra import SpectrumError
+
+__all__ = ["main"]
+
+_EXIT_BAD_INPUT = 2
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="spectral-phong", description="Spectral Phong illumination renderer.")
+    commands = parser.add_subparsers(dest="command", required=True)
+    draw = commands.add_parser("render", help="render a scene file (default: the built-in 'default' scene)")
+    draw.add_argument("scene", nargs="?", type=Path, help="scene file (.toml or .json)")
+    draw.add_argument("-o", "--outdir", type=Path, default=Path("out"), help="output folder (default: out)")
+    draw.add_argument("--scene", dest="builtin", metavar="NAME", help="render a built-in scene (see 'scenes')")
+    draw.add_argument("--method", choices=METHODS, help="evaluation method (default: the scene's)")
+    draw.add_argument("--quiet", action="store_true", help="no progress bar")
+    commands.add_parser("scenes", help="list the built-in scenes")
+    return parser
+
+
+def _render(args: argparse.Namespace) -> int:
+    if args.scene is not None and args.builtin is not None:
+        raise SceneError("command line", "", "give either a SCENE file or --scene NAME, not both")
+    path = args.scene if args.scene is not None else builtin_scene_path(args.builtin or "default")
+    scene = load_scene(path)
+    started = time.perf_counter()
+    result = render(scene, method=args.method, progress=not args.quiet and sys.stderr.isatty())
+    elapsed = time.perf_counter() - started
+    written = []
+    for suffix, writer in WRITERS.values():
+        if suffix.endswith("spectral.exr") and result.spectral is None:
+            continue
+        written.append(str(writer(args.outdir / f"{path.stem}{suffix}", result)))
+    height, width = result.xyz.shape[:2]
+    split = ", ".join(f"{stage} {seconds:.2f} s" for stage, seconds in result.seconds.items())
+    print(
+        f"{path.stem}: method {result.method} ({result.reason}), {width}×{height}, "
+        f"{result.grid.size} wavelengths, {elapsed:.2f} s ({split}) → {', '.join(written)}"
+    )
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "scenes":
+            for name in builtin_scene_names():
+                print(f"{name}\t{builtin_scene_path(name)}")
+            return 0
+        return _render(args)
+    except (SceneError, SpectrumError) as error:
+        print(f"spectral-phong: error: {error}", file=sys.stderr)
+        return _EXIT_BAD_INPUT
+    except OSError as error:
+        print(f"spectral-phong: error: cannot write output: {error}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

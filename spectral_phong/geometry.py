@@ -1,0 +1,172 @@
+"""Cameras, shapes and the geometry pass (rays → per-pixel N, L_p, V, U_p, S_p, material).
+
+Pixel (row j, column i) of a W×H image is sampled through its centre:
+x = (2(i+½)/W − 1)·h·W/H, y = (1 − 2(j+½)/H)·h along the camera's right and up
+axes, with h = tan(fov/2) (perspective) or height/2 (orthographic, parallel rays).
+Row 0 is the top of the image. Lengths are in scene units, angles in degrees.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._kernels import geometry as _geometry
+from ._types import FloatArray
+from .illumination import DirectionalLight, PointLight
+
+__all__ = ["MISS", "Camera", "GeometryBuffer", "Plane", "Sphere", "trace"]
+
+MISS = _geometry.MISS
+Vector = tuple[float, float, float]
+
+
+def _unit(vector: np.ndarray, what: str) -> FloatArray:
+    length = float(np.linalg.norm(vector))
+    if not (math.isfinite(length) and length > 0.0):
+        raise ValueError(f"{what} must be a finite non-zero vector, got {tuple(vector)}")
+    return np.asarray(vector, dtype=np.float64) / length
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole (``perspective``, vertical ``fov_deg``) or ``orthographic`` (``height``) camera."""
+
+    position: Vector = (0.0, 0.0, 6.0)
+    look_at: Vector = (0.0, 0.0, 0.0)
+    up: Vector = (0.0, 1.0, 0.0)
+    type: str = "perspective"
+    fov_deg: float = 40.0
+    height: float = 2.0
+
+    def __post_init__(self) -> None:
+        if self.type not in ("perspective", "orthographic"):
+            raise ValueError(f"camera type must be 'perspective' or 'orthographic', got '{self.type}'")
+        if self.type == "perspective" and not 0.0 < self.fov_deg < 180.0:
+            raise ValueError(f"fov must lie in (0, 180) degrees, got {self.fov_deg}")
+        if self.type == "orthographic" and not self.height > 0.0:
+            raise ValueError(f"orthographic height must be > 0, got {self.height}")
+        self.basis()
+
+    def basis(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Unit forward, right and up vectors (right = forward × up)."""
+        forward = _unit(np.subtract(self.look_at, self.position), "look_at − position")
+        right = np.cross(forward, _unit(np.asarray(self.up, dtype=np.float64), "up"))
+        right = _unit(right, "forward × up (up must not be parallel to the view direction)")
+        return forward, right, np.cross(right, forward)
+
+    def as_array(self, width: int, height: int) -> FloatArray:
+        forward, right, up = self.basis()
+        half = math.tan(math.radians(self.fov_deg) / 2) if self.type == "perspective" else self.height / 2
+        orthographic = 1.0 if self.type == "orthographic" else 0.0
+        return np.concatenate([self.position, forward, right, up, [half, width / height, orthographic, 0.0]])
+
+
+@dataclass(frozen=True)
+class Sphere:
+    center: Vector
+    radius: float
+    material: int
+
+
+@dataclass(frozen=True)
+class Plane:
+    """The infinite plane through ``point`` with normal ``normal`` (shaded two-sided)."""
+
+    point: Vector
+    normal: Vector
+    material: int
+
+
+@dataclass(frozen=True)
+class GeometryBuffer:
+    """Per-pixel output of the geometry pass for rows [row_start, row_stop), flattened.
+
+    material_id (N,) int32, MISS where the ray escapes; normal, to_viewer (N, 3)
+    unit vectors; to_light (N, P, 3) unit vectors; light_distance (N, P) scene
+    units (inf for directional lights); visibility (N, P) shadow factor S ∈ {0, 1}.
+    """
+
+    material_id: np.ndarray
+    normal: FloatArray
+    to_viewer: FloatArray
+    to_light: FloatArray
+    light_distance: FloatArray
+    visibility: FloatArray
+
+
+def _shape_arrays(objects: tuple[Sphere | Plane, ...]) -> tuple[FloatArray, np.ndarray, FloatArray, np.ndarray]:
+    spheres = [o for o in objects if isinstance(o, Sphere)]
+    planes = [o for o in objects if isinstance(o, Plane)]
+    sphere_rows = np.array([[*s.center, s.radius] for s in spheres], dtype=np.float64).reshape(-1, 4)
+    plane_rows = np.array(
+        [[*p.point, *_unit(np.asarray(p.normal, dtype=np.float64), "plane normal")] for p in planes],
+        dtype=np.float64,
+    ).reshape(-1, 6)
+    return (
+        sphere_rows,
+        np.array([s.material for s in spheres], dtype=np.int32),
+        plane_rows,
+        np.array([p.material for p in planes], dtype=np.int32),
+    )
+
+
+def _light_arrays(lights: tuple[PointLight | DirectionalLight, ...]) -> tuple[FloatArray, np.ndarray, np.ndarray]:
+    vectors = np.array(
+        [
+            light.position if isinstance(light, PointLight) else _unit(np.asarray(light.direction, dtype=np.float64), "light direction")
+            for light in lights
+        ],
+        dtype=np.float64,
+    ).reshape(-1, 3)
+    directional = np.array([isinstance(light, DirectionalLight) for light in lights], dtype=np.int8)
+    shadows = np.array([light.shadows for light in lights], dtype=np.int8)
+    return vectors, directional, shadows
+
+
+def trace(
+    camera: Camera,
+    objects: tuple[Sphere | Plane, ...],
+    lights: tuple[PointLight | DirectionalLight, ...],
+    width: int,
+    height: int,
+    rows: tuple[int, int] | None = None,
+) -> GeometryBuffer:
+    """Cast one ray through each pixel centre of rows ``rows`` (default: all) and one shadow ray per light.
+
+    Parameters
+    ----------
+    camera, objects, lights : the scene (object ``material`` is an index).
+    width, height : image size in pixels.
+    rows : (start, stop) row range, for banded rendering.
+
+    Returns
+    -------
+    GeometryBuffer for (stop − start)·width pixels, row-major.
+    """
+    if width < 1 or height < 1:
+        raise ValueError(f"image size must be at least 1×1, got {width}×{height}")
+    row_start, row_stop = rows if rows is not None else (0, height)
+    if not 0 <= row_start < row_stop <= height:
+        raise ValueError(f"rows must satisfy 0 ≤ start < stop ≤ {height}, got {rows}")
+    n_pixels, n_lights = (row_stop - row_start) * width, len(lights)
+    spheres, sphere_material, planes, plane_material = _shape_arrays(objects)
+    light_vectors, directional, shadows = _light_arrays(lights)
+    buffer = GeometryBuffer(
+        material_id=np.empty(n_pixels, dtype=np.int32),
+        normal=np.zeros((n_pixels, 3)),
+        to_viewer=np.zeros((n_pixels, 3)),
+        to_light=np.zeros((n_pixels, n_lights, 3)),
+        light_distance=np.zeros((n_pixels, n_lights)),
+        visibility=np.zeros((n_pixels, n_lights)),
+    )
+    _geometry.trace_pixels(
+        camera.as_array(width, height), width, height, row_start, row_stop,
+        spheres, sphere_material, planes, plane_material,
+        light_vectors, directional, shadows,
+        buffer.material_id, buffer.normal, buffer.to_viewer,
+        buffer.to_light, buffer.light_distance, buffer.visibility,
+    )
+    return buffer

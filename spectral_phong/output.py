@@ -1,0 +1,97 @@
+"""Image files: a float32 EXR (XYZ and linear sRGB), a spectral EXR, and an 8-bit sRGB PNG.
+
+The spectral EXR follows Fichet, Pacanowski & Wilkie, "An OpenEXR Layout for
+Spectral Images", JCGT 10(3), 2021 [Fichet2021], §3: emissive channels named
+``S0.<wavelength>nm`` with a comma as the decimal separator (``S0.550,000000nm``),
+header attributes ``spectralLayoutVersion`` = "1.0" and ``emissiveUnits``, and
+R, G, B preview channels (linear sRGB). Every file is written to a temporary
+name in the target folder and renamed into place, so a failed write leaves no
+partial file.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import OpenEXR
+from PIL import Image
+
+from .colorimetry import xyz_to_srgb
+from .shading import RenderResult
+
+__all__ = ["spectral_channel_name", "write_exr", "write_png", "write_spectral_exr"]
+
+EMISSIVE_UNITS = "W.m^-2.sr^-1"
+
+
+@contextmanager
+def _atomic(path: Path) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; rename it over ``path`` on success."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(handle)
+    try:
+        yield Path(temporary)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def spectral_channel_name(wavelength_nm: float) -> str:
+    """``S0.550,000000nm``: C's %f of the wavelength with ',' for '.' ([Fichet2021] §3.1)."""
+    return "S0." + f"{wavelength_nm:f}".replace(".", ",") + "nm"
+
+
+def _write(path: Path, header: dict[str, object], channels: dict[str, np.ndarray]) -> None:
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, **header}
+    planes = {name: np.ascontiguousarray(values, dtype=np.float32) for name, values in channels.items()}
+    with _atomic(path) as temporary:
+        with OpenEXR.File(header, planes) as exr:
+            exr.write(str(temporary))
+
+
+def _linear_srgb(result: RenderResult) -> np.ndarray:
+    return xyz_to_srgb(result.xyz, encode=False)
+
+
+def write_exr(path: str | Path, result: RenderResult) -> Path:
+    """Float32 EXR with channels XYZ.X/Y/Z (CIE XYZ, Y = 1 white) and R, G, B (linear sRGB)."""
+    rgb = _linear_srgb(result)
+    channels = {f"XYZ.{c}": result.xyz[..., i] for i, c in enumerate("XYZ")}
+    channels |= {c: rgb[..., i] for i, c in enumerate("RGB")}
+    _write(Path(path), {"renderMethod": result.method}, channels)
+    return Path(path)
+
+
+def write_spectral_exr(path: str | Path, result: RenderResult) -> Path:
+    """Spectral EXR of ``result.spectral`` (see the module docstring)."""
+    if result.spectral is None:
+        raise ValueError("the render kept no spectral image (render.spectral_step = 0)")
+    rgb = _linear_srgb(result)
+    channels = {c: rgb[..., i] for i, c in enumerate("RGB")}
+    channels |= {spectral_channel_name(w): result.spectral[..., i] for i, w in enumerate(result.wavelengths)}
+    header = {"spectralLayoutVersion": "1.0", "emissiveUnits": EMISSIVE_UNITS, "renderMethod": result.method}
+    _write(Path(path), header, channels)
+    return Path(path)
+
+
+def write_png(path: str | Path, result: RenderResult) -> Path:
+    """8-bit sRGB PNG of ``result.srgb`` (already encoded and clipped)."""
+    pixels = np.round(result.srgb * 255.0).astype(np.uint8)
+    path = Path(path)
+    with _atomic(path) as temporary:
+        Image.fromarray(pixels).save(temporary, format="PNG")
+    return path
+
+
+WRITERS: dict[str, tuple[str, Callable[[str | Path, RenderResult], Path]]] = {
+    "exr": (".exr", write_exr),
+    "spectral_exr": ("_spectral.exr", write_spectral_exr),
+    "png": (".png", write_png),
+}
