@@ -106,6 +106,7 @@ def render(scene: Scene, method: str | None = None, spectral: bool = True, progr
     starts = range(0, height, band_rows)
     for row_start in tqdm(starts, desc="render", unit="band", disable=not progress, delay=1.0, leave=False):
         row_stop = min(row_start + band_rows, height)
+        n_band_pixels = (row_stop - row_start) * width
         tick = time.perf_counter()
         buffer = trace(scene.camera, scene.objects, scene.lights, width, height, (row_start, row_stop))
         seconds["geometry"] += time.perf_counter() - tick
@@ -114,8 +115,8 @@ def render(scene: Scene, method: str | None = None, spectral: bool = True, progr
             buffer.material_id, buffer.normal, buffer.to_viewer, buffer.to_light,
             buffer.light_distance, buffer.visibility, attenuation, coefficients, diffuse,
             light_spd, ambient_spd, weights, band, band_scale,
-            xyz[row_start:row_stop].reshape(-1, 3),
-            spectral_image[row_start:row_stop].reshape(-1, centres.size),
+            xyz[row_start:row_stop].reshape(n_band_pixels, 3),
+            spectral_image[row_start:row_stop].reshape(n_band_pixels, centres.size),
         )
         seconds["illumination"] += time.perf_counter() - tick
 

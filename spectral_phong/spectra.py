@@ -387,9 +387,12 @@ def spectrum(name: str, base_dir: str | Path | None = None) -> Spectrum:
     """
     family, sep, key = name.partition(":")
     if not sep or family != "csv" and family not in _FAMILIES:
+        names = library_names()
+        by_key = {candidate.partition(":")[2].lower(): candidate for candidate in names}
+        exact = by_key.get((key if sep else name).lower())
+        hint = f"; did you mean '{exact}'?" if exact else _closest(name, names)
         raise SpectrumError(
-            f"unknown spectrum name '{name}'{_closest(name, library_names())}"
-            f" (families: {', '.join([*_FAMILIES, 'csv'])})"
+            f"unknown spectrum name '{name}'{hint} (families: {', '.join([*_FAMILIES, 'csv'])})"
         )
     if family == "csv":
         return _csv(key, None if base_dir is None else Path(base_dir))

@@ -1,0 +1,69 @@
+import colour
+import numpy as np
+import pytest
+
+import spectral_phong as sp
+from spectral_phong.colorimetry import OBSERVERS
+
+from .tolerances import INTEGRATION_REL
+
+GRID = sp.REFERENCE_GRID
+PATCHES = list(colour.SDS_COLOURCHECKERS["ColorChecker N Ohta"])
+
+
+def _colour_xyz(reflectance, illuminant, observer):
+    """colour-science's integration of the same 1 nm samples, on its own 0–100 scale."""
+    sd = colour.SpectralDistribution(reflectance, GRID.wavelengths)
+    light = colour.SpectralDistribution(illuminant, GRID.wavelengths)
+    return colour.sd_to_XYZ(sd, colour.MSDS_CMFS[observer], light, method="Integration") / 100
+
+
+@pytest.mark.parametrize("observer", OBSERVERS)
+@pytest.mark.parametrize("illuminant", ["D65", "A", "FL11"])
+def test_spectral_to_xyz_matches_colour_integration(illuminant, observer):
+    light = sp.spectrum(f"illuminant:{illuminant}").on_grid(GRID)
+    reflectances = np.array([sp.spectrum(f"colorchecker:{p}").on_grid(GRID) for p in PATCHES])
+    ours = sp.spectral_to_xyz(reflectances * light, GRID.wavelengths, observer=observer, white=light)
+    theirs = np.array([_colour_xyz(r, light, observer) for r in reflectances])
+    np.testing.assert_allclose(ours, theirs, rtol=INTEGRATION_REL)
+
+
+def test_spectral_to_xyz_without_white_normalises_by_y_bar():
+    flat = np.ones(GRID.size)
+    assert sp.spectral_to_xyz(flat, GRID.wavelengths)[1] == pytest.approx(1.0, rel=INTEGRATION_REL)
+
+
+def test_spectral_to_xyz_batches_leading_axes():
+    rng = np.random.default_rng(1)
+    values = rng.random((2, 3, 4, GRID.size))
+    batched = sp.spectral_to_xyz(values, GRID.wavelengths)
+    assert batched.shape == (2, 3, 4, 3)
+    np.testing.assert_allclose(batched[1, 2, 3], sp.spectral_to_xyz(values[1, 2, 3], GRID.wavelengths), rtol=INTEGRATION_REL)
+
+
+def test_spectral_to_xyz_on_a_coarse_grid_uses_its_own_normaliser():
+    coarse = sp.WavelengthGrid(380, 780, 10)
+    assert sp.spectral_to_xyz(np.ones(coarse.size), coarse.wavelengths)[1] == pytest.approx(1.0, rel=INTEGRATION_REL)
+
+
+@pytest.mark.parametrize(
+    "values, wavelengths, kwargs",
+    [(np.ones(5), np.arange(4), {}), (np.ones(3), [400, 400, 500], {}), (np.ones(3), [400, 450, 500], {"observer": "CIE 2020"}),
+     (np.ones(3), [400, 450, 500], {"white": np.zeros(3)})],
+)
+def test_spectral_to_xyz_rejects_bad_input(values, wavelengths, kwargs):
+    with pytest.raises(ValueError):
+        sp.spectral_to_xyz(values, wavelengths, **kwargs)
+
+
+@pytest.mark.parametrize("encode", [True, False])
+def test_xyz_to_srgb_equals_colour_science(encode):
+    xyz = np.random.default_rng(2).random((10, 3))
+    expected = colour.XYZ_to_RGB(xyz, "sRGB", apply_cctf_encoding=encode)
+    np.testing.assert_allclose(sp.xyz_to_srgb(xyz, encode=encode), expected, rtol=1e-12, atol=1e-15)
+
+
+def test_xyz_to_srgb_maps_d65_white_to_one():
+    white = sp.spectral_to_xyz(sp.spectrum("illuminant:D65").on_grid(), GRID.wavelengths)
+    # 1 nm integration of D65 gives a white point 1e-4 away from sRGB's 4-digit xy.
+    np.testing.assert_allclose(sp.xyz_to_srgb(white), [1.0, 1.0, 1.0], atol=2e-3)

@@ -1,0 +1,91 @@
+"""The ray caster against a plain-numpy one, and shadows against analytic geometry."""
+
+import numpy as np
+import pytest
+
+from spectral_phong.geometry import MISS, Camera, Plane, Sphere, trace
+from spectral_phong.illumination import DirectionalLight, PointLight
+from spectral_phong.spectra import spectrum
+
+from .reference.raycast import camera_rays, hit_plane, hit_sphere
+from .tolerances import GEOMETRY_ABS, SHADOW_EDGE_PIXELS
+
+D65 = spectrum("illuminant:D65")
+
+
+@pytest.mark.parametrize("orthographic", [False, True])
+def test_trace_hits_and_normals_match_numpy_raycast(orthographic):
+    camera = Camera(position=(1.0, 2.0, 7.0), look_at=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0),
+                    type="orthographic" if orthographic else "perspective", fov_deg=35.0, height=5.0)
+    spheres = [Sphere((0.0, 0.0, 0.0), 1.0, 0), Sphere((1.5, 0.5, -1.0), 0.7, 1)]
+    plane = Plane((0.0, -1.0, 0.0), (0.0, 1.0, 0.0), 2)
+    width, height = 48, 32
+    light = PointLight((3.0, 4.0, 5.0), D65)
+    buffer = trace(camera, (*spheres, plane), (light,), width, height)
+    origins, directions = camera_rays(camera.position, camera.look_at, camera.up, 35.0, width, height, orthographic, 5.0)
+    ts = np.stack([hit_sphere(origins, directions, s.center, s.radius) for s in spheres]
+                  + [hit_plane(origins, directions, plane.point, plane.normal)], axis=-1)
+    nearest = np.argmin(ts, axis=-1)
+    hit = np.isfinite(ts.min(axis=-1))
+    material = np.where(hit, nearest, MISS).ravel()
+    np.testing.assert_array_equal(buffer.material_id, material)
+    points = origins + ts.min(axis=-1)[..., None] * directions
+    normals = np.where(
+        (nearest == 2)[..., None], np.array([0.0, 1.0, 0.0]),
+        (points - np.array([s.center for s in spheres])[np.minimum(nearest, 1)]) / np.array([1.0, 0.7])[np.minimum(nearest, 1)][..., None],
+    ).reshape(-1, 3)
+    facing = np.sign(np.sum(normals * -directions.reshape(-1, 3), axis=1))[:, None]
+    np.testing.assert_allclose(buffer.normal[hit.ravel()], (normals * facing)[hit.ravel()], atol=GEOMETRY_ABS)
+    np.testing.assert_allclose(buffer.to_viewer[hit.ravel()], -directions.reshape(-1, 3)[hit.ravel()], atol=GEOMETRY_ABS)
+    to_light = np.array(light.position) - points.reshape(-1, 3)
+    distance = np.linalg.norm(to_light, axis=1)
+    np.testing.assert_allclose(buffer.light_distance[hit.ravel(), 0], distance[hit.ravel()], atol=GEOMETRY_ABS)
+
+
+def test_trace_row_bands_equal_the_whole_image():
+    camera = Camera()
+    objects = (Sphere((0.0, 0.0, 0.0), 1.0, 0),)
+    whole = trace(camera, objects, (), 20, 10)
+    top, bottom = trace(camera, objects, (), 20, 10, rows=(0, 4)), trace(camera, objects, (), 20, 10, rows=(4, 10))
+    np.testing.assert_array_equal(whole.material_id, np.concatenate([top.material_id, bottom.material_id]))
+    np.testing.assert_array_equal(whole.normal, np.concatenate([top.normal, bottom.normal]))
+
+
+def test_sphere_shadow_on_plane_lies_where_geometry_says():
+    # Directional light along L = (1, 1, 0)/√2 behind a sphere at (0, 1, 0): a ground
+    # point p is in shadow iff the ray p + sL passes within r of the centre.
+    centre, radius = np.array([0.0, 1.0, 0.0]), 0.5
+    to_light = np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0)
+    camera = Camera(position=(-1.0, 10.0, 0.0), look_at=(-1.0, 0.0, 0.0), up=(0.0, 0.0, -1.0), type="orthographic", height=4.0)
+    width = height = 96
+    objects = (Sphere(tuple(centre), radius, 0), Plane((0.0, 0.0, 0.0), (0.0, 1.0, 0.0), 1))
+    buffer = trace(camera, objects, (DirectionalLight(tuple(to_light), D65),), width, height)
+    origins, _ = camera_rays(camera.position, camera.look_at, camera.up, 0, width, height, True, 4.0)
+    ground = origins.reshape(-1, 3) * np.array([1.0, 0.0, 1.0])
+    offset = centre - ground
+    along = offset @ to_light
+    miss_distance = np.linalg.norm(offset - along[:, None] * to_light, axis=1)
+    on_plane = buffer.material_id == 1
+    pixel = 4.0 / height
+    clear_of_edge = np.abs(miss_distance - radius) > SHADOW_EDGE_PIXELS * pixel * np.sqrt(2.0)
+    expected_shadow = (miss_distance < radius) & (along > 0)
+    checked = on_plane & clear_of_edge
+    assert np.count_nonzero(checked & expected_shadow) > 100
+    np.testing.assert_array_equal(buffer.visibility[checked, 0] == 0.0, expected_shadow[checked])
+
+
+def test_shadows_false_ignores_occluders():
+    objects = (Sphere((0.0, 1.0, 0.0), 0.5, 0), Plane((0.0, 0.0, 0.0), (0.0, 1.0, 0.0), 1))
+    camera = Camera(position=(0.0, 10.0, 0.01), look_at=(0.0, 0.0, 0.0), type="orthographic", height=4.0)
+    buffer = trace(camera, objects, (DirectionalLight((0.0, 1.0, 0.0), D65, shadows=False),), 16, 16)
+    assert np.all(buffer.visibility == 1.0)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [({"look_at": (0.0, 0.0, 6.0)}, "look_at"), ({"up": (0.0, 0.0, 1.0)}, "parallel"), ({"fov_deg": 0.0}, "fov"),
+     ({"type": "fisheye"}, "type"), ({"type": "orthographic", "height": -1.0}, "height")],
+)
+def test_camera_rejects_degenerate_set_ups(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        Camera(**kwargs)

@@ -1,0 +1,32 @@
+"""Named test tolerances, each with its reason."""
+
+# Issue #2's bound for our integration vs colour-science's on the same 1 nm data; the
+# actual gap is float64 reordering of a 471-term sum, about 1e-15 relative.
+INTEGRATION_REL = 1e-9
+
+# Fused per-wavelength kernel vs the plain-numpy oracle: the same products summed in
+# a different order (471 wavelengths × a few lights), about L·eps ≈ 1e-13 relative.
+KERNEL_REL = 1e-11
+
+# An absolute floor for relative comparisons of quantities that are exactly zero in
+# theory (black background, XYZ of an unlit pixel) but carry float64 rounding.
+ZERO_ABS = 1e-14
+
+# Unit vectors and distances from the ray caster vs a plain-numpy quadratic solver:
+# float64 rounding of a few dozen operations on O(10) coordinates.
+GEOMETRY_ABS = 1e-9
+
+# The same XYZ rendered two geometric ways (camera tilted, moved away): the
+# geometry changes the rounding of N·L = cos θ, 1e-15, and nothing else.
+INVARIANCE_REL = 1e-12
+
+# Shadow boundary: pixels whose sample point is within this many pixel widths of the
+# analytic umbra edge are not classified (the edge passes through them).
+SHADOW_EDGE_PIXELS = 1.5
+
+# Specular peak position: the brightest pixel is the one whose centre is nearest the
+# mirror point, so it lies within one pixel of it (√2 on a diagonal).
+PEAK_PIXELS = 1.5
+
+# EXR channels are float32: relative rounding 2^-24 ≈ 6e-8.
+FLOAT32_REL = 1.2e-7
