@@ -1,0 +1,95 @@
+"""The command line end to end, in a temporary folder, as a user runs it."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import OpenEXR
+import pytest
+
+SMALL_SCENE = """
+[render]
+width = 32
+height = 24
+spectral_step = 10
+
+[ambient]
+intensity = 0.1
+
+[[lights]]
+type = "point"
+position = [3, 3, 6]
+
+[[materials]]
+name = "plastic"
+diffuse = "colorchecker:red"
+
+[[objects]]
+type = "sphere"
+center = [0, 0, 0]
+radius = 1.2
+material = "plastic"
+"""
+
+
+def run_cli(*args, cwd):
+    env = {key: value for key, value in os.environ.items() if key != "CI"}
+    return subprocess.run([sys.executable, "-m", "spectral_phong.cli", *args], cwd=cwd, capture_output=True, text=True, env=env)
+
+
+def test_cli_renders_a_scene_file_into_three_images(tmp_path):
+    (tmp_path / "ball.toml").write_text(SMALL_SCENE)
+    completed = run_cli("render", "ball.toml", "-o", "images", cwd=tmp_path)
+    assert completed.returncode == 0, completed.stderr
+    names = sorted(p.name for p in (tmp_path / "images").iterdir())
+    assert names == ["ball.exr", "ball.png", "ball_spectral.exr"]
+    summary = completed.stdout.strip().splitlines()[-1]
+    assert "method reference" in summary and "32×24" in summary and "471 wavelengths" in summary
+    with OpenEXR.File(str(tmp_path / "images" / "ball_spectral.exr"), separate_channels=True) as exr:
+        assert len([c for c in exr.channels() if c.startswith("S0.")]) == 41
+
+
+def test_cli_renders_the_builtin_default_scene(tmp_path):
+    completed = run_cli("render", "-o", str(tmp_path), cwd=tmp_path)
+    assert completed.returncode == 0, completed.stderr
+    assert (tmp_path / "default.png").stat().st_size > 1000
+    assert "512×512" in completed.stdout
+
+
+def test_cli_lists_builtin_scenes(tmp_path):
+    completed = run_cli("scenes", cwd=tmp_path)
+    assert completed.returncode == 0 and completed.stdout.startswith("default")
+
+
+BAD_SCENES = {
+    "unknown_name.toml": (SMALL_SCENE.replace("colorchecker:red", "colorchecker:redd"), "materials[0].diffuse"),
+    "bad_k.toml": (SMALL_SCENE.replace('name = "plastic"', 'name = "plastic"\nk_d = 2'), "materials[0].k_d"),
+    "negative_radius.toml": (SMALL_SCENE.replace("radius = 1.2", "radius = -1"), "objects[0].radius"),
+    "nan.toml": (SMALL_SCENE.replace("intensity = 0.1", "intensity = nan"), "ambient.intensity"),
+    "zero_up.toml": (SMALL_SCENE + "\n[camera]\nup = [0, 0, 0]\n", "camera.up"),
+    "malformed.toml": (SMALL_SCENE.replace("[render]", "[render"), "malformed TOML"),
+}
+
+
+@pytest.mark.parametrize("name", BAD_SCENES)
+def test_cli_bad_scene_gives_one_line_exit_2_and_no_file(tmp_path, name):
+    text, key = BAD_SCENES[name]
+    (tmp_path / name).write_text(text)
+    completed = run_cli("render", name, "-o", "images", cwd=tmp_path)
+    assert completed.returncode == 2
+    lines = completed.stderr.strip().splitlines()
+    assert len(lines) == 1 and key in lines[0] and name in lines[0], completed.stderr
+    assert "Traceback" not in completed.stderr
+    assert not (tmp_path / "images").exists()
+
+
+def test_cli_missing_scene_file(tmp_path):
+    completed = run_cli("render", "nope.toml", cwd=tmp_path)
+    assert completed.returncode == 2 and "file not found" in completed.stderr
+
+
+def test_cli_unknown_flag_exits_2(tmp_path):
+    completed = run_cli("render", "--methd", "reference", cwd=tmp_path)
+    assert completed.returncode == 2 and "unrecognized arguments" in completed.stderr

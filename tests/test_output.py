@@ -1,0 +1,69 @@
+"""EXR and PNG files read back: channel names, header attributes, values."""
+
+import numpy as np
+import OpenEXR
+import pytest
+from PIL import Image
+
+import spectral_phong as sp
+from spectral_phong.output import spectral_channel_name, write_exr, write_png, write_spectral_exr
+
+from .tolerances import FLOAT32_REL
+
+SCENE = {
+    "render": {"width": 24, "height": 16, "spectral_step": 50, "spectral_range": [400, 700]},
+    "ambient": {"intensity": 0.1},
+    "lights": [{"type": "point", "position": [2, 2, 5]}],
+    "materials": [{"name": "m", "diffuse": "colorchecker:yellow"}],
+    "objects": [{"type": "sphere", "center": [0, 0, 0], "radius": 1.5, "material": "m"}],
+}
+
+
+@pytest.fixture(scope="module")
+def result():
+    return sp.render(sp.Scene.from_dict(SCENE))
+
+
+def test_spectral_channel_name_follows_fichet_layout():
+    assert spectral_channel_name(550.0) == "S0.550,000000nm"
+    assert spectral_channel_name(632.8) == "S0.632,800000nm"
+
+
+def test_exr_has_labelled_xyz_and_linear_srgb(tmp_path, result):
+    path = write_exr(tmp_path / "image.exr", result)
+    with OpenEXR.File(str(path), separate_channels=True) as exr:
+        channels = exr.channels()
+        assert set(channels) == {"XYZ.X", "XYZ.Y", "XYZ.Z", "R", "G", "B"}
+        for i, name in enumerate(("XYZ.X", "XYZ.Y", "XYZ.Z")):
+            assert channels[name].pixels.dtype == np.float32
+            np.testing.assert_allclose(channels[name].pixels, result.xyz[..., i], rtol=FLOAT32_REL, atol=1e-30)
+        linear = sp.xyz_to_srgb(result.xyz, encode=False)
+        np.testing.assert_allclose(channels["G"].pixels, linear[..., 1], rtol=FLOAT32_REL, atol=1e-30)
+
+
+def test_spectral_exr_has_fichet_channels_and_header(tmp_path, result):
+    path = write_spectral_exr(tmp_path / "spectral.exr", result)
+    with OpenEXR.File(str(path), separate_channels=True) as exr:
+        header, channels = exr.header(), exr.channels()
+        assert header["spectralLayoutVersion"] == "1.0"
+        assert header["emissiveUnits"] == "W.m^-2.sr^-1"
+        expected = {f"S0.{w},000000nm" for w in (400, 450, 500, 550, 600, 650, 700)}
+        assert expected | {"R", "G", "B"} == set(channels)
+        np.testing.assert_array_equal(channels["S0.550,000000nm"].pixels, result.spectral[..., 3])
+
+
+def test_png_is_8_bit_srgb_of_the_render(tmp_path, result):
+    path = write_png(tmp_path / "image.png", result)
+    pixels = np.asarray(Image.open(path))
+    assert pixels.dtype == np.uint8 and pixels.shape == (16, 24, 3)
+    np.testing.assert_array_equal(pixels, np.round(result.srgb * 255).astype(np.uint8))
+
+
+def test_failed_write_leaves_no_file(tmp_path, result, monkeypatch):
+    def explode(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(OpenEXR.File, "write", explode)
+    with pytest.raises(OSError):
+        write_exr(tmp_path / "image.exr", result)
+    assert list(tmp_path.iterdir()) == []
