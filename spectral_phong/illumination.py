@@ -2,13 +2,21 @@
 
 Notation (kernel symbol → public name): k_a, k_d, k_s → PhongMaterial.k_a/k_d/k_s;
 n → PhongMaterial.shininess; O_d → PhongMaterial.diffuse; I_a → AmbientLight;
-I_p → PointLight/DirectionalLight spectrum × intensity; f_att → Attenuation.
+I_p → PointLight/DirectionalLight spectrum × intensity; f_att → Attenuation;
+W(θ, λ) → PhongMaterial.specular with PhongMaterial.ior (see spectral_phong.fresnel).
 Coefficients k_a, k_d, k_s are in 0–1; intensities are ≥ 0 multipliers of the
 (unit-luminance) library spectra.
 
-    I_λ = I_aλ k_a O_dλ + Σ_p S_p f_att,p I_pλ [k_d O_dλ (N·L_p) + k_s (R_p·V)^n]
+    I_λ = I_aλ k_a O_dλ + Σ_p S_p f_att,p I_pλ [k_d O_dλ (N·L_p) + W_p(θ, λ) (R_p·V)^n]
 
-([Phong1975]; [Foley1990] §16.1, with W(θ) = k_s; the lecture, "Phong illumination model".)
+([Phong1975]; [Foley1990] §16.1; the lecture, "Phong illumination model".) The
+``normalized`` model multiplies the lobe by (N·L)(n + 2)/2: the modified Phong BRDF
+f = k_d/π + k_s (n + 2)/(2π) cos^n α of [LafortuneWillems1994] and [Lewis1994], whose
+directional albedo never exceeds k_d + k_s (the π is absorbed into I_p as in the
+classic form). ``diffuse_fresnel`` models light that is reflected at the surface
+not entering the body: it weights the diffuse term by 1 − F(θ_i) on the way in
+only; it does not model the exit Fresnel loss, internal reflection or the
+coupling of the two, so it is not reciprocal.
 """
 
 from __future__ import annotations
@@ -19,6 +27,8 @@ import numpy as np
 
 from ._kernels import phong as _phong
 from ._types import FloatArray
+from .fresnel import RefractiveIndex, normal_incidence_reflectance
+from .grid import WavelengthGrid
 from .spectra import Spectrum
 
 __all__ = [
@@ -26,7 +36,9 @@ __all__ = [
     "AmbientLight",
     "Attenuation",
     "DirectionalLight",
+    "LOBE_MODELS",
     "PhongMaterial",
+    "SPECULAR_MODES",
     "PointLight",
 ]
 
@@ -57,9 +69,23 @@ class Attenuation:
         return np.array([ATTENUATION_MODELS[self.model], self.c1, self.c2, self.c3], dtype=np.float64)
 
 
+SPECULAR_MODES = {
+    "constant": _phong.SPECULAR_CONSTANT,  # W = k_s, the lecture's Phong
+    "schlick": _phong.SPECULAR_SCHLICK,  # W = k_s F_schlick(θ, λ)
+    "dielectric": _phong.SPECULAR_EXACT,  # W = k_s F(θ, λ), real IOR
+    "conductor": _phong.SPECULAR_EXACT,  # W = k_s F(θ, λ), complex IOR
+}
+LOBE_MODELS = {"classic": _phong.MODEL_CLASSIC, "normalized": _phong.MODEL_NORMALIZED}
+
+
 @dataclass(frozen=True)
 class PhongMaterial:
-    """A Phong material: O_d (reflectance, 0–1), k_a, k_d, k_s in 0–1, n = shininess ≥ 0."""
+    """A Phong material: O_d (reflectance, 0–1), k_a, k_d, k_s in 0–1, n = shininess ≥ 0.
+
+    ``specular`` picks W(θ, λ) (``SPECULAR_MODES``) with ``ior`` its refractive index;
+    ``model`` is ``classic`` or ``normalized`` (energy-conserving modified Phong);
+    ``diffuse_fresnel`` weights the diffuse term by 1 − F(θ, λ).
+    """
 
     name: str
     diffuse: Spectrum
@@ -69,9 +95,33 @@ class PhongMaterial:
     shininess: float = 40.0
     specular: str = "constant"
     model: str = "classic"
+    ior: RefractiveIndex | None = None
+    diffuse_fresnel: bool = False
+
+    def __post_init__(self) -> None:
+        if self.specular not in SPECULAR_MODES:
+            raise ValueError(f"specular must be one of {sorted(SPECULAR_MODES)}, got '{self.specular}'")
+        if self.model not in LOBE_MODELS:
+            raise ValueError(f"model must be one of {sorted(LOBE_MODELS)}, got '{self.model}'")
+        if self.specular != "constant" and self.ior is None:
+            raise ValueError(f"specular '{self.specular}' needs an ior")
+        if self.diffuse_fresnel and self.specular == "constant":
+            raise ValueError("diffuse_fresnel needs a Fresnel specular (schlick or dielectric)")
 
     def coefficients(self) -> FloatArray:
-        return np.array([self.k_a, self.k_d, self.k_s, self.shininess], dtype=np.float64)
+        return np.array(
+            [self.k_a, self.k_d, self.k_s, self.shininess, SPECULAR_MODES[self.specular],
+             LOBE_MODELS[self.model], float(self.diffuse_fresnel)],
+            dtype=np.float64,
+        )
+
+    def ior_on_grid(self, grid: WavelengthGrid) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(F0, n, k) on ``grid``; zeros for the constant W, which uses none of them."""
+        if self.ior is None:
+            zeros = np.zeros(grid.size)
+            return zeros, zeros, zeros
+        n, k = self.ior.on_grid(grid)
+        return normal_incidence_reflectance(n, k), n, k
 
 
 @dataclass(frozen=True)

@@ -18,8 +18,17 @@ from typing import Any
 
 from .colorimetry import OBSERVERS
 from .geometry import Camera, Plane, Sphere
-from .illumination import ATTENUATION_MODELS, AmbientLight, Attenuation, DirectionalLight, PhongMaterial, PointLight
-from .spectra import Spectrum, SpectrumError, spectrum
+from .fresnel import DEFAULT_SCHLICK_IOR, RefractiveIndex, cauchy, refractive_index
+from .illumination import (
+    ATTENUATION_MODELS,
+    LOBE_MODELS,
+    AmbientLight,
+    Attenuation,
+    DirectionalLight,
+    PhongMaterial,
+    PointLight,
+)
+from .spectra import Spectrum, SpectrumError, spectrum, srgb_to_reflectance
 
 __all__ = [
     "METHODS",
@@ -203,6 +212,12 @@ class _Parser:
         try:
             if isinstance(value, str):
                 return spectrum(value, self.base_dir)
+            if isinstance(value, Mapping) and "rgb" in value:
+                rgb = self.table(value, key, ("rgb",))["rgb"]
+                channels = self.number_list(rgb, f"{key}.rgb")
+                if len(channels) != 3 or not all(0.0 <= c <= 1.0 for c in channels):
+                    raise self.fail(f"{key}.rgb", f"expected three linear sRGB values in [0, 1], got {rgb!r}")
+                return srgb_to_reflectance(channels)
             if isinstance(value, Mapping):
                 inline = self.table(value, key, ("wavelengths", "values"))
                 if "wavelengths" not in inline or "values" not in inline:
@@ -337,13 +352,17 @@ class _Parser:
         seen: set[str] = set()
         for index, item in enumerate(self.items(value, "materials")):
             key = f"materials[{index}]"
-            table = self.table(item, key, ("name", "diffuse", "k_a", "k_d", "k_s", "n", "specular", "model"))
+            table = self.table(item, key, ("name", "diffuse", "k_a", "k_d", "k_s", "n", "specular", "model", "diffuse_fresnel"))
             name = table.get("name")
             if not isinstance(name, str) or not name:
                 raise self.fail(f"{key}.name", "expected a non-empty material name")
             if name in seen:
                 raise self.fail(f"{key}.name", f"material '{name}' is defined twice")
             seen.add(name)
+            specular, ior = self.specular(table.get("specular", "constant"), f"{key}.specular")
+            diffuse_fresnel = self.boolean(table, "diffuse_fresnel", key, False)
+            if diffuse_fresnel and specular not in ("schlick", "dielectric"):
+                raise self.fail(f"{key}.diffuse_fresnel", "needs specular 'schlick' or { fresnel = \"dielectric\", ior = … }")
             materials.append(PhongMaterial(
                 name=name,
                 diffuse=self.spectrum(table.get("diffuse", "constant:0.8"), f"{key}.diffuse"),
@@ -351,10 +370,55 @@ class _Parser:
                 k_d=self.number(table, "k_d", key, 0.7, low=0.0, high=1.0),
                 k_s=self.number(table, "k_s", key, 0.3, low=0.0, high=1.0),
                 shininess=self.number(table, "n", key, 40.0, low=0.0),
-                specular=self.choice(table, "specular", key, "constant", ("constant",)),
-                model=self.choice(table, "model", key, "classic", ("classic",)),
+                specular=specular,
+                model=self.choice(table, "model", key, "classic", tuple(LOBE_MODELS)),
+                ior=ior,
+                diffuse_fresnel=diffuse_fresnel,
             ))
         return tuple(materials)
+
+    def specular(self, value: Any, key: str) -> tuple[str, RefractiveIndex | None]:
+        if value == "constant":
+            return "constant", None
+        if value == "schlick":
+            return "schlick", RefractiveIndex.constant(DEFAULT_SCHLICK_IOR)
+        if not isinstance(value, Mapping):
+            raise self.fail(key, f"expected 'constant', 'schlick' or {{ fresnel = …, ior = … }}, got {value!r}")
+        table = self.table(value, key, ("fresnel", "ior"))
+        mode = self.choice(table, "fresnel", key, "dielectric", ("schlick", "dielectric", "conductor"))
+        if "ior" not in table:
+            raise self.fail(f"{key}.ior", "required: a library name (metal:Au, glass:BK7), a number, or inline data")
+        ior = self.ior(table["ior"], f"{key}.ior")
+        if mode == "dielectric" and not ior.is_dielectric:
+            raise self.fail(f"{key}.ior", f"{ior.name or 'this IOR'} has k > 0: use fresnel = \"conductor\"")
+        return mode, ior
+
+    def ior(self, value: Any, key: str) -> RefractiveIndex:
+        try:
+            if isinstance(value, str):
+                ior = refractive_index(value)
+            elif isinstance(value, (int, float)) and not isinstance(value, bool):
+                ior = RefractiveIndex.constant(self.number({"n": value}, "n", key, low=0.0, low_open=True))
+            elif isinstance(value, Mapping) and "cauchy" in value:
+                self.table(value, key, ("cauchy",))
+                coefficients = tuple(self.number_list(value["cauchy"], f"{key}.cauchy"))
+                if not coefficients:
+                    raise self.fail(f"{key}.cauchy", "expected [A, B, …] with λ in µm")
+                ior = RefractiveIndex.from_dispersion(cauchy(coefficients), f"cauchy{list(coefficients)}")
+            elif isinstance(value, Mapping):
+                table = self.table(value, key, ("wavelengths", "n", "k"))
+                for name in ("wavelengths", "n"):
+                    if name not in table:
+                        raise self.fail(f"{key}.{name}", "required in an inline IOR")
+                wavelengths = self.number_list(table["wavelengths"], f"{key}.wavelengths")
+                k = self.number_list(table["k"], f"{key}.k") if "k" in table else [0.0] * len(wavelengths)
+                ior = RefractiveIndex(wavelengths, self.number_list(table["n"], f"{key}.n"), k, name=f"inline {key}")
+            else:
+                raise self.fail(key, f"expected a name, a number, {{wavelengths, n, k}} or {{cauchy = [...]}}, got {value!r}")
+            ior.on_grid()
+        except SpectrumError as error:
+            raise self.fail(key, str(error)) from None
+        return ior
 
     def objects(self, value: Any, materials: Mapping[str, int]) -> tuple[Sphere | Plane, ...]:
         objects: list[Sphere | Plane] = []

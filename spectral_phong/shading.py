@@ -92,7 +92,9 @@ def render(scene: Scene, method: str | None = None, spectral: bool = True, progr
     width, height = settings.width * supersample, settings.height * supersample
 
     diffuse = np.array([m.diffuse.on_grid(grid) for m in scene.materials]).reshape(-1, grid.size)
-    coefficients = np.array([m.coefficients() for m in scene.materials]).reshape(-1, 4)
+    coefficients = np.array([m.coefficients() for m in scene.materials]).reshape(-1, _phong.COEFFICIENTS)
+    ior_tables = [m.ior_on_grid(grid) for m in scene.materials]
+    f0, ior_n, ior_k = (np.array([t[i] for t in ior_tables]).reshape(-1, grid.size) for i in range(3))
     light_spd = np.array([light.spectrum.on_grid(grid) * light.intensity for light in scene.lights]).reshape(-1, grid.size)
     attenuation = np.array([light.attenuation.as_row() for light in scene.lights]).reshape(-1, 4)
     ambient_spd = scene.ambient.spectrum.on_grid(grid) * scene.ambient.intensity
@@ -114,7 +116,7 @@ def render(scene: Scene, method: str | None = None, spectral: bool = True, progr
         _phong.shade_reference(
             buffer.material_id, buffer.normal, buffer.to_viewer, buffer.to_light,
             buffer.light_distance, buffer.visibility, attenuation, coefficients, diffuse,
-            light_spd, ambient_spd, weights, band, band_scale,
+            f0, ior_n, ior_k, light_spd, ambient_spd, weights, band, band_scale,
             xyz[row_start:row_stop].reshape(n_band_pixels, 3),
             spectral_image[row_start:row_stop].reshape(n_band_pixels, centres.size),
         )

@@ -45,6 +45,7 @@ __all__ = [
     "library_names",
     "load_spectrum",
     "spectrum",
+    "srgb_to_reflectance",
 ]
 
 PROVENANCE_KEYS = (
@@ -386,6 +387,8 @@ def spectrum(name: str, base_dir: str | Path | None = None) -> Spectrum:
     base_dir : folder that relative ``csv:`` paths are resolved against (default: cwd).
     """
     family, sep, key = name.partition(":")
+    if family in ("metal", "glass"):
+        raise SpectrumError(f"'{name}' is a refractive index: use it as a material's specular ior")
     if not sep or family != "csv" and family not in _FAMILIES:
         names = library_names()
         by_key = {candidate.partition(":")[2].lower(): candidate for candidate in names}
@@ -397,6 +400,30 @@ def spectrum(name: str, base_dir: str | Path | None = None) -> Spectrum:
     if family == "csv":
         return _csv(key, None if base_dir is None else Path(base_dir))
     return _cached_library_spectrum(family, key.strip())
+
+
+def srgb_to_reflectance(rgb: Any) -> Spectrum:
+    """A smooth reflectance in [0, 1] whose colour under D65 is the linear sRGB ``rgb``.
+
+    Uses colour-science's [Jakob2019] sigmoid-polynomial recovery on the reference
+    grid: smooth, bounded and exact to its optimiser's tolerance for in-gamut colours.
+    """
+    return _uplift(tuple(float(c) for c in rgb))
+
+
+@lru_cache(maxsize=256)
+def _uplift(rgb: tuple[float, float, float]) -> Spectrum:
+    shape = colour.SpectralShape(REFERENCE_GRID.start_nm, REFERENCE_GRID.stop_nm, REFERENCE_GRID.step_nm)
+    xyz = colour.RGB_to_XYZ(np.asarray(rgb), "sRGB")
+    sd = colour.recovery.XYZ_to_sd_Jakob2019(
+        xyz,
+        cmfs=colour.MSDS_CMFS[_LUMINANCE_OBSERVER].copy().align(shape),
+        illuminant=colour.SDS_ILLUMINANTS["D65"].copy().align(shape),
+    )
+    name = f"rgb:{list(rgb)}"
+    provenance = {"name": name, "quantity": "reflectance", "source": "Jakob & Hanika 2019 recovery (colour-science)",
+                  "processing": f"colour.recovery.XYZ_to_sd_Jakob2019 (colour-science {colour.__version__}), D65, 1 nm"}
+    return Spectrum(sd.wavelengths, np.clip(sd.values, 0.0, 1.0), name=name, provenance=provenance)
 
 
 @lru_cache(maxsize=256)

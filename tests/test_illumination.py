@@ -8,7 +8,8 @@ from hypothesis import strategies as st
 import spectral_phong as sp
 from spectral_phong._kernels import phong
 from spectral_phong.colorimetry import integration_weights
-from spectral_phong.illumination import ATTENUATION_MODELS, Attenuation
+from spectral_phong.fresnel import normal_incidence_reflectance, refractive_index
+from spectral_phong.illumination import ATTENUATION_MODELS, LOBE_MODELS, SPECULAR_MODES, Attenuation
 
 from .reference.phong import attenuation as oracle_attenuation
 from .reference.phong import phong_spectral_radiance
@@ -30,7 +31,8 @@ def _random_pixels(rng, n_pixels, n_lights):
     return normal, to_viewer, to_light, distance, visibility
 
 
-def _shade(material, light_spd, ambient_spd, diffuse, geometry, attenuation_rows, spectral_bins=None):
+def _shade(material, light_spd, ambient_spd, diffuse, geometry, attenuation_rows, spectral_bins=None,
+           specular="constant", ior=None, model="classic", diffuse_fresnel=False):
     normal, to_viewer, to_light, distance, visibility = geometry
     n_pixels = normal.shape[0]
     weights = integration_weights(GRID)
@@ -40,9 +42,12 @@ def _shade(material, light_spd, ambient_spd, diffuse, geometry, attenuation_rows
     else:
         bins, scale = spectral_bins
         spectral = np.empty((n_pixels, scale.size), np.float32)
+    row = np.array([*material, SPECULAR_MODES[specular], LOBE_MODELS[model], float(diffuse_fresnel)])
+    n, k = ior if ior is not None else (np.zeros(GRID.size), np.zeros(GRID.size))
+    f0 = normal_incidence_reflectance(n, k)
     phong.shade_reference(
         np.zeros(n_pixels, np.int32), normal, to_viewer, to_light, distance, visibility,
-        attenuation_rows, np.array([material]), diffuse[None, :], light_spd, ambient_spd,
+        attenuation_rows, row[None, :], diffuse[None, :], f0[None, :], n[None, :], k[None, :], light_spd, ambient_spd,
         weights, bins, scale, xyz, spectral,
     )
     return xyz, spectral, weights
@@ -122,3 +127,28 @@ def test_attenuation_rejects_unknown_model_and_negative_constants():
         Attenuation("cubic")
     with pytest.raises(ValueError, match="≥ 0"):
         Attenuation("offset", c1=-1.0)
+
+
+IORS = {"schlick": "metal:Cu", "dielectric": "glass:BK7", "conductor": "metal:Au"}
+
+
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n_lights=st.integers(1, 3),
+    material=materials(),
+    specular=st.sampled_from(sorted(IORS)),
+    model=st.sampled_from(sorted(LOBE_MODELS)),
+    diffuse_fresnel=st.booleans(),
+)
+def test_reference_kernel_matches_numpy_equation_with_fresnel(seed, n_lights, material, specular, model, diffuse_fresnel):
+    rng = np.random.default_rng(seed)
+    geometry = _random_pixels(rng, 48, n_lights)
+    light_spd = rng.random((n_lights, GRID.size))
+    diffuse = rng.random(GRID.size)
+    ior = refractive_index(IORS[specular]).on_grid(GRID)
+    rows = np.array([Attenuation().as_row()] * n_lights)
+    options = dict(specular=specular, ior=ior, model=model, diffuse_fresnel=diffuse_fresnel)
+    xyz, _, weights = _shade(material, light_spd, np.zeros(GRID.size), diffuse, geometry, rows, **options)
+    radiance = phong_spectral_radiance(geometry[0], geometry[1], geometry[2], geometry[4], np.ones((48, n_lights)),
+                                       *material, diffuse, light_spd, np.zeros(GRID.size), **options)
+    np.testing.assert_allclose(xyz, radiance @ weights, rtol=KERNEL_REL, atol=ZERO_ABS)

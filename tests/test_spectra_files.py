@@ -22,7 +22,14 @@ def test_spectra_file_has_provenance_and_clean_data(path: Path):
     header = {key.strip(): value.strip() for key, value in header.items()}
     missing = [key for key in PROVENANCE_KEYS if not header.get(key)]
     assert not missing, f"{path.name} lacks {missing}"
-    columns = next(line for line in text.splitlines() if not line.startswith("#")).split(",")
+    rows = [line.split(",") for line in text.splitlines() if line and not line.startswith("#")]
+    columns = rows[0]
+    if "coefficients" in header["quantity"]:
+        # A table of dispersion coefficients: one named row each, all finite numbers.
+        assert header["sampling"].startswith("not sampled")
+        values = np.array([row[1:] for row in rows[1:]], dtype=float)
+        assert values.shape[1] == len(columns) - 1 and np.all(np.isfinite(values))
+        return
     assert columns[0] == "wavelength_nm"
     for column in columns[1:]:
         s = load_spectrum(path, column)

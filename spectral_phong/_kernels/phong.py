@@ -9,6 +9,11 @@ f_att           attenuation: 0 none, 1 offset 1/(c1+U), 2 inverse square 1/U²,
                 3 foley min(1, 1/(c1 + c2 U + c3 U²)); U the light distance
 N, L, V, R      unit normal, to-light, to-viewer, and mirror direction of L
 S               shadow factor (0 or 1)
+F               Fresnel reflectance at the angle of incidence θ (cos θ = N·L)
+W               specular weight: k_s (constant) or k_s F(θ, λ)
+
+Per-material coefficient rows: k_a, k_d, k_s, n, specular mode (SPECULAR_*),
+lobe model (MODEL_*), diffuse_fresnel flag (weights the diffuse term by 1 − F).
 """
 
 import math
@@ -16,8 +21,12 @@ import math
 import numpy as np
 
 from .._jit import jit, prange
+from .fresnel import fresnel_exact, fresnel_schlick
 
 ATTENUATION_NONE, ATTENUATION_OFFSET, ATTENUATION_INVERSE_SQUARE, ATTENUATION_FOLEY = 0, 1, 2, 3
+SPECULAR_CONSTANT, SPECULAR_SCHLICK, SPECULAR_EXACT = 0, 1, 2
+MODEL_CLASSIC, MODEL_NORMALIZED = 0, 1
+COEFFICIENTS = 7  # columns of a material's coefficient row
 _TINY_DISTANCE = 1e-12  # keeps 1/U² finite for a light sitting on the surface
 
 
@@ -35,14 +44,17 @@ def attenuation_factor(model, c1, c2, c3, distance):
 
 
 @jit
-def light_weights(coefficients, attenuation, normal, to_viewer, to_light, light_distance, visibility, pixel, diffuse_out, specular_out):
-    """Per light p: S f_att k_d (N·L) and S f_att k_s (R·V)^n for one pixel."""
+def light_weights(coefficients, attenuation, normal, to_viewer, to_light, light_distance, visibility, pixel,
+                  diffuse_out, specular_out, cos_incidence_out):
+    """Per light p: S f_att k_d (N·L), the specular lobe S f_att k_s (R·V)^n [× (N·L)(n+2)/2], and N·L."""
     k_d, k_s, n = coefficients[1], coefficients[2], coefficients[3]
+    normalized = coefficients[5] == MODEL_NORMALIZED
     nx, ny, nz = normal[pixel, 0], normal[pixel, 1], normal[pixel, 2]
     vx, vy, vz = to_viewer[pixel, 0], to_viewer[pixel, 1], to_viewer[pixel, 2]
     for p in range(to_light.shape[1]):
         lx, ly, lz = to_light[pixel, p, 0], to_light[pixel, p, 1], to_light[pixel, p, 2]
         n_dot_l = nx * lx + ny * ly + nz * lz
+        cos_incidence_out[p] = n_dot_l
         if n_dot_l <= 0.0 or visibility[pixel, p] == 0.0:
             diffuse_out[p] = 0.0
             specular_out[p] = 0.0
@@ -55,47 +67,70 @@ def light_weights(coefficients, attenuation, normal, to_viewer, to_light, light_
         rx, ry, rz = 2.0 * n_dot_l * nx - lx, 2.0 * n_dot_l * ny - ly, 2.0 * n_dot_l * nz - lz
         r_dot_v = max(rx * vx + ry * vy + rz * vz, 0.0)
         diffuse_out[p] = scale * k_d * n_dot_l
-        specular_out[p] = scale * k_s * r_dot_v**n
+        lobe = scale * k_s * r_dot_v**n
+        if normalized:
+            # Modified Phong [LafortuneWillems1994]: f_s = k_s (n+2)/(2π) cos^n α, times the cosine N·L.
+            lobe *= n_dot_l * (n + 2.0) * 0.5
+        specular_out[p] = lobe
 
 
 _BLOCK = 64  # pixels per parallel task: amortises the per-task scratch arrays
 
 
+@jit
+def fresnel_weight(mode, cos_incidence, f0, ior_n, ior_k):
+    """F(θ, λ) of one light at one wavelength (1 for the constant W = k_s)."""
+    if mode == SPECULAR_SCHLICK:
+        return fresnel_schlick(cos_incidence, f0)
+    if mode == SPECULAR_EXACT:
+        return fresnel_exact(cos_incidence, ior_n, ior_k)
+    return 1.0
+
+
 @jit(parallel=True)
 def shade_reference(
     material_id, normal, to_viewer, to_light, light_distance, visibility,
-    attenuation, coefficients, diffuse, light_spd, ambient_spd,
+    attenuation, coefficients, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd,
     cmf_weights, spectral_bin, spectral_bin_scale, xyz_out, spectral_out,
 ):
     """Reference method of ``shading.render``; oracle: tests/reference/phong.py.
 
-    Evaluates the classic Phong equation at every wavelength of the grid and
-    contracts it with ``cmf_weights`` (L, 3) into XYZ. Where ``spectral_out`` has
-    columns, also box-averages the radiance into them (bin -1: not kept).
+    Evaluates the Phong equation at every wavelength of the grid and contracts it
+    with ``cmf_weights`` (L, 3) into XYZ. Where ``spectral_out`` has columns, also
+    box-averages the radiance into them (bin -1: not kept).
     """
     n_pixels, n_lights, n_wavelengths = material_id.shape[0], light_spd.shape[0], light_spd.shape[1]
     keep_spectral = spectral_out.shape[1] > 0
     for block in prange((n_pixels + _BLOCK - 1) // _BLOCK):
         diffuse_weight = np.empty(n_lights)
         specular_weight = np.empty(n_lights)
+        cos_incidence = np.empty(n_lights)
         for pixel in range(block * _BLOCK, min((block + 1) * _BLOCK, n_pixels)):
             m = material_id[pixel]
-            if m < 0:
-                xyz_out[pixel, 0] = xyz_out[pixel, 1] = xyz_out[pixel, 2] = 0.0
-                if keep_spectral:
-                    spectral_out[pixel, :] = 0.0
-                continue
-            light_weights(coefficients[m], attenuation, normal, to_viewer, to_light, light_distance, visibility, pixel, diffuse_weight, specular_weight)
-            k_a = coefficients[m, 0]
-            x = y = z = 0.0
             if keep_spectral:
                 spectral_out[pixel, :] = 0.0
+            if m < 0:
+                xyz_out[pixel, 0] = xyz_out[pixel, 1] = xyz_out[pixel, 2] = 0.0
+                continue
+            light_weights(coefficients[m], attenuation, normal, to_viewer, to_light, light_distance, visibility,
+                          pixel, diffuse_weight, specular_weight, cos_incidence)
+            k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
+            plain = mode == SPECULAR_CONSTANT and not diffuse_fresnel
+            x = y = z = 0.0
             for wl in range(n_wavelengths):
                 o_d = diffuse[m, wl]
-                # I_λ = I_aλ k_a O_dλ + Σ_p S f_att I_pλ [k_d O_dλ (N·L) + k_s (R·V)^n]
+                # I_λ = I_aλ k_a O_dλ + Σ_p S f_att I_pλ [k_d O_dλ (N·L) (1 − F if diffuse_fresnel) + W(θ, λ) (R·V)^n]
                 radiance = ambient_spd[wl] * k_a * o_d
-                for p in range(n_lights):
-                    radiance += light_spd[p, wl] * (diffuse_weight[p] * o_d + specular_weight[p])
+                if plain:
+                    for p in range(n_lights):
+                        radiance += light_spd[p, wl] * (diffuse_weight[p] * o_d + specular_weight[p])
+                else:
+                    for p in range(n_lights):
+                        if diffuse_weight[p] == 0.0 and specular_weight[p] == 0.0:
+                            continue
+                        f = fresnel_weight(mode, cos_incidence[p], f0[m, wl], ior_n[m, wl], ior_k[m, wl])
+                        body = 1.0 - f if diffuse_fresnel else 1.0
+                        radiance += light_spd[p, wl] * (diffuse_weight[p] * o_d * body + specular_weight[p] * f)
                 x += radiance * cmf_weights[wl, 0]
                 y += radiance * cmf_weights[wl, 1]
                 z += radiance * cmf_weights[wl, 2]

@@ -1,0 +1,173 @@
+"""Refractive indices and Fresnel reflectance for the specular weight W(θ, λ).
+
+W(θ, λ) = k_s (``constant``), k_s F_schlick(θ, λ) (``schlick``), or k_s F(θ, λ) with F
+the exact unpolarised Fresnel reflectance from air into a real (``dielectric``) or
+complex (``conductor``) index n + ik; θ is the angle of incidence between L and N.
+
+Library indices: ``metal:Au|Ag|Cu`` (Johnson & Christy 1972), ``metal:Al``
+(McPeak et al. 2015), ``glass:BK7``, ``glass:fused-silica`` (Sellmeier). Tabulated
+data is linear between samples and must cover the 360–830 nm reference grid;
+dispersion formulas are sampled on it at 1 nm.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+from collections.abc import Mapping
+
+import numpy as np
+
+from ._kernels import fresnel as _fresnel
+from ._types import FloatArray
+from .grid import REFERENCE_GRID, WavelengthGrid
+from .spectra import SpectrumError, _data_dir, load_spectrum
+
+__all__ = [
+    "FRESNEL_MODES",
+    "RefractiveIndex",
+    "fresnel_reflectance",
+    "normal_incidence_reflectance",
+    "refractive_index",
+    "schlick_reflectance",
+]
+
+FRESNEL_MODES = ("constant", "schlick", "dielectric", "conductor")
+METALS = ("Au", "Ag", "Cu", "Al")
+DEFAULT_SCHLICK_IOR = 1.5  # a typical plastic or glass: F0 = 0.04
+
+
+@dataclass(frozen=True, eq=False)
+class RefractiveIndex:
+    """A spectral complex refractive index n(λ) + i k(λ), linear between samples.
+
+    Parameters
+    ----------
+    wavelengths : (N,) nm, strictly increasing, N ≥ 2.
+    n, k : (N,) real part (> 0) and extinction coefficient (≥ 0).
+    """
+
+    wavelengths: FloatArray
+    n: FloatArray
+    k: FloatArray
+    name: str = ""
+    provenance: Mapping[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        arrays = {name: np.array(getattr(self, name), dtype=np.float64) for name in ("wavelengths", "n", "k")}
+        for name, values in arrays.items():
+            if values.ndim != 1 or values.size != arrays["wavelengths"].size:
+                raise SpectrumError(f"IOR {name} must be a list as long as the wavelengths")
+            if not np.all(np.isfinite(values)):
+                raise SpectrumError(f"IOR {name} must be finite (no NaN or inf)")
+            values.setflags(write=False)
+            object.__setattr__(self, name, values)
+        if arrays["wavelengths"].size < 2:
+            raise SpectrumError("an IOR needs at least two wavelengths")
+        if np.any(np.diff(arrays["wavelengths"]) <= 0):
+            raise SpectrumError("IOR wavelengths must be strictly increasing")
+        if np.any(arrays["n"] <= 0):
+            raise SpectrumError(f"IOR n must be > 0, got {arrays['n'].min():g}")
+        if np.any(arrays["k"] < 0):
+            raise SpectrumError(f"IOR k must be ≥ 0, got {arrays['k'].min():g}")
+        object.__setattr__(self, "provenance", MappingProxyType(dict(self.provenance)))
+
+    @property
+    def is_dielectric(self) -> bool:
+        return not np.any(self.k > 0)
+
+    def on_grid(self, grid: WavelengthGrid = REFERENCE_GRID) -> tuple[FloatArray, FloatArray]:
+        """(n, k) on ``grid``; an error where the data does not cover it (no extrapolation)."""
+        if grid.start_nm < self.wavelengths[0] or grid.stop_nm > self.wavelengths[-1]:
+            raise SpectrumError(
+                f"IOR {self.name or '(inline)'} covers {self.wavelengths[0]:g}–{self.wavelengths[-1]:g} nm, "
+                f"not the grid {grid.start_nm:g}–{grid.stop_nm:g} nm"
+            )
+        return (np.interp(grid.wavelengths, self.wavelengths, self.n),
+                np.interp(grid.wavelengths, self.wavelengths, self.k))
+
+    @classmethod
+    def constant(cls, n: float, k: float = 0.0) -> RefractiveIndex:
+        grid = REFERENCE_GRID
+        return cls([grid.start_nm, grid.stop_nm], [n, n], [k, k], name=f"{n:g}+{k:g}i")
+
+    @classmethod
+    def from_dispersion(cls, n_of_um: Any, name: str, provenance: Mapping[str, str] | None = None) -> RefractiveIndex:
+        """Sample n(λ) (λ in µm) on the reference grid at 1 nm; k = 0."""
+        wavelengths = REFERENCE_GRID.wavelengths
+        n = np.asarray(n_of_um(wavelengths / 1000.0), dtype=np.float64)
+        return cls(wavelengths, n, np.zeros_like(n), name, provenance or {})
+
+
+def sellmeier(b: tuple[float, float, float], c_um2: tuple[float, float, float]) -> Any:
+    """n(λ) = √(1 + Σ B_i λ² / (λ² − C_i)), λ in µm [Malitson1965], eq. (1)."""
+    def n_of_um(um: FloatArray) -> FloatArray:
+        square = um * um
+        return np.sqrt(1.0 + sum(bi * square / (square - ci) for bi, ci in zip(b, c_um2, strict=True)))
+    return n_of_um
+
+
+def cauchy(coefficients: tuple[float, ...]) -> Any:
+    """n(λ) = A + B/λ² + C/λ⁴ + …, λ in µm."""
+    def n_of_um(um: FloatArray) -> FloatArray:
+        return sum(a * um ** (-2 * power) for power, a in enumerate(coefficients))
+    return n_of_um
+
+
+@lru_cache(maxsize=1)
+def _glass_table() -> dict[str, tuple[tuple[float, float, float], tuple[float, float, float], dict[str, str]]]:
+    path = _data_dir() / "glass_sellmeier.csv"
+    lines = path.read_text(encoding="utf-8").splitlines()
+    provenance = {k.strip(): v.strip() for k, v in (line[1:].split(":", 1) for line in lines if line.startswith("#"))}
+    rows = [line.split(",") for line in lines if not line.startswith("#")][1:]
+    return {row[0]: (tuple(map(float, row[1:4])), tuple(map(float, row[4:7])), provenance) for row in rows}  # type: ignore[misc]
+
+
+def refractive_index(name: str) -> RefractiveIndex:
+    """Look up ``metal:<Au|Ag|Cu|Al>`` or ``glass:<BK7|fused-silica>``."""
+    return _library_index(name)
+
+
+@lru_cache(maxsize=16)
+def _library_index(name: str) -> RefractiveIndex:
+    family, _, key = name.partition(":")
+    if family == "metal":
+        if key not in METALS:
+            raise SpectrumError(f"unknown metal '{key}'; known: {', '.join(METALS)}")
+        path: Path = _data_dir() / f"metal_{key}.csv"
+        n, k = load_spectrum(path, "n"), load_spectrum(path, "k")
+        return RefractiveIndex(n.wavelengths, n.values, k.values, name, n.provenance)
+    if family == "glass":
+        glasses = _glass_table()
+        if key not in glasses:
+            raise SpectrumError(f"unknown glass '{key}'; known: {', '.join(glasses)}")
+        b, c, provenance = glasses[key]
+        return RefractiveIndex.from_dispersion(sellmeier(b, c), name, provenance)
+    raise SpectrumError(f"unknown refractive index '{name}'; use metal:<{'|'.join(METALS)}>, glass:<BK7|fused-silica>, a number or inline data")
+
+
+def normal_incidence_reflectance(n: Any, k: Any = 0.0) -> FloatArray:
+    """F(0°) = ((n − 1)² + k²) / ((n + 1)² + k²) [BornWolf1999], §14.2."""
+    n, k = np.asarray(n, dtype=np.float64), np.asarray(k, dtype=np.float64)
+    return ((n - 1.0) ** 2 + k**2) / ((n + 1.0) ** 2 + k**2)
+
+
+def fresnel_reflectance(cos_theta: Any, n: Any, k: Any = 0.0) -> FloatArray:
+    """Exact unpolarised Fresnel reflectance from air into n + ik, broadcasting its arguments."""
+    cos_theta, n, k = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in (cos_theta, n, k)))
+    out = np.empty(cos_theta.shape)
+    _fresnel.fresnel_exact_array(*(np.ascontiguousarray(a).ravel() for a in (cos_theta, n, k)), out.reshape(-1))
+    return out
+
+
+def schlick_reflectance(cos_theta: Any, n: Any, k: Any = 0.0) -> FloatArray:
+    """Schlick's approximation with F0 from n + ik, broadcasting its arguments."""
+    f0 = normal_incidence_reflectance(n, k)
+    cos_theta, f0 = np.broadcast_arrays(np.asarray(cos_theta, dtype=np.float64), f0)
+    out = np.empty(cos_theta.shape)
+    _fresnel.fresnel_schlick_array(np.ascontiguousarray(cos_theta).ravel(), np.ascontiguousarray(f0).ravel(), out.reshape(-1))
+    return out
+
