@@ -32,6 +32,7 @@ __all__ = [
     "fresnel_reflectance",
     "normal_incidence_reflectance",
     "refractive_index",
+    "schlick_error",
     "schlick_reflectance",
 ]
 
@@ -171,3 +172,18 @@ def schlick_reflectance(cos_theta: Any, n: Any, k: Any = 0.0) -> FloatArray:
     _fresnel.fresnel_schlick_array(np.ascontiguousarray(cos_theta).ravel(), np.ascontiguousarray(f0).ravel(), out.reshape(-1))
     return out
 
+
+
+def schlick_error(ior: RefractiveIndex, grid: WavelengthGrid = REFERENCE_GRID, angles: int = 901) -> tuple[float, float, float]:
+    """Largest |F_schlick − F_exact| of ``ior`` over 0–90° (``angles`` steps) and ``grid``.
+
+    Returns
+    -------
+    (error, angle in degrees, wavelength in nm) of the worst case; the sign of the
+    error is kept (positive: Schlick reflects too much).
+    """
+    n, k = ior.on_grid(grid)
+    cosines = np.cos(np.radians(np.linspace(0.0, 90.0, angles)))[:, None]
+    error = schlick_reflectance(cosines, n, k) - fresnel_reflectance(cosines, n, k)
+    angle, wavelength = np.unravel_index(int(np.argmax(np.abs(error))), error.shape)
+    return float(error[angle, wavelength]), float(np.degrees(np.arccos(cosines[angle, 0]))), float(grid.wavelengths[wavelength])

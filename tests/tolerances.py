@@ -30,3 +30,15 @@ PEAK_PIXELS = 1.5
 
 # EXR channels are float32: relative rounding 2^-24 ≈ 6e-8.
 FLOAT32_REL = 1.2e-7
+
+# Fresnel reflectance from two algebraic forms (complex vs real arithmetic) of the
+# same closed form: float64 rounding of a few dozen operations, ≈ 1e-15.
+FRESNEL_ABS = 1e-12
+
+# BK7's dispersion tilts F(θ, λ) by about 2% across the visible (n 1.53 → 1.51), so a
+# dielectric highlight's chromaticity departs from the light's by a few 1e-4 in xy.
+DISPERSION_XY = 2e-3
+
+# Midpoint rule on a 600 × 1200 hemisphere grid: the lobe cos^n with n ≤ 100 spans
+# ≥ 10 θ cells; measured error < 1e-4, allowed 1e-3.
+ALBEDO_QUADRATURE_REL = 1e-3
