@@ -46,8 +46,8 @@ def _render(args: argparse.Namespace) -> int:
     height, width = result.xyz.shape[:2]
     split = ", ".join(f"{stage} {seconds:.2f} s" for stage, seconds in result.seconds.items())
     print(
-        f"{path.stem}: method {result.method} ({result.reason}), {width}×{height}, "
-        f"{result.grid.size} wavelengths, {elapsed:.2f} s ({split}) → {', '.join(written)}"
+        f"{path.stem}: {result.method} ({result.reason}), {width}×{height}, "
+        f"{result.n_wavelengths} wavelengths, {elapsed:.2f} s ({split}) → {', '.join(written)}"
     )
     return 0
 

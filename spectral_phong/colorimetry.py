@@ -19,6 +19,7 @@ from .grid import WavelengthGrid
 
 __all__ = [
     "OBSERVERS",
+    "delta_e_2000",
     "cmfs_at",
     "integration_weights",
     "spectral_to_xyz",
@@ -132,3 +133,12 @@ def xyz_to_srgb(xyz: Any, encode: bool = True, adapt_from_xy: Any = None) -> Flo
         ),
         dtype=np.float64,
     )
+
+
+def delta_e_2000(xyz_a: Any, xyz_b: Any, white_xyz: Any) -> FloatArray:
+    """CIEDE2000 difference of two XYZ arrays (…, 3) in CIELAB relative to ``white_xyz`` (Y = 1)."""
+    white = np.asarray(white_xyz, dtype=np.float64)
+    white_xy = white[:2] / white.sum()
+    lab_a = colour.XYZ_to_Lab(np.asarray(xyz_a, dtype=np.float64), white_xy)
+    lab_b = colour.XYZ_to_Lab(np.asarray(xyz_b, dtype=np.float64), white_xy)
+    return np.asarray(colour.delta_E(lab_a, lab_b, method="CIE 2000"), dtype=np.float64)

@@ -40,7 +40,7 @@ __all__ = [
     "load_scene",
 ]
 
-METHODS = ("auto", "reference")
+METHODS = ("auto", "reference", "grid", "quadrature", "hero", "rgb", "factorized")
 _MAX_PIXELS_PER_SIDE = 16384
 _BUILTIN_DIR = Path(__file__).resolve().parent / "scenes"
 _MISSING = object()
@@ -68,6 +68,9 @@ class RenderSettings:
     adapt: bool = False
     spectral_step_nm: float = 10.0
     spectral_range_nm: tuple[float, float] = (380.0, 780.0)
+    step_nm: float = 5.0
+    samples: int = 8
+    seed: int = 0
 
 
 @dataclass(frozen=True)
@@ -255,7 +258,8 @@ class _Parser:
     def render(self, value: Any) -> RenderSettings:
         key = "render"
         table = self.table(value, key, ("width", "height", "method", "tolerance", "white", "observer",
-                                        "samples_per_pixel", "adapt", "spectral_step", "spectral_range"))
+                                        "samples_per_pixel", "adapt", "spectral_step", "spectral_range",
+                                        "step", "samples", "seed"))
         samples = self.integer(table, "samples_per_pixel", key, 1, 1, 256)
         if math.isqrt(samples) ** 2 != samples:
             raise self.fail(f"{key}.samples_per_pixel", f"expected a perfect square (1, 4, 9, 16, …: a k×k grid per pixel), got {samples}")
@@ -275,6 +279,9 @@ class _Parser:
             adapt=self.boolean(table, "adapt", key, False),
             spectral_step_nm=self.number(table, "spectral_step", key, 10.0, low=0.0, high=470.0),
             spectral_range_nm=(float(spectral_range[0]), float(spectral_range[1])),
+            step_nm=self.number(table, "step", key, 5.0, low=1.0, high=100.0),
+            samples=self.integer(table, "samples", key, 8, 1, 471),
+            seed=self.integer(table, "seed", key, 0, 0, 2**63 - 1),
         )
 
     def camera(self, value: Any) -> Camera:

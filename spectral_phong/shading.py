@@ -1,27 +1,35 @@
-"""render(scene): the geometry pass, then the illumination pass, then colorimetry.
+"""render(scene): the geometry pass, then the illumination pass of the chosen method, then colour.
 
 The image is rendered in bands of rows so that memory stays bounded and
-progress can be shown; every band is independent.
+progress can be shown; every band is independent. ``auto`` picks the cheapest
+method whose error for this scene is below ``render.tolerance`` (ΔE2000): exact
+methods by derivation, the others by measurement on the scene's own spectra.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from tqdm import tqdm
 
 from ._kernels import phong as _phong
 from ._types import FloatArray
-from .colorimetry import integration_weights, xyz_to_srgb
+from .colorimetry import delta_e_2000, xyz_to_srgb
+from .fresnel import fresnel_reflectance, schlick_reflectance
 from .geometry import trace
-from .grid import REFERENCE_GRID, WavelengthGrid
-from .scene import Scene, SceneError
+from .grid import REFERENCE_GRID
+from .methods import FRESNEL_TABLE_SIZE, FactorizedTerms, SpectralSampling, factorized_terms, grid_for_step, sampling_for
+from .scene import METHODS, Scene, SceneError
 
-__all__ = ["RenderResult", "render"]
+__all__ = ["RenderResult", "choose_method", "render"]
 
 _BAND_PIXELS = 1 << 16  # pixels per band: a few MB of geometry buffers
+_PROBE_SIZE = 24  # pixels per side of the scene probe that auto measures errors on
+_PROBE_COSINES = (1.0, 0.5, 0.05)  # angles of incidence at which auto checks Fresnel terms
+_EXACT_FRESNEL_COST = 12.0  # one complex Fresnel evaluation ≈ this many multiply-adds (measured)
+SPECTRAL_METHODS = ("reference", "grid", "factorized")  # the methods that produce a spectral image
 
 
 @dataclass(frozen=True)
@@ -33,8 +41,8 @@ class RenderResult:
     spectral : (H, W, B) float32 radiance box-averaged into bands centred on
         ``wavelengths`` (nm), same scale as the XYZ integrand; None when not kept.
     method, reason : the method used and why it was chosen.
-    grid : the wavelength grid the illumination was evaluated on.
-    seconds : wall time of each stage ("geometry", "illumination", "colour").
+    n_wavelengths : spectral samples per pixel the method evaluated.
+    seconds : wall time of each stage ("setup", "geometry", "illumination", "colour").
     """
 
     xyz: FloatArray
@@ -43,32 +51,16 @@ class RenderResult:
     wavelengths: FloatArray
     method: str
     reason: str
-    grid: WavelengthGrid
+    n_wavelengths: int
     seconds: dict[str, float] = field(default_factory=dict)
 
 
-def _choose_method(scene: Scene, method: str | None) -> tuple[str, str]:
-    requested = method or scene.render.method
-    if requested == "auto":
-        return "reference", "auto: reference is the only method available, exact on the 1 nm grid"
-    if requested != "reference":
-        raise SceneError(scene.source, "render.method", f"expected 'auto' or 'reference', got {requested!r}")
-    return "reference", "requested"
-
-
-def _spectral_bins(scene: Scene, grid: WavelengthGrid, keep: bool) -> tuple[FloatArray, np.ndarray, FloatArray]:
-    """Output band centres and, per grid sample, its band (-1: none) and 1/count weights."""
-    step = scene.render.spectral_step_nm
-    if not keep or step == 0.0:
-        return np.empty(0), np.full(grid.size, -1, dtype=np.int64), np.empty(0)
-    start, stop = scene.render.spectral_range_nm
-    centres = start + step * np.arange(int(np.floor((stop - start) / step + 1e-9)) + 1)
-    band = np.floor((grid.wavelengths - start) / step + 0.5).astype(np.int64)
-    band[(band < 0) | (band >= centres.size)] = -1
-    counts = np.bincount(band[band >= 0], minlength=centres.size).astype(np.float64)
-    if np.any(counts == 0):
-        raise SceneError(scene.source, "render.spectral_step", f"{step} nm is finer than the {grid.step_nm} nm grid")
-    return centres, band, 1.0 / counts
+def _method_label(scene: Scene, method: str) -> str:
+    if method == "grid":
+        return f"grid (step {scene.render.step_nm:g} nm)"
+    if method in ("quadrature", "hero"):
+        return f"{method} ({scene.render.samples} samples)"
+    return method
 
 
 def render(scene: Scene, method: str | None = None, spectral: bool = True, progress: bool = False) -> RenderResult:
@@ -77,56 +69,80 @@ def render(scene: Scene, method: str | None = None, spectral: bool = True, progr
     Parameters
     ----------
     scene : a validated Scene.
-    method : an evaluation method, or None for the scene's (default "auto").
-    spectral : keep the spectral image (``render.spectral_step`` 0 also drops it).
+    method : an evaluation method (``METHODS``), or None for the scene's (default "auto").
+    spectral : keep the spectral image where the method has one (``render.spectral_step`` 0 drops it).
     progress : show a progress bar on stderr for renders longer than a second.
 
     Returns
     -------
     RenderResult.
     """
-    method, reason = _choose_method(scene, method)
-    grid = REFERENCE_GRID
+    requested = method or scene.render.method
+    if requested not in METHODS:
+        raise SceneError(scene.source, "render.method", f"expected one of {', '.join(METHODS)}, got {requested!r}")
+    if requested == "auto":
+        scene, requested, reason = choose_method(scene, spectral)
+    else:
+        reason = "requested"
+    return _render(scene, requested, reason, spectral, progress)
+
+
+def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bool) -> RenderResult:
     settings = scene.render
+    tick = time.perf_counter()
+    terms: FactorizedTerms | None = None
+    sampling: SpectralSampling | None = None
+    if method == "factorized":
+        terms = factorized_terms(scene, spectral)
+        centres, n_wavelengths = terms.band_centres, REFERENCE_GRID.size
+    else:
+        sampling = sampling_for(scene, method, spectral)
+        centres, n_wavelengths = sampling.band_centres, sampling.wavelengths.size
+        if method == "hero":
+            n_wavelengths = settings.samples
+    coefficients = np.array([m.coefficients() for m in scene.materials]).reshape(-1, _phong.COEFFICIENTS)
+    attenuation = np.array([light.attenuation.as_row() for light in scene.lights]).reshape(-1, 4)
+    seconds = {"setup": time.perf_counter() - tick, "geometry": 0.0, "illumination": 0.0, "colour": 0.0}
+
     supersample = int(round(np.sqrt(settings.samples_per_pixel)))
     width, height = settings.width * supersample, settings.height * supersample
-
-    diffuse = np.array([m.diffuse.on_grid(grid) for m in scene.materials]).reshape(-1, grid.size)
-    coefficients = np.array([m.coefficients() for m in scene.materials]).reshape(-1, _phong.COEFFICIENTS)
-    ior_tables = [m.ior_on_grid(grid) for m in scene.materials]
-    f0, ior_n, ior_k = (np.array([t[i] for t in ior_tables]).reshape(-1, grid.size) for i in range(3))
-    light_spd = np.array([light.spectrum.on_grid(grid) * light.intensity for light in scene.lights]).reshape(-1, grid.size)
-    attenuation = np.array([light.attenuation.as_row() for light in scene.lights]).reshape(-1, 4)
-    ambient_spd = scene.ambient.spectrum.on_grid(grid) * scene.ambient.intensity
-    weights = integration_weights(grid, settings.observer, scene.white().on_grid(grid))
-    centres, band, band_scale = _spectral_bins(scene, grid, spectral)
-
     xyz = np.empty((height, width, 3))
     spectral_image = np.empty((height, width, centres.size), dtype=np.float32)
-    seconds = {"geometry": 0.0, "illumination": 0.0, "colour": 0.0}
+    outputs = np.empty((0, 3 + centres.size))
     band_rows = max(supersample, (_BAND_PIXELS // width) // supersample * supersample)
-    starts = range(0, height, band_rows)
-    for row_start in tqdm(starts, desc="render", unit="band", disable=not progress, delay=1.0, leave=False):
+    for row_start in tqdm(range(0, height, band_rows), desc="render", unit="band", disable=not progress, delay=1.0, leave=False):
         row_stop = min(row_start + band_rows, height)
-        n_band_pixels = (row_stop - row_start) * width
+        n_band = (row_stop - row_start) * width
         tick = time.perf_counter()
-        buffer = trace(scene.camera, scene.objects, scene.lights, width, height, (row_start, row_stop))
+        g = trace(scene.camera, scene.objects, scene.lights, width, height, (row_start, row_stop))
         seconds["geometry"] += time.perf_counter() - tick
         tick = time.perf_counter()
-        _phong.shade_reference(
-            buffer.material_id, buffer.normal, buffer.to_viewer, buffer.to_light,
-            buffer.light_distance, buffer.visibility, attenuation, coefficients, diffuse,
-            f0, ior_n, ior_k, light_spd, ambient_spd, weights, band, band_scale,
-            xyz[row_start:row_stop].reshape(n_band_pixels, 3),
-            spectral_image[row_start:row_stop].reshape(n_band_pixels, centres.size),
-        )
+        band_xyz = xyz[row_start:row_stop].reshape(n_band, 3)
+        band_spectral = spectral_image[row_start:row_stop].reshape(n_band, centres.size)
+        geometry = (g.material_id, g.normal, g.to_viewer, g.to_light, g.light_distance, g.visibility, attenuation, coefficients)
+        if terms is not None:
+            if outputs.shape[0] != n_band:
+                outputs = np.empty((n_band, 3 + centres.size))
+            _phong.shade_factorized(*geometry, terms.ambient, terms.diffuse, terms.diffuse_schlick, terms.specular,
+                                    terms.specular_schlick, terms.diffuse_fresnel_table, terms.specular_fresnel_table, outputs)
+            band_xyz[:] = outputs[:, :3]
+            band_spectral[:] = outputs[:, 3:]
+        elif method == "hero":
+            assert sampling is not None
+            _phong.shade_hero(*geometry, sampling.diffuse, sampling.f0, sampling.ior_n, sampling.ior_k, sampling.light_spd,
+                              sampling.ambient_spd, sampling.weights, settings.samples, settings.seed, row_start * width, band_xyz)
+        else:
+            assert sampling is not None
+            _phong.shade_spectral(*geometry, sampling.diffuse, sampling.f0, sampling.ior_n, sampling.ior_k,
+                                  sampling.light_spd, sampling.ambient_spd, sampling.weights, sampling.bands,
+                                  sampling.band_scale, band_xyz, band_spectral)
         seconds["illumination"] += time.perf_counter() - tick
 
     tick = time.perf_counter()
     if supersample > 1:
         xyz = _box_downsample(xyz, supersample)
         spectral_image = _box_downsample(spectral_image, supersample).astype(np.float32)
-    adapt_from = _white_xy(weights, scene, grid) if settings.adapt else None
+    adapt_from = _white_xy(scene) if settings.adapt else None
     srgb = np.clip(xyz_to_srgb(xyz, encode=True, adapt_from_xy=adapt_from), 0.0, 1.0)
     seconds["colour"] += time.perf_counter() - tick
     return RenderResult(
@@ -136,13 +152,18 @@ def render(scene: Scene, method: str | None = None, spectral: bool = True, progr
         wavelengths=centres,
         method=method,
         reason=reason,
-        grid=grid,
+        n_wavelengths=n_wavelengths,
         seconds=seconds,
     )
 
 
-def _white_xy(weights: FloatArray, scene: Scene, grid: WavelengthGrid) -> FloatArray:
-    white = scene.white().on_grid(grid) @ weights
+def _white_xyz(scene: Scene) -> FloatArray:
+    sampling = sampling_for(scene, "reference", keep_spectral=False)
+    return scene.white().on_grid(REFERENCE_GRID) @ sampling.weights
+
+
+def _white_xy(scene: Scene) -> FloatArray:
+    white = _white_xyz(scene)
     return white[:2] / white.sum()
 
 
@@ -150,3 +171,116 @@ def _box_downsample(image: np.ndarray, factor: int) -> np.ndarray:
     """Mean of each factor×factor block: the pixel's k×k stratified samples."""
     h, w, c = image.shape
     return image.reshape(h // factor, factor, w // factor, factor, c).mean(axis=(1, 3))
+
+
+# ------------------------------------------------------------------ auto ---
+
+
+def _candidates(scene: Scene) -> list[tuple[str, Scene]]:
+    """Every method at the settings auto considers, each as the scene it would render."""
+    def with_render(**changes: float) -> Scene:
+        return replace(scene, render=replace(scene.render, **changes))
+
+    options = [("factorized", scene), ("rgb", scene)]
+    options += [("quadrature", with_render(samples=s)) for s in (3, 4, 6, 8, 12, 16)]
+    options += [("grid", with_render(step_nm=s)) for s in (40.0, 20.0, 10.0, 5.0, 2.0)]
+    options += [("hero", with_render(samples=s)) for s in (8, 32)]
+    return options + [("reference", scene)]
+
+
+def _estimated_cost(scene: Scene, method: str) -> float:
+    """Operations of the illumination pass: pixels × samples × (4 + 2 per light), or for
+    factorized pixels × outputs × (1 + 2 per light) plus its set-up."""
+    settings = scene.render
+    pixels = settings.width * settings.height * settings.samples_per_pixel
+    lights = len(scene.lights)
+    exact = any(m.specular in ("dielectric", "conductor") for m in scene.materials)
+    fresnel = _EXACT_FRESNEL_COST if exact else 1.0
+    span = settings.spectral_range_nm[1] - settings.spectral_range_nm[0]
+    bands = int(span / settings.spectral_step_nm + 1) if settings.spectral_step_nm else 0
+    if method == "factorized":
+        outputs = 3 + bands
+        table = FRESNEL_TABLE_SIZE * (_EXACT_FRESNEL_COST + outputs) if exact else 0
+        setup = max(1, len(scene.materials)) * max(1, lights) * REFERENCE_GRID.size * (5 * outputs + table)
+        return pixels * outputs * (1 + 2 * lights) + setup
+    samples = {"reference": REFERENCE_GRID.size, "grid": grid_for_step(settings.step_nm).size,
+               "quadrature": settings.samples, "hero": settings.samples, "rgb": 3}[method]
+    return pixels * samples * (4 + 2 * lights * fresnel)
+
+
+def _exact_by_derivation(scene: Scene, method: str) -> bool:
+    if method == "reference":
+        return True
+    return method == "factorized" and not any(m.specular in ("dielectric", "conductor") for m in scene.materials)
+
+
+def _term_xyz(scene: Scene, sampling: SpectralSampling) -> FloatArray:
+    """XYZ of each pure term at full weight: ambient, and per light the diffuse and the specular lobe at a few θ."""
+    terms = []
+    for m, material in enumerate(scene.materials):
+        terms.append(material.k_a * (sampling.ambient_spd * sampling.diffuse[m]) @ sampling.weights)
+        for p in range(sampling.light_spd.shape[0]):
+            light = sampling.light_spd[p]
+            terms.append(material.k_d * (light * sampling.diffuse[m]) @ sampling.weights)
+            for cosine in _PROBE_COSINES:
+                if material.specular == "constant":
+                    fresnel = np.ones_like(light)
+                elif material.specular == "schlick":
+                    fresnel = schlick_reflectance(cosine, sampling.ior_n[m], sampling.ior_k[m])
+                else:
+                    fresnel = fresnel_reflectance(cosine, sampling.ior_n[m], sampling.ior_k[m])
+                terms.append(material.k_s * (light * fresnel) @ sampling.weights)
+    return np.array(terms).reshape(-1, 3)
+
+
+def _measured_error(scene: Scene, method: str, reference: tuple[FloatArray, FloatArray], white: FloatArray) -> float:
+    """Largest ΔE2000 against reference over a small render of the scene and every pure term.
+
+    The pure terms are checked for the sampled methods; factorized's only error is its
+    Fresnel table's (checked by the render), hero's is noise (the render's worst pixel).
+    """
+    probe = replace(scene, render=replace(scene.render, width=_PROBE_SIZE, height=_PROBE_SIZE, samples_per_pixel=1))
+    image = _render(probe, method, "probe", False, False).xyz
+    errors = [float(np.max(delta_e_2000(image, reference[0], white)))]
+    if method not in ("hero", "factorized"):
+        errors.append(float(np.max(delta_e_2000(_term_xyz(scene, sampling_for(scene, method, False)), reference[1], white))))
+    return max(errors)
+
+
+def choose_method(scene: Scene, spectral: bool = True) -> tuple[Scene, str, str]:
+    """The cheapest method whose error bound for ``scene`` is under ``render.tolerance``.
+
+    Returns the scene with the chosen method's settings, the method, and why. Exact
+    methods have bound 0 by construction; every other bound is measured: the largest
+    ΔE2000 against reference over a 24×24 render of the scene and over each pure
+    term (ambient, each light's diffuse, its lobe at three angles) at full weight.
+    """
+    tolerance = scene.render.tolerance
+    needs_spectral = spectral and scene.render.spectral_step_nm > 0
+    options = [(method, s) for method, s in _candidates(scene) if not needs_spectral or method in SPECTRAL_METHODS]
+    options.sort(key=lambda option: _estimated_cost(option[1], option[0]))
+    reference_cost = _estimated_cost(scene, "reference")
+    rejected: list[str] = []
+    measured_reference: tuple[FloatArray, FloatArray] | None = None
+    for method, candidate in options:
+        label = _method_label(candidate, method)
+        cost = _estimated_cost(candidate, method) / reference_cost
+        if _exact_by_derivation(candidate, method):
+            why = "exact: XYZ of each spectral product precomputed" if method == "factorized" else "exact on the 1 nm grid"
+            return candidate, method, _auto_reason(label, why, cost, rejected)
+        if measured_reference is None:
+            probe = replace(scene, render=replace(scene.render, width=_PROBE_SIZE, height=_PROBE_SIZE, samples_per_pixel=1))
+            measured_reference = (_render(probe, "reference", "probe", False, False).xyz,
+                                  _term_xyz(scene, sampling_for(scene, "reference", False)))
+        error = _measured_error(candidate, method, measured_reference, _white_xyz(scene))
+        if error <= tolerance:
+            return candidate, method, _auto_reason(label, f"measured ΔE2000 ≤ {error:.3g} on this scene", cost, rejected)
+        rejected.append(f"{label} ΔE2000 {error:.3g}")
+    raise AssertionError("reference is always a candidate")  # pragma: no cover
+
+
+def _auto_reason(label: str, why: str, cost: float, rejected: list[str]) -> str:
+    reason = f"auto: {label}, {why}; est. cost {cost:.3g}× reference"
+    if rejected:
+        reason += f"; cheaper but over tolerance: {', '.join(rejected)}"
+    return reason

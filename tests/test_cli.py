@@ -46,7 +46,7 @@ def test_cli_renders_a_scene_file_into_three_images(tmp_path):
     names = sorted(p.name for p in (tmp_path / "images").iterdir())
     assert names == ["ball.exr", "ball.png", "ball_spectral.exr"]
     summary = completed.stdout.strip().splitlines()[-1]
-    assert "method reference" in summary and "32×24" in summary and "471 wavelengths" in summary
+    assert summary.startswith("ball: factorized (auto: factorized, exact") and "32×24" in summary
     with OpenEXR.File(str(tmp_path / "images" / "ball_spectral.exr"), separate_channels=True) as exr:
         assert len([c for c in exr.channels() if c.startswith("S0.")]) == 41
 

@@ -45,7 +45,7 @@ def _shade(material, light_spd, ambient_spd, diffuse, geometry, attenuation_rows
     row = np.array([*material, SPECULAR_MODES[specular], LOBE_MODELS[model], float(diffuse_fresnel)])
     n, k = ior if ior is not None else (np.zeros(GRID.size), np.zeros(GRID.size))
     f0 = normal_incidence_reflectance(n, k)
-    phong.shade_reference(
+    phong.shade_spectral(
         np.zeros(n_pixels, np.int32), normal, to_viewer, to_light, distance, visibility,
         attenuation_rows, row[None, :], diffuse[None, :], f0[None, :], n[None, :], k[None, :], light_spd, ambient_spd,
         weights, bins, scale, xyz, spectral,

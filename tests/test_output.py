@@ -21,7 +21,7 @@ SCENE = {
 
 @pytest.fixture(scope="module")
 def result():
-    return sp.render(sp.Scene.from_dict(SCENE))
+    return sp.render(sp.Scene.from_dict(SCENE), "reference")
 
 
 def test_spectral_channel_name_follows_fichet_layout():

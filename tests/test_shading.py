@@ -10,7 +10,13 @@ from .reference.phong import attenuation as attenuation_formula
 from .tolerances import INTEGRATION_REL, INVARIANCE_REL, PEAK_PIXELS, ZERO_ABS
 
 GRID = sp.REFERENCE_GRID
+EXACT_METHODS = ["reference", "factorized"]
 CMFS = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
+
+
+def render(scene, method="reference"):
+    """The physics below holds for both exact methods; the default is the per-λ ground truth."""
+    return sp.render(scene, method)
 
 
 def colour_xyz(reflectance: str, light: str) -> np.ndarray:
@@ -41,12 +47,13 @@ CAMERAS = {
 }
 
 
+@pytest.mark.parametrize("method", EXACT_METHODS)
 @pytest.mark.parametrize("theta_deg", [0.0, 30.0, 60.0, 85.0])
 @pytest.mark.parametrize("camera", CAMERAS, ids=list(CAMERAS))
-def test_lambertian_plane_is_kd_cos_theta_whatever_the_view(theta_deg, camera):
+def test_lambertian_plane_is_kd_cos_theta_whatever_the_view(theta_deg, camera, method):
     theta = np.radians(theta_deg)
     light = {"type": "directional", "direction": [np.sin(theta), 0.0, np.cos(theta)], "spectrum": "illuminant:A"}
-    result = sp.render(plane_scene(light, CAMERAS[camera]))
+    result = render(plane_scene(light, CAMERAS[camera]), method)
     expected = 0.8 * np.cos(theta) * colour_xyz("colorchecker:orange", "illuminant:A")
     pixels = result.xyz.reshape(-1, 3)
     np.testing.assert_allclose(pixels, np.broadcast_to(expected, pixels.shape), rtol=max(INTEGRATION_REL, INVARIANCE_REL))
@@ -54,11 +61,12 @@ def test_lambertian_plane_is_kd_cos_theta_whatever_the_view(theta_deg, camera):
 
 def test_white_lambertian_facing_the_key_light_has_unit_luminance():
     light = {"type": "directional", "direction": [0, 0, 1], "spectrum": "illuminant:FL11", "intensity": 3.7}
-    result = sp.render(plane_scene(light, FACING, material={"diffuse": "constant:1", "k_d": 1.0}))
+    result = render(plane_scene(light, FACING, material={"diffuse": "constant:1", "k_d": 1.0}))
     np.testing.assert_allclose(result.xyz[..., 1], 1.0, rtol=INTEGRATION_REL)
 
 
-def test_ambient_only_render_is_ka_ia_od_where_the_object_covers():
+@pytest.mark.parametrize("method", EXACT_METHODS)
+def test_ambient_only_render_is_ka_ia_od_where_the_object_covers(method):
     data = {
         "render": {"width": 40, "height": 40, "white": "illuminant:D65"},
         "ambient": {"spectrum": "illuminant:D65", "intensity": 0.3},
@@ -66,7 +74,7 @@ def test_ambient_only_render_is_ka_ia_od_where_the_object_covers():
         "objects": [{"type": "sphere", "center": [0, 0, 0], "radius": 1.0, "material": "m"}],
         "camera": {"type": "perspective", "position": [0, 0, 5], "fov": 40},
     }
-    result = sp.render(sp.Scene.from_dict(data))
+    result = render(sp.Scene.from_dict(data), method)
     covered = np.any(result.xyz > 0, axis=-1)
     assert 0.2 < covered.mean() < 0.8
     expected = 0.8 * 0.3 * colour_xyz("colorchecker:blue", "illuminant:D65")
@@ -84,7 +92,8 @@ ATTENUATIONS = [
 
 
 @pytest.mark.parametrize("attenuation, formula", ATTENUATIONS, ids=[f[0] for _, f in ATTENUATIONS])
-def test_point_light_attenuation_follows_its_formula(attenuation, formula):
+@pytest.mark.parametrize("method", EXACT_METHODS)
+def test_point_light_attenuation_follows_its_formula(attenuation, formula, method):
     # Centre pixel of a 5×5 image lies under the light: N·L = 1, U = height.
     for height in (0.5, 1.0, 2.0, 4.0):
         light = {"type": "point", "position": [0, 0, height], "spectrum": "illuminant:D65", "attenuation": attenuation}
@@ -93,14 +102,14 @@ def test_point_light_attenuation_follows_its_formula(attenuation, formula):
             "lights": [light], "materials": [{"name": "m", "diffuse": "constant:1", "k_d": 1.0, "k_s": 0.0}],
             "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "m"}],
         })
-        y_centre = sp.render(scene).xyz[2, 2, 1]
+        y_centre = render(scene, method).xyz[2, 2, 1]
         assert y_centre == pytest.approx(float(attenuation_formula(*formula, height)), rel=INTEGRATION_REL)
 
 
 def test_inverse_square_quarters_at_double_distance():
     def y_at(height):
         light = {"type": "point", "position": [0, 0, height], "attenuation": "inverse_square"}
-        return sp.render(plane_scene(light, FACING, size=(5, 5))).xyz[2, 2, 1]
+        return render(plane_scene(light, FACING, size=(5, 5))).xyz[2, 2, 1]
 
     assert y_at(3.0) / y_at(1.5) == pytest.approx(0.25, rel=INTEGRATION_REL)
 
@@ -126,20 +135,21 @@ def test_specular_peak_sits_where_r_equals_v():
     width, height = 120, 90
     light = {"type": "directional", "direction": to_light.tolist()}
     scene = plane_scene(light, camera, size=(width, height), material={"k_d": 0.0, "k_s": 1.0, "n": 400})
-    luminance = sp.render(scene).xyz[..., 1]
+    luminance = render(scene).xyz[..., 1]
     peak = np.unravel_index(np.argmax(luminance), luminance.shape)
     expected = _pixel_of(point, scene.camera, width, height)
     assert np.hypot(peak[0] - expected[0], peak[1] - expected[1]) <= PEAK_PIXELS
     assert luminance[peak] == pytest.approx(1.0, abs=0.05)  # k_s (R·V)^n ≈ 1 at the pixel nearest R = V
 
 
-def test_point_in_shadow_of_every_light_shows_only_ambient():
+@pytest.mark.parametrize("method", EXACT_METHODS)
+def test_point_in_shadow_of_every_light_shows_only_ambient(method):
     lights = [{"type": "directional", "direction": [0, 0, 1]},
               {"type": "directional", "direction": [0.1, 0, 1], "spectrum": "illuminant:A"}]
     sphere = [{"type": "sphere", "center": [0, 0, 1], "radius": 0.5, "material": "ball"}]
     camera = {"type": "orthographic", "position": [6, 0, 4], "look_at": [0, 0, 0], "up": [0, 0, 1], "height": 3.0}
     scene = plane_scene(lights, camera, size=(80, 80), ambient=0.2, extra=sphere, extra_materials=[{"name": "ball"}])
-    result = sp.render(scene)
+    result = render(scene, method)
     geometry = sp.geometry.trace(scene.camera, scene.objects, scene.lights, 80, 80)
     on_plane = (geometry.material_id == 0).reshape(80, 80)
     # Ground point of each plane pixel from its ray: all rays are parallel (orthographic).
@@ -166,7 +176,7 @@ def test_row_zero_is_the_top_of_the_image():
         "materials": [{"name": "m"}],
         "objects": [{"type": "sphere", "center": [0, 1.2, 0], "radius": 0.6, "material": "m"}],
     }
-    covered = np.any(sp.render(sp.Scene.from_dict(data)).xyz > 0, axis=-1)
+    covered = np.any(render(sp.Scene.from_dict(data)).xyz > 0, axis=-1)
     assert covered[:10].sum() > 0 and covered[10:].sum() == 0
 
 
@@ -178,8 +188,8 @@ def test_supersampling_averages_the_fine_image():
         "materials": [{"name": "m", "diffuse": "colorchecker:green"}],
         "objects": [{"type": "sphere", "center": [0, 0, 0], "radius": 1.3, "material": "m"}],
     }
-    fine = sp.render(sp.Scene.from_dict(base | {"render": {"width": 36, "height": 30}})).xyz
-    supersampled = sp.render(sp.Scene.from_dict(base | {"render": {"width": 12, "height": 10, "samples_per_pixel": 9}}))
+    fine = render(sp.Scene.from_dict(base | {"render": {"width": 36, "height": 30}})).xyz
+    supersampled = render(sp.Scene.from_dict(base | {"render": {"width": 12, "height": 10, "samples_per_pixel": 9}}))
     np.testing.assert_allclose(supersampled.xyz, fine.reshape(10, 3, 12, 3, 3).mean(axis=(1, 3)), rtol=1e-12, atol=ZERO_ABS)
 
 
@@ -190,7 +200,7 @@ def test_spectral_image_is_the_box_average_of_the_radiance():
         "lights": [light], "materials": [{"name": "m", "diffuse": "colorchecker:orange", "k_d": 0.8, "k_s": 0.0}],
         "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "m"}],
     })
-    result = sp.render(scene)
+    result = render(scene)
     radiance = 0.8 * sp.spectrum("colorchecker:orange").on_grid(GRID) * sp.spectrum("illuminant:D65").on_grid(GRID)
     assert result.wavelengths.tolist() == list(range(400, 701, 20))
     for index, centre in enumerate(result.wavelengths):
@@ -200,12 +210,9 @@ def test_spectral_image_is_the_box_average_of_the_radiance():
 
 def test_monochromatic_light_renders_its_line_colour():
     light = {"type": "directional", "direction": [0, 0, 1], "spectrum": "monochromatic:532.4"}
-    result = sp.render(plane_scene(light, FACING, size=(3, 3), material={"diffuse": "constant:1", "k_d": 1.0}))
+    result = render(plane_scene(light, FACING, size=(3, 3), material={"diffuse": "constant:1", "k_d": 1.0}))
     xyz = result.xyz[1, 1]
     cmf = np.array([np.interp(532.4, GRID.wavelengths, CMFS.values[:, c]) for c in range(3)])
     np.testing.assert_allclose(xyz / xyz[1], cmf / cmf[1], rtol=1e-12)
 
 
-def test_auto_method_says_what_it_chose():
-    result = sp.render(plane_scene({"type": "directional", "direction": [0, 0, 1]}, FACING, size=(2, 2)))
-    assert result.method == "reference" and "auto" in result.reason

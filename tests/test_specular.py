@@ -50,7 +50,7 @@ def test_mirror_plane_isolates_ks_times_fresnel(theta_deg, ior_name, fresnel):
     scene = mirror_scene(theta_deg, {"fresnel": fresnel, "ior": ior_name})
     n, k = refractive_index(ior_name).on_grid(GRID)
     expected = 0.7 * colour_xyz(fresnel_exact(np.cos(np.radians(theta_deg)), n, k), "illuminant:D65")
-    pixels = sp.render(scene).xyz.reshape(-1, 3)
+    pixels = sp.render(scene, "reference").xyz.reshape(-1, 3)
     np.testing.assert_allclose(pixels, np.broadcast_to(expected, pixels.shape), rtol=1e-9)
 
 
@@ -59,13 +59,13 @@ def test_mirror_plane_with_schlick_weight(theta_deg):
     scene = mirror_scene(theta_deg, {"fresnel": "schlick", "ior": "metal:Cu"})
     n, k = refractive_index("metal:Cu").on_grid(GRID)
     expected = 0.7 * colour_xyz(fresnel_schlick(np.cos(np.radians(theta_deg)), n, k), "illuminant:D65")
-    np.testing.assert_allclose(sp.render(scene).xyz[0, 0], expected, rtol=1e-9)
+    np.testing.assert_allclose(sp.render(scene, "reference").xyz[0, 0], expected, rtol=1e-9)
 
 
 def specular_chromaticity(specular, diffuse, light):
     """xy of (render with the lobe) − (the same render with k_s = 0) at the mirror direction."""
-    lit = sp.render(mirror_scene(35.0, specular, diffuse=diffuse, k_d=0.5, light=light)).xyz[0, 0]
-    body_only = sp.render(sp.Scene.from_dict(_as_dict(35.0, diffuse, light))).xyz[0, 0]
+    lit = sp.render(mirror_scene(35.0, specular, diffuse=diffuse, k_d=0.5, light=light), "reference").xyz[0, 0]
+    body_only = sp.render(sp.Scene.from_dict(_as_dict(35.0, diffuse, light)), "reference").xyz[0, 0]
     assert body_only[1] > 0
     specular_part = lit - body_only
     return specular_part[:2] / specular_part.sum()
@@ -117,7 +117,7 @@ def lobe_values(to_light, to_viewer, k_d, k_s, n, model):
     row = np.array([[0.0, k_d, k_s, n, SPECULAR_MODES["constant"], LOBE_MODELS[model], 0.0]])
     zeros = np.zeros((1, GRID.size))
     xyz = np.empty((count, 3))
-    phong.shade_reference(
+    phong.shade_spectral(
         np.zeros(count, np.int32), normal, np.ascontiguousarray(to_viewer), to_light, np.full((count, 1), np.inf),
         np.ones((count, 1)), np.zeros((1, 4)), row, np.ones((1, GRID.size)), zeros, zeros, zeros,
         np.ones((1, GRID.size)), np.zeros(GRID.size), integration_weights(GRID), np.full(GRID.size, -1), np.empty(0),

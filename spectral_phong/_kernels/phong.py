@@ -88,14 +88,14 @@ def fresnel_weight(mode, cos_incidence, f0, ior_n, ior_k):
 
 
 @jit(parallel=True)
-def shade_reference(
+def shade_spectral(
     material_id, normal, to_viewer, to_light, light_distance, visibility,
     attenuation, coefficients, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd,
     cmf_weights, spectral_bin, spectral_bin_scale, xyz_out, spectral_out,
 ):
-    """Reference method of ``shading.render``; oracle: tests/reference/phong.py.
+    """Sampled methods of ``shading.render`` (reference, grid, quadrature, rgb); oracle: tests/reference/phong.py.
 
-    Evaluates the Phong equation at every wavelength of the grid and contracts it
+    Evaluates the Phong equation at each of the L spectral samples and contracts it
     with ``cmf_weights`` (L, 3) into XYZ. Where ``spectral_out`` has columns, also
     box-averages the radiance into them (bin -1: not kept).
     """
@@ -137,3 +137,118 @@ def shade_reference(
                 if keep_spectral and spectral_bin[wl] >= 0:
                     spectral_out[pixel, spectral_bin[wl]] += radiance * spectral_bin_scale[spectral_bin[wl]]
             xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x, y, z
+
+
+@jit
+def _table_lookup(table, m, p, cos_incidence, c):
+    """Linear interpolation of table[m, p, :, c], sampled uniformly in cos θ on [0, 1]."""
+    last = table.shape[2] - 1
+    position = min(max(cos_incidence, 0.0), 1.0) * last
+    index = min(int(position), last - 1)
+    t = position - index
+    return table[m, p, index, c] * (1.0 - t) + table[m, p, index + 1, c] * t
+
+
+@jit(parallel=True)
+def shade_factorized(
+    material_id, normal, to_viewer, to_light, light_distance, visibility, attenuation, coefficients,
+    ambient_term, diffuse_term, diffuse_schlick_term, specular_term, specular_schlick_term,
+    diffuse_fresnel_table, specular_fresnel_table, out,
+):
+    """Factorized method of ``shading.render``; oracle: shade_spectral on the 1 nm grid.
+
+    The equation is linear in the spectra, so each output functional c (XYZ, then
+    spectral bands) of a pixel is a sum of precomputed functionals of spectral
+    products weighted by the per-pixel scalars: ambient_term (M, C) = k_a-free
+    I_a O_d; diffuse_term (M, P, C) = I_p O_d; specular_term (M, P, C) = I_p (constant
+    W) or I_p F0 (Schlick); *_schlick_term = I_p O_d (1 − F0) and I_p (1 − F0), the
+    parts weighted by (1 − cos θ)^5; *_fresnel_table (M, P, T, C) the same for the
+    exact Fresnel F(cos θ, λ), T samples of cos θ in [0, 1].
+    """
+    n_pixels, n_lights, n_outputs = material_id.shape[0], to_light.shape[1], out.shape[1]
+    for block in prange((n_pixels + _BLOCK - 1) // _BLOCK):
+        diffuse_weight = np.empty(n_lights)
+        specular_weight = np.empty(n_lights)
+        cos_incidence = np.empty(n_lights)
+        for pixel in range(block * _BLOCK, min((block + 1) * _BLOCK, n_pixels)):
+            m = material_id[pixel]
+            if m < 0:
+                out[pixel, :] = 0.0
+                continue
+            light_weights(coefficients[m], attenuation, normal, to_viewer, to_light, light_distance, visibility,
+                          pixel, diffuse_weight, specular_weight, cos_incidence)
+            k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
+            for c in range(n_outputs):
+                value = k_a * ambient_term[m, c]
+                for p in range(n_lights):
+                    d, s = diffuse_weight[p], specular_weight[p]
+                    if d == 0.0 and s == 0.0:
+                        continue
+                    if mode == SPECULAR_EXACT:
+                        specular = _table_lookup(specular_fresnel_table, m, p, cos_incidence[p], c)
+                        body = _table_lookup(diffuse_fresnel_table, m, p, cos_incidence[p], c) if diffuse_fresnel else diffuse_term[m, p, c]
+                    elif mode == SPECULAR_SCHLICK:
+                        q = 1.0 - min(max(cos_incidence[p], 0.0), 1.0)
+                        q5 = q * q * q * q * q
+                        specular = specular_term[m, p, c] + q5 * specular_schlick_term[m, p, c]
+                        # 1 − F = (1 − F0)(1 − q^5)
+                        body = diffuse_schlick_term[m, p, c] * (1.0 - q5) if diffuse_fresnel else diffuse_term[m, p, c]
+                    else:
+                        specular = specular_term[m, p, c]
+                        body = diffuse_term[m, p, c]
+                    value += d * body + s * specular
+                out[pixel, c] = value
+
+
+@jit
+def _uniform(seed, index):
+    """A uniform double in [0, 1) from (seed, index): splitmix64 of their mix."""
+    z = np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(index) + np.uint64(0x632BE59BD9B4E019)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    z = z ^ (z >> np.uint64(31))
+    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@jit(parallel=True)
+def shade_hero(
+    material_id, normal, to_viewer, to_light, light_distance, visibility,
+    attenuation, coefficients, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd,
+    cmf_weights, samples, seed, pixel_offset, xyz_out,
+):
+    """Hero-wavelength method of ``shading.render`` [Wilkie2014]; oracle: the mean over seeds → shade_spectral.
+
+    Per pixel, a hero index i0 uniform on the L grid samples and samples − 1 companions
+    at fixed rotations i_j = (i0 + ⌊j L / samples⌋) mod L: each is marginally uniform,
+    so (L / samples) Σ_j I(λ_ij) c̄(λ_ij) Δλ k is an unbiased estimate of the 1 nm sum.
+    """
+    n_pixels, n_lights, n_wavelengths = material_id.shape[0], light_spd.shape[0], light_spd.shape[1]
+    scale = n_wavelengths / samples
+    for block in prange((n_pixels + _BLOCK - 1) // _BLOCK):
+        diffuse_weight = np.empty(n_lights)
+        specular_weight = np.empty(n_lights)
+        cos_incidence = np.empty(n_lights)
+        for pixel in range(block * _BLOCK, min((block + 1) * _BLOCK, n_pixels)):
+            m = material_id[pixel]
+            if m < 0:
+                xyz_out[pixel, 0] = xyz_out[pixel, 1] = xyz_out[pixel, 2] = 0.0
+                continue
+            light_weights(coefficients[m], attenuation, normal, to_viewer, to_light, light_distance, visibility,
+                          pixel, diffuse_weight, specular_weight, cos_incidence)
+            k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
+            hero = int(_uniform(seed, pixel_offset + pixel) * n_wavelengths)
+            x = y = z = 0.0
+            for j in range(samples):
+                wl = (hero + (j * n_wavelengths) // samples) % n_wavelengths
+                o_d = diffuse[m, wl]
+                radiance = ambient_spd[wl] * k_a * o_d
+                for p in range(n_lights):
+                    if diffuse_weight[p] == 0.0 and specular_weight[p] == 0.0:
+                        continue
+                    f = fresnel_weight(mode, cos_incidence[p], f0[m, wl], ior_n[m, wl], ior_k[m, wl])
+                    body = 1.0 - f if diffuse_fresnel else 1.0
+                    radiance += light_spd[p, wl] * (diffuse_weight[p] * o_d * body + specular_weight[p] * f)
+                x += radiance * cmf_weights[wl, 0]
+                y += radiance * cmf_weights[wl, 1]
+                z += radiance * cmf_weights[wl, 2]
+            xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x * scale, y * scale, z * scale
