@@ -184,7 +184,8 @@ def _candidates(scene: Scene) -> list[tuple[str, Scene]]:
     options = [("factorized", scene), ("rgb", scene)]
     options += [("quadrature", with_render(samples=s)) for s in (3, 4, 6, 8, 12, 16)]
     options += [("grid", with_render(step_nm=s)) for s in (40.0, 20.0, 10.0, 5.0, 2.0)]
-    options += [("hero", with_render(samples=s)) for s in (8, 32)]
+    # hero is never a candidate: its per-pixel error is random, and its maximum over
+    # an image grows with the pixel count, so no bound measured on a probe holds.
     return options + [("reference", scene)]
 
 
@@ -237,12 +238,12 @@ def _measured_error(scene: Scene, method: str, reference: tuple[FloatArray, Floa
     """Largest ΔE2000 against reference over a small render of the scene and every pure term.
 
     The pure terms are checked for the sampled methods; factorized's only error is its
-    Fresnel table's (checked by the render), hero's is noise (the render's worst pixel).
+    Fresnel table's, which the render checks.
     """
     probe = replace(scene, render=replace(scene.render, width=_PROBE_SIZE, height=_PROBE_SIZE, samples_per_pixel=1))
     image = _render(probe, method, "probe", False, False).xyz
     errors = [float(np.max(delta_e_2000(image, reference[0], white)))]
-    if method not in ("hero", "factorized"):
+    if method != "factorized":
         errors.append(float(np.max(delta_e_2000(_term_xyz(scene, sampling_for(scene, method, False)), reference[1], white))))
     return max(errors)
 
@@ -254,6 +255,8 @@ def choose_method(scene: Scene, spectral: bool = True) -> tuple[Scene, str, str]
     methods have bound 0 by construction; every other bound is measured: the largest
     ΔE2000 against reference over a 24×24 render of the scene and over each pure
     term (ambient, each light's diffuse, its lobe at three angles) at full weight.
+    Methods without a spectral image are skipped when one is asked for; hero never
+    qualifies (noise has no bound that a probe could measure).
     """
     tolerance = scene.render.tolerance
     needs_spectral = spectral and scene.render.spectral_step_nm > 0

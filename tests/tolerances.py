@@ -42,3 +42,19 @@ DISPERSION_XY = 2e-3
 # Midpoint rule on a 600 × 1200 hemisphere grid: the lobe cos^n with n ≤ 100 spans
 # ≥ 10 θ cells; measured error < 1e-4, allowed 1e-3.
 ALBEDO_QUADRATURE_REL = 1e-3
+
+# factorized vs reference: the same products summed in another order (XYZ of each
+# product, then a handful of weighted sums), float64: ≈ 1e-13 relative; issue #4's bound.
+FACTORIZED_REL = 1e-9
+
+# The exact-Fresnel table (1025 cos θ samples, linear) is good to this absolute error in F;
+# measured 7e-6 for the library metals near grazing incidence.
+FRESNEL_TABLE_REL = 2e-5
+
+# Gauss rules integrate degree ≤ 2n − 1 exactly: what remains is float64 rounding of the
+# recurrence and eigen-decomposition, ≈ 1e-12 relative.
+QUADRATURE_EXACT_REL = 1e-9
+
+# Hero estimates: 4096 pixels of one expectation; 4 standard errors on each of X, Y, Z
+# (three tests at once: a false alarm has probability ≈ 3 × 6e-5 per sample count).
+HERO_STANDARD_ERRORS = 4.0

@@ -1,0 +1,226 @@
+"""The evaluation methods against the reference: exactness, convergence, bias, known failure, auto."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import spectral_phong as sp
+from spectral_phong.colorimetry import delta_e_2000
+from spectral_phong.methods import factorized_terms, gauss_nodes, grid_for_step
+from spectral_phong.scene import builtin_scene_path
+
+from .tolerances import (
+    FACTORIZED_REL,
+    FRESNEL_TABLE_REL,
+    HERO_STANDARD_ERRORS,
+    QUADRATURE_EXACT_REL,
+    ZERO_ABS,
+)
+
+GRID = sp.REFERENCE_GRID
+LIGHTS = ["illuminant:D65", "illuminant:A", "illuminant:FL11", "illuminant:LED-B1", "blackbody:3200", "monochromatic:589"]
+PATCHES = ["colorchecker:red", "colorchecker:blue sky", "colorchecker:yellow green", "colorchecker:white", "constant:0.5"]
+
+
+def with_render(scene, **changes):
+    return replace(scene, render=replace(scene.render, **changes))
+
+
+def white_of(scene):
+    sampling = sp.methods.sampling_for(scene, "reference", keep_spectral=False)
+    return scene.white().on_grid(GRID) @ sampling.weights
+
+
+@st.composite
+def random_scenes(draw, speculars=("constant", "schlick")):
+    """Spheres over a plane, 1–3 point or directional lights, random Phong materials."""
+    lights = []
+    for _ in range(draw(st.integers(1, 3))):
+        spectrum = draw(st.sampled_from(LIGHTS))
+        if draw(st.booleans()):
+            lights.append({"type": "directional", "direction": draw(st.sampled_from([[0.3, 1, 0.5], [-1, 0.6, 0.2], [0, 1, 0]])),
+                           "spectrum": spectrum, "intensity": draw(st.floats(0.1, 2.0))})
+        else:
+            attenuation = draw(st.sampled_from(["none", "inverse_square", {"model": "offset", "c": 1.0},
+                                                {"model": "foley", "c1": 1.0, "c2": 0.1, "c3": 0.01}]))
+            lights.append({"type": "point", "position": [draw(st.floats(-4, 4)), draw(st.floats(2, 6)), draw(st.floats(-1, 5))],
+                           "spectrum": spectrum, "attenuation": attenuation})
+    materials = []
+    for index in range(2):
+        specular = draw(st.sampled_from(speculars))
+        if specular == "conductor":
+            specular = {"fresnel": "conductor", "ior": draw(st.sampled_from(["metal:Au", "metal:Cu", "metal:Al"]))}
+        elif specular == "dielectric":
+            specular = {"fresnel": "dielectric", "ior": "glass:BK7"}
+        elif specular == "schlick" and draw(st.booleans()):
+            specular = {"fresnel": "schlick", "ior": draw(st.sampled_from(["metal:Au", "glass:BK7"]))}
+        k_d = draw(st.floats(0.0, 1.0))
+        materials.append({"name": f"m{index}", "diffuse": draw(st.sampled_from(PATCHES)), "k_a": draw(st.floats(0, 1)),
+                          "k_d": k_d, "k_s": draw(st.floats(0.0, 1.0 - k_d)), "n": draw(st.floats(0, 300)), "specular": specular,
+                          "model": draw(st.sampled_from(["classic", "normalized"]))})
+    return sp.Scene.from_dict({
+        "render": {"width": 24, "height": 18, "spectral_step": 20},
+        "camera": {"position": [0, 2, 6], "look_at": [0, 0.5, 0], "fov": 50},
+        "ambient": {"spectrum": draw(st.sampled_from(LIGHTS[:5])), "intensity": draw(st.floats(0, 0.3))},
+        "lights": lights,
+        "materials": materials,
+        "objects": [{"type": "sphere", "center": [-0.8, 0.7, 0], "radius": 0.7, "material": "m0"},
+                    {"type": "sphere", "center": [0.9, 0.5, 0.5], "radius": 0.5, "material": "m1"},
+                    {"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0], "material": "m1"}],
+    })
+
+
+@settings(max_examples=20)
+@given(scene=random_scenes())
+def test_factorized_equals_reference_for_constant_and_schlick(scene):
+    reference, factorized = sp.render(scene, "reference"), sp.render(scene, "factorized")
+    scale = max(reference.xyz.max(), ZERO_ABS)
+    np.testing.assert_allclose(factorized.xyz, reference.xyz, rtol=FACTORIZED_REL, atol=FACTORIZED_REL * scale)
+    np.testing.assert_allclose(factorized.spectral, reference.spectral, rtol=1e-5, atol=1e-6 * reference.spectral.max())
+
+
+@settings(max_examples=10)
+@given(scene=random_scenes(speculars=("conductor", "dielectric")))
+def test_factorized_equals_reference_to_table_error_for_exact_fresnel(scene):
+    reference, factorized = sp.render(scene, "reference"), sp.render(scene, "factorized")
+    table_error = factorized_terms(scene, False).table_error
+    assert table_error < FRESNEL_TABLE_REL
+    # F is tabulated to table_error absolute; XYZ of the lobe scales with F ≤ 1.
+    np.testing.assert_allclose(factorized.xyz, reference.xyz, atol=table_error * max(reference.xyz.max(), 1.0) * 2)
+
+
+@pytest.mark.parametrize("name", ["default", "materials"])
+def test_factorized_spectral_image_equals_reference(name):
+    scene = with_render(sp.load_scene(builtin_scene_path(name)), width=64, height=40)
+    reference, factorized = sp.render(scene, "reference"), sp.render(scene, "factorized")
+    np.testing.assert_allclose(factorized.spectral, reference.spectral, rtol=1e-4, atol=1e-6 * float(reference.spectral.max()))
+
+
+def smooth_scene(light="illuminant:D65", diffuse="colorchecker:orange", size=32):
+    return sp.Scene.from_dict({
+        "render": {"width": size, "height": size, "spectral_step": 0},
+        "camera": {"type": "orthographic", "position": [0, 0, 5], "height": 2.0},
+        "lights": [{"type": "directional", "direction": [0.3, 0.2, 1], "spectrum": light}],
+        "materials": [{"name": "m", "diffuse": diffuse, "k_d": 0.8, "k_s": 0.2, "n": 20}],
+        "objects": [{"type": "sphere", "center": [0, 0, 0], "radius": 0.9, "material": "m"}],
+    })
+
+
+def max_delta_e(scene, method):
+    reference = sp.render(scene, "reference").xyz
+    return float(np.max(delta_e_2000(sp.render(scene, method).xyz, reference, white_of(scene))))
+
+
+@pytest.mark.parametrize("light", ["illuminant:D65", "blackbody:4000", "illuminant:A"])
+def test_grid_converges_to_reference_as_the_step_falls(light):
+    scene = smooth_scene(light)
+    errors = [max_delta_e(with_render(scene, step_nm=step), "grid") for step in (40.0, 20.0, 10.0, 2.0)]
+    assert errors == sorted(errors, reverse=True), errors
+    assert max_delta_e(with_render(scene, step_nm=1.0), "grid") == 0.0
+    assert grid_for_step(1.0) == GRID
+
+
+@pytest.mark.parametrize("light", ["illuminant:D65", "blackbody:4000"])
+def test_quadrature_converges_to_reference_as_nodes_rise(light):
+    scene = smooth_scene(light)
+    coarse, medium, fine = (max_delta_e(with_render(scene, samples=n), "quadrature") for n in (3, 24, 96))
+    assert fine < medium < coarse and fine < 0.3
+
+
+@pytest.mark.parametrize("channel", [0, 1, 2])
+@pytest.mark.parametrize("count", [1, 3, 5])
+def test_gauss_nodes_integrate_polynomials_of_degree_2n_minus_1_exactly(channel, count):
+    nodes, weights = gauss_nodes("CIE 1931 2 Degree Standard Observer", channel, count)
+    measure = sp.colorimetry.cmfs_at(GRID.wavelengths)[:, channel]
+    t = (GRID.wavelengths - 600.0) / 200.0
+    for degree in range(2 * count):
+        exact = float(measure @ t**degree)
+        assert float(weights @ ((nodes - 600.0) / 200.0) ** degree) == pytest.approx(exact, rel=QUADRATURE_EXACT_REL, abs=1e-9)
+    assert np.all((nodes > 360.0) & (nodes < 830.0)) and np.all(weights > 0)
+
+
+def test_quadrature_sees_monochromatic_lines_exactly():
+    scene = smooth_scene("monochromatic:532.4", diffuse="colorchecker:green")
+    assert max_delta_e(with_render(scene, samples=3), "quadrature") < 1e-6
+
+
+def test_hero_is_unbiased_and_its_error_falls_like_one_over_root_samples():
+    # A Lambertian plane lit head-on: every pixel has the same expectation, so the
+    # pixels are independent hero estimates (different hashes of one seed).
+    scene = sp.Scene.from_dict({
+        "render": {"width": 64, "height": 64, "spectral_step": 0, "seed": 7},
+        "camera": {"type": "orthographic", "position": [0, 0, 5], "height": 2.0},
+        "lights": [{"type": "directional", "direction": [0, 0, 1], "spectrum": "illuminant:FL11"}],
+        "materials": [{"name": "m", "diffuse": "colorchecker:purple", "k_d": 1.0, "k_s": 0.0}],
+        "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "m"}],
+    })
+    expected = sp.render(scene, "reference").xyz[0, 0]
+    rms = {}
+    for samples in (2, 8, 32):
+        pixels = sp.render(with_render(scene, samples=samples), "hero").xyz.reshape(-1, 3)
+        mean, standard_error = pixels.mean(axis=0), pixels.std(axis=0, ddof=1) / np.sqrt(pixels.shape[0])
+        assert np.all(np.abs(mean - expected) <= HERO_STANDARD_ERRORS * standard_error), (samples, mean, expected)
+        rms[samples] = float(np.sqrt(np.mean((pixels[:, 1] - expected[1]) ** 2)))
+    # 1/√samples: ×4 samples → ÷2 error; stratified rotation may do better, never worse.
+    assert rms[8] < rms[2] / 1.6 and rms[32] < rms[8] / 1.6
+
+
+def test_hero_is_reproducible_with_its_seed():
+    scene = smooth_scene("illuminant:FL2", size=16)
+    a, b = sp.render(scene, "hero").xyz, sp.render(scene, "hero").xyz
+    c = sp.render(with_render(scene, seed=1), "hero").xyz
+    np.testing.assert_array_equal(a, b)
+    assert np.any(a != c)
+
+
+def colorchecker_plane(light):
+    """The 24 ColorChecker patches as a Lambertian strip under ``light``, one patch per 2 columns."""
+    import colour
+
+    patches = list(colour.SDS_COLOURCHECKERS["ColorChecker N Ohta"])
+    materials = [{"name": p, "diffuse": f"colorchecker:{p}", "k_d": 1.0, "k_s": 0.0} for p in patches]
+    objects = [{"type": "sphere", "center": [-23 + 2 * i, 0, 0], "radius": 0.9, "material": p} for i, p in enumerate(patches)]
+    return sp.Scene.from_dict({
+        "render": {"width": 240, "height": 10, "spectral_step": 0},
+        "camera": {"type": "orthographic", "position": [0, 0, 5], "height": 2.0},
+        "lights": [{"type": "directional", "direction": [0, 0, 1], "spectrum": light}],
+        "materials": materials, "objects": objects,
+    })
+
+
+def test_rgb_fails_under_fl11_where_spectral_methods_do_not():
+    scene = colorchecker_plane("illuminant:FL11")
+    rgb, factorized, grid = (max_delta_e(scene if m != "grid" else with_render(scene, step_nm=5.0), m)
+                             for m in ("rgb", "factorized", "grid"))
+    # Measured: rgb 10.4 ΔE2000 at worst over the 24 patches, 5 nm grid 0.19, factorized 5e-13.
+    assert rgb > 20 * grid and rgb > 5.0 and factorized < 1e-6
+
+
+@pytest.mark.parametrize("name", ["default", "materials"])
+def test_auto_picks_factorized_for_builtin_scenes(name):
+    scene, method, reason = sp.shading.choose_method(sp.load_scene(builtin_scene_path(name)))
+    assert method == "factorized", reason
+
+
+@pytest.mark.parametrize("light", ["illuminant:D65", "illuminant:FL11", "monochromatic:532.4", "illuminant:LED-RGB1"])
+@pytest.mark.parametrize("tolerance", [0.1, 1.0, 3.0])
+def test_auto_never_exceeds_the_tolerance(light, tolerance):
+    scene = with_render(colorchecker_plane(light), width=96, height=6, tolerance=tolerance)
+    chosen, method, reason = sp.shading.choose_method(scene, spectral=False)
+    error = float(np.max(delta_e_2000(sp.render(chosen, method).xyz, sp.render(scene, "reference").xyz, white_of(scene))))
+    assert error <= tolerance, (method, reason, error)
+
+
+@pytest.mark.parametrize("spectral_step", [0.0, 10.0])
+def test_auto_does_not_hand_a_monochromatic_light_to_a_method_that_misses_it(spectral_step):
+    # A 589 nm line falls between the samples of any grid coarser than 1 nm and is
+    # seen by hero with probability samples/471; quadrature adds a node at the line.
+    scene = with_render(colorchecker_plane("monochromatic:589"), width=96, height=6, tolerance=0.1,
+                        spectral_step_nm=spectral_step)
+    chosen, method, reason = sp.shading.choose_method(scene)
+    assert method in ("factorized", "reference", "quadrature"), reason
+    error = float(np.max(delta_e_2000(sp.render(chosen, method).xyz, sp.render(scene, "reference").xyz, white_of(scene))))
+    assert error <= 0.1
