@@ -27,6 +27,9 @@ def _parser() -> argparse.ArgumentParser:
     draw.add_argument("--method", choices=METHODS, help="evaluation method (default: the scene's)")
     draw.add_argument("--quiet", action="store_true", help="no progress bar")
     commands.add_parser("scenes", help="list the built-in scenes")
+    bench = commands.add_parser("bench", help="chart speed against accuracy for every method into reports/")
+    bench.add_argument("--quick", action="store_true", help="small images and few repeats (CI)")
+    bench.add_argument("-o", "--outdir", type=Path, default=Path("reports"), help="output folder (default: reports)")
     return parser
 
 
@@ -58,6 +61,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "scenes":
             for name in builtin_scene_names():
                 print(f"{name}\t{builtin_scene_path(name)}")
+            return 0
+        if args.command == "bench":
+            from .bench import run_benchmark
+
+            report = run_benchmark(args.outdir, quick=args.quick, progress=sys.stderr.isatty())
+            print(f"wrote {report} and {report.with_name('benchmark_pareto.png')}")
             return 0
         return _render(args)
     except (SceneError, SpectrumError) as error:

@@ -4,7 +4,7 @@
 | --- | --- | --- |
 | reference | the 1 nm grid, 360–830 nm | ground truth |
 | grid | a uniform grid of ``render.step`` nm (spectra hat/point-sampled onto it) | approximate |
-| quadrature | ``render.samples`` Gauss nodes against each CMF [Meyer1988], plus every emission line exactly | approximate |
+| quadrature | ``render.samples`` Gauss nodes against each CMF [Meyer1988], white-balanced per channel, plus every emission line exactly | approximate |
 | hero | ``render.samples`` 1 nm-grid wavelengths per pixel, hero + rotations [Wilkie2014] | unbiased, noisy |
 | rgb | the three linear-sRGB channels: every spectrum reduced to a triplet first | biased |
 | factorized | XYZ (and spectral bands) of each spectral product precomputed on the 1 nm grid | exact (Fresnel: table error) |
@@ -164,9 +164,11 @@ def _quadrature_sampling(scene: Scene, samples: int) -> SpectralSampling:
 
     light_spd = np.array([emitter_values(s, i) for s, i in emitters[:-1]]).reshape(-1, wavelengths.size)
     ambient_spd = emitter_values(*emitters[-1])
+    # Normalise each channel so that the scene white integrates to its exact XYZ: the
+    # white diffuser is then exact and near-neutral colours err least.
     white = scene.white()
-    white_values = emitter_values(white, 1.0)
-    normaliser = float(white_values @ weights[:, 1])
+    exact_white = white.on_grid(REFERENCE_GRID) @ integration_weights(REFERENCE_GRID, observer, white.on_grid(REFERENCE_GRID))
+    normaliser = (emitter_values(white, 1.0) @ weights) / exact_white
     diffuse = np.array([m.diffuse.at(wavelengths) for m in scene.materials]).reshape(-1, wavelengths.size)
     iors = [m.ior for m in scene.materials]
     n = np.array([np.interp(wavelengths, i.wavelengths, i.n) if i else np.zeros(wavelengths.size) for i in iors]).reshape(-1, wavelengths.size)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 from tqdm import tqdm
@@ -37,22 +38,27 @@ class RenderResult:
     """What ``render`` returns (DESIGN.md, "Public API").
 
     xyz : (H, W, 3) CIE XYZ, 0–1 scale (Y = 1 for the white diffuser); row 0 on top.
-    srgb : (H, W, 3) encoded sRGB clipped to [0, 1].
+    srgb : (H, W, 3) encoded sRGB clipped to [0, 1] (computed on first access).
     spectral : (H, W, B) float32 radiance box-averaged into bands centred on
         ``wavelengths`` (nm), same scale as the XYZ integrand; None when not kept.
     method, reason : the method used and why it was chosen.
     n_wavelengths : spectral samples per pixel the method evaluated.
-    seconds : wall time of each stage ("setup", "geometry", "illumination", "colour").
+    seconds : wall time of each stage ("setup", "geometry", "illumination").
+    adapt_from_xy : the white that sRGB is adapted from (Bradford), or None.
     """
 
     xyz: FloatArray
-    srgb: FloatArray
     spectral: np.ndarray | None
     wavelengths: FloatArray
     method: str
     reason: str
     n_wavelengths: int
     seconds: dict[str, float] = field(default_factory=dict)
+    adapt_from_xy: FloatArray | None = None
+
+    @cached_property
+    def srgb(self) -> FloatArray:
+        return np.clip(xyz_to_srgb(self.xyz, encode=True, adapt_from_xy=self.adapt_from_xy), 0.0, 1.0)
 
 
 def _method_label(scene: Scene, method: str) -> str:
@@ -102,7 +108,7 @@ def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bo
             n_wavelengths = settings.samples
     coefficients = np.array([m.coefficients() for m in scene.materials]).reshape(-1, _phong.COEFFICIENTS)
     attenuation = np.array([light.attenuation.as_row() for light in scene.lights]).reshape(-1, 4)
-    seconds = {"setup": time.perf_counter() - tick, "geometry": 0.0, "illumination": 0.0, "colour": 0.0}
+    seconds = {"setup": time.perf_counter() - tick, "geometry": 0.0, "illumination": 0.0}
 
     supersample = int(round(np.sqrt(settings.samples_per_pixel)))
     width, height = settings.width * supersample, settings.height * supersample
@@ -138,22 +144,18 @@ def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bo
                                   sampling.band_scale, band_xyz, band_spectral)
         seconds["illumination"] += time.perf_counter() - tick
 
-    tick = time.perf_counter()
     if supersample > 1:
         xyz = _box_downsample(xyz, supersample)
         spectral_image = _box_downsample(spectral_image, supersample).astype(np.float32)
-    adapt_from = _white_xy(scene) if settings.adapt else None
-    srgb = np.clip(xyz_to_srgb(xyz, encode=True, adapt_from_xy=adapt_from), 0.0, 1.0)
-    seconds["colour"] += time.perf_counter() - tick
     return RenderResult(
         xyz=xyz,
-        srgb=srgb,
         spectral=spectral_image if centres.size else None,
         wavelengths=centres,
         method=method,
         reason=reason,
         n_wavelengths=n_wavelengths,
         seconds=seconds,
+        adapt_from_xy=_white_xy(scene) if settings.adapt else None,
     )
 
 

@@ -1,0 +1,257 @@
+"""Speed against accuracy for every evaluation method (``spectral-phong bench``).
+
+For each benchmark scene and each method setting: the warm render time per
+megapixel (median of ``repeats`` runs after one warm-up) and ΔE2000 against the
+reference render (mean, 95th percentile, max over covered pixels). Beside them,
+in the same run: the integration step against colour-science's ``msds_to_XYZ``,
+the plain-numpy equation (tests/reference, in a source checkout), a lean
+geometry-only pass, and the 1024×1024 default-scene targets.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import colour
+import numba
+import numpy as np
+from tqdm import tqdm
+
+from .colorimetry import delta_e_2000, spectral_to_xyz
+from .geometry import trace
+from .grid import REFERENCE_GRID
+from .methods import sampling_for
+from .scene import Scene, builtin_scene_path, load_scene
+from .shading import render
+
+__all__ = ["SETTINGS", "benchmark_scenes", "colorchecker_scene", "run_benchmark"]
+
+SETTINGS: list[tuple[str, dict[str, float]]] = (
+    [("reference", {}), ("factorized", {}), ("rgb", {})]
+    + [("grid", {"step_nm": s}) for s in (1.0, 2.0, 5.0, 10.0, 20.0, 40.0)]
+    + [("quadrature", {"samples": s}) for s in (3, 4, 6, 8, 12, 16)]
+    + [("hero", {"samples": s}) for s in (1, 2, 4, 8, 16, 32)]
+)
+LAMPS = ("D65", "A", "FL2", "FL11", "LED-B1")
+
+
+def colorchecker_scene(lamp: str, size: int = 96) -> Scene:
+    """The 24 ColorChecker N Ohta patches as Lambertian spheres (6 × 4), lit from the camera by ``lamp``."""
+    patches = list(colour.SDS_COLOURCHECKERS["ColorChecker N Ohta"])
+    materials = [{"name": p, "diffuse": f"colorchecker:{p}", "k_a": 0.0, "k_d": 1.0, "k_s": 0.0} for p in patches]
+    objects = [{"type": "sphere", "center": [-2.5 + (i % 6), 1.5 - i // 6, 0], "radius": 0.46, "material": p}
+               for i, p in enumerate(patches)]
+    return Scene.from_dict({
+        "render": {"width": size, "height": size * 2 // 3, "spectral_step": 0},
+        "camera": {"type": "orthographic", "position": [0, 0, 10], "height": 4.0},
+        "lights": [{"type": "directional", "direction": [0.2, 0.3, 1.0], "spectrum": f"illuminant:{lamp}"}],
+        "materials": materials, "objects": objects,
+    }, source=f"colorchecker under {lamp}")
+
+
+def _sized(scene: Scene, width: int, height: int) -> Scene:
+    return replace(scene, render=replace(scene.render, width=width, height=height, spectral_step_nm=0.0))
+
+
+def benchmark_scenes(size: int) -> dict[str, Scene]:
+    scenes = {"default": _sized(load_scene(builtin_scene_path("default")), size, size)}
+    scenes |= {f"ColorChecker/{lamp}": colorchecker_scene(lamp, size) for lamp in LAMPS}
+    scenes["materials"] = _sized(load_scene(builtin_scene_path("materials")), size, size * 9 // 16)
+    return scenes
+
+
+def _timed(function: Any, repeats: int) -> tuple[float, Any]:
+    function()  # warm-up: JIT, caches
+    times, value = [], None
+    for _ in range(repeats):
+        started = time.perf_counter()
+        value = function()
+        times.append(time.perf_counter() - started)
+    return statistics.median(times), value
+
+
+@dataclass
+class Row:
+    scene: str
+    method: str
+    seconds_per_megapixel: float
+    mean: float
+    p95: float
+    max: float
+
+
+def _white(scene: Scene) -> np.ndarray:
+    return scene.white().on_grid(REFERENCE_GRID) @ sampling_for(scene, "reference", False).weights
+
+
+def _method_rows(scenes: dict[str, Scene], repeats: int, progress: bool) -> list[Row]:
+    rows = []
+    jobs = [(name, scene, method, changes) for name, scene in scenes.items() for method, changes in SETTINGS]
+    references: dict[str, np.ndarray] = {}
+    for name, scene, method, changes in tqdm(jobs, desc="bench", disable=not progress, leave=False):
+        configured = replace(scene, render=replace(scene.render, **changes))
+        seconds, result = _timed(lambda: render(configured, method, spectral=False), repeats)
+        if method == "reference":
+            references[name] = result.xyz
+        reference = references[name]
+        covered = np.any(reference > 0, axis=-1)
+        errors = delta_e_2000(result.xyz[covered], reference[covered], _white(scene))
+        megapixels = scene.render.width * scene.render.height / 1e6
+        label = method + "".join(f" {k.removesuffix('_nm')}={v:g}" for k, v in changes.items())
+        rows.append(Row(name, label, seconds / megapixels, float(errors.mean()), float(np.percentile(errors, 95)), float(errors.max())))
+    return rows
+
+
+def _oracle() -> Any:
+    """tests/reference/phong.py from a source checkout (None when installed without it)."""
+    root = Path(__file__).resolve().parents[1]
+    if not (root / "tests" / "reference" / "phong.py").is_file():
+        return None
+    sys.path.insert(0, str(root))
+    from tests.reference.phong import phong_spectral_radiance
+
+    return phong_spectral_radiance
+
+
+def _peers(size: int, repeats: int) -> list[tuple[str, float, str]]:
+    """(name, seconds, note) of the side-by-side measurements on the default scene."""
+    scene = _sized(load_scene(builtin_scene_path("default")), size, size)
+    peers = []
+    geometry, buffer = _timed(lambda: trace(scene.camera, scene.objects, scene.lights, size, size), repeats)
+    peers.append((f"geometry-only pass (trace), {size}²", geometry, "primary + shadow rays"))
+    full = replace(scene, render=replace(scene.render, spectral_step_nm=1.0, spectral_range_nm=(360.0, 830.0)))
+    spectral = render(full, "reference").spectral.astype(np.float64)
+    sampling = sampling_for(scene, "reference", False)
+    white = scene.white().on_grid(REFERENCE_GRID)
+    ours, xyz = _timed(lambda: spectral_to_xyz(spectral, REFERENCE_GRID.wavelengths, white=white), repeats)
+    shape = colour.SpectralShape(REFERENCE_GRID.start_nm, REFERENCE_GRID.stop_nm, REFERENCE_GRID.step_nm)
+    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
+    # msds_to_XYZ weights by an illuminant: a flat one, with k fixed to our normaliser
+    # (times 100: colour-science's integration result is on its 0–100 scale).
+    flat = colour.SpectralDistribution(np.ones(REFERENCE_GRID.size), REFERENCE_GRID.wavelengths)
+    k = 100.0 / float(white @ cmfs.values[:, 1] * REFERENCE_GRID.step_nm)
+    theirs, their_xyz = _timed(lambda: colour.msds_to_XYZ(spectral, cmfs, flat, k=k, method="Integration", shape=shape), repeats)
+    gap = float(np.max(np.abs(their_xyz - xyz)) / np.max(np.abs(xyz)))
+    peers.append((f"integration: spectral_to_xyz on ({size}, {size}, 471)", ours, "matrix product with k c̄ Δλ"))
+    peers.append((f"integration: colour.msds_to_XYZ on the same array", theirs,
+                  f"{theirs / ours:.1f}× slower; max relative gap {gap:.1e}"))
+    oracle = _oracle()
+    if oracle is not None:
+        def numpy_reference() -> None:
+            for index, material in enumerate(scene.materials):
+                pixels = buffer.material_id == index
+                radiance = oracle(buffer.normal[pixels], buffer.to_viewer[pixels], buffer.to_light[pixels],
+                                  buffer.visibility[pixels], np.ones(buffer.visibility[pixels].shape), material.k_a,
+                                  material.k_d, material.k_s, material.shininess, sampling.diffuse[index],
+                                  sampling.light_spd, sampling.ambient_spd)
+                _ = radiance @ sampling.weights
+        plain, _ = _timed(numpy_reference, max(1, repeats // 2))
+        peers.append((f"plain-numpy equation (tests/reference) on the same geometry, {size}²", plain, "illumination + CMF only"))
+    return peers
+
+
+def _targets(repeats: int) -> list[tuple[str, float, str]]:
+    """Issue #2 and #4's 1024×1024 default-scene targets."""
+    scene = _sized(load_scene(builtin_scene_path("default")), 1024, 1024)
+    lean, _ = _timed(lambda: trace(scene.camera, scene.objects, scene.lights, 1024, 1024), repeats)
+    factorized, result = _timed(lambda: render(scene, "factorized", spectral=False), repeats)
+    reference, _ = _timed(lambda: render(scene, "reference", spectral=False), repeats)
+    srgb, _ = _timed(lambda: np.clip(colour.XYZ_to_RGB(result.xyz, "sRGB", apply_cctf_encoding=True), 0, 1), repeats)
+    return [
+        ("geometry-only pass, default scene 1024²", lean, "the lean pass factorized is compared with"),
+        ("factorized, default scene 1024² (to XYZ)", factorized, f"{factorized / lean:.2f}× the geometry pass; target ≤ 0.15 s, ≤ 2×"),
+        ("reference, default scene 1024² (to XYZ)", reference, f"{reference / factorized:.1f}× factorized; target ≤ 1.5 s, ≥ 20×"),
+        ("XYZ → encoded sRGB of that image (colour-science)", srgb, "RenderResult.srgb, computed on first access"),
+    ]
+
+
+def _cold_cli_seconds() -> tuple[float, float]:
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as outdir:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        times = []
+        for _ in range(2):
+            started = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "spectral_phong.cli", "render", "-o", outdir, "--quiet"],
+                           check=True, env=env, capture_output=True)
+            times.append(time.perf_counter() - started)
+    return times[0], times[1]
+
+
+def _pareto_chart(rows: list[Row], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    floor = 1e-6  # exact methods (ΔE at float rounding) are drawn on this line
+    figure, axis = plt.subplots(figsize=(8, 5.5), dpi=120)
+    families = sorted({row.method.split(" ")[0] for row in rows})
+    markers = dict(zip(families, "osD^vP*X"))
+    for family in families:
+        chosen = [row for row in rows if row.method.split(" ")[0] == family]
+        axis.scatter([max(r.p95, floor) for r in chosen], [r.seconds_per_megapixel for r in chosen],
+                     label=family, marker=markers[family], alpha=0.75)
+    axis.set_xscale("log")
+    axis.set_yscale("log")
+    axis.axvline(1.0, color="grey", lw=0.8, ls=":")
+    axis.set_xlabel("ΔE2000 against reference, 95th percentile (exact methods drawn at 1e-6)")
+    axis.set_ylabel("warm seconds per megapixel")
+    axis.set_title("spectral_phong: speed against colour error, all benchmark scenes")
+    axis.legend()
+    figure.tight_layout()
+    figure.savefig(path)
+    plt.close(figure)
+
+
+def run_benchmark(outdir: Path, quick: bool = False, progress: bool = True) -> Path:
+    """Run everything and write ``benchmark.md`` and ``benchmark_pareto.png`` into ``outdir``."""
+    size, repeats = (48, 3) if quick else (256, 5)
+    rows = _method_rows(benchmark_scenes(size), repeats, progress)
+    peers = _peers(size, repeats)
+    targets = [] if quick else _targets(repeats)
+    cold, warm = (float("nan"), float("nan")) if quick else _cold_cli_seconds()
+    outdir.mkdir(parents=True, exist_ok=True)
+    chart = outdir / "benchmark_pareto.png"
+    _pareto_chart(rows, chart)
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                            cwd=Path(__file__).resolve().parent).stdout.strip() or "unknown"
+    lines = [
+        "# Speed against accuracy",
+        "",
+        f"Generated by `spectral-phong bench{' --quick' if quick else ''}` at commit {commit}. "
+        f"Machine: {platform.machine()}, {os.cpu_count()} cores, numba threads {numba.get_num_threads()}; "
+        f"Python {platform.python_version()}, numpy {np.__version__}, numba {numba.__version__}, "
+        f"colour-science {colour.__version__}.",
+        "",
+        f"Images {size} px wide; warm time is the median of {repeats} runs after a warm-up, to XYZ "
+        "(geometry + illumination, no file output). ΔE2000 is over the pixels the reference covers, "
+        "in CIELAB of the scene white.",
+        "",
+        f"![Pareto chart]({chart.name})",
+        "",
+        "| scene | method | s / MP | ΔE mean | ΔE p95 | ΔE max |",
+        "| --- | --- | ---: | ---: | ---: | ---: |",
+        *[f"| {r.scene} | {r.method} | {r.seconds_per_megapixel:.3f} | {r.mean:.3g} | {r.p95:.3g} | {r.max:.3g} |" for r in rows],
+        "",
+        "## Side by side, same run",
+        "",
+        "| measurement | seconds | note |",
+        "| --- | ---: | --- |",
+        *[f"| {name} | {seconds:.4f} | {note} |" for name, seconds, note in peers + targets],
+    ]
+    if not quick:
+        lines += [f"| CLI render of the default scene, empty numba cache (JIT included) | {cold:.2f} | target ≤ 30 s |",
+                  f"| the same, numba cache warm | {warm:.2f} | target ≤ 5 s |"]
+    report = outdir / "benchmark.md"
+    report.write_text("\n".join(lines) + "\n")
+    return report
