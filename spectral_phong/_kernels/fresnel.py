@@ -6,7 +6,7 @@ eta = n + ik the material's complex refractive index; f0 the reflectance at 0°.
 
 import cmath
 
-from .._jit import jit
+from .._jit import jit, prange
 
 
 @jit
@@ -36,10 +36,10 @@ def fresnel_schlick(cos_i, f0):
     return f0 + (1.0 - f0) * m * m * m * m * m
 
 
-@jit
+@jit(parallel=True)
 def fresnel_exact_array(cos_i, n, k, out):
     """Elementwise fresnel_exact over flat arrays; serves fresnel.fresnel_reflectance."""
-    for i in range(out.size):
+    for i in prange(out.size):
         out[i] = fresnel_exact(cos_i[i], n[i], k[i])
 
 

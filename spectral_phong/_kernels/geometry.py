@@ -45,10 +45,12 @@ def _intersect_plane(ox, oy, oz, dx, dy, dz, qx, qy, qz, mx, my, mz, t_min):
 
 
 @jit
-def _nearest_hit(ox, oy, oz, dx, dy, dz, t_min, t_max, spheres, planes):
-    """(t, kind, index) of the nearest hit in (t_min, t_max); kind 0 sphere, 1 plane, -1 none."""
+def _nearest_hit(ox, oy, oz, dx, dy, dz, t_min, t_max, spheres, candidates, n_candidates, planes):
+    """(t, kind, index) of the nearest hit in (t_min, t_max) among the candidate spheres and all
+    planes; kind 0 sphere, 1 plane, -1 none."""
     best_t, kind, index = t_max, MISS, MISS
-    for s in range(spheres.shape[0]):
+    for c in range(n_candidates):
+        s = candidates[c]
         t = _intersect_sphere(ox, oy, oz, dx, dy, dz, spheres[s, 0], spheres[s, 1], spheres[s, 2], spheres[s, 3], t_min)
         if t < best_t:
             best_t, kind, index = t, 0, s
@@ -77,6 +79,64 @@ def _occluded(ox, oy, oz, dx, dy, dz, t_max, spheres, planes):
     return False
 
 
+@jit
+def _ray(camera, x, y):
+    """Origin and unit direction of the camera ray through image-plane point (x, y)."""
+    if camera[14] > 0.5:
+        ox = camera[0] + x * camera[6] + y * camera[9]
+        oy = camera[1] + x * camera[7] + y * camera[10]
+        oz = camera[2] + x * camera[8] + y * camera[11]
+        return ox, oy, oz, camera[3], camera[4], camera[5]
+    dx = camera[3] + x * camera[6] + y * camera[9]
+    dy = camera[4] + x * camera[7] + y * camera[10]
+    dz = camera[5] + x * camera[8] + y * camera[11]
+    length = math.sqrt(dx * dx + dy * dy + dz * dz)
+    return camera[0], camera[1], camera[2], dx / length, dy / length, dz / length
+
+
+@jit
+def _tile_candidates(camera, x0, x1, y0, y1, spheres, candidates):
+    """Spheres that a ray through the image-plane rectangle [x0, x1] × [y0, y1] may hit.
+
+    Perspective: the tile's rays lie in a cone about its centre ray whose half-angle
+    reaches the corners; a sphere can meet it only if its angular distance from the
+    axis is at most that half-angle plus its angular radius. Orthographic: the rays
+    lie in a cylinder of the tile's half-diagonal about the centre ray.
+    """
+    cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+    ox, oy, oz, dx, dy, dz = _ray(camera, cx, cy)
+    orthographic = camera[14] > 0.5
+    spread = 0.0
+    for corner in range(4):
+        corner_x = x0 if corner < 2 else x1
+        corner_y = y0 if corner % 2 == 0 else y1
+        if orthographic:
+            spread = max(spread, math.sqrt((corner_x - cx) ** 2 + (corner_y - cy) ** 2))
+        else:
+            _, _, _, ex, ey, ez = _ray(camera, corner_x, corner_y)
+            spread = max(spread, math.acos(min(1.0, ex * dx + ey * dy + ez * dz)))
+    count = 0
+    for s in range(spheres.shape[0]):
+        vx, vy, vz, r = spheres[s, 0] - ox, spheres[s, 1] - oy, spheres[s, 2] - oz, spheres[s, 3]
+        along = vx * dx + vy * dy + vz * dz
+        distance = math.sqrt(vx * vx + vy * vy + vz * vz)
+        if orthographic:
+            across = math.sqrt(max(distance * distance - along * along, 0.0))
+            keep = along >= -r and across <= (r + spread) * (1.0 + 1e-9) + 1e-12
+        elif distance <= r:
+            keep = True
+        else:
+            angle = math.acos(max(-1.0, min(1.0, along / distance)))
+            keep = angle <= spread + math.asin(r / distance) + 1e-9
+        if keep:
+            candidates[count] = s
+            count += 1
+    return count
+
+
+_TILE = 16  # pixels per side of a culling tile
+
+
 @jit(parallel=True)
 def trace_pixels(
     camera, width, height, row_start, row_stop,
@@ -91,58 +151,61 @@ def trace_pixels(
     directional one. Writes per pixel of rows [row_start, row_stop): material id
     (MISS where the ray escapes), the unit normal facing the viewer, the unit
     vector to the viewer, and per light the unit vector to it, its distance (inf
-    if directional) and the shadow factor S (0 or 1).
+    if directional) and the shadow factor S (0 or 1). Primary rays test only the
+    spheres that survive a per-tile cull (_tile_candidates).
     """
-    half_height, aspect, orthographic = camera[12], camera[13], camera[14] > 0.5
+    half_height, aspect = camera[12], camera[13]
     n_lights = light_vectors.shape[0]
-    for row in prange(row_start, row_stop):
-        y = (1.0 - 2.0 * (row + 0.5) / height) * half_height
-        for column in range(width):
-            pixel = (row - row_start) * width + column
-            x = (2.0 * (column + 0.5) / width - 1.0) * half_height * aspect
-            if orthographic:
-                ox = camera[0] + x * camera[6] + y * camera[9]
-                oy = camera[1] + x * camera[7] + y * camera[10]
-                oz = camera[2] + x * camera[8] + y * camera[11]
-                dx, dy, dz = camera[3], camera[4], camera[5]
-            else:
-                ox, oy, oz = camera[0], camera[1], camera[2]
-                dx = camera[3] + x * camera[6] + y * camera[9]
-                dy = camera[4] + x * camera[7] + y * camera[10]
-                dz = camera[5] + x * camera[8] + y * camera[11]
-                length = math.sqrt(dx * dx + dy * dy + dz * dz)
-                dx, dy, dz = dx / length, dy / length, dz / length
-            t, kind, index = _nearest_hit(ox, oy, oz, dx, dy, dz, 0.0, math.inf, spheres, planes)
-            if kind == MISS:
-                material_id[pixel] = MISS
-                continue
-            px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
-            if kind == 0:
-                r = spheres[index, 3]
-                nx, ny, nz = (px - spheres[index, 0]) / r, (py - spheres[index, 1]) / r, (pz - spheres[index, 2]) / r
-                material_id[pixel] = sphere_material[index]
-            else:
-                nx, ny, nz = planes[index, 3], planes[index, 4], planes[index, 5]
-                material_id[pixel] = plane_material[index]
-            # Two-sided shading: the normal faces the viewer (-d).
-            if nx * dx + ny * dy + nz * dz > 0.0:
-                nx, ny, nz = -nx, -ny, -nz
-            normal[pixel, 0], normal[pixel, 1], normal[pixel, 2] = nx, ny, nz
-            to_viewer[pixel, 0], to_viewer[pixel, 1], to_viewer[pixel, 2] = -dx, -dy, -dz
-            lift = _SHADOW_OFFSET * (1.0 + max(abs(px), abs(py), abs(pz)))
-            sx, sy, sz = px + lift * nx, py + lift * ny, pz + lift * nz
-            for p in range(n_lights):
-                if light_directional[p]:
-                    lx, ly, lz = light_vectors[p, 0], light_vectors[p, 1], light_vectors[p, 2]
-                    distance = math.inf
+    tile_rows = (row_stop - row_start + _TILE - 1) // _TILE
+    tile_columns = (width + _TILE - 1) // _TILE
+    for tile in prange(tile_rows * tile_columns):
+        first_row = row_start + (tile // tile_columns) * _TILE
+        first_column = (tile % tile_columns) * _TILE
+        last_row, last_column = min(first_row + _TILE, row_stop), min(first_column + _TILE, width)
+        candidates = np.empty(spheres.shape[0], dtype=np.int64)
+        n_candidates = _tile_candidates(
+            camera,
+            (2.0 * first_column / width - 1.0) * half_height * aspect, (2.0 * last_column / width - 1.0) * half_height * aspect,
+            (1.0 - 2.0 * last_row / height) * half_height, (1.0 - 2.0 * first_row / height) * half_height,
+            spheres, candidates,
+        )
+        for row in range(first_row, last_row):
+            y = (1.0 - 2.0 * (row + 0.5) / height) * half_height
+            for column in range(first_column, last_column):
+                pixel = (row - row_start) * width + column
+                x = (2.0 * (column + 0.5) / width - 1.0) * half_height * aspect
+                ox, oy, oz, dx, dy, dz = _ray(camera, x, y)
+                t, kind, index = _nearest_hit(ox, oy, oz, dx, dy, dz, 0.0, math.inf, spheres, candidates, n_candidates, planes)
+                if kind == MISS:
+                    material_id[pixel] = MISS
+                    continue
+                px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
+                if kind == 0:
+                    r = spheres[index, 3]
+                    nx, ny, nz = (px - spheres[index, 0]) / r, (py - spheres[index, 1]) / r, (pz - spheres[index, 2]) / r
+                    material_id[pixel] = sphere_material[index]
                 else:
-                    lx, ly, lz = light_vectors[p, 0] - px, light_vectors[p, 1] - py, light_vectors[p, 2] - pz
-                    distance = math.sqrt(lx * lx + ly * ly + lz * lz)
-                    if distance > 0.0:
-                        lx, ly, lz = lx / distance, ly / distance, lz / distance
-                to_light[pixel, p, 0], to_light[pixel, p, 1], to_light[pixel, p, 2] = lx, ly, lz
-                light_distance[pixel, p] = distance
-                shadowed = False
-                if light_shadows[p] and lx * nx + ly * ny + lz * nz > 0.0:
-                    shadowed = _occluded(sx, sy, sz, lx, ly, lz, distance, spheres, planes)
-                visibility[pixel, p] = 0.0 if shadowed else 1.0
+                    nx, ny, nz = planes[index, 3], planes[index, 4], planes[index, 5]
+                    material_id[pixel] = plane_material[index]
+                # Two-sided shading: the normal faces the viewer (-d).
+                if nx * dx + ny * dy + nz * dz > 0.0:
+                    nx, ny, nz = -nx, -ny, -nz
+                normal[pixel, 0], normal[pixel, 1], normal[pixel, 2] = nx, ny, nz
+                to_viewer[pixel, 0], to_viewer[pixel, 1], to_viewer[pixel, 2] = -dx, -dy, -dz
+                lift = _SHADOW_OFFSET * (1.0 + max(abs(px), abs(py), abs(pz)))
+                sx, sy, sz = px + lift * nx, py + lift * ny, pz + lift * nz
+                for p in range(n_lights):
+                    if light_directional[p]:
+                        lx, ly, lz = light_vectors[p, 0], light_vectors[p, 1], light_vectors[p, 2]
+                        distance = math.inf
+                    else:
+                        lx, ly, lz = light_vectors[p, 0] - px, light_vectors[p, 1] - py, light_vectors[p, 2] - pz
+                        distance = math.sqrt(lx * lx + ly * ly + lz * lz)
+                        if distance > 0.0:
+                            lx, ly, lz = lx / distance, ly / distance, lz / distance
+                    to_light[pixel, p, 0], to_light[pixel, p, 1], to_light[pixel, p, 2] = lx, ly, lz
+                    light_distance[pixel, p] = distance
+                    shadowed = False
+                    if light_shadows[p] and lx * nx + ly * ny + lz * nz > 0.0:
+                        shadowed = _occluded(sx, sy, sz, lx, ly, lz, distance, spheres, planes)
+                    visibility[pixel, p] = 0.0 if shadowed else 1.0

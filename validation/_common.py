@@ -1,0 +1,92 @@
+"""Shared pieces of the validation checks: the result record, the renderer hook, scene builders."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+import spectral_phong as sp
+
+Renderer = Callable[[sp.Scene], np.ndarray]
+
+
+def reference_renderer(scene: sp.Scene) -> np.ndarray:
+    """The renderer under validation: (H, W, 3) XYZ of the reference method."""
+    return sp.render(scene, "reference", spectral=False).xyz
+
+
+@dataclass
+class CheckResult:
+    """One property: the measured error, its tolerance (with the reason), and the verdict."""
+
+    name: str
+    measured: float | None
+    tolerance: float
+    passed: bool | None
+    seconds: float
+    reason: str
+    detail: str = ""
+    skipped: str | None = None
+
+    def as_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def timed_check(name: str, tolerance: float, reason: str, measure: Callable[[], tuple[float, str]]) -> CheckResult:
+    """Run ``measure`` → (error, detail) and compare with ``tolerance``."""
+    started = time.perf_counter()
+    error, detail = measure()
+    return CheckResult(name, float(error), tolerance, bool(error <= tolerance), time.perf_counter() - started, reason, detail)
+
+
+def cli(run: Callable[..., CheckResult]) -> None:
+    """``python -m validation.<check> [--quick]``: print the result as JSON, exit 1 if it fails."""
+    result = run(quick="--quick" in sys.argv[1:])
+    print(json.dumps(result.as_json(), indent=2))
+    sys.exit(0 if result.passed is not False else 1)
+
+
+def relative_error(measured: np.ndarray, expected: np.ndarray) -> float:
+    return float(np.max(np.abs(np.asarray(measured) - expected)) / np.max(np.abs(expected)))
+
+
+def plane_scene(lights: list[dict[str, Any]], camera: dict[str, Any], material: dict[str, Any] | None = None,
+                ambient: float = 0.0, size: int = 4, extra_objects: list[dict[str, Any]] | None = None,
+                extra_materials: list[dict[str, Any]] | None = None, white: str = "illuminant:D65") -> sp.Scene:
+    """The plane z = 0 (normal +z) of a white Lambertian, under ``lights``, seen by ``camera``."""
+    base = {"name": "patch", "diffuse": "constant:1", "k_a": 1.0, "k_d": 1.0, "k_s": 0.0, "n": 10}
+    return sp.Scene.from_dict({
+        "render": {"width": size, "height": size, "spectral_step": 0, "white": white},
+        "camera": camera,
+        "ambient": {"spectrum": "illuminant:D65", "intensity": ambient},
+        "lights": lights,
+        "materials": [base | (material or {}), *(extra_materials or [])],
+        "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "patch"}, *(extra_objects or [])],
+    }, source="validation")
+
+
+def view_camera(direction: np.ndarray, distance: float = 5.0, orthographic: bool = True) -> dict[str, Any]:
+    """A camera at ``distance`` along unit ``direction`` from the origin, looking at it."""
+    direction = np.asarray(direction, dtype=float)
+    up = [0.0, 1.0, 0.0] if abs(direction[1]) < 0.9 else [1.0, 0.0, 0.0]
+    camera = {"position": list(distance * direction), "look_at": [0, 0, 0], "up": up}
+    if orthographic:
+        return camera | {"type": "orthographic", "height": 0.2}
+    return camera | {"type": "perspective", "fov": 2.0}
+
+
+def directional(theta_deg: float, phi_deg: float = 0.0, spectrum: str = "illuminant:D65", intensity: float = 1.0) -> dict[str, Any]:
+    t, p = np.radians(theta_deg), np.radians(phi_deg)
+    return {"type": "directional", "direction": [np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)],
+            "spectrum": spectrum, "intensity": intensity}
+
+
+def unit(theta_deg: float, phi_deg: float = 0.0) -> np.ndarray:
+    t, p = np.radians(theta_deg), np.radians(phi_deg)
+    return np.array([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)])
