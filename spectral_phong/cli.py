@@ -27,6 +27,10 @@ def _parser() -> argparse.ArgumentParser:
     draw.add_argument("--method", choices=METHODS, help="evaluation method (default: the scene's)")
     draw.add_argument("--quiet", action="store_true", help="no progress bar")
     commands.add_parser("scenes", help="list the built-in scenes")
+    validate = commands.add_parser("validate", help="run the invariance validation suite, write reports/validation.md")
+    validate.add_argument("--quick", action="store_true", help="small cases only (CI)")
+    validate.add_argument("--json", type=Path, metavar="PATH", help="also write the results as JSON")
+    validate.add_argument("-o", "--outdir", type=Path, default=Path("reports"), help="report folder (default: reports)")
     bench = commands.add_parser("bench", help="chart speed against accuracy for every method into reports/")
     bench.add_argument("--quick", action="store_true", help="small images and few repeats (CI)")
     bench.add_argument("-o", "--outdir", type=Path, default=Path("reports"), help="output folder (default: reports)")
@@ -55,6 +59,28 @@ def _render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _validate(args: argparse.Namespace) -> int:
+    from validation import run_all, write_json, write_report
+
+    def announce(name: str) -> None:
+        if sys.stderr.isatty():
+            print(f"  {name} …", file=sys.stderr, flush=True)
+
+    results = run_all(quick=args.quick, progress=announce)
+    width = max(len(r.name) for r in results)
+    print(f"{'property':<{width}}  {'measured':>10}  {'tolerance':>9}  result  seconds")
+    for r in results:
+        verdict = "skipped" if r.passed is None else ("pass" if r.passed else "FAIL")
+        measured = "—" if r.measured is None else f"{r.measured:.3g}"
+        print(f"{r.name:<{width}}  {measured:>10}  {r.tolerance:>9.3g}  {verdict:<6}  {r.seconds:7.2f}")
+    report = write_report(results, args.outdir / "validation.md", args.quick)
+    if args.json is not None:
+        write_json(results, args.json)
+    failed = [r.name for r in results if r.passed is False]
+    print(f"{len(results) - len(failed)} passed, {len(failed)} failed → {report}")
+    return 1 if failed else 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
@@ -62,6 +88,8 @@ def main(argv: list[str] | None = None) -> int:
             for name in builtin_scene_names():
                 print(f"{name}\t{builtin_scene_path(name)}")
             return 0
+        if args.command == "validate":
+            return _validate(args)
         if args.command == "bench":
             from .bench import run_benchmark
 

@@ -253,11 +253,12 @@ def _colorchecker_patch(key: str) -> Spectrum:
     patches = colour.SDS_COLOURCHECKERS[_COLORCHECKER]
     by_lower = {name.lower(): name for name in patches}
     wanted = key.lower()
-    found = by_lower.get(wanted) or next(
-        (name for lower, name in by_lower.items() if lower.split(" ")[0] == wanted), None
-    )
+    # "white" and "neutral 8" name "white 9.5 (.05 D)" and "neutral 8 (.23 D)".
+    prefixed = [name for lower, name in by_lower.items() if lower.startswith(wanted + " ")]
+    found = by_lower.get(wanted) or (prefixed[0] if len(prefixed) == 1 else None)
     if found is None:
-        raise SpectrumError(f"unknown ColorChecker patch '{key}'{_closest(wanted, list(by_lower))}")
+        hint = f"; it could be {', '.join(prefixed)}" if prefixed else _closest(wanted, list(by_lower))
+        raise SpectrumError(f"unknown ColorChecker patch '{key}'{hint}")
     return _from_sd(patches[found], f"colorchecker:{found}", "reflectance", "ColorChecker N Ohta (1997) via colour-science")
 
 

@@ -93,3 +93,15 @@ def test_cli_missing_scene_file(tmp_path):
 def test_cli_unknown_flag_exits_2(tmp_path):
     completed = run_cli("render", "--methd", "reference", cwd=tmp_path)
     assert completed.returncode == 2 and "unrecognized arguments" in completed.stderr
+
+
+def test_cli_bench_quick_writes_table_and_chart(tmp_path):
+    completed = run_cli("bench", "--quick", "-o", "reports", cwd=tmp_path)
+    assert completed.returncode == 0, completed.stderr
+    table = (tmp_path / "reports" / "benchmark.md").read_text()
+    for method in ("reference", "factorized", "rgb", "grid step=40", "quadrature samples=16", "hero samples=32"):
+        assert f"| {method} |" in table
+    for scene in ("default", "ColorChecker/FL11", "ColorChecker/LED-B1", "materials"):
+        assert f"| {scene} |" in table
+    assert "colour.msds_to_XYZ" in table and "numpy" in table
+    assert (tmp_path / "reports" / "benchmark_pareto.png").stat().st_size > 10_000

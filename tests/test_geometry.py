@@ -89,3 +89,22 @@ def test_shadows_false_ignores_occluders():
 def test_camera_rejects_degenerate_set_ups(kwargs, message):
     with pytest.raises(ValueError, match=message):
         Camera(**kwargs)
+
+
+@pytest.mark.parametrize("orthographic", [False, True])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_tile_culling_misses_no_sphere(orthographic, seed):
+    # Many small spheres straddling tile borders: culled primary rays must hit exactly
+    # what brute-force rays hit.
+    rng = np.random.default_rng(seed)
+    centres = rng.uniform([-3, -2, -4], [3, 2, 1], size=(60, 3))
+    radii = rng.uniform(0.02, 0.4, size=60)
+    spheres = tuple(Sphere(tuple(c), float(r), i) for i, (c, r) in enumerate(zip(centres, radii)))
+    camera = Camera(position=(0.3, 0.5, 8.0), look_at=(0.0, 0.0, 0.0), fov_deg=45.0,
+                    type="orthographic" if orthographic else "perspective", height=6.0)
+    width, height = 70, 45
+    buffer = trace(camera, spheres, (), width, height)
+    origins, directions = camera_rays(camera.position, camera.look_at, camera.up, 45.0, width, height, orthographic, 6.0)
+    ts = np.stack([hit_sphere(origins, directions, s.center, s.radius) for s in spheres], axis=-1)
+    expected = np.where(np.isfinite(ts.min(axis=-1)), np.argmin(ts, axis=-1), MISS).ravel()
+    np.testing.assert_array_equal(buffer.material_id, expected)

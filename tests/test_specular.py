@@ -94,9 +94,13 @@ def test_constant_highlight_has_the_lights_chromaticity_whatever_od(diffuse, lig
 
 
 @pytest.mark.parametrize("diffuse", ["colorchecker:red", "colorchecker:cyan"])
-def test_dielectric_highlight_keeps_the_lights_chromaticity(diffuse):
+def test_dielectric_highlight_has_the_chromaticity_of_f_times_the_light(diffuse):
     specular = {"fresnel": "dielectric", "ior": "glass:BK7"}
     xy = specular_chromaticity(specular, diffuse, "illuminant:A")
+    n, k = refractive_index("glass:BK7").on_grid(GRID)
+    weighted = sp.spectral_to_xyz(fresnel_exact(np.cos(np.radians(35.0)), n, k) * sp.spectrum("illuminant:A").on_grid(GRID), GRID.wavelengths)
+    np.testing.assert_allclose(xy, weighted[:2] / weighted.sum(), atol=1e-12)
+    # …which is the light's own, but for the glass's dispersion.
     np.testing.assert_allclose(xy, light_chromaticity("illuminant:A"), atol=DISPERSION_XY)
 
 

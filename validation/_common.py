@@ -45,11 +45,11 @@ def timed_check(name: str, tolerance: float, reason: str, measure: Callable[[], 
     return CheckResult(name, float(error), tolerance, bool(error <= tolerance), time.perf_counter() - started, reason, detail)
 
 
-def cli(run: Callable[..., CheckResult]) -> None:
-    """``python -m validation.<check> [--quick]``: print the result as JSON, exit 1 if it fails."""
-    result = run(quick="--quick" in sys.argv[1:])
-    print(json.dumps(result.as_json(), indent=2))
-    sys.exit(0 if result.passed is not False else 1)
+def cli(*runs: Callable[..., CheckResult]) -> None:
+    """``python -m validation.<check> [--quick]``: print each result as JSON, exit 1 if any fails."""
+    results = [run(quick="--quick" in sys.argv[1:]) for run in runs]
+    print(json.dumps([result.as_json() for result in results], indent=2))
+    sys.exit(0 if all(result.passed is not False for result in results) else 1)
 
 
 def relative_error(measured: np.ndarray, expected: np.ndarray) -> float:

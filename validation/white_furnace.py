@@ -31,6 +31,8 @@ def run(quick: bool = False, renderer: Renderer = reference_renderer) -> CheckRe
             }, source="validation")
             xyz = renderer(scene)
             covered = np.any(xyz != 0, axis=-1)
+            if covered.mean() < 0.2:  # the sphere fills about half the frame: a black image fails
+                return float("inf"), f"view ({theta}°, {phi}°): the sphere renders black"
             worst = max(worst, float(np.max(np.abs(xyz[covered] - expected)) / expected[1]))
         return worst, f"{len(views)} views; expected XYZ {np.round(expected, 6).tolist()}"
 
