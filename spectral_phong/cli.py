@@ -31,6 +31,9 @@ def _parser() -> argparse.ArgumentParser:
     validate.add_argument("--quick", action="store_true", help="small cases only (CI)")
     validate.add_argument("--json", type=Path, metavar="PATH", help="also write the results as JSON")
     validate.add_argument("-o", "--outdir", type=Path, default=Path("reports"), help="report folder (default: reports)")
+    report = commands.add_parser("report", help="colour-accuracy and stability reports into reports/")
+    report.add_argument("--quick", action="store_true", help="three lamps and three methods (CI)")
+    report.add_argument("-o", "--outdir", type=Path, default=Path("reports"), help="output folder (default: reports)")
     bench = commands.add_parser("bench", help="chart speed against accuracy for every method into reports/")
     bench.add_argument("--quick", action="store_true", help="small images and few repeats (CI)")
     bench.add_argument("-o", "--outdir", type=Path, default=Path("reports"), help="output folder (default: reports)")
@@ -90,6 +93,12 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.command == "validate":
             return _validate(args)
+        if args.command == "report":
+            from .report import run_report
+
+            written = run_report(args.outdir, quick=args.quick, progress=sys.stderr.isatty())
+            print(f"wrote {len(written)} files into {args.outdir}: " + ", ".join(p.name for p in written if p.suffix != ".png"))
+            return 0
         if args.command == "bench":
             from .bench import run_benchmark
 
