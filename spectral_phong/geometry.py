@@ -9,17 +9,24 @@ Row 0 is the top of the image. Lengths are in scene units, angles in degrees.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
 
+from ._kernels import bvh as _bvh
 from ._kernels import geometry as _geometry
 from ._types import FloatArray
 from .illumination import DirectionalLight, PointLight
 
-__all__ = ["MISS", "Camera", "GeometryBuffer", "Plane", "Sphere", "trace"]
+__all__ = ["MISS", "SHADING_MODELS", "Camera", "GeometryBuffer", "Mesh", "Plane", "Sphere", "TriangleSoup", "trace", "trace_points"]
 
 MISS = _geometry.MISS
+SHADING_MODELS = {
+    "flat": _geometry.SHADING_FLAT,  # one normal per face
+    "gouraud": _geometry.SHADING_GOURAUD,  # illumination at the vertices, interpolated across the face
+    "phong": _geometry.SHADING_PHONG,  # normals interpolated, illumination per pixel
+}
 Vector = tuple[float, float, float]
 
 
@@ -80,13 +87,67 @@ class Plane:
     material: int
 
 
+@dataclass(frozen=True, eq=False)
+class Mesh:
+    """A triangle mesh in world space: vertices (V, 3), unit shading normals (V, 3),
+    triangles (T, 3) vertex indices; ``shading`` one of SHADING_MODELS."""
+
+    vertices: FloatArray
+    normals: FloatArray
+    triangles: np.ndarray
+    material: int
+    shading: str = "phong"
+    name: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class TriangleSoup:
+    """Every mesh of a scene in one array set, with its BVH (see _kernels/bvh.py)."""
+
+    vertices: FloatArray
+    normals: FloatArray
+    triangles: np.ndarray
+    material: np.ndarray
+    shading: np.ndarray
+    vertex_material: np.ndarray
+    bvh: tuple[np.ndarray, ...]
+    build_seconds: float
+
+    @classmethod
+    def from_objects(cls, objects: tuple[Sphere | Plane | Mesh, ...]) -> TriangleSoup:
+        meshes = [o for o in objects if isinstance(o, Mesh)]
+        offsets = np.cumsum([0] + [m.vertices.shape[0] for m in meshes])
+        vertices = np.concatenate([m.vertices for m in meshes] + [np.zeros((0, 3))])
+        normals = np.concatenate([m.normals for m in meshes] + [np.zeros((0, 3))])
+        triangles = np.concatenate([m.triangles + o for m, o in zip(meshes, offsets, strict=False)] + [np.zeros((0, 3), np.int64)]).astype(np.int64)
+        material = np.concatenate([np.full(len(m.triangles), m.material) for m in meshes] + [np.zeros(0)]).astype(np.int32)
+        shading = np.concatenate([np.full(len(m.triangles), SHADING_MODELS[m.shading]) for m in meshes] + [np.zeros(0)]).astype(np.int8)
+        vertex_material = np.concatenate([np.full(len(m.vertices), m.material) for m in meshes] + [np.zeros(0)]).astype(np.int32)
+        started = time.perf_counter()
+        if len(triangles):
+            bvh = _bvh.build_bvh(np.ascontiguousarray(vertices), np.ascontiguousarray(triangles))
+        else:
+            bvh = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2), np.int64), np.zeros((0, 2), np.int64))
+        return cls(vertices, normals, triangles, material, shading, vertex_material, bvh, time.perf_counter() - started)
+
+    def kernel_mesh(self) -> tuple[np.ndarray, ...]:
+        return (self.vertices, self.triangles, *self.bvh)
+
+    @property
+    def gouraud_vertices(self) -> np.ndarray:
+        """Indices of the vertices of Gouraud-shaded triangles."""
+        return np.unique(self.triangles[self.shading == SHADING_MODELS["gouraud"]])
+
+
 @dataclass(frozen=True)
 class GeometryBuffer:
     """Per-pixel output of the geometry pass for rows [row_start, row_stop), flattened.
 
     material_id (N,) int32, MISS where the ray escapes; normal, to_viewer (N, 3)
     unit vectors; to_light (N, P, 3) unit vectors; light_distance (N, P) scene
-    units (inf for directional lights); visibility (N, P) shadow factor S ∈ {0, 1}.
+    units (inf for directional lights); visibility (N, P) shadow factor S ∈ {0, 1};
+    triangle (N,) the Gouraud triangle hit (-1: none) and barycentric (N, 2) its (u, v).
+    Entries of missed pixels (material_id MISS) are undefined.
     """
 
     material_id: np.ndarray
@@ -95,9 +156,11 @@ class GeometryBuffer:
     to_light: FloatArray
     light_distance: FloatArray
     visibility: FloatArray
+    triangle: np.ndarray
+    barycentric: FloatArray
 
 
-def _shape_arrays(objects: tuple[Sphere | Plane, ...]) -> tuple[FloatArray, np.ndarray, FloatArray, np.ndarray]:
+def _shape_arrays(objects: tuple[Sphere | Plane | Mesh, ...]) -> tuple[FloatArray, np.ndarray, FloatArray, np.ndarray]:
     spheres = [o for o in objects if isinstance(o, Sphere)]
     planes = [o for o in objects if isinstance(o, Plane)]
     sphere_rows = np.array([[*s.center, s.radius] for s in spheres], dtype=np.float64).reshape(-1, 4)
@@ -128,11 +191,12 @@ def _light_arrays(lights: tuple[PointLight | DirectionalLight, ...]) -> tuple[Fl
 
 def trace(
     camera: Camera,
-    objects: tuple[Sphere | Plane, ...],
+    objects: tuple[Sphere | Plane | Mesh, ...],
     lights: tuple[PointLight | DirectionalLight, ...],
     width: int,
     height: int,
     rows: tuple[int, int] | None = None,
+    soup: TriangleSoup | None = None,
 ) -> GeometryBuffer:
     """Cast one ray through each pixel centre of rows ``rows`` (default: all) and one shadow ray per light.
 
@@ -141,6 +205,7 @@ def trace(
     camera, objects, lights : the scene (object ``material`` is an index).
     width, height : image size in pixels.
     rows : (start, stop) row range, for banded rendering.
+    soup : the objects' meshes with their BVH (built here when not given).
 
     Returns
     -------
@@ -151,22 +216,50 @@ def trace(
     row_start, row_stop = rows if rows is not None else (0, height)
     if not 0 <= row_start < row_stop <= height:
         raise ValueError(f"rows must satisfy 0 ≤ start < stop ≤ {height}, got {rows}")
+    soup = soup if soup is not None else TriangleSoup.from_objects(objects)
     n_pixels, n_lights = (row_stop - row_start) * width, len(lights)
     spheres, sphere_material, planes, plane_material = _shape_arrays(objects)
     light_vectors, directional, shadows = _light_arrays(lights)
     buffer = GeometryBuffer(
         material_id=np.empty(n_pixels, dtype=np.int32),
-        normal=np.zeros((n_pixels, 3)),
-        to_viewer=np.zeros((n_pixels, 3)),
-        to_light=np.zeros((n_pixels, n_lights, 3)),
-        light_distance=np.zeros((n_pixels, n_lights)),
-        visibility=np.zeros((n_pixels, n_lights)),
+        normal=np.empty((n_pixels, 3)),
+        to_viewer=np.empty((n_pixels, 3)),
+        to_light=np.empty((n_pixels, n_lights, 3)),
+        light_distance=np.empty((n_pixels, n_lights)),
+        visibility=np.empty((n_pixels, n_lights)),
+        triangle=np.empty(n_pixels, dtype=np.int64),
+        barycentric=np.empty((n_pixels, 2)),
     )
     _geometry.trace_pixels(
         camera.as_array(width, height), width, height, row_start, row_stop,
-        spheres, sphere_material, planes, plane_material,
+        spheres, sphere_material, planes, plane_material, soup.kernel_mesh(), soup.normals, soup.material, soup.shading,
         light_vectors, directional, shadows,
         buffer.material_id, buffer.normal, buffer.to_viewer,
-        buffer.to_light, buffer.light_distance, buffer.visibility,
+        buffer.to_light, buffer.light_distance, buffer.visibility, buffer.triangle, buffer.barycentric,
+    )
+    return buffer
+
+
+def trace_points(
+    camera: Camera,
+    objects: tuple[Sphere | Plane | Mesh, ...],
+    lights: tuple[PointLight | DirectionalLight, ...],
+    points: FloatArray,
+    normals: FloatArray,
+    soup: TriangleSoup,
+) -> GeometryBuffer:
+    """The geometry pass at given surface points with given normals (Gouraud vertices); material_id unset (0)."""
+    count, n_lights = points.shape[0], len(lights)
+    spheres, _, planes, _ = _shape_arrays(objects)
+    light_vectors, directional, shadows = _light_arrays(lights)
+    buffer = GeometryBuffer(
+        material_id=np.zeros(count, dtype=np.int32), normal=np.empty((count, 3)), to_viewer=np.empty((count, 3)),
+        to_light=np.empty((count, n_lights, 3)), light_distance=np.empty((count, n_lights)),
+        visibility=np.empty((count, n_lights)), triangle=np.full(count, -1, dtype=np.int64), barycentric=np.zeros((count, 2)),
+    )
+    _geometry.trace_points(
+        camera.as_array(1, 1), np.ascontiguousarray(points), np.ascontiguousarray(normals), spheres, planes,
+        soup.kernel_mesh(), light_vectors, directional, shadows,
+        buffer.normal, buffer.to_viewer, buffer.to_light, buffer.light_distance, buffer.visibility,
     )
     return buffer

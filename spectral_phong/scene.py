@@ -13,11 +13,12 @@ import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 from .colorimetry import OBSERVERS
-from .geometry import Camera, Plane, Sphere
+from .geometry import SHADING_MODELS, Camera, Mesh, Plane, Sphere, TriangleSoup
 from .fresnel import DEFAULT_SCHLICK_IOR, RefractiveIndex, cauchy, refractive_index
 from .illumination import (
     ATTENUATION_MODELS,
@@ -28,6 +29,7 @@ from .illumination import (
     PhongMaterial,
     PointLight,
 )
+from .mesh import MeshError, Transform, load_mesh
 from .spectra import Spectrum, SpectrumError, spectrum, srgb_to_reflectance
 
 __all__ = [
@@ -80,8 +82,13 @@ class Scene:
     ambient: AmbientLight
     lights: tuple[PointLight | DirectionalLight, ...]
     materials: tuple[PhongMaterial, ...]
-    objects: tuple[Sphere | Plane, ...]
+    objects: tuple[Sphere | Plane | Mesh, ...]
     source: str = "<dict>"
+
+    @cached_property
+    def triangle_soup(self) -> TriangleSoup:
+        """The scene's meshes in one array set with their BVH (built on first use)."""
+        return TriangleSoup.from_objects(self.objects)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], source: str = "<dict>", base_dir: str | Path | None = None) -> Scene:
@@ -427,15 +434,16 @@ class _Parser:
             raise self.fail(key, str(error)) from None
         return ior
 
-    def objects(self, value: Any, materials: Mapping[str, int]) -> tuple[Sphere | Plane, ...]:
-        objects: list[Sphere | Plane] = []
+    def objects(self, value: Any, materials: Mapping[str, int]) -> tuple[Sphere | Plane | Mesh, ...]:
+        objects: list[Sphere | Plane | Mesh] = []
+        shape_keys = {"sphere": ("center", "radius"), "plane": ("point", "normal"),
+                      "mesh": ("path", "shading", "smooth", "translate", "rotate", "scale")}
         for index, item in enumerate(self.items(value, "objects")):
             key = f"objects[{index}]"
             if not isinstance(item, Mapping):
                 raise self.fail(key, f"expected a table, got {type(item).__name__}")
-            kind = self.choice(item, "type", key, "sphere", ("sphere", "plane"))
-            shape_keys = ("center", "radius") if kind == "sphere" else ("point", "normal")
-            table = self.table(item, key, ("type", "material", *shape_keys))
+            kind = self.choice(item, "type", key, "sphere", tuple(shape_keys))
+            table = self.table(item, key, ("type", "material", *shape_keys[kind]))
             material = table.get("material")
             if material not in materials:
                 close = difflib.get_close_matches(str(material), list(materials), n=3)
@@ -444,8 +452,27 @@ class _Parser:
             if kind == "sphere":
                 objects.append(Sphere(self.vector(table, "center", key),
                                       self.number(table, "radius", key, low=0.0, low_open=True), materials[material]))
-            else:
+            elif kind == "plane":
                 objects.append(Plane(self.vector(table, "point", key),
                                      self.vector(table, "normal", key, nonzero=True), materials[material]))
+            else:
+                objects.append(self.mesh(table, key, materials[material]))
         return tuple(objects)
 
+    def mesh(self, table: Mapping[str, Any], key: str, material: int) -> Mesh:
+        path = table.get("path")
+        if not isinstance(path, str) or not path:
+            raise self.fail(f"{key}.path", "expected the path of a mesh file (PLY, OBJ, STL, VTK, …)")
+        resolved = Path(path).expanduser()
+        if not resolved.is_absolute():
+            resolved = (self.base_dir or Path.cwd()) / resolved
+        transform = Transform(
+            translate=self.vector(table, "translate", key, [0.0, 0.0, 0.0]),
+            rotate_deg=self.vector(table, "rotate", key, [0.0, 0.0, 0.0]),
+            scale=self.number(table, "scale", key, 1.0, low=0.0, low_open=True),
+        )
+        try:
+            return load_mesh(resolved, material, self.choice(table, "shading", key, "phong", tuple(SHADING_MODELS)),
+                             self.boolean(table, "smooth", key, True), transform)
+        except MeshError as error:
+            raise self.fail(f"{key}.path", str(error)) from None

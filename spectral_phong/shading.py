@@ -19,7 +19,7 @@ from ._kernels import phong as _phong
 from ._types import FloatArray
 from .colorimetry import delta_e_2000, xyz_to_srgb
 from .fresnel import fresnel_reflectance, schlick_reflectance
-from .geometry import trace
+from .geometry import GeometryBuffer, trace, trace_points
 from .grid import REFERENCE_GRID
 from .methods import FRESNEL_TABLE_SIZE, FactorizedTerms, SpectralSampling, factorized_terms, grid_for_step, sampling_for
 from .scene import METHODS, Scene, SceneError
@@ -112,36 +112,61 @@ def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bo
 
     supersample = int(round(np.sqrt(settings.samples_per_pixel)))
     width, height = settings.width * supersample, settings.height * supersample
+    n_outputs = 3 + centres.size
+
+    def illuminate(g: GeometryBuffer, pixel_offset: int) -> np.ndarray:
+        """(N, 3 + B) XYZ and spectral bands of the points of ``g`` with the chosen method."""
+        out = np.empty((g.material_id.shape[0], n_outputs))
+        geometry = (g.material_id, g.normal, g.to_viewer, g.to_light, g.light_distance, g.visibility, attenuation, coefficients)
+        if terms is not None:
+            _phong.shade_factorized(*geometry, terms.ambient, terms.diffuse, terms.diffuse_schlick, terms.specular,
+                                    terms.specular_schlick, terms.diffuse_fresnel_table, terms.specular_fresnel_table, out)
+            return out
+        assert sampling is not None
+        xyz_part = np.empty((out.shape[0], 3))
+        if method == "hero":
+            _phong.shade_hero(*geometry, sampling.diffuse, sampling.f0, sampling.ior_n, sampling.ior_k, sampling.light_spd,
+                              sampling.ambient_spd, sampling.weights, settings.samples, settings.seed, pixel_offset, xyz_part)
+            out[:, :3] = xyz_part
+            return out
+        bands = np.empty((out.shape[0], centres.size), dtype=np.float32)
+        _phong.shade_spectral(*geometry, sampling.diffuse, sampling.f0, sampling.ior_n, sampling.ior_k,
+                              sampling.light_spd, sampling.ambient_spd, sampling.weights, sampling.bands,
+                              sampling.band_scale, xyz_part, bands)
+        out[:, :3], out[:, 3:] = xyz_part, bands
+        return out
+
+    soup = scene.triangle_soup
+    seconds["bvh"] = soup.build_seconds
+    vertex_outputs = np.zeros((soup.vertices.shape[0], n_outputs))
+    gouraud_vertices = soup.gouraud_vertices
+    if gouraud_vertices.size:
+        # Gouraud shading: the illumination model at the vertices, interpolated across each face.
+        tick = time.perf_counter()
+        at_vertices = trace_points(scene.camera, scene.objects, scene.lights, soup.vertices[gouraud_vertices],
+                                   soup.normals[gouraud_vertices], soup)
+        at_vertices = replace(at_vertices, material_id=soup.vertex_material[gouraud_vertices])
+        vertex_outputs[gouraud_vertices] = illuminate(at_vertices, width * height)
+        seconds["gouraud vertices"] = time.perf_counter() - tick
+
     xyz = np.empty((height, width, 3))
     spectral_image = np.empty((height, width, centres.size), dtype=np.float32)
-    outputs = np.empty((0, 3 + centres.size))
     band_rows = max(supersample, (_BAND_PIXELS // width) // supersample * supersample)
     for row_start in tqdm(range(0, height, band_rows), desc="render", unit="band", disable=not progress, delay=1.0, leave=False):
         row_stop = min(row_start + band_rows, height)
         n_band = (row_stop - row_start) * width
         tick = time.perf_counter()
-        g = trace(scene.camera, scene.objects, scene.lights, width, height, (row_start, row_stop))
+        g = trace(scene.camera, scene.objects, scene.lights, width, height, (row_start, row_stop), soup)
         seconds["geometry"] += time.perf_counter() - tick
         tick = time.perf_counter()
-        band_xyz = xyz[row_start:row_stop].reshape(n_band, 3)
-        band_spectral = spectral_image[row_start:row_stop].reshape(n_band, centres.size)
-        geometry = (g.material_id, g.normal, g.to_viewer, g.to_light, g.light_distance, g.visibility, attenuation, coefficients)
-        if terms is not None:
-            if outputs.shape[0] != n_band:
-                outputs = np.empty((n_band, 3 + centres.size))
-            _phong.shade_factorized(*geometry, terms.ambient, terms.diffuse, terms.diffuse_schlick, terms.specular,
-                                    terms.specular_schlick, terms.diffuse_fresnel_table, terms.specular_fresnel_table, outputs)
-            band_xyz[:] = outputs[:, :3]
-            band_spectral[:] = outputs[:, 3:]
-        elif method == "hero":
-            assert sampling is not None
-            _phong.shade_hero(*geometry, sampling.diffuse, sampling.f0, sampling.ior_n, sampling.ior_k, sampling.light_spd,
-                              sampling.ambient_spd, sampling.weights, settings.samples, settings.seed, row_start * width, band_xyz)
-        else:
-            assert sampling is not None
-            _phong.shade_spectral(*geometry, sampling.diffuse, sampling.f0, sampling.ior_n, sampling.ior_k,
-                                  sampling.light_spd, sampling.ambient_spd, sampling.weights, sampling.bands,
-                                  sampling.band_scale, band_xyz, band_spectral)
+        out = illuminate(g, row_start * width)
+        gouraud = np.flatnonzero(g.triangle >= 0)
+        if gouraud.size:
+            u, v = g.barycentric[gouraud, 0:1], g.barycentric[gouraud, 1:2]
+            corners = soup.triangles[g.triangle[gouraud]]
+            out[gouraud] = (1.0 - u - v) * vertex_outputs[corners[:, 0]] + u * vertex_outputs[corners[:, 1]] + v * vertex_outputs[corners[:, 2]]
+        xyz[row_start:row_stop].reshape(n_band, 3)[:] = out[:, :3]
+        spectral_image[row_start:row_stop].reshape(n_band, centres.size)[:] = out[:, 3:]
         seconds["illumination"] += time.perf_counter() - tick
 
     if supersample > 1:

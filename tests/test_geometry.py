@@ -48,7 +48,8 @@ def test_trace_row_bands_equal_the_whole_image():
     whole = trace(camera, objects, (), 20, 10)
     top, bottom = trace(camera, objects, (), 20, 10, rows=(0, 4)), trace(camera, objects, (), 20, 10, rows=(4, 10))
     np.testing.assert_array_equal(whole.material_id, np.concatenate([top.material_id, bottom.material_id]))
-    np.testing.assert_array_equal(whole.normal, np.concatenate([top.normal, bottom.normal]))
+    hit = whole.material_id != MISS  # entries of missed pixels are undefined
+    np.testing.assert_array_equal(whole.normal[hit], np.concatenate([top.normal, bottom.normal])[hit])
 
 
 def test_sphere_shadow_on_plane_lies_where_geometry_says():

@@ -9,8 +9,10 @@ import math
 import numpy as np
 
 from .._jit import jit, prange
+from .bvh import _STACK, any_triangle, nearest_triangle
 
 MISS = -1
+SHADING_FLAT, SHADING_GOURAUD, SHADING_PHONG = 0, 1, 2
 _SHADOW_OFFSET = 1e-7  # × (1 + |p|): lifts a shadow-ray origin off its own surface
 
 
@@ -65,7 +67,7 @@ def _nearest_hit(ox, oy, oz, dx, dy, dz, t_min, t_max, spheres, candidates, n_ca
 
 
 @jit
-def _occluded(ox, oy, oz, dx, dy, dz, t_max, spheres, planes):
+def _occluded(ox, oy, oz, dx, dy, dz, t_max, spheres, planes, mesh, stack):
     for s in range(spheres.shape[0]):
         if _intersect_sphere(ox, oy, oz, dx, dy, dz, spheres[s, 0], spheres[s, 1], spheres[s, 2], spheres[s, 3], 0.0) < t_max:
             return True
@@ -76,7 +78,31 @@ def _occluded(ox, oy, oz, dx, dy, dz, t_max, spheres, planes):
         )
         if t < t_max:
             return True
-    return False
+    vertices, triangles, order, node_min, node_max, child, leaf = mesh
+    return any_triangle(ox, oy, oz, dx, dy, dz, t_max, vertices, triangles, order, node_min, node_max, child, leaf, stack)
+
+
+@jit
+def _light_geometry(px, py, pz, nx, ny, nz, light_vectors, light_directional, light_shadows, spheres, planes, mesh,
+                    stack, point, to_light, light_distance, visibility):
+    """Per light: unit vector to it, distance (inf if directional) and shadow factor at point p."""
+    lift = _SHADOW_OFFSET * (1.0 + max(abs(px), abs(py), abs(pz)))
+    sx, sy, sz = px + lift * nx, py + lift * ny, pz + lift * nz
+    for p in range(light_vectors.shape[0]):
+        if light_directional[p]:
+            lx, ly, lz = light_vectors[p, 0], light_vectors[p, 1], light_vectors[p, 2]
+            distance = math.inf
+        else:
+            lx, ly, lz = light_vectors[p, 0] - px, light_vectors[p, 1] - py, light_vectors[p, 2] - pz
+            distance = math.sqrt(lx * lx + ly * ly + lz * lz)
+            if distance > 0.0:
+                lx, ly, lz = lx / distance, ly / distance, lz / distance
+        to_light[point, p, 0], to_light[point, p, 1], to_light[point, p, 2] = lx, ly, lz
+        light_distance[point, p] = distance
+        shadowed = False
+        if light_shadows[p] and lx * nx + ly * ny + lz * nz > 0.0:
+            shadowed = _occluded(sx, sy, sz, lx, ly, lz, distance, spheres, planes, mesh, stack)
+        visibility[point, p] = 0.0 if shadowed else 1.0
 
 
 @jit
@@ -140,22 +166,24 @@ _TILE = 16  # pixels per side of a culling tile
 @jit(parallel=True)
 def trace_pixels(
     camera, width, height, row_start, row_stop,
-    spheres, sphere_material, planes, plane_material,
+    spheres, sphere_material, planes, plane_material, mesh, mesh_normals, mesh_material, mesh_shading,
     light_vectors, light_directional, light_shadows,
-    material_id, normal, to_viewer, to_light, light_distance, visibility,
+    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric,
 ):
     """Geometry pass of ``shading.render``; oracle: tests/reference/raycast.py.
 
     camera: (16,) origin, forward, right, up (each 3), half-height, aspect, orthographic, 0.
-    light_vectors: (P, 3) position of a point light, or unit direction towards a
-    directional one. Writes per pixel of rows [row_start, row_stop): material id
-    (MISS where the ray escapes), the unit normal facing the viewer, the unit
-    vector to the viewer, and per light the unit vector to it, its distance (inf
-    if directional) and the shadow factor S (0 or 1). Primary rays test only the
-    spheres that survive a per-tile cull (_tile_candidates).
+    mesh: (vertices, triangles, BVH order, node_min, node_max, child, leaf) of every
+    mesh triangle; mesh_normals (V, 3) shading normals, mesh_material and mesh_shading
+    per triangle. light_vectors: (P, 3) position of a point light, or unit direction
+    towards a directional one. Writes per pixel of rows [row_start, row_stop): the
+    material id (MISS where the ray escapes), the unit shading normal facing the viewer,
+    the unit vector to the viewer, per light the vector to it, its distance and S; and
+    for a Gouraud triangle its index and barycentric (u, v) (triangle -1 otherwise).
+    Primary rays test only the spheres that survive a per-tile cull (_tile_candidates).
     """
     half_height, aspect = camera[12], camera[13]
-    n_lights = light_vectors.shape[0]
+    vertices, triangles = mesh[0], mesh[1]
     tile_rows = (row_stop - row_start + _TILE - 1) // _TILE
     tile_columns = (width + _TILE - 1) // _TILE
     for tile in prange(tile_rows * tile_columns):
@@ -163,6 +191,7 @@ def trace_pixels(
         first_column = (tile % tile_columns) * _TILE
         last_row, last_column = min(first_row + _TILE, row_stop), min(first_column + _TILE, width)
         candidates = np.empty(spheres.shape[0], dtype=np.int64)
+        stack = np.empty(_STACK, dtype=np.int64)
         n_candidates = _tile_candidates(
             camera,
             (2.0 * first_column / width - 1.0) * half_height * aspect, (2.0 * last_column / width - 1.0) * half_height * aspect,
@@ -176,6 +205,10 @@ def trace_pixels(
                 x = (2.0 * (column + 0.5) / width - 1.0) * half_height * aspect
                 ox, oy, oz, dx, dy, dz = _ray(camera, x, y)
                 t, kind, index = _nearest_hit(ox, oy, oz, dx, dy, dz, 0.0, math.inf, spheres, candidates, n_candidates, planes)
+                t_mesh, hit, u, v = nearest_triangle(ox, oy, oz, dx, dy, dz, t, vertices, triangles, mesh[2], mesh[3], mesh[4], mesh[5], mesh[6], stack)
+                triangle[pixel] = -1
+                if hit >= 0:
+                    t, kind, index = t_mesh, 2, hit
                 if kind == MISS:
                     material_id[pixel] = MISS
                     continue
@@ -183,29 +216,65 @@ def trace_pixels(
                 if kind == 0:
                     r = spheres[index, 3]
                     nx, ny, nz = (px - spheres[index, 0]) / r, (py - spheres[index, 1]) / r, (pz - spheres[index, 2]) / r
+                    gx, gy, gz = nx, ny, nz
                     material_id[pixel] = sphere_material[index]
-                else:
+                elif kind == 1:
                     nx, ny, nz = planes[index, 3], planes[index, 4], planes[index, 5]
+                    gx, gy, gz = nx, ny, nz
                     material_id[pixel] = plane_material[index]
-                # Two-sided shading: the normal faces the viewer (-d).
-                if nx * dx + ny * dy + nz * dz > 0.0:
-                    nx, ny, nz = -nx, -ny, -nz
+                else:
+                    a, b, c = triangles[index, 0], triangles[index, 1], triangles[index, 2]
+                    e1x, e1y, e1z = vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1], vertices[b, 2] - vertices[a, 2]
+                    e2x, e2y, e2z = vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1], vertices[c, 2] - vertices[a, 2]
+                    gx, gy, gz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+                    length = math.sqrt(gx * gx + gy * gy + gz * gz)
+                    gx, gy, gz = gx / length, gy / length, gz / length
+                    material_id[pixel] = mesh_material[index]
+                    if mesh_shading[index] == SHADING_FLAT:
+                        nx, ny, nz = gx, gy, gz
+                    else:
+                        # Phong shading: interpolate the vertex normals with the barycentric weights.
+                        w = 1.0 - u - v
+                        nx = w * mesh_normals[a, 0] + u * mesh_normals[b, 0] + v * mesh_normals[c, 0]
+                        ny = w * mesh_normals[a, 1] + u * mesh_normals[b, 1] + v * mesh_normals[c, 1]
+                        nz = w * mesh_normals[a, 2] + u * mesh_normals[b, 2] + v * mesh_normals[c, 2]
+                        length = math.sqrt(nx * nx + ny * ny + nz * nz)
+                        if length > 0.0:
+                            nx, ny, nz = nx / length, ny / length, nz / length
+                        else:
+                            nx, ny, nz = gx, gy, gz
+                        if mesh_shading[index] == SHADING_GOURAUD:
+                            triangle[pixel] = index
+                            barycentric[pixel, 0], barycentric[pixel, 1] = u, v
+                # Two-sided shading: the geometric normal decides which side faces the viewer (-d).
+                if gx * dx + gy * dy + gz * dz > 0.0:
+                    nx, ny, nz, gx, gy, gz = -nx, -ny, -nz, -gx, -gy, -gz
                 normal[pixel, 0], normal[pixel, 1], normal[pixel, 2] = nx, ny, nz
                 to_viewer[pixel, 0], to_viewer[pixel, 1], to_viewer[pixel, 2] = -dx, -dy, -dz
-                lift = _SHADOW_OFFSET * (1.0 + max(abs(px), abs(py), abs(pz)))
-                sx, sy, sz = px + lift * nx, py + lift * ny, pz + lift * nz
-                for p in range(n_lights):
-                    if light_directional[p]:
-                        lx, ly, lz = light_vectors[p, 0], light_vectors[p, 1], light_vectors[p, 2]
-                        distance = math.inf
-                    else:
-                        lx, ly, lz = light_vectors[p, 0] - px, light_vectors[p, 1] - py, light_vectors[p, 2] - pz
-                        distance = math.sqrt(lx * lx + ly * ly + lz * lz)
-                        if distance > 0.0:
-                            lx, ly, lz = lx / distance, ly / distance, lz / distance
-                    to_light[pixel, p, 0], to_light[pixel, p, 1], to_light[pixel, p, 2] = lx, ly, lz
-                    light_distance[pixel, p] = distance
-                    shadowed = False
-                    if light_shadows[p] and lx * nx + ly * ny + lz * nz > 0.0:
-                        shadowed = _occluded(sx, sy, sz, lx, ly, lz, distance, spheres, planes)
-                    visibility[pixel, p] = 0.0 if shadowed else 1.0
+                _light_geometry(px, py, pz, gx, gy, gz, light_vectors, light_directional, light_shadows,
+                                spheres, planes, mesh, stack, pixel, to_light, light_distance, visibility)
+
+
+@jit(parallel=True)
+def trace_points(
+    camera, points, point_normals, spheres, planes, mesh, light_vectors, light_directional, light_shadows,
+    normal, to_viewer, to_light, light_distance, visibility,
+):
+    """Geometry of given surface points (Gouraud vertices) as trace_pixels writes it for pixels."""
+    orthographic = camera[14] > 0.5
+    for point in prange(points.shape[0]):
+        stack = np.empty(_STACK, dtype=np.int64)
+        px, py, pz = points[point, 0], points[point, 1], points[point, 2]
+        if orthographic:
+            vx, vy, vz = -camera[3], -camera[4], -camera[5]
+        else:
+            vx, vy, vz = camera[0] - px, camera[1] - py, camera[2] - pz
+            length = math.sqrt(vx * vx + vy * vy + vz * vz)
+            vx, vy, vz = vx / length, vy / length, vz / length
+        nx, ny, nz = point_normals[point, 0], point_normals[point, 1], point_normals[point, 2]
+        if nx * vx + ny * vy + nz * vz < 0.0:
+            nx, ny, nz = -nx, -ny, -nz
+        normal[point, 0], normal[point, 1], normal[point, 2] = nx, ny, nz
+        to_viewer[point, 0], to_viewer[point, 1], to_viewer[point, 2] = vx, vy, vz
+        _light_geometry(px, py, pz, nx, ny, nz, light_vectors, light_directional, light_shadows,
+                        spheres, planes, mesh, stack, point, to_light, light_distance, visibility)
