@@ -59,3 +59,7 @@ QUADRATURE_EXACT_REL = 1e-9
 # Hero estimates: 4096 pixels of one expectation; 4 standard errors on each of X, Y, Z
 # (three tests at once: a false alarm has probability ≈ 3 × 6e-5 per sample count).
 HERO_STANDARD_ERRORS = 4.0
+
+# Issue #6: a 256 × 256 pyvista sphere with Phong shading against the analytic sphere,
+# mean ΔE2000 over interior pixels (the facets' flat patches shift positions and normals).
+MESH_SPHERE_DELTA_E = 0.3
