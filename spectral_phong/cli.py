@@ -31,6 +31,14 @@ def _parser() -> argparse.ArgumentParser:
     validate.add_argument("--quick", action="store_true", help="small cases only (CI)")
     validate.add_argument("--json", type=Path, metavar="PATH", help="also write the results as JSON")
     validate.add_argument("-o", "--outdir", type=Path, default=Path("reports"), help="report folder (default: reports)")
+    look = commands.add_parser("view", help="3D view of a scene coloured by its spectral render (pyvista)")
+    look.add_argument("scene", type=Path, help="scene file (.toml or .json)")
+    look.add_argument("--screenshot", type=Path, metavar="PNG", help="render off screen into PNG instead of a window")
+    lobe = commands.add_parser("lobe", help="draw the Phong lobe and its Fresnel-weighted variant (pyvista)")
+    lobe.add_argument("--n", type=float, default=20.0, help="specular exponent (default 20)")
+    lobe.add_argument("--theta", type=float, default=30.0, help="angle of incidence in degrees, 0–90 (default 30)")
+    lobe.add_argument("--ior", default="metal:Au", help="IOR of the Fresnel variant (default metal:Au)")
+    lobe.add_argument("--screenshot", type=Path, metavar="PNG", help="render off screen into PNG instead of a window")
     report = commands.add_parser("report", help="colour-accuracy and stability reports into reports/")
     report.add_argument("--quick", action="store_true", help="three lamps and three methods (CI)")
     report.add_argument("-o", "--outdir", type=Path, default=Path("reports"), help="output folder (default: reports)")
@@ -90,6 +98,22 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "scenes":
             for name in builtin_scene_names():
                 print(f"{name}\t{builtin_scene_path(name)}")
+            return 0
+        if args.command == "view":
+            from .view import view_scene
+
+            written = view_scene(load_scene(args.scene), args.screenshot)
+            if written:
+                print(f"wrote {written}")
+            return 0
+        if args.command == "lobe":
+            if not (0.0 <= args.theta <= 90.0) or not (args.n >= 0.0):
+                raise SceneError("command line", "--theta/--n", f"expected 0 ≤ θ ≤ 90 and n ≥ 0, got θ={args.theta}, n={args.n}")
+            from .view import draw_lobe
+
+            written = draw_lobe(args.n, args.theta, args.ior, args.screenshot)
+            if written:
+                print(f"wrote {written}")
             return 0
         if args.command == "validate":
             return _validate(args)
