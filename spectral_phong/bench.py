@@ -26,7 +26,7 @@ import numpy as np
 from tqdm import tqdm
 
 from .colorimetry import delta_e_2000, spectral_to_xyz
-from .geometry import trace
+from .geometry import TriangleSoup, trace
 from .grid import REFERENCE_GRID
 from .methods import sampling_for
 from .scene import Scene, builtin_scene_path, load_scene
@@ -173,6 +173,35 @@ def _targets(repeats: int) -> list[tuple[str, float, str]]:
     ]
 
 
+def _mesh_targets(repeats: int) -> list[tuple[str, float, str]]:
+    """Issue #6's target: 1024² visibility of a 1M-triangle mesh with one shadowing point light."""
+    import tempfile
+
+    import pyvista
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "sphere.ply"
+        pyvista.Sphere(radius=1.0, theta_resolution=1000, phi_resolution=502).save(path)
+        started = time.perf_counter()
+        scene = Scene.from_dict({
+            "render": {"width": 1024, "height": 1024, "spectral_step": 0},
+            "camera": {"position": [0, 0.5, 5], "look_at": [0, 0, 0], "fov": 40},
+            "lights": [{"type": "point", "position": [3, 4, 5]}],
+            "materials": [{"name": "m"}],
+            "objects": [{"type": "mesh", "path": str(path), "material": "m"},
+                        {"type": "plane", "point": [0, -1, 0], "normal": [0, 1, 0], "material": "m"}],
+        }, source="bench")
+        load = time.perf_counter() - started
+    build, soup = _timed(lambda: TriangleSoup.from_objects(scene.objects), max(1, repeats // 2))
+    visibility, _ = _timed(lambda: trace(scene.camera, scene.objects, scene.lights, 1024, 1024, soup=soup), repeats)
+    triangles = len(soup.triangles)
+    return [
+        (f"read + triangulate + normals of a {triangles:,}-triangle PLY (pyvista)", load, "scene load"),
+        (f"BVH build, {triangles:,} triangles", build, "set-up, once per scene"),
+        ("visibility 1024² (primary + shadow rays), 1M-triangle mesh + plane, 1 point light", visibility, "target ≤ 1.5 s"),
+    ]
+
+
 def _cold_cli_seconds() -> tuple[float, float]:
     import tempfile
 
@@ -218,7 +247,7 @@ def run_benchmark(outdir: Path, quick: bool = False, progress: bool = True) -> P
     size, repeats = (48, 3) if quick else (256, 5)
     rows = _method_rows(benchmark_scenes(size), repeats, progress)
     peers = _peers(size, repeats)
-    targets = [] if quick else _targets(repeats)
+    targets = [] if quick else _targets(repeats) + _mesh_targets(repeats)
     cold, warm = (float("nan"), float("nan")) if quick else _cold_cli_seconds()
     outdir.mkdir(parents=True, exist_ok=True)
     chart = outdir / "benchmark_pareto.png"

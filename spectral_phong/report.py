@@ -309,8 +309,48 @@ def _stability_markdown(quick: bool) -> list[str]:
     for title, safeguard, compute in sections:
         lines += [f"## {title}", "", f"Safeguard: {safeguard}", "", *compute(), ""]
     lines += ["## Gouraud against Phong shading at low tessellation", "",
-              "Not measured: triangle meshes and shading models have not landed yet (issue #6).", ""]
+              "Safeguard: Phong shading (per-pixel illumination with interpolated normals) is the default; Gouraud is "
+              "opt-in per object and documented to lose highlights that fall inside a triangle.", "", *_gouraud_phong(quick), ""]
     return lines
+
+
+def _gouraud_phong(quick: bool) -> list[str]:
+    """ΔE2000 of a pyvista sphere at several tessellations against the analytic sphere, interior pixels."""
+    import tempfile
+
+    import pyvista
+
+    def scene(objects: list[dict]) -> Scene:
+        return Scene.from_dict({
+            "render": {"width": 96, "height": 96, "spectral_step": 0, "white": "illuminant:D65"},
+            "camera": {"position": [0, 0, 6], "look_at": [0, 0, 0], "fov": 24},
+            "ambient": {"intensity": 0.05},
+            "lights": [{"type": "point", "position": [3, 4, 6]}],
+            "materials": [{"name": "m", "diffuse": "colorchecker:orange", "k_d": 0.6, "k_s": 0.4, "n": 30}],
+            "objects": objects,
+        }, source="stability")
+
+    analytic = scene([{"type": "sphere", "center": [0, 0, 0], "radius": 1.0, "material": "m"}])
+    reference = render(analytic, "factorized").xyz
+    covered = np.any(reference > 0, axis=-1)
+    inner = covered.copy()
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            inner &= np.roll(np.roll(covered, dy, axis=0), dx, axis=1)
+    white = analytic.white().on_grid(REFERENCE_GRID) @ sampling_for(analytic, "reference", False).weights
+    rows = ["| tessellation (θ × φ) | triangles | Phong ΔE mean | max | Gouraud ΔE mean | max |", "| --- | ---: | ---: | ---: | ---: | ---: |"]
+    with tempfile.TemporaryDirectory() as folder:
+        for resolution in ((8, 16) if quick else (8, 16, 32, 64)):
+            path = Path(folder) / f"sphere{resolution}.ply"
+            mesh = pyvista.Sphere(radius=1.0, theta_resolution=resolution, phi_resolution=resolution)
+            mesh.save(path)
+            cells = []
+            for shading in ("phong", "gouraud"):
+                xyz = render(scene([{"type": "mesh", "path": str(path), "material": "m", "shading": shading}]), "factorized").xyz
+                errors = delta_e_2000(xyz[inner], reference[inner], white)
+                cells += [f"{errors.mean():.2f}", f"{errors.max():.2f}"]
+            rows.append(f"| {resolution} × {resolution} | {mesh.n_cells} | " + " | ".join(cells) + " |")
+    return rows
 
 
 def _html(markdown: dict[str, list[str]], images: dict[str, bytes]) -> str:

@@ -105,3 +105,11 @@ def test_cli_bench_quick_writes_table_and_chart(tmp_path):
         assert f"| {scene} |" in table
     assert "colour.msds_to_XYZ" in table and "numpy" in table
     assert (tmp_path / "reports" / "benchmark_pareto.png").stat().st_size > 10_000
+
+
+def test_cli_renders_the_builtin_mesh_scene(tmp_path):
+    completed = run_cli("render", "--scene", "meshes", "-o", "images", cwd=tmp_path)
+    assert completed.returncode == 0, completed.stderr
+    assert (tmp_path / "images" / "meshes.png").stat().st_size > 1000
+    listing = run_cli("scenes", cwd=tmp_path).stdout
+    assert {line.split()[0] for line in listing.splitlines()} == {"default", "materials", "meshes"}
