@@ -10,11 +10,12 @@ import numba
 _OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy", "fastmath": False}
 
 
-def jit(function=None, *, parallel=False):  # type: ignore[no-untyped-def]
-    """numba.njit with the project-wide options."""
+def jit(function=None, *, parallel=False, inline=False):  # type: ignore[no-untyped-def]
+    """numba.njit with the project-wide options; ``inline`` for small per-pixel helpers whose
+    calls (and the reference counting of their array arguments) cost more than their body."""
 
     def decorate(f):  # type: ignore[no-untyped-def]
-        return numba.njit(parallel=parallel, **_OPTIONS)(f)
+        return numba.njit(parallel=parallel, inline="always" if inline else "never", **_OPTIONS)(f)
 
     return decorate if function is None else decorate(function)
 

@@ -173,3 +173,17 @@ def test_mesh_paths_resolve_relative_to_the_scene_file(tmp_path):
     scene = sp.load_scene(tmp_path / "scene.toml")
     assert np.allclose(np.abs(scene.objects[0].vertices).max(), 2.0)
     assert isinstance(scene.triangle_soup, TriangleSoup) and len(scene.triangle_soup.triangles) == 2
+
+
+def test_fused_factorized_equals_reference_on_the_mesh_scene():
+    # factorized runs geometry and illumination in one kernel (Gouraud from vertex values);
+    # reference goes through the geometry buffers: both are exact.
+    from dataclasses import replace
+
+    from spectral_phong.scene import builtin_scene_path
+
+    scene = sp.load_scene(builtin_scene_path("meshes"))
+    scene = replace(scene, render=replace(scene.render, width=96, height=60))
+    reference, factorized = sp.render(scene, "reference"), sp.render(scene, "factorized")
+    np.testing.assert_allclose(factorized.xyz, reference.xyz, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(factorized.spectral, reference.spectral, rtol=1e-4, atol=1e-7)

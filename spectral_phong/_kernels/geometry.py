@@ -46,7 +46,7 @@ def _intersect_plane(ox, oy, oz, dx, dy, dz, qx, qy, qz, mx, my, mz, t_min):
     return t if t > t_min else math.inf
 
 
-@jit
+@jit(inline=True)
 def _nearest_hit(ox, oy, oz, dx, dy, dz, t_min, t_max, spheres, candidates, n_candidates, planes):
     """(t, kind, index) of the nearest hit in (t_min, t_max) among the candidate spheres and all
     planes; kind 0 sphere, 1 plane, -1 none."""
@@ -66,7 +66,7 @@ def _nearest_hit(ox, oy, oz, dx, dy, dz, t_min, t_max, spheres, candidates, n_ca
     return best_t, kind, index
 
 
-@jit
+@jit(inline=True)
 def _occluded(ox, oy, oz, dx, dy, dz, t_max, spheres, planes, mesh, stack):
     for s in range(spheres.shape[0]):
         if _intersect_sphere(ox, oy, oz, dx, dy, dz, spheres[s, 0], spheres[s, 1], spheres[s, 2], spheres[s, 3], 0.0) < t_max:
@@ -78,11 +78,12 @@ def _occluded(ox, oy, oz, dx, dy, dz, t_max, spheres, planes, mesh, stack):
         )
         if t < t_max:
             return True
-    vertices, triangles, order, node_min, node_max, child, leaf = mesh
-    return any_triangle(ox, oy, oz, dx, dy, dz, t_max, vertices, triangles, order, node_min, node_max, child, leaf, stack)
+    if mesh[5].shape[0] == 0:
+        return False
+    return any_triangle(ox, oy, oz, dx, dy, dz, t_max, mesh[0], mesh[1], mesh[2], mesh[3], mesh[4], mesh[5], mesh[6], stack)
 
 
-@jit
+@jit(inline=True)
 def _light_geometry(px, py, pz, nx, ny, nz, light_vectors, light_directional, light_shadows, spheres, planes, mesh,
                     stack, point, to_light, light_distance, visibility):
     """Per light: unit vector to it, distance (inf if directional) and shadow factor at point p."""
@@ -105,7 +106,7 @@ def _light_geometry(px, py, pz, nx, ny, nz, light_vectors, light_directional, li
         visibility[point, p] = 0.0 if shadowed else 1.0
 
 
-@jit
+@jit(inline=True)
 def _ray(camera, x, y):
     """Origin and unit direction of the camera ray through image-plane point (x, y)."""
     if camera[14] > 0.5:
@@ -163,6 +164,83 @@ def _tile_candidates(camera, x0, x1, y0, y1, spheres, candidates):
 _TILE = 16  # pixels per side of a culling tile
 
 
+@jit(inline=True)
+def trace_one(camera, x, y, spheres, candidates, n_candidates, sphere_material, planes, plane_material,
+              mesh, has_mesh, mesh_normals, mesh_material, mesh_shading, light_vectors, light_directional, light_shadows,
+              stack, index, material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric):
+    """The geometry of the camera ray through image-plane point (x, y), written at ``index`` of the buffers."""
+    vertices, triangles, order, node_min, node_max, child, leaf = mesh
+    ox, oy, oz, dx, dy, dz = _ray(camera, x, y)
+    t, kind, hit_index = _nearest_hit(ox, oy, oz, dx, dy, dz, 0.0, math.inf, spheres, candidates, n_candidates, planes)
+    triangle[index] = -1
+    if has_mesh:
+        t_mesh, hit, u, v = nearest_triangle(ox, oy, oz, dx, dy, dz, t, vertices, triangles, order, node_min, node_max, child, leaf, stack)
+        if hit >= 0:
+            t, kind, hit_index = t_mesh, 2, hit
+    if kind == MISS:
+        material_id[index] = MISS
+        return
+    px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
+    if kind == 0:
+        r = spheres[hit_index, 3]
+        nx, ny, nz = (px - spheres[hit_index, 0]) / r, (py - spheres[hit_index, 1]) / r, (pz - spheres[hit_index, 2]) / r
+        gx, gy, gz = nx, ny, nz
+        material_id[index] = sphere_material[hit_index]
+    elif kind == 1:
+        nx, ny, nz = planes[hit_index, 3], planes[hit_index, 4], planes[hit_index, 5]
+        gx, gy, gz = nx, ny, nz
+        material_id[index] = plane_material[hit_index]
+    else:
+        a, b, c = triangles[hit_index, 0], triangles[hit_index, 1], triangles[hit_index, 2]
+        e1x, e1y, e1z = vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1], vertices[b, 2] - vertices[a, 2]
+        e2x, e2y, e2z = vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1], vertices[c, 2] - vertices[a, 2]
+        gx, gy, gz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+        length = math.sqrt(gx * gx + gy * gy + gz * gz)
+        gx, gy, gz = gx / length, gy / length, gz / length
+        material_id[index] = mesh_material[hit_index]
+        if mesh_shading[hit_index] == SHADING_FLAT:
+            nx, ny, nz = gx, gy, gz
+        else:
+            # Phong shading: interpolate the vertex normals with the barycentric weights.
+            w = 1.0 - u - v
+            nx = w * mesh_normals[a, 0] + u * mesh_normals[b, 0] + v * mesh_normals[c, 0]
+            ny = w * mesh_normals[a, 1] + u * mesh_normals[b, 1] + v * mesh_normals[c, 1]
+            nz = w * mesh_normals[a, 2] + u * mesh_normals[b, 2] + v * mesh_normals[c, 2]
+            length = math.sqrt(nx * nx + ny * ny + nz * nz)
+            if length > 0.0:
+                nx, ny, nz = nx / length, ny / length, nz / length
+            else:
+                nx, ny, nz = gx, gy, gz
+            if mesh_shading[hit_index] == SHADING_GOURAUD:
+                triangle[index] = hit_index
+                barycentric[index, 0], barycentric[index, 1] = u, v
+    # Two-sided shading: the geometric normal decides which side faces the viewer (-d).
+    if gx * dx + gy * dy + gz * dz > 0.0:
+        nx, ny, nz, gx, gy, gz = -nx, -ny, -nz, -gx, -gy, -gz
+    normal[index, 0], normal[index, 1], normal[index, 2] = nx, ny, nz
+    to_viewer[index, 0], to_viewer[index, 1], to_viewer[index, 2] = -dx, -dy, -dz
+    _light_geometry(px, py, pz, gx, gy, gz, light_vectors, light_directional, light_shadows,
+                    spheres, planes, mesh, stack, index, to_light, light_distance, visibility)
+
+
+@jit(inline=True)
+def tile_set_up(camera, width, height, row_start, row_stop, tile, spheres):
+    """Pixel range of one culling tile and the spheres its rays may hit."""
+    half_height, aspect = camera[12], camera[13]
+    tile_columns = (width + _TILE - 1) // _TILE
+    first_row = row_start + (tile // tile_columns) * _TILE
+    first_column = (tile % tile_columns) * _TILE
+    last_row, last_column = min(first_row + _TILE, row_stop), min(first_column + _TILE, width)
+    candidates = np.empty(spheres.shape[0], dtype=np.int64)
+    n_candidates = _tile_candidates(
+        camera,
+        (2.0 * first_column / width - 1.0) * half_height * aspect, (2.0 * last_column / width - 1.0) * half_height * aspect,
+        (1.0 - 2.0 * last_row / height) * half_height, (1.0 - 2.0 * first_row / height) * half_height,
+        spheres, candidates,
+    )
+    return first_row, last_row, first_column, last_column, candidates, n_candidates
+
+
 @jit(parallel=True)
 def trace_pixels(
     camera, width, height, row_start, row_stop,
@@ -183,76 +261,20 @@ def trace_pixels(
     Primary rays test only the spheres that survive a per-tile cull (_tile_candidates).
     """
     half_height, aspect = camera[12], camera[13]
-    vertices, triangles = mesh[0], mesh[1]
-    tile_rows = (row_stop - row_start + _TILE - 1) // _TILE
-    tile_columns = (width + _TILE - 1) // _TILE
-    for tile in prange(tile_rows * tile_columns):
-        first_row = row_start + (tile // tile_columns) * _TILE
-        first_column = (tile % tile_columns) * _TILE
-        last_row, last_column = min(first_row + _TILE, row_stop), min(first_column + _TILE, width)
-        candidates = np.empty(spheres.shape[0], dtype=np.int64)
+    has_mesh = mesh[5].shape[0] > 0  # skip the BVH calls (and their array reference counting) when empty
+    tiles = ((row_stop - row_start + _TILE - 1) // _TILE) * ((width + _TILE - 1) // _TILE)
+    for tile in prange(tiles):
+        first_row, last_row, first_column, last_column, candidates, n_candidates = tile_set_up(
+            camera, width, height, row_start, row_stop, tile, spheres)
         stack = np.empty(_STACK, dtype=np.int64)
-        n_candidates = _tile_candidates(
-            camera,
-            (2.0 * first_column / width - 1.0) * half_height * aspect, (2.0 * last_column / width - 1.0) * half_height * aspect,
-            (1.0 - 2.0 * last_row / height) * half_height, (1.0 - 2.0 * first_row / height) * half_height,
-            spheres, candidates,
-        )
         for row in range(first_row, last_row):
             y = (1.0 - 2.0 * (row + 0.5) / height) * half_height
             for column in range(first_column, last_column):
-                pixel = (row - row_start) * width + column
                 x = (2.0 * (column + 0.5) / width - 1.0) * half_height * aspect
-                ox, oy, oz, dx, dy, dz = _ray(camera, x, y)
-                t, kind, index = _nearest_hit(ox, oy, oz, dx, dy, dz, 0.0, math.inf, spheres, candidates, n_candidates, planes)
-                t_mesh, hit, u, v = nearest_triangle(ox, oy, oz, dx, dy, dz, t, vertices, triangles, mesh[2], mesh[3], mesh[4], mesh[5], mesh[6], stack)
-                triangle[pixel] = -1
-                if hit >= 0:
-                    t, kind, index = t_mesh, 2, hit
-                if kind == MISS:
-                    material_id[pixel] = MISS
-                    continue
-                px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
-                if kind == 0:
-                    r = spheres[index, 3]
-                    nx, ny, nz = (px - spheres[index, 0]) / r, (py - spheres[index, 1]) / r, (pz - spheres[index, 2]) / r
-                    gx, gy, gz = nx, ny, nz
-                    material_id[pixel] = sphere_material[index]
-                elif kind == 1:
-                    nx, ny, nz = planes[index, 3], planes[index, 4], planes[index, 5]
-                    gx, gy, gz = nx, ny, nz
-                    material_id[pixel] = plane_material[index]
-                else:
-                    a, b, c = triangles[index, 0], triangles[index, 1], triangles[index, 2]
-                    e1x, e1y, e1z = vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1], vertices[b, 2] - vertices[a, 2]
-                    e2x, e2y, e2z = vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1], vertices[c, 2] - vertices[a, 2]
-                    gx, gy, gz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
-                    length = math.sqrt(gx * gx + gy * gy + gz * gz)
-                    gx, gy, gz = gx / length, gy / length, gz / length
-                    material_id[pixel] = mesh_material[index]
-                    if mesh_shading[index] == SHADING_FLAT:
-                        nx, ny, nz = gx, gy, gz
-                    else:
-                        # Phong shading: interpolate the vertex normals with the barycentric weights.
-                        w = 1.0 - u - v
-                        nx = w * mesh_normals[a, 0] + u * mesh_normals[b, 0] + v * mesh_normals[c, 0]
-                        ny = w * mesh_normals[a, 1] + u * mesh_normals[b, 1] + v * mesh_normals[c, 1]
-                        nz = w * mesh_normals[a, 2] + u * mesh_normals[b, 2] + v * mesh_normals[c, 2]
-                        length = math.sqrt(nx * nx + ny * ny + nz * nz)
-                        if length > 0.0:
-                            nx, ny, nz = nx / length, ny / length, nz / length
-                        else:
-                            nx, ny, nz = gx, gy, gz
-                        if mesh_shading[index] == SHADING_GOURAUD:
-                            triangle[pixel] = index
-                            barycentric[pixel, 0], barycentric[pixel, 1] = u, v
-                # Two-sided shading: the geometric normal decides which side faces the viewer (-d).
-                if gx * dx + gy * dy + gz * dz > 0.0:
-                    nx, ny, nz, gx, gy, gz = -nx, -ny, -nz, -gx, -gy, -gz
-                normal[pixel, 0], normal[pixel, 1], normal[pixel, 2] = nx, ny, nz
-                to_viewer[pixel, 0], to_viewer[pixel, 1], to_viewer[pixel, 2] = -dx, -dy, -dz
-                _light_geometry(px, py, pz, gx, gy, gz, light_vectors, light_directional, light_shadows,
-                                spheres, planes, mesh, stack, pixel, to_light, light_distance, visibility)
+                trace_one(camera, x, y, spheres, candidates, n_candidates, sphere_material, planes, plane_material,
+                          mesh, has_mesh, mesh_normals, mesh_material, mesh_shading, light_vectors, light_directional,
+                          light_shadows, stack, (row - row_start) * width + column, material_id, normal, to_viewer,
+                          to_light, light_distance, visibility, triangle, barycentric)
 
 
 @jit(parallel=True)

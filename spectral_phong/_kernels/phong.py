@@ -43,7 +43,7 @@ def attenuation_factor(model, c1, c2, c3, distance):
     return 1.0
 
 
-@jit
+@jit(inline=True)
 def light_weights(coefficients, attenuation, normal, to_viewer, to_light, light_distance, visibility, pixel,
                   diffuse_out, specular_out, cos_incidence_out):
     """Per light p: S f_att k_d (N·L), the specular lobe S f_att k_s (R·V)^n [× (N·L)(n+2)/2], and N·L."""
@@ -149,13 +149,41 @@ def _table_lookup(table, m, p, cos_incidence, c):
     return table[m, p, index, c] * (1.0 - t) + table[m, p, index + 1, c] * t
 
 
+@jit(inline=True)
+def factorized_pixel(m, coefficients, diffuse_weight, specular_weight, cos_incidence, ambient_term, diffuse_term,
+                     diffuse_schlick_term, specular_term, specular_schlick_term, diffuse_fresnel_table,
+                     specular_fresnel_table, out, pixel):
+    """Every output functional of one pixel from its scalar weights (see shade_factorized)."""
+    k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
+    for c in range(out.shape[1]):
+        value = k_a * ambient_term[m, c]
+        for p in range(diffuse_weight.shape[0]):
+            d, s = diffuse_weight[p], specular_weight[p]
+            if d == 0.0 and s == 0.0:
+                continue
+            if mode == SPECULAR_EXACT:
+                specular = _table_lookup(specular_fresnel_table, m, p, cos_incidence[p], c)
+                body = _table_lookup(diffuse_fresnel_table, m, p, cos_incidence[p], c) if diffuse_fresnel else diffuse_term[m, p, c]
+            elif mode == SPECULAR_SCHLICK:
+                q = 1.0 - min(max(cos_incidence[p], 0.0), 1.0)
+                q5 = q * q * q * q * q
+                specular = specular_term[m, p, c] + q5 * specular_schlick_term[m, p, c]
+                # 1 − F = (1 − F0)(1 − q^5)
+                body = diffuse_schlick_term[m, p, c] * (1.0 - q5) if diffuse_fresnel else diffuse_term[m, p, c]
+            else:
+                specular = specular_term[m, p, c]
+                body = diffuse_term[m, p, c]
+            value += d * body + s * specular
+        out[pixel, c] = value
+
+
 @jit(parallel=True)
 def shade_factorized(
     material_id, normal, to_viewer, to_light, light_distance, visibility, attenuation, coefficients,
     ambient_term, diffuse_term, diffuse_schlick_term, specular_term, specular_schlick_term,
     diffuse_fresnel_table, specular_fresnel_table, out,
 ):
-    """Factorized method of ``shading.render``; oracle: shade_spectral on the 1 nm grid.
+    """Factorized method of ``shading.render`` on a geometry buffer; oracle: shade_spectral on the 1 nm grid.
 
     The equation is linear in the spectra, so each output functional c (XYZ, then
     spectral bands) of a pixel is a sum of precomputed functionals of spectral
@@ -165,7 +193,7 @@ def shade_factorized(
     parts weighted by (1 − cos θ)^5; *_fresnel_table (M, P, T, C) the same for the
     exact Fresnel F(cos θ, λ), T samples of cos θ in [0, 1].
     """
-    n_pixels, n_lights, n_outputs = material_id.shape[0], to_light.shape[1], out.shape[1]
+    n_pixels, n_lights = material_id.shape[0], to_light.shape[1]
     for block in prange((n_pixels + _BLOCK - 1) // _BLOCK):
         diffuse_weight = np.empty(n_lights)
         specular_weight = np.empty(n_lights)
@@ -177,27 +205,9 @@ def shade_factorized(
                 continue
             light_weights(coefficients[m], attenuation, normal, to_viewer, to_light, light_distance, visibility,
                           pixel, diffuse_weight, specular_weight, cos_incidence)
-            k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
-            for c in range(n_outputs):
-                value = k_a * ambient_term[m, c]
-                for p in range(n_lights):
-                    d, s = diffuse_weight[p], specular_weight[p]
-                    if d == 0.0 and s == 0.0:
-                        continue
-                    if mode == SPECULAR_EXACT:
-                        specular = _table_lookup(specular_fresnel_table, m, p, cos_incidence[p], c)
-                        body = _table_lookup(diffuse_fresnel_table, m, p, cos_incidence[p], c) if diffuse_fresnel else diffuse_term[m, p, c]
-                    elif mode == SPECULAR_SCHLICK:
-                        q = 1.0 - min(max(cos_incidence[p], 0.0), 1.0)
-                        q5 = q * q * q * q * q
-                        specular = specular_term[m, p, c] + q5 * specular_schlick_term[m, p, c]
-                        # 1 − F = (1 − F0)(1 − q^5)
-                        body = diffuse_schlick_term[m, p, c] * (1.0 - q5) if diffuse_fresnel else diffuse_term[m, p, c]
-                    else:
-                        specular = specular_term[m, p, c]
-                        body = diffuse_term[m, p, c]
-                    value += d * body + s * specular
-                out[pixel, c] = value
+            factorized_pixel(m, coefficients, diffuse_weight, specular_weight, cos_incidence, ambient_term, diffuse_term,
+                             diffuse_schlick_term, specular_term, specular_schlick_term, diffuse_fresnel_table,
+                             specular_fresnel_table, out, pixel)
 
 
 @jit
