@@ -77,7 +77,7 @@ def light_weights(coefficients, attenuation, normal, to_viewer, to_light, light_
 _BLOCK = 64  # pixels per parallel task: amortises the per-task scratch arrays
 
 
-@jit
+@jit(inline=True)
 def fresnel_weight(mode, cos_incidence, f0, ior_n, ior_k):
     """F(θ, λ) of one light at one wavelength (1 for the constant W = k_s)."""
     if mode == SPECULAR_SCHLICK:
@@ -85,6 +85,26 @@ def fresnel_weight(mode, cos_incidence, f0, ior_n, ior_k):
     if mode == SPECULAR_EXACT:
         return fresnel_exact(cos_incidence, ior_n, ior_k)
     return 1.0
+
+
+@jit(inline=True)
+def radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, diffuse_weight, specular_weight, cos_incidence,
+                diffuse, f0, ior_n, ior_k, light_spd, ambient_spd):
+    """I_λ of one pixel at sample wl from its per-light scalar weights."""
+    o_d = diffuse[m, wl]
+    # I_λ = I_aλ k_a O_dλ + Σ_p S f_att I_pλ [k_d O_dλ (N·L) (1 − F if diffuse_fresnel) + W(θ, λ) (R·V)^n]
+    radiance = ambient_spd[wl] * k_a * o_d
+    if plain:
+        for p in range(light_spd.shape[0]):
+            radiance += light_spd[p, wl] * (diffuse_weight[p] * o_d + specular_weight[p])
+        return radiance
+    for p in range(light_spd.shape[0]):
+        if diffuse_weight[p] == 0.0 and specular_weight[p] == 0.0:
+            continue
+        f = fresnel_weight(mode, cos_incidence[p], f0[m, wl], ior_n[m, wl], ior_k[m, wl])
+        body = 1.0 - f if diffuse_fresnel else 1.0
+        radiance += light_spd[p, wl] * (diffuse_weight[p] * o_d * body + specular_weight[p] * f)
+    return radiance
 
 
 @jit(parallel=True)
@@ -118,19 +138,8 @@ def shade_spectral(
             plain = mode == SPECULAR_CONSTANT and not diffuse_fresnel
             x = y = z = 0.0
             for wl in range(n_wavelengths):
-                o_d = diffuse[m, wl]
-                # I_λ = I_aλ k_a O_dλ + Σ_p S f_att I_pλ [k_d O_dλ (N·L) (1 − F if diffuse_fresnel) + W(θ, λ) (R·V)^n]
-                radiance = ambient_spd[wl] * k_a * o_d
-                if plain:
-                    for p in range(n_lights):
-                        radiance += light_spd[p, wl] * (diffuse_weight[p] * o_d + specular_weight[p])
-                else:
-                    for p in range(n_lights):
-                        if diffuse_weight[p] == 0.0 and specular_weight[p] == 0.0:
-                            continue
-                        f = fresnel_weight(mode, cos_incidence[p], f0[m, wl], ior_n[m, wl], ior_k[m, wl])
-                        body = 1.0 - f if diffuse_fresnel else 1.0
-                        radiance += light_spd[p, wl] * (diffuse_weight[p] * o_d * body + specular_weight[p] * f)
+                radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, diffuse_weight, specular_weight,
+                                       cos_incidence, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
                 x += radiance * cmf_weights[wl, 0]
                 y += radiance * cmf_weights[wl, 1]
                 z += radiance * cmf_weights[wl, 2]
@@ -246,18 +255,13 @@ def shade_hero(
             light_weights(coefficients[m], attenuation, normal, to_viewer, to_light, light_distance, visibility,
                           pixel, diffuse_weight, specular_weight, cos_incidence)
             k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
+            plain = mode == SPECULAR_CONSTANT and not diffuse_fresnel
             hero = int(_uniform(seed, pixel_offset + pixel) * n_wavelengths)
             x = y = z = 0.0
             for j in range(samples):
                 wl = (hero + (j * n_wavelengths) // samples) % n_wavelengths
-                o_d = diffuse[m, wl]
-                radiance = ambient_spd[wl] * k_a * o_d
-                for p in range(n_lights):
-                    if diffuse_weight[p] == 0.0 and specular_weight[p] == 0.0:
-                        continue
-                    f = fresnel_weight(mode, cos_incidence[p], f0[m, wl], ior_n[m, wl], ior_k[m, wl])
-                    body = 1.0 - f if diffuse_fresnel else 1.0
-                    radiance += light_spd[p, wl] * (diffuse_weight[p] * o_d * body + specular_weight[p] * f)
+                radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, diffuse_weight, specular_weight,
+                                       cos_incidence, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
                 x += radiance * cmf_weights[wl, 0]
                 y += radiance * cmf_weights[wl, 1]
                 z += radiance * cmf_weights[wl, 2]
