@@ -15,12 +15,11 @@ from functools import cached_property
 import numpy as np
 from tqdm import tqdm
 
-from ._kernels import fused as _fused
 from ._kernels import phong as _phong
 from ._types import FloatArray
 from .colorimetry import delta_e_2000, xyz_to_srgb
 from .fresnel import fresnel_reflectance, schlick_reflectance
-from .geometry import GeometryBuffer, _light_arrays, _shape_arrays, trace, trace_points
+from .geometry import GeometryBuffer, trace, trace_points
 from .grid import REFERENCE_GRID
 from .methods import FRESNEL_TABLE_SIZE, FactorizedTerms, SpectralSampling, factorized_terms, grid_for_step, sampling_for
 from .scene import METHODS, Scene, SceneError
@@ -139,10 +138,6 @@ def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bo
 
     soup = scene.triangle_soup
     seconds["bvh"] = soup.build_seconds
-    if terms is not None:
-        seconds = {"setup": seconds["setup"], "geometry + illumination": 0.0, "bvh": soup.build_seconds}
-    shapes = _shape_arrays(scene.objects)
-    light_arrays = _light_arrays(scene.lights)
     vertex_outputs = np.zeros((soup.vertices.shape[0], n_outputs))
     gouraud_vertices = soup.gouraud_vertices
     if gouraud_vertices.size:
@@ -161,19 +156,6 @@ def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bo
         row_stop = min(row_start + band_rows, height)
         n_band = (row_stop - row_start) * width
         tick = time.perf_counter()
-        if terms is not None:
-            # factorized: geometry and illumination fused in one kernel, no per-pixel buffers.
-            out = np.empty((n_band, n_outputs))
-            _fused.render_factorized(
-                scene.camera.as_array(width, height), width, height, row_start, row_stop, *shapes,
-                soup.kernel_mesh(), soup.normals, soup.material, soup.shading, *light_arrays, attenuation, coefficients,
-                terms.ambient, terms.diffuse, terms.diffuse_schlick, terms.specular, terms.specular_schlick,
-                terms.diffuse_fresnel_table, terms.specular_fresnel_table, soup.triangles, vertex_outputs, out,
-            )
-            xyz[row_start:row_stop].reshape(n_band, 3)[:] = out[:, :3]
-            spectral_image[row_start:row_stop].reshape(n_band, centres.size)[:] = out[:, 3:]
-            seconds["geometry + illumination"] += time.perf_counter() - tick
-            continue
         g = trace(scene.camera, scene.objects, scene.lights, width, height, (row_start, row_stop), soup)
         seconds["geometry"] += time.perf_counter() - tick
         tick = time.perf_counter()

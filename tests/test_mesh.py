@@ -175,9 +175,8 @@ def test_mesh_paths_resolve_relative_to_the_scene_file(tmp_path):
     assert isinstance(scene.triangle_soup, TriangleSoup) and len(scene.triangle_soup.triangles) == 2
 
 
-def test_fused_factorized_equals_reference_on_the_mesh_scene():
-    # factorized runs geometry and illumination in one kernel (Gouraud from vertex values);
-    # reference goes through the geometry buffers: both are exact.
+def test_factorized_equals_reference_on_the_mesh_scene():
+    # Both exact methods, with every shading model (Gouraud from vertex values) in one scene.
     from dataclasses import replace
 
     from spectral_phong.scene import builtin_scene_path

@@ -148,42 +148,47 @@ def shade_spectral(
             xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x, y, z
 
 
-@jit
-def _table_lookup(table, m, p, cos_incidence, c):
-    """Linear interpolation of table[m, p, :, c], sampled uniformly in cos θ on [0, 1]."""
-    last = table.shape[2] - 1
-    position = min(max(cos_incidence, 0.0), 1.0) * last
-    index = min(int(position), last - 1)
-    t = position - index
-    return table[m, p, index, c] * (1.0 - t) + table[m, p, index + 1, c] * t
-
-
 @jit(inline=True)
 def factorized_pixel(m, coefficients, diffuse_weight, specular_weight, cos_incidence, ambient_term, diffuse_term,
                      diffuse_schlick_term, specular_term, specular_schlick_term, diffuse_fresnel_table,
                      specular_fresnel_table, out, pixel):
-    """Every output functional of one pixel from its scalar weights (see shade_factorized)."""
+    """Every output functional of one pixel from its scalar weights (see shade_factorized).
+
+    The branches on the W mode sit outside the loops over outputs, which then vectorise.
+    """
     k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
-    for c in range(out.shape[1]):
-        value = k_a * ambient_term[m, c]
-        for p in range(diffuse_weight.shape[0]):
-            d, s = diffuse_weight[p], specular_weight[p]
-            if d == 0.0 and s == 0.0:
-                continue
-            if mode == SPECULAR_EXACT:
-                specular = _table_lookup(specular_fresnel_table, m, p, cos_incidence[p], c)
-                body = _table_lookup(diffuse_fresnel_table, m, p, cos_incidence[p], c) if diffuse_fresnel else diffuse_term[m, p, c]
-            elif mode == SPECULAR_SCHLICK:
-                q = 1.0 - min(max(cos_incidence[p], 0.0), 1.0)
-                q5 = q * q * q * q * q
-                specular = specular_term[m, p, c] + q5 * specular_schlick_term[m, p, c]
-                # 1 − F = (1 − F0)(1 − q^5)
-                body = diffuse_schlick_term[m, p, c] * (1.0 - q5) if diffuse_fresnel else diffuse_term[m, p, c]
+    n_outputs, last = out.shape[1], specular_fresnel_table.shape[2] - 1
+    for c in range(n_outputs):
+        out[pixel, c] = k_a * ambient_term[m, c]
+    for p in range(diffuse_weight.shape[0]):
+        d, s = diffuse_weight[p], specular_weight[p]
+        if d == 0.0 and s == 0.0:
+            continue
+        if mode == SPECULAR_EXACT:
+            # Linear interpolation in the cos θ tables, sampled uniformly on [0, 1].
+            position = min(max(cos_incidence[p], 0.0), 1.0) * last
+            index = min(int(position), last - 1)
+            t = position - index
+            for c in range(n_outputs):
+                specular = specular_fresnel_table[m, p, index, c] * (1.0 - t) + specular_fresnel_table[m, p, index + 1, c] * t
+                if diffuse_fresnel:
+                    body = diffuse_fresnel_table[m, p, index, c] * (1.0 - t) + diffuse_fresnel_table[m, p, index + 1, c] * t
+                else:
+                    body = diffuse_term[m, p, c]
+                out[pixel, c] += d * body + s * specular
+        elif mode == SPECULAR_SCHLICK:
+            q = 1.0 - min(max(cos_incidence[p], 0.0), 1.0)
+            q5 = q * q * q * q * q
+            # 1 − F = (1 − F0)(1 − q^5)
+            if diffuse_fresnel:
+                for c in range(n_outputs):
+                    out[pixel, c] += d * diffuse_schlick_term[m, p, c] * (1.0 - q5) + s * (specular_term[m, p, c] + q5 * specular_schlick_term[m, p, c])
             else:
-                specular = specular_term[m, p, c]
-                body = diffuse_term[m, p, c]
-            value += d * body + s * specular
-        out[pixel, c] = value
+                for c in range(n_outputs):
+                    out[pixel, c] += d * diffuse_term[m, p, c] + s * (specular_term[m, p, c] + q5 * specular_schlick_term[m, p, c])
+        else:
+            for c in range(n_outputs):
+                out[pixel, c] += d * diffuse_term[m, p, c] + s * specular_term[m, p, c]
 
 
 @jit(parallel=True)
