@@ -128,7 +128,7 @@ def _peers(size: int, repeats: int) -> list[tuple[str, float, str]]:
     geometry, buffer = _timed(lambda: trace(scene.camera, scene.objects, scene.lights, size, size), repeats)
     peers.append((f"geometry-only pass (trace), {size}²", geometry, "primary + shadow rays"))
     full = replace(scene, render=replace(scene.render, spectral_step_nm=1.0, spectral_range_nm=(360.0, 830.0)))
-    spectral = render(full, "reference").spectral.astype(np.float64)
+    spectral = render(full, "reference").spectral  # float32, as the renderer keeps it
     sampling = sampling_for(scene, "reference", False)
     white = scene.white().on_grid(REFERENCE_GRID)
     ours, xyz = _timed(lambda: spectral_to_xyz(spectral, REFERENCE_GRID.wavelengths, white=white), repeats)
@@ -140,7 +140,7 @@ def _peers(size: int, repeats: int) -> list[tuple[str, float, str]]:
     k = 100.0 / float(white @ cmfs.values[:, 1] * REFERENCE_GRID.step_nm)
     theirs, their_xyz = _timed(lambda: colour.msds_to_XYZ(spectral, cmfs, flat, k=k, method="Integration", shape=shape), repeats)
     gap = float(np.max(np.abs(their_xyz - xyz)) / np.max(np.abs(xyz)))
-    peers.append((f"integration: spectral_to_xyz on ({size}, {size}, 471)", ours, "matrix product with k c̄ Δλ"))
+    peers.append((f"integration: spectral_to_xyz on the ({size}, {size}, 471) float32 spectral image", ours, "one parallel pass, float64 sums"))
     peers.append((f"integration: colour.msds_to_XYZ on the same array", theirs,
                   f"{theirs / ours:.1f}× slower; max relative gap {gap:.1e}"))
     oracle = _oracle()

@@ -14,6 +14,7 @@ from typing import Any
 import colour
 import numpy as np
 
+from ._kernels import integrate as _integrate
 from ._types import FloatArray
 from .grid import WavelengthGrid
 
@@ -102,11 +103,15 @@ def spectral_to_xyz(
     (..., 3) XYZ in 0–1 ([CIE15], eq. 7.1 with the rectangle rule; k as above).
     """
     weights = integration_weights(wavelengths, observer, white)
-    samples = np.asarray(values, dtype=np.float64)
+    samples = np.asarray(values)
+    if samples.dtype not in (np.float32, np.float64):
+        samples = samples.astype(np.float64)
     if samples.shape[-1:] != (weights.shape[0],):
         raise ValueError(f"values must end in {weights.shape[0]} wavelengths, got shape {samples.shape}")
-    flat = samples.reshape(-1, weights.shape[0])
-    return (flat @ weights).reshape(samples.shape[:-1] + (3,))
+    flat = np.ascontiguousarray(samples.reshape(-1, weights.shape[0]))
+    xyz = np.empty((flat.shape[0], 3))
+    _integrate.contract_spectra(flat, weights, xyz)  # float32 spectral images are read as they are
+    return xyz.reshape(samples.shape[:-1] + (3,))
 
 
 def xyz_to_srgb(xyz: Any, encode: bool = True, adapt_from_xy: Any = None) -> FloatArray:
