@@ -141,7 +141,7 @@ def _peers(size: int, repeats: int) -> list[tuple[str, float, str]]:
     theirs, their_xyz = _timed(lambda: colour.msds_to_XYZ(spectral, cmfs, flat, k=k, method="Integration", shape=shape), repeats)
     gap = float(np.max(np.abs(their_xyz - xyz)) / np.max(np.abs(xyz)))
     peers.append((f"integration: spectral_to_xyz on the ({size}, {size}, 471) float32 spectral image", ours, "one parallel pass, float64 sums"))
-    peers.append((f"integration: colour.msds_to_XYZ on the same array", theirs,
+    peers.append(("integration: colour.msds_to_XYZ on the same array", theirs,
                   f"{theirs / ours:.1f}× slower; max relative gap {gap:.1e}"))
     oracle = _oracle()
     if oracle is not None:

@@ -125,7 +125,7 @@ def gauss_nodes(observer: str, channel: int, count: int) -> tuple[FloatArray, Fl
     previous, current = np.zeros_like(t), np.ones_like(t)
     norm = float(measure @ current**2)
     total = norm
-    for i in range(count):
+    for _ in range(count):
         alpha = float(measure @ (t * current**2)) / norm
         alphas.append(alpha)
         following = (t - alpha) * current - (betas[-1] if betas else 0.0) * previous

@@ -25,7 +25,7 @@ import numpy as np
 from tqdm import tqdm
 
 from .colorimetry import delta_e_2000, xyz_to_srgb
-from .fresnel import METALS, refractive_index
+from .fresnel import METALS
 from .grid import REFERENCE_GRID
 from .methods import sampling_for
 from .scene import Scene

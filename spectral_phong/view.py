@@ -17,7 +17,7 @@ import numpy as np
 
 from .colorimetry import xyz_to_srgb
 from .fresnel import fresnel_reflectance, refractive_index
-from .geometry import Mesh, Plane, Sphere, TriangleSoup, trace_points
+from .geometry import Mesh, Plane, Sphere, trace_points
 from .methods import factorized_terms
 from .scene import Scene
 from ._kernels import phong as _phong

@@ -1,7 +1,6 @@
 """Additivity of lights: a two-light render equals the sum of the one-light renders, with
 the ambient term counted once."""
 
-import numpy as np
 
 import spectral_phong as sp
 

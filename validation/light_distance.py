@@ -1,6 +1,5 @@
 """Light-distance dependence: inverse-square quarters at double distance; offset follows 1/(C + U)."""
 
-import numpy as np
 
 from ._common import CheckResult, Renderer, cli, plane_scene, reference_renderer, timed_check
 

@@ -16,7 +16,6 @@ Per-material coefficient rows: k_a, k_d, k_s, n, specular mode (SPECULAR_*),
 lobe model (MODEL_*), diffuse_fresnel flag (weights the diffuse term by 1 − F).
 """
 
-import math
 
 import numpy as np
 

@@ -1,0 +1,15 @@
+"""The code passes the project's lint rules (pyproject.toml [tool.ruff])."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_ruff_finds_nothing():
+    ruff = shutil.which("ruff") or str(Path(sys.executable).with_name("ruff"))
+    completed = subprocess.run([ruff, "check", "--output-format", "concise", "spectral_phong", "validation", "tests", "benchmarks", "dev.py"],
+                               cwd=ROOT, capture_output=True, text=True)
+    assert completed.returncode == 0, completed.stdout + completed.stderr
