@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -19,7 +20,8 @@ from ._kernels import geometry as _geometry
 from ._types import FloatArray
 from .illumination import DirectionalLight, PointLight
 
-__all__ = ["MISS", "SHADING_MODELS", "Camera", "GeometryBuffer", "Mesh", "Plane", "Sphere", "TriangleSoup", "trace", "trace_points"]
+__all__ = ["MISS", "SHADING_MODELS", "Camera", "GeometryBuffer", "Mesh", "Plane", "Sphere", "TriangleSoup", "trace",
+           "trace_points", "triangle_soup"]
 
 MISS = _geometry.MISS
 SHADING_MODELS = {
@@ -139,6 +141,13 @@ class TriangleSoup:
         return np.unique(self.triangles[self.shading == SHADING_MODELS["gouraud"]])
 
 
+@lru_cache(maxsize=8)
+def triangle_soup(objects: tuple[Sphere | Plane | Mesh, ...]) -> TriangleSoup:
+    """The TriangleSoup of ``objects``, built once: scenes that share their objects
+    (auto's probes, a render at another size) share one BVH."""
+    return TriangleSoup.from_objects(objects)
+
+
 @dataclass(frozen=True)
 class GeometryBuffer:
     """Per-pixel output of the geometry pass for rows [row_start, row_stop), flattened.
@@ -216,7 +225,7 @@ def trace(
     row_start, row_stop = rows if rows is not None else (0, height)
     if not 0 <= row_start < row_stop <= height:
         raise ValueError(f"rows must satisfy 0 ≤ start < stop ≤ {height}, got {rows}")
-    soup = soup if soup is not None else TriangleSoup.from_objects(objects)
+    soup = soup if soup is not None else triangle_soup(objects)
     n_pixels, n_lights = (row_stop - row_start) * width, len(lights)
     spheres, sphere_material, planes, plane_material = _shape_arrays(objects)
     light_vectors, directional, shadows = _light_arrays(lights)

@@ -13,12 +13,11 @@ import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
-from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 from .colorimetry import OBSERVERS
-from .geometry import SHADING_MODELS, Camera, Mesh, Plane, Sphere, TriangleSoup
+from .geometry import SHADING_MODELS, Camera, Mesh, Plane, Sphere, TriangleSoup, triangle_soup
 from .fresnel import DEFAULT_SCHLICK_IOR, RefractiveIndex, cauchy, refractive_index
 from .illumination import (
     ATTENUATION_MODELS,
@@ -85,10 +84,10 @@ class Scene:
     objects: tuple[Sphere | Plane | Mesh, ...]
     source: str = "<dict>"
 
-    @cached_property
+    @property
     def triangle_soup(self) -> TriangleSoup:
-        """The scene's meshes in one array set with their BVH (built on first use)."""
-        return TriangleSoup.from_objects(self.objects)
+        """The scene's meshes in one array set with their BVH (built on first use, then shared)."""
+        return triangle_soup(self.objects)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], source: str = "<dict>", base_dir: str | Path | None = None) -> Scene:

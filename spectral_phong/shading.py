@@ -290,6 +290,7 @@ def choose_method(scene: Scene, spectral: bool = True) -> tuple[Scene, str, str]
     options = [(method, s) for method, s in _candidates(scene) if not needs_spectral or method in SPECTRAL_METHODS]
     options.sort(key=lambda option: _estimated_cost(option[1], option[0]))
     reference_cost = _estimated_cost(scene, "reference")
+    white = _white_xyz(scene)
     rejected: list[str] = []
     measured_reference: tuple[FloatArray, FloatArray] | None = None
     for method, candidate in options:
@@ -302,7 +303,7 @@ def choose_method(scene: Scene, spectral: bool = True) -> tuple[Scene, str, str]
             probe = replace(scene, render=replace(scene.render, width=_PROBE_SIZE, height=_PROBE_SIZE, samples_per_pixel=1))
             measured_reference = (_render(probe, "reference", "probe", False, False).xyz,
                                   _term_xyz(scene, sampling_for(scene, "reference", False)))
-        error = _measured_error(candidate, method, measured_reference, _white_xyz(scene))
+        error = _measured_error(candidate, method, measured_reference, white)
         if error <= tolerance:
             return candidate, method, _auto_reason(label, f"measured ΔE2000 ≤ {error:.3g} on this scene", cost, rejected)
         rejected.append(f"{label} ΔE2000 {error:.3g}")
