@@ -27,7 +27,6 @@ from .grid import REFERENCE_GRID, WavelengthGrid
 from .spectra import SpectrumError, _data_dir, load_spectrum
 
 __all__ = [
-    "FRESNEL_MODES",
     "RefractiveIndex",
     "fresnel_reflectance",
     "normal_incidence_reflectance",
@@ -36,7 +35,6 @@ __all__ = [
     "schlick_reflectance",
 ]
 
-FRESNEL_MODES = ("constant", "schlick", "dielectric", "conductor")
 METALS = ("Au", "Ag", "Cu", "Al")
 DEFAULT_SCHLICK_IOR = 1.5  # a typical plastic or glass: F0 = 0.04
 

@@ -86,6 +86,12 @@ def build_bvh(vertices, triangles):
     return order, node_min[:n_nodes].copy(), node_max[:n_nodes].copy(), child[:n_nodes].copy(), leaf[:n_nodes].copy()
 
 
+@jit(inline=True)
+def _inverse(d):
+    """1/d for the slab test, ±inf for an axis-parallel ray."""
+    return 1.0 / d if d != 0.0 else math.copysign(math.inf, d)
+
+
 @jit
 def _slab(ox, oy, oz, ix, iy, iz, node_min, node_max, node, t_max):
     """Entry distance of the ray into the node's box, or inf if it misses before t_max."""
@@ -125,9 +131,7 @@ def nearest_triangle(ox, oy, oz, dx, dy, dz, t_max, vertices, triangles, order, 
     """(t, triangle, u, v) of the nearest hit before t_max; triangle -1 on a miss."""
     if child.shape[0] == 0:
         return t_max, -1, 0.0, 0.0
-    ix = 1.0 / dx if dx != 0.0 else math.copysign(math.inf, dx)
-    iy = 1.0 / dy if dy != 0.0 else math.copysign(math.inf, dy)
-    iz = 1.0 / dz if dz != 0.0 else math.copysign(math.inf, dz)
+    ix, iy, iz = _inverse(dx), _inverse(dy), _inverse(dz)
     best, hit, best_u, best_v = t_max, -1, 0.0, 0.0
     stack[0] = 0
     depth = 1
@@ -156,9 +160,7 @@ def any_triangle(ox, oy, oz, dx, dy, dz, t_max, vertices, triangles, order, node
     """True if any triangle is hit in (0, t_max): the shadow-ray test."""
     if child.shape[0] == 0:
         return False
-    ix = 1.0 / dx if dx != 0.0 else math.copysign(math.inf, dx)
-    iy = 1.0 / dy if dy != 0.0 else math.copysign(math.inf, dy)
-    iz = 1.0 / dz if dz != 0.0 else math.copysign(math.inf, dz)
+    ix, iy, iz = _inverse(dx), _inverse(dy), _inverse(dz)
     stack[0] = 0
     depth = 1
     while depth > 0:
