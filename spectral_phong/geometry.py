@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from functools import lru_cache
 
 import numpy as np
@@ -66,7 +66,9 @@ class Camera:
         right = _unit(right, "forward × up (up must not be parallel to the view direction)")
         return forward, right, np.cross(right, forward)
 
+    @lru_cache(maxsize=16)  # noqa: B019 (frozen and small: a render's bands share one array)
     def as_array(self, width: int, height: int) -> FloatArray:
+        """The kernels' camera row (_kernels/geometry.py, trace_pixels); shared, not to be modified."""
         forward, right, up = self.basis()
         half = math.tan(math.radians(self.fov_deg) / 2) if self.type == "perspective" else self.height / 2
         orthographic = 1.0 if self.type == "orthographic" else 0.0
@@ -168,8 +170,23 @@ class GeometryBuffer:
     triangle: np.ndarray
     barycentric: FloatArray
 
+    @classmethod
+    def empty(cls, n_pixels: int, n_lights: int) -> GeometryBuffer:
+        return cls(
+            material_id=np.empty(n_pixels, dtype=np.int32), normal=np.empty((n_pixels, 3)),
+            to_viewer=np.empty((n_pixels, 3)), to_light=np.empty((n_pixels, n_lights, 3)),
+            light_distance=np.empty((n_pixels, n_lights)), visibility=np.empty((n_pixels, n_lights)),
+            triangle=np.empty(n_pixels, dtype=np.int64), barycentric=np.empty((n_pixels, 2)),
+        )
 
+    def head(self, n_pixels: int) -> GeometryBuffer:
+        """Views of the first ``n_pixels`` entries."""
+        return GeometryBuffer(*(getattr(self, f.name)[:n_pixels] for f in fields(self)))
+
+
+@lru_cache(maxsize=8)
 def _shape_arrays(objects: tuple[Sphere | Plane | Mesh, ...]) -> tuple[FloatArray, np.ndarray, FloatArray, np.ndarray]:
+    """Sphere rows (centre, radius), plane rows (point, unit normal) and their materials; shared, not to be modified."""
     spheres = [o for o in objects if isinstance(o, Sphere)]
     planes = [o for o in objects if isinstance(o, Plane)]
     sphere_rows = np.array([[*s.center, s.radius] for s in spheres], dtype=np.float64).reshape(-1, 4)
@@ -177,12 +194,8 @@ def _shape_arrays(objects: tuple[Sphere | Plane | Mesh, ...]) -> tuple[FloatArra
         [[*p.point, *_unit(np.asarray(p.normal, dtype=np.float64), "plane normal")] for p in planes],
         dtype=np.float64,
     ).reshape(-1, 6)
-    return (
-        sphere_rows,
-        np.array([s.material for s in spheres], dtype=np.int32),
-        plane_rows,
-        np.array([p.material for p in planes], dtype=np.int32),
-    )
+    return (sphere_rows, np.array([s.material for s in spheres], dtype=np.int32),
+            plane_rows, np.array([p.material for p in planes], dtype=np.int32))
 
 
 def _light_arrays(lights: tuple[PointLight | DirectionalLight, ...]) -> tuple[FloatArray, np.ndarray, np.ndarray]:
@@ -206,6 +219,7 @@ def trace(
     height: int,
     rows: tuple[int, int] | None = None,
     soup: TriangleSoup | None = None,
+    out: GeometryBuffer | None = None,
 ) -> GeometryBuffer:
     """Cast one ray through each pixel centre of rows ``rows`` (default: all) and one shadow ray per light.
 
@@ -215,10 +229,12 @@ def trace(
     width, height : image size in pixels.
     rows : (start, stop) row range, for banded rendering.
     soup : the objects' meshes with their BVH (built here when not given).
+    out : a buffer of at least that many pixels to write into (a band loop reuses one:
+        fresh pages cost more than the tracing itself).
 
     Returns
     -------
-    GeometryBuffer for (stop − start)·width pixels, row-major.
+    GeometryBuffer for (stop − start)·width pixels, row-major (views into ``out`` if given).
     """
     if width < 1 or height < 1:
         raise ValueError(f"image size must be at least 1×1, got {width}×{height}")
@@ -229,16 +245,13 @@ def trace(
     n_pixels, n_lights = (row_stop - row_start) * width, len(lights)
     spheres, sphere_material, planes, plane_material = _shape_arrays(objects)
     light_vectors, directional, shadows = _light_arrays(lights)
-    buffer = GeometryBuffer(
-        material_id=np.empty(n_pixels, dtype=np.int32),
-        normal=np.empty((n_pixels, 3)),
-        to_viewer=np.empty((n_pixels, 3)),
-        to_light=np.empty((n_pixels, n_lights, 3)),
-        light_distance=np.empty((n_pixels, n_lights)),
-        visibility=np.empty((n_pixels, n_lights)),
-        triangle=np.empty(n_pixels, dtype=np.int64),
-        barycentric=np.empty((n_pixels, 2)),
-    )
+    if out is None:
+        buffer = GeometryBuffer.empty(n_pixels, n_lights)
+    elif out.material_id.shape[0] < n_pixels or out.to_light.shape[1] != n_lights:
+        raise ValueError(f"out holds {out.material_id.shape[0]} pixels × {out.to_light.shape[1]} lights, "
+                         f"need {n_pixels} × {n_lights}")
+    else:
+        buffer = out.head(n_pixels)
     _geometry.trace_pixels(
         camera.as_array(width, height), width, height, row_start, row_stop,
         spheres, sphere_material, planes, plane_material, soup.kernel_mesh(), soup.normals, soup.material, soup.shading,
@@ -261,11 +274,8 @@ def trace_points(
     count, n_lights = points.shape[0], len(lights)
     spheres, _, planes, _ = _shape_arrays(objects)
     light_vectors, directional, shadows = _light_arrays(lights)
-    buffer = GeometryBuffer(
-        material_id=np.zeros(count, dtype=np.int32), normal=np.empty((count, 3)), to_viewer=np.empty((count, 3)),
-        to_light=np.empty((count, n_lights, 3)), light_distance=np.empty((count, n_lights)),
-        visibility=np.empty((count, n_lights)), triangle=np.full(count, -1, dtype=np.int64), barycentric=np.zeros((count, 2)),
-    )
+    buffer = GeometryBuffer.empty(count, n_lights)
+    buffer.material_id[:], buffer.triangle[:], buffer.barycentric[:] = 0, -1, 0.0
     _geometry.trace_points(
         camera.as_array(1, 1), np.ascontiguousarray(points), np.ascontiguousarray(normals), spheres, planes,
         soup.kernel_mesh(), light_vectors, directional, shadows,

@@ -114,59 +114,72 @@ def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bo
     width, height = settings.width * supersample, settings.height * supersample
     n_outputs = 3 + centres.size
 
-    def illuminate(g: GeometryBuffer, pixel_offset: int) -> np.ndarray:
-        """(N, 3 + B) XYZ and spectral bands of the points of ``g`` with the chosen method."""
-        out = np.empty((g.material_id.shape[0], n_outputs))
+    factorized_scratch = np.empty((0, n_outputs))
+
+    def illuminate(g: GeometryBuffer, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray) -> None:
+        """XYZ (N, 3) and float32 spectral bands (N, B) of the points of ``g`` with the chosen method."""
+        nonlocal factorized_scratch
+        n_points = g.material_id.shape[0]
         geometry = (g.material_id, g.normal, g.to_viewer, g.to_light, g.light_distance, g.visibility, attenuation, coefficients)
         if terms is not None:
+            if centres.size == 0:
+                out = xyz_out
+            else:
+                if factorized_scratch.shape[0] < n_points:
+                    factorized_scratch = np.empty((n_points, n_outputs))
+                out = factorized_scratch[:n_points]
             _phong.shade_factorized(*geometry, terms.ambient, terms.diffuse, terms.diffuse_schlick, terms.specular,
                                     terms.specular_schlick, terms.diffuse_fresnel_table, terms.specular_fresnel_table, out)
-            return out
+            if centres.size:
+                xyz_out[:], spectral_out[:] = out[:, :3], out[:, 3:]
+            return
         assert sampling is not None
-        xyz_part = np.empty((out.shape[0], 3))
         if method == "hero":
             _phong.shade_hero(*geometry, sampling.diffuse, sampling.f0, sampling.ior_n, sampling.ior_k, sampling.light_spd,
-                              sampling.ambient_spd, sampling.weights, settings.samples, settings.seed, pixel_offset, xyz_part)
-            out[:, :3] = xyz_part
-            return out
-        bands = np.empty((out.shape[0], centres.size), dtype=np.float32)
+                              sampling.ambient_spd, sampling.weights, settings.samples, settings.seed, pixel_offset, xyz_out)
+            return
         _phong.shade_spectral(*geometry, sampling.diffuse, sampling.f0, sampling.ior_n, sampling.ior_k,
                               sampling.light_spd, sampling.ambient_spd, sampling.weights, sampling.bands,
-                              sampling.band_scale, xyz_part, bands)
-        out[:, :3], out[:, 3:] = xyz_part, bands
-        return out
+                              sampling.band_scale, xyz_out, spectral_out)
 
     soup = scene.triangle_soup
     seconds["bvh"] = soup.build_seconds
-    vertex_outputs = np.zeros((soup.vertices.shape[0], n_outputs))
     gouraud_vertices = soup.gouraud_vertices
     if gouraud_vertices.size:
         # Gouraud shading: the illumination model at the vertices, interpolated across each face.
         tick = time.perf_counter()
+        vertex_xyz = np.zeros((soup.vertices.shape[0], 3))
+        vertex_spectral = np.zeros((soup.vertices.shape[0], centres.size), dtype=np.float32)
         at_vertices = trace_points(scene.camera, scene.objects, scene.lights, soup.vertices[gouraud_vertices],
                                    soup.normals[gouraud_vertices], soup)
         at_vertices = replace(at_vertices, material_id=soup.vertex_material[gouraud_vertices])
-        vertex_outputs[gouraud_vertices] = illuminate(at_vertices, width * height)
+        xyz_part = np.empty((gouraud_vertices.size, 3))
+        spectral_part = np.empty((gouraud_vertices.size, centres.size), dtype=np.float32)
+        illuminate(at_vertices, width * height, xyz_part, spectral_part)
+        vertex_xyz[gouraud_vertices], vertex_spectral[gouraud_vertices] = xyz_part, spectral_part
         seconds["gouraud vertices"] = time.perf_counter() - tick
 
     xyz = np.empty((height, width, 3))
     spectral_image = np.empty((height, width, centres.size), dtype=np.float32)
     band_rows = max(supersample, (_BAND_PIXELS // width) // supersample * supersample)
+    # One geometry buffer for every band: fresh pages would cost more than the tracing.
+    band_buffer = GeometryBuffer.empty(min(band_rows, height) * width, len(scene.lights))
     for row_start in tqdm(range(0, height, band_rows), desc="render", unit="band", disable=not progress, delay=1.0, leave=False):
         row_stop = min(row_start + band_rows, height)
         n_band = (row_stop - row_start) * width
         tick = time.perf_counter()
-        g = trace(scene.camera, scene.objects, scene.lights, width, height, (row_start, row_stop), soup)
+        g = trace(scene.camera, scene.objects, scene.lights, width, height, (row_start, row_stop), soup, band_buffer)
         seconds["geometry"] += time.perf_counter() - tick
         tick = time.perf_counter()
-        out = illuminate(g, row_start * width)
-        gouraud = np.flatnonzero(g.triangle >= 0)
-        if gouraud.size:
+        xyz_band = xyz[row_start:row_stop].reshape(n_band, 3)
+        spectral_band = spectral_image[row_start:row_stop].reshape(n_band, centres.size)
+        illuminate(g, row_start * width, xyz_band, spectral_band)
+        if gouraud_vertices.size:
+            gouraud = np.flatnonzero(g.triangle >= 0)
             u, v = g.barycentric[gouraud, 0:1], g.barycentric[gouraud, 1:2]
             corners = soup.triangles[g.triangle[gouraud]]
-            out[gouraud] = (1.0 - u - v) * vertex_outputs[corners[:, 0]] + u * vertex_outputs[corners[:, 1]] + v * vertex_outputs[corners[:, 2]]
-        xyz[row_start:row_stop].reshape(n_band, 3)[:] = out[:, :3]
-        spectral_image[row_start:row_stop].reshape(n_band, centres.size)[:] = out[:, 3:]
+            for image, at_corner in ((xyz_band, vertex_xyz), (spectral_band, vertex_spectral)):
+                image[gouraud] = (1.0 - u - v) * at_corner[corners[:, 0]] + u * at_corner[corners[:, 1]] + v * at_corner[corners[:, 2]]
         seconds["illumination"] += time.perf_counter() - tick
 
     if supersample > 1:

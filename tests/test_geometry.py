@@ -109,3 +109,42 @@ def test_tile_culling_misses_no_sphere(orthographic, seed):
     ts = np.stack([hit_sphere(origins, directions, s.center, s.radius) for s in spheres], axis=-1)
     expected = np.where(np.isfinite(ts.min(axis=-1)), np.argmin(ts, axis=-1), MISS).ravel()
     np.testing.assert_array_equal(buffer.material_id, expected)
+
+
+def _segment_clearance(starts, directions, lengths, centre, radius):
+    """Distance from ``centre`` to each segment start + s·direction, s ∈ [0, length], minus the radius."""
+    along = np.clip(np.sum((centre - starts) * directions, axis=1), 0.0, lengths)
+    return np.linalg.norm(starts + along[:, None] * directions - centre, axis=1) - radius
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("directional", [False, True])
+def test_shadow_culling_misses_no_occluder(seed, directional):
+    # A cluster of small spheres over a ground plane, lit from close by: every shadow ray
+    # the culled kernel casts must find exactly the occluders that brute force finds.
+    rng = np.random.default_rng(seed)
+    centres = rng.uniform([-2, 0.1, -2], [2, 1.5, 2], size=(40, 3))
+    radii = rng.uniform(0.05, 0.3, size=40)
+    spheres = tuple(Sphere(tuple(c), float(r), i) for i, (c, r) in enumerate(zip(centres, radii)))
+    plane = Plane((0.0, 0.0, 0.0), (0.0, 1.0, 0.0), len(spheres))
+    light = (DirectionalLight((0.4, 1.0, 0.3), D65) if directional else PointLight((0.5, 2.5, 0.5), D65))
+    camera = Camera(position=(0.0, 6.0, 6.0), look_at=(0.0, 0.5, 0.0), fov_deg=50.0)
+    width, height = 80, 64
+    buffer = trace(camera, (*spheres, plane), (light,), width, height)
+
+    origins, directions = camera_rays(camera.position, camera.look_at, camera.up, 50.0, width, height)
+    origins, directions = origins.reshape(-1, 3), directions.reshape(-1, 3)
+    ts = np.stack([hit_sphere(origins, directions, s.center, s.radius) for s in spheres]
+                  + [hit_plane(origins, directions, plane.point, plane.normal)], axis=-1)
+    hit = np.argmin(ts, axis=1)
+    np.testing.assert_array_equal(buffer.material_id, np.where(np.isfinite(ts.min(axis=1)), hit, MISS))
+    lit = (buffer.material_id != MISS) & (np.sum(buffer.normal * buffer.to_light[:, 0], axis=1) > 0.0)
+    points = origins[lit] + ts.min(axis=1)[lit, None] * directions[lit]
+    to_light = buffer.to_light[lit, 0]
+    lengths = np.full(points.shape[0], 1e3) if directional else buffer.light_distance[lit, 0]
+    clearances = np.stack([_segment_clearance(points, to_light, lengths, c, r) for c, r in zip(centres, radii)], axis=1)
+    clearances[hit[lit][:, None] == np.arange(len(spheres))] = np.inf  # a ray leaving a sphere cannot re-enter it
+    decided = np.abs(clearances).min(axis=1) > GEOMETRY_ABS * 1e3  # rays that graze a sphere could go either way
+    expected_shadow = (clearances < 0.0).any(axis=1)
+    assert np.count_nonzero(expected_shadow & decided) > 100 and np.count_nonzero(~expected_shadow & decided) > 100
+    np.testing.assert_array_equal((buffer.visibility[lit, 0] == 0.0)[decided], expected_shadow[decided])

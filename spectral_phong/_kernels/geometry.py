@@ -67,8 +67,9 @@ def _nearest_hit(ox, oy, oz, dx, dy, dz, t_min, t_max, spheres, candidates, n_ca
 
 
 @jit(inline=True)
-def _occluded(ox, oy, oz, dx, dy, dz, t_max, spheres, planes, mesh, stack):
-    for s in range(spheres.shape[0]):
+def _occluded(ox, oy, oz, dx, dy, dz, t_max, spheres, candidates, light, n_candidates, planes, mesh, stack):
+    for c in range(n_candidates):
+        s = candidates[light, c]
         if _intersect_sphere(ox, oy, oz, dx, dy, dz, spheres[s, 0], spheres[s, 1], spheres[s, 2], spheres[s, 3], 0.0) < t_max:
             return True
     for s in range(planes.shape[0]):
@@ -84,10 +85,16 @@ def _occluded(ox, oy, oz, dx, dy, dz, t_max, spheres, planes, mesh, stack):
 
 
 @jit(inline=True)
-def _light_geometry(px, py, pz, nx, ny, nz, light_vectors, light_directional, light_shadows, spheres, planes, mesh,
-                    stack, point, to_light, light_distance, visibility):
-    """Per light: unit vector to it, distance (inf if directional) and shadow factor at point p."""
-    lift = _SHADOW_OFFSET * (1.0 + max(abs(px), abs(py), abs(pz)))
+def _shadow_lift(px, py, pz):
+    return _SHADOW_OFFSET * (1.0 + max(abs(px), abs(py), abs(pz)))
+
+
+@jit(inline=True)
+def _light_geometry(px, py, pz, nx, ny, nz, light_vectors, light_directional, light_shadows, spheres,
+                    shadow_candidates, shadow_counts, planes, mesh, stack, point, to_light, light_distance, visibility):
+    """Per light: unit vector to it, distance (inf if directional) and shadow factor at point p, testing
+    the spheres shadow_candidates[p, :shadow_counts[p]] as occluders."""
+    lift = _shadow_lift(px, py, pz)
     sx, sy, sz = px + lift * nx, py + lift * ny, pz + lift * nz
     for p in range(light_vectors.shape[0]):
         if light_directional[p]:
@@ -102,8 +109,48 @@ def _light_geometry(px, py, pz, nx, ny, nz, light_vectors, light_directional, li
         light_distance[point, p] = distance
         shadowed = False
         if light_shadows[p] and lx * nx + ly * ny + lz * nz > 0.0:
-            shadowed = _occluded(sx, sy, sz, lx, ly, lz, distance, spheres, planes, mesh, stack)
+            shadowed = _occluded(sx, sy, sz, lx, ly, lz, distance, spheres, shadow_candidates, p, shadow_counts[p],
+                                 planes, mesh, stack)
         visibility[point, p] = 0.0 if shadowed else 1.0
+
+
+@jit
+def _shadow_candidates(points, n_points, light_vectors, light_directional, spheres, candidates, counts):
+    """Per light, the spheres that may block a shadow ray from any of points[:n_points].
+
+    The rays start within lift of a point p and run to the light (or to infinity along
+    a directional light's vector l). With c, ρ the centre and radius of the points'
+    bounding box, every point of such a ray, (1 − τ) p + τ q + e, lies within ρ + lift
+    of the segment (1 − τ) c + τ q (q the light; for a directional light the ray c + τ l),
+    so a sphere farther than its radius plus ρ + lift from that segment is skipped.
+    """
+    low_x = low_y = low_z = math.inf
+    high_x = high_y = high_z = -math.inf
+    for i in range(n_points):
+        low_x, high_x = min(low_x, points[i, 0]), max(high_x, points[i, 0])
+        low_y, high_y = min(low_y, points[i, 1]), max(high_y, points[i, 1])
+        low_z, high_z = min(low_z, points[i, 2]), max(high_z, points[i, 2])
+    cx, cy, cz = 0.5 * (low_x + high_x), 0.5 * (low_y + high_y), 0.5 * (low_z + high_z)
+    spread = 0.5 * math.sqrt((high_x - low_x) ** 2 + (high_y - low_y) ** 2 + (high_z - low_z) ** 2)
+    reach = spread + _shadow_lift(max(abs(low_x), abs(high_x)), max(abs(low_y), abs(high_y)), max(abs(low_z), abs(high_z)))
+    for p in range(light_vectors.shape[0]):
+        if light_directional[p]:
+            ex, ey, ez = light_vectors[p, 0], light_vectors[p, 1], light_vectors[p, 2]
+        else:
+            ex, ey, ez = light_vectors[p, 0] - cx, light_vectors[p, 1] - cy, light_vectors[p, 2] - cz
+        length_squared = ex * ex + ey * ey + ez * ez
+        count = 0
+        for s in range(spheres.shape[0]):
+            vx, vy, vz = spheres[s, 0] - cx, spheres[s, 1] - cy, spheres[s, 2] - cz
+            along = (vx * ex + vy * ey + vz * ez) / length_squared if length_squared > 0.0 else 0.0
+            along = max(along, 0.0) if light_directional[p] else min(max(along, 0.0), 1.0)
+            wx, wy, wz = vx - along * ex, vy - along * ey, vz - along * ez
+            gap = math.sqrt(wx * wx + wy * wy + wz * wz)
+            scale = 1.0 + math.sqrt(vx * vx + vy * vy + vz * vz)
+            if gap <= (spheres[s, 3] + reach) * (1.0 + 1e-9) + 1e-12 * scale:
+                candidates[p, count] = s
+                count += 1
+        counts[p] = count
 
 
 @jit(inline=True)
@@ -165,21 +212,21 @@ _TILE = 16  # pixels per side of a culling tile
 
 
 @jit(inline=True)
-def trace_one(camera, x, y, spheres, candidates, n_candidates, sphere_material, planes, plane_material,
-              mesh, has_mesh, mesh_normals, mesh_material, mesh_shading, light_vectors, light_directional, light_shadows,
-              stack, index, material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric):
-    """The geometry of the camera ray through image-plane point (x, y), written at ``index`` of the buffers."""
-    vertices, triangles, order, node_min, node_max, child, leaf = mesh
+def primary_hit(camera, x, y, spheres, candidates, n_candidates, sphere_material, planes, plane_material,
+                mesh, has_mesh, mesh_normals, mesh_material, mesh_shading, stack, index,
+                material_id, normal, to_viewer, triangle, barycentric):
+    """The camera ray through image-plane point (x, y): writes its hit at ``index`` of the buffers and
+    returns (hit, point, geometric normal facing the viewer)."""
     ox, oy, oz, dx, dy, dz = _ray(camera, x, y)
     t, kind, hit_index = _nearest_hit(ox, oy, oz, dx, dy, dz, 0.0, math.inf, spheres, candidates, n_candidates, planes)
     triangle[index] = -1
     if has_mesh:
-        t_mesh, hit, u, v = nearest_triangle(ox, oy, oz, dx, dy, dz, t, vertices, triangles, order, node_min, node_max, child, leaf, stack)
+        t_mesh, hit, u, v = nearest_triangle(ox, oy, oz, dx, dy, dz, t, mesh[0], mesh[1], mesh[2], mesh[3], mesh[4], mesh[5], mesh[6], stack)
         if hit >= 0:
             t, kind, hit_index = t_mesh, 2, hit
     if kind == MISS:
         material_id[index] = MISS
-        return
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
     if kind == 0:
         r = spheres[hit_index, 3]
@@ -191,6 +238,7 @@ def trace_one(camera, x, y, spheres, candidates, n_candidates, sphere_material, 
         gx, gy, gz = nx, ny, nz
         material_id[index] = plane_material[hit_index]
     else:
+        vertices, triangles = mesh[0], mesh[1]
         a, b, c = triangles[hit_index, 0], triangles[hit_index, 1], triangles[hit_index, 2]
         e1x, e1y, e1z = vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1], vertices[b, 2] - vertices[a, 2]
         e2x, e2y, e2z = vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1], vertices[c, 2] - vertices[a, 2]
@@ -219,8 +267,7 @@ def trace_one(camera, x, y, spheres, candidates, n_candidates, sphere_material, 
         nx, ny, nz, gx, gy, gz = -nx, -ny, -nz, -gx, -gy, -gz
     normal[index, 0], normal[index, 1], normal[index, 2] = nx, ny, nz
     to_viewer[index, 0], to_viewer[index, 1], to_viewer[index, 2] = -dx, -dy, -dz
-    _light_geometry(px, py, pz, gx, gy, gz, light_vectors, light_directional, light_shadows,
-                    spheres, planes, mesh, stack, index, to_light, light_distance, visibility)
+    return True, px, py, pz, gx, gy, gz
 
 
 @jit(inline=True)
@@ -258,7 +305,8 @@ def trace_pixels(
     material id (MISS where the ray escapes), the unit shading normal facing the viewer,
     the unit vector to the viewer, per light the vector to it, its distance and S; and
     for a Gouraud triangle its index and barycentric (u, v) (triangle -1 otherwise).
-    Primary rays test only the spheres that survive a per-tile cull (_tile_candidates).
+    Per tile, primary rays test only the spheres that survive _tile_candidates, and
+    shadow rays, cast once the tile's hits are known, those that survive _shadow_candidates.
     """
     half_height, aspect = camera[12], camera[13]
     has_mesh = mesh[5].shape[0] > 0  # skip the BVH calls (and their array reference counting) when empty
@@ -266,15 +314,40 @@ def trace_pixels(
     for tile in prange(tiles):
         first_row, last_row, first_column, last_column, candidates, n_candidates = tile_set_up(
             camera, width, height, row_start, row_stop, tile, spheres)
+        if n_candidates == 0 and planes.shape[0] == 0 and not has_mesh:
+            # Nothing for this tile's rays to hit.
+            for row in range(first_row, last_row):
+                for column in range(first_column, last_column):
+                    material_id[(row - row_start) * width + column] = MISS
+                    triangle[(row - row_start) * width + column] = -1
+            continue
         stack = np.empty(_STACK, dtype=np.int64)
+        hits = np.empty((_TILE * _TILE, 6))  # point and geometric normal of each hit of the tile
+        hit_pixels = np.empty(_TILE * _TILE, dtype=np.int64)
+        n_hits = 0
         for row in range(first_row, last_row):
             y = (1.0 - 2.0 * (row + 0.5) / height) * half_height
             for column in range(first_column, last_column):
                 x = (2.0 * (column + 0.5) / width - 1.0) * half_height * aspect
-                trace_one(camera, x, y, spheres, candidates, n_candidates, sphere_material, planes, plane_material,
-                          mesh, has_mesh, mesh_normals, mesh_material, mesh_shading, light_vectors, light_directional,
-                          light_shadows, stack, (row - row_start) * width + column, material_id, normal, to_viewer,
-                          to_light, light_distance, visibility, triangle, barycentric)
+                index = (row - row_start) * width + column
+                hit, px, py, pz, gx, gy, gz = primary_hit(
+                    camera, x, y, spheres, candidates, n_candidates, sphere_material, planes, plane_material,
+                    mesh, has_mesh, mesh_normals, mesh_material, mesh_shading, stack, index,
+                    material_id, normal, to_viewer, triangle, barycentric)
+                if hit:
+                    hits[n_hits, 0], hits[n_hits, 1], hits[n_hits, 2] = px, py, pz
+                    hits[n_hits, 3], hits[n_hits, 4], hits[n_hits, 5] = gx, gy, gz
+                    hit_pixels[n_hits] = index
+                    n_hits += 1
+        if n_hits == 0:
+            continue
+        shadow_candidates = np.empty((light_vectors.shape[0], spheres.shape[0]), dtype=np.int64)
+        shadow_counts = np.empty(light_vectors.shape[0], dtype=np.int64)
+        _shadow_candidates(hits, n_hits, light_vectors, light_directional, spheres, shadow_candidates, shadow_counts)
+        for h in range(n_hits):
+            _light_geometry(hits[h, 0], hits[h, 1], hits[h, 2], hits[h, 3], hits[h, 4], hits[h, 5],
+                            light_vectors, light_directional, light_shadows, spheres, shadow_candidates, shadow_counts,
+                            planes, mesh, stack, hit_pixels[h], to_light, light_distance, visibility)
 
 
 @jit(parallel=True)
@@ -284,6 +357,9 @@ def trace_points(
 ):
     """Geometry of given surface points (Gouraud vertices) as trace_pixels writes it for pixels."""
     orthographic = camera[14] > 0.5
+    every_sphere = np.empty((light_vectors.shape[0], spheres.shape[0]), dtype=np.int64)
+    every_sphere[:] = np.arange(spheres.shape[0])
+    every_count = np.full(light_vectors.shape[0], spheres.shape[0], dtype=np.int64)
     for point in prange(points.shape[0]):
         stack = np.empty(_STACK, dtype=np.int64)
         px, py, pz = points[point, 0], points[point, 1], points[point, 2]
@@ -298,5 +374,5 @@ def trace_points(
             nx, ny, nz = -nx, -ny, -nz
         normal[point, 0], normal[point, 1], normal[point, 2] = nx, ny, nz
         to_viewer[point, 0], to_viewer[point, 1], to_viewer[point, 2] = vx, vy, vz
-        _light_geometry(px, py, pz, nx, ny, nz, light_vectors, light_directional, light_shadows,
-                        spheres, planes, mesh, stack, point, to_light, light_distance, visibility)
+        _light_geometry(px, py, pz, nx, ny, nz, light_vectors, light_directional, light_shadows, spheres,
+                        every_sphere, every_count, planes, mesh, stack, point, to_light, light_distance, visibility)

@@ -17,6 +17,8 @@ lobe model (MODEL_*), diffuse_fresnel flag (weights the diffuse term by 1 − F)
 """
 
 
+import math
+
 import numpy as np
 
 from .._jit import jit, prange
@@ -42,12 +44,33 @@ def attenuation_factor(model, c1, c2, c3, distance):
     return 1.0
 
 
+SQUARING_LIMIT = 1024.0  # whole exponents up to this are raised by repeated squaring
+
+
+@jit
+def lobe_power(x, n):
+    """x^n for x in [0, 1], n ≥ 0: by binary exponentiation when n is a whole number ≤ SQUARING_LIMIT
+    (several times faster than pow; each squaring doubles the relative error, so it stays below
+    n·2⁻⁵³ ≤ 1.2e-13), else pow."""
+    if n == math.floor(n) and n <= SQUARING_LIMIT:
+        exponent = int(n)
+        result, base = 1.0, x
+        while exponent > 0:
+            if exponent & 1:
+                result *= base
+            base *= base
+            exponent >>= 1
+        return result
+    return x**n
+
+
 @jit(inline=True)
-def light_weights(coefficients, attenuation, normal, to_viewer, to_light, light_distance, visibility, pixel,
+def light_weights(coefficients, m, attenuation, normal, to_viewer, to_light, light_distance, visibility, pixel,
                   diffuse_out, specular_out, cos_incidence_out):
-    """Per light p: S f_att k_d (N·L), the specular lobe S f_att k_s (R·V)^n [× (N·L)(n+2)/2], and N·L."""
-    k_d, k_s, n = coefficients[1], coefficients[2], coefficients[3]
-    normalized = coefficients[5] == MODEL_NORMALIZED
+    """Per light p: S f_att k_d (N·L), the specular lobe S f_att k_s (R·V)^n [× (N·L)(n+2)/2], and N·L
+    for material m (indices, not slices, in per-pixel code: a slice costs two atomic reference counts)."""
+    k_d, k_s, n = coefficients[m, 1], coefficients[m, 2], coefficients[m, 3]
+    normalized = coefficients[m, 5] == MODEL_NORMALIZED
     nx, ny, nz = normal[pixel, 0], normal[pixel, 1], normal[pixel, 2]
     vx, vy, vz = to_viewer[pixel, 0], to_viewer[pixel, 1], to_viewer[pixel, 2]
     for p in range(to_light.shape[1]):
@@ -66,7 +89,7 @@ def light_weights(coefficients, attenuation, normal, to_viewer, to_light, light_
         rx, ry, rz = 2.0 * n_dot_l * nx - lx, 2.0 * n_dot_l * ny - ly, 2.0 * n_dot_l * nz - lz
         r_dot_v = max(rx * vx + ry * vy + rz * vz, 0.0)
         diffuse_out[p] = scale * k_d * n_dot_l
-        lobe = scale * k_s * r_dot_v**n
+        lobe = scale * k_s * lobe_power(r_dot_v, n)
         if normalized:
             # Modified Phong [LafortuneWillems1994]: f_s = k_s (n+2)/(2π) cos^n α, times the cosine N·L.
             lobe *= n_dot_l * (n + 2.0) * 0.5
@@ -127,11 +150,12 @@ def shade_spectral(
         for pixel in range(block * _BLOCK, min((block + 1) * _BLOCK, n_pixels)):
             m = material_id[pixel]
             if keep_spectral:
-                spectral_out[pixel, :] = 0.0
+                for band in range(spectral_out.shape[1]):
+                    spectral_out[pixel, band] = 0.0
             if m < 0:
                 xyz_out[pixel, 0] = xyz_out[pixel, 1] = xyz_out[pixel, 2] = 0.0
                 continue
-            light_weights(coefficients[m], attenuation, normal, to_viewer, to_light, light_distance, visibility,
+            light_weights(coefficients, m, attenuation, normal, to_viewer, to_light, light_distance, visibility,
                           pixel, diffuse_weight, specular_weight, cos_incidence)
             k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
             plain = mode == SPECULAR_CONSTANT and not diffuse_fresnel
@@ -214,9 +238,10 @@ def shade_factorized(
         for pixel in range(block * _BLOCK, min((block + 1) * _BLOCK, n_pixels)):
             m = material_id[pixel]
             if m < 0:
-                out[pixel, :] = 0.0
+                for c in range(out.shape[1]):
+                    out[pixel, c] = 0.0
                 continue
-            light_weights(coefficients[m], attenuation, normal, to_viewer, to_light, light_distance, visibility,
+            light_weights(coefficients, m, attenuation, normal, to_viewer, to_light, light_distance, visibility,
                           pixel, diffuse_weight, specular_weight, cos_incidence)
             factorized_pixel(m, coefficients, diffuse_weight, specular_weight, cos_incidence, ambient_term, diffuse_term,
                              diffuse_schlick_term, specular_term, specular_schlick_term, diffuse_fresnel_table,
@@ -256,7 +281,7 @@ def shade_hero(
             if m < 0:
                 xyz_out[pixel, 0] = xyz_out[pixel, 1] = xyz_out[pixel, 2] = 0.0
                 continue
-            light_weights(coefficients[m], attenuation, normal, to_viewer, to_light, light_distance, visibility,
+            light_weights(coefficients, m, attenuation, normal, to_viewer, to_light, light_distance, visibility,
                           pixel, diffuse_weight, specular_weight, cos_incidence)
             k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
             plain = mode == SPECULAR_CONSTANT and not diffuse_fresnel
