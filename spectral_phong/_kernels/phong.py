@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from .._jit import jit, prange
+from .._jit import PARALLEL_TASKS, jit, prange
 from .fresnel import fresnel_exact, fresnel_schlick
 
 ATTENUATION_NONE, ATTENUATION_OFFSET, ATTENUATION_INVERSE_SQUARE, ATTENUATION_FOLEY = 0, 1, 2, 3
@@ -96,7 +96,7 @@ def light_weights(coefficients, m, attenuation, normal, to_viewer, to_light, lig
         specular_out[p] = lobe
 
 
-_BLOCK = 64  # pixels per parallel task: amortises the per-task scratch arrays
+_BLOCK = 64  # pixels dealt to a parallel task at a time
 
 
 @jit(inline=True)
@@ -143,32 +143,35 @@ def shade_spectral(
     """
     n_pixels, n_lights, n_wavelengths = material_id.shape[0], light_spd.shape[0], light_spd.shape[1]
     keep_spectral = spectral_out.shape[1] > 0
-    for block in prange((n_pixels + _BLOCK - 1) // _BLOCK):
+    blocks = (n_pixels + _BLOCK - 1) // _BLOCK
+    tasks = min(blocks, PARALLEL_TASKS)
+    for task in prange(tasks):
         diffuse_weight = np.empty(n_lights)
         specular_weight = np.empty(n_lights)
         cos_incidence = np.empty(n_lights)
-        for pixel in range(block * _BLOCK, min((block + 1) * _BLOCK, n_pixels)):
-            m = material_id[pixel]
-            if keep_spectral:
-                for band in range(spectral_out.shape[1]):
-                    spectral_out[pixel, band] = 0.0
-            if m < 0:
-                xyz_out[pixel, 0] = xyz_out[pixel, 1] = xyz_out[pixel, 2] = 0.0
-                continue
-            light_weights(coefficients, m, attenuation, normal, to_viewer, to_light, light_distance, visibility,
-                          pixel, diffuse_weight, specular_weight, cos_incidence)
-            k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
-            plain = mode == SPECULAR_CONSTANT and not diffuse_fresnel
-            x = y = z = 0.0
-            for wl in range(n_wavelengths):
-                radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, diffuse_weight, specular_weight,
-                                       cos_incidence, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
-                x += radiance * cmf_weights[wl, 0]
-                y += radiance * cmf_weights[wl, 1]
-                z += radiance * cmf_weights[wl, 2]
-                if keep_spectral and spectral_bin[wl] >= 0:
-                    spectral_out[pixel, spectral_bin[wl]] += radiance * spectral_bin_scale[spectral_bin[wl]]
-            xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x, y, z
+        for block in range(task, blocks, tasks):
+            for pixel in range(block * _BLOCK, min((block + 1) * _BLOCK, n_pixels)):
+                m = material_id[pixel]
+                if keep_spectral:
+                    for band in range(spectral_out.shape[1]):
+                        spectral_out[pixel, band] = 0.0
+                if m < 0:
+                    xyz_out[pixel, 0] = xyz_out[pixel, 1] = xyz_out[pixel, 2] = 0.0
+                    continue
+                light_weights(coefficients, m, attenuation, normal, to_viewer, to_light, light_distance, visibility,
+                              pixel, diffuse_weight, specular_weight, cos_incidence)
+                k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
+                plain = mode == SPECULAR_CONSTANT and not diffuse_fresnel
+                x = y = z = 0.0
+                for wl in range(n_wavelengths):
+                    radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, diffuse_weight, specular_weight,
+                                           cos_incidence, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
+                    x += radiance * cmf_weights[wl, 0]
+                    y += radiance * cmf_weights[wl, 1]
+                    z += radiance * cmf_weights[wl, 2]
+                    if keep_spectral and spectral_bin[wl] >= 0:
+                        spectral_out[pixel, spectral_bin[wl]] += radiance * spectral_bin_scale[spectral_bin[wl]]
+                xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x, y, z
 
 
 @jit(inline=True)
@@ -231,21 +234,24 @@ def shade_factorized(
     exact Fresnel F(cos θ, λ), T samples of cos θ in [0, 1].
     """
     n_pixels, n_lights = material_id.shape[0], to_light.shape[1]
-    for block in prange((n_pixels + _BLOCK - 1) // _BLOCK):
+    blocks = (n_pixels + _BLOCK - 1) // _BLOCK
+    tasks = min(blocks, PARALLEL_TASKS)
+    for task in prange(tasks):
         diffuse_weight = np.empty(n_lights)
         specular_weight = np.empty(n_lights)
         cos_incidence = np.empty(n_lights)
-        for pixel in range(block * _BLOCK, min((block + 1) * _BLOCK, n_pixels)):
-            m = material_id[pixel]
-            if m < 0:
-                for c in range(out.shape[1]):
-                    out[pixel, c] = 0.0
-                continue
-            light_weights(coefficients, m, attenuation, normal, to_viewer, to_light, light_distance, visibility,
-                          pixel, diffuse_weight, specular_weight, cos_incidence)
-            factorized_pixel(m, coefficients, diffuse_weight, specular_weight, cos_incidence, ambient_term, diffuse_term,
-                             diffuse_schlick_term, specular_term, specular_schlick_term, diffuse_fresnel_table,
-                             specular_fresnel_table, out, pixel)
+        for block in range(task, blocks, tasks):
+            for pixel in range(block * _BLOCK, min((block + 1) * _BLOCK, n_pixels)):
+                m = material_id[pixel]
+                if m < 0:
+                    for c in range(out.shape[1]):
+                        out[pixel, c] = 0.0
+                    continue
+                light_weights(coefficients, m, attenuation, normal, to_viewer, to_light, light_distance, visibility,
+                              pixel, diffuse_weight, specular_weight, cos_incidence)
+                factorized_pixel(m, coefficients, diffuse_weight, specular_weight, cos_incidence, ambient_term, diffuse_term,
+                                 diffuse_schlick_term, specular_term, specular_schlick_term, diffuse_fresnel_table,
+                                 specular_fresnel_table, out, pixel)
 
 
 @jit
@@ -272,26 +278,29 @@ def shade_hero(
     """
     n_pixels, n_lights, n_wavelengths = material_id.shape[0], light_spd.shape[0], light_spd.shape[1]
     scale = n_wavelengths / samples
-    for block in prange((n_pixels + _BLOCK - 1) // _BLOCK):
+    blocks = (n_pixels + _BLOCK - 1) // _BLOCK
+    tasks = min(blocks, PARALLEL_TASKS)
+    for task in prange(tasks):
         diffuse_weight = np.empty(n_lights)
         specular_weight = np.empty(n_lights)
         cos_incidence = np.empty(n_lights)
-        for pixel in range(block * _BLOCK, min((block + 1) * _BLOCK, n_pixels)):
-            m = material_id[pixel]
-            if m < 0:
-                xyz_out[pixel, 0] = xyz_out[pixel, 1] = xyz_out[pixel, 2] = 0.0
-                continue
-            light_weights(coefficients, m, attenuation, normal, to_viewer, to_light, light_distance, visibility,
-                          pixel, diffuse_weight, specular_weight, cos_incidence)
-            k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
-            plain = mode == SPECULAR_CONSTANT and not diffuse_fresnel
-            hero = int(_uniform(seed, pixel_offset + pixel) * n_wavelengths)
-            x = y = z = 0.0
-            for j in range(samples):
-                wl = (hero + (j * n_wavelengths) // samples) % n_wavelengths
-                radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, diffuse_weight, specular_weight,
-                                       cos_incidence, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
-                x += radiance * cmf_weights[wl, 0]
-                y += radiance * cmf_weights[wl, 1]
-                z += radiance * cmf_weights[wl, 2]
-            xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x * scale, y * scale, z * scale
+        for block in range(task, blocks, tasks):
+            for pixel in range(block * _BLOCK, min((block + 1) * _BLOCK, n_pixels)):
+                m = material_id[pixel]
+                if m < 0:
+                    xyz_out[pixel, 0] = xyz_out[pixel, 1] = xyz_out[pixel, 2] = 0.0
+                    continue
+                light_weights(coefficients, m, attenuation, normal, to_viewer, to_light, light_distance, visibility,
+                              pixel, diffuse_weight, specular_weight, cos_incidence)
+                k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
+                plain = mode == SPECULAR_CONSTANT and not diffuse_fresnel
+                hero = int(_uniform(seed, pixel_offset + pixel) * n_wavelengths)
+                x = y = z = 0.0
+                for j in range(samples):
+                    wl = (hero + (j * n_wavelengths) // samples) % n_wavelengths
+                    radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, diffuse_weight, specular_weight,
+                                           cos_incidence, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
+                    x += radiance * cmf_weights[wl, 0]
+                    y += radiance * cmf_weights[wl, 1]
+                    z += radiance * cmf_weights[wl, 2]
+                xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x * scale, y * scale, z * scale
