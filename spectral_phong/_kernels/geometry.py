@@ -172,15 +172,17 @@ def _ray(camera, x, y):
 def _tile_candidates(camera, x0, x1, y0, y1, spheres, candidates):
     """Spheres that a ray through the image-plane rectangle [x0, x1] × [y0, y1] may hit.
 
-    Perspective: the tile's rays lie in a cone about its centre ray whose half-angle
-    reaches the corners; a sphere can meet it only if its angular distance from the
-    axis is at most that half-angle plus its angular radius. Orthographic: the rays
-    lie in a cylinder of the tile's half-diagonal about the centre ray.
+    Perspective: the tile's rays lie in a cone about its centre ray whose half-angle a
+    reaches the corners; a sphere can meet it only if its angular distance θ from the
+    axis is at most a plus its angular radius b = asin(r / distance). Both a and b are
+    at most π/2, so that is cos θ ≥ cos(a + b) = cos a cos b − sin a sin b: no inverse
+    trigonometry per sphere. Orthographic: the rays lie in a cylinder of the tile's
+    half-diagonal about the centre ray.
     """
     cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
     ox, oy, oz, dx, dy, dz = _ray(camera, cx, cy)
     orthographic = camera[14] > 0.5
-    spread = 0.0
+    spread, cos_spread = 0.0, 1.0
     for corner in range(4):
         corner_x = x0 if corner < 2 else x1
         corner_y = y0 if corner % 2 == 0 else y1
@@ -188,7 +190,8 @@ def _tile_candidates(camera, x0, x1, y0, y1, spheres, candidates):
             spread = max(spread, math.sqrt((corner_x - cx) ** 2 + (corner_y - cy) ** 2))
         else:
             _, _, _, ex, ey, ez = _ray(camera, corner_x, corner_y)
-            spread = max(spread, math.acos(min(1.0, ex * dx + ey * dy + ez * dz)))
+            cos_spread = min(cos_spread, ex * dx + ey * dy + ez * dz)
+    sin_spread = math.sqrt(max(1.0 - cos_spread * cos_spread, 0.0))
     count = 0
     for s in range(spheres.shape[0]):
         vx, vy, vz, r = spheres[s, 0] - ox, spheres[s, 1] - oy, spheres[s, 2] - oz, spheres[s, 3]
@@ -200,8 +203,9 @@ def _tile_candidates(camera, x0, x1, y0, y1, spheres, candidates):
         elif distance <= r:
             keep = True
         else:
-            angle = math.acos(max(-1.0, min(1.0, along / distance)))
-            keep = angle <= spread + math.asin(r / distance) + 1e-9
+            sin_radius = r / distance
+            cos_radius = math.sqrt(1.0 - sin_radius * sin_radius)
+            keep = along / distance >= cos_spread * cos_radius - sin_spread * sin_radius - 1e-9
         if keep:
             candidates[count] = s
             count += 1
