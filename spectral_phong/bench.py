@@ -26,11 +26,11 @@ import numpy as np
 from tqdm import tqdm
 
 from .colorimetry import delta_e_2000, spectral_to_xyz
-from .geometry import TriangleSoup, trace
+from .geometry import GeometryBuffer, TriangleSoup, trace
 from .grid import REFERENCE_GRID
 from .methods import sampling_for
 from .scene import Scene, builtin_scene_path, load_scene
-from .shading import render
+from .shading import BAND_PIXELS, render
 
 __all__ = ["SETTINGS", "benchmark_scenes", "colorchecker_scene", "run_benchmark"]
 
@@ -158,19 +158,62 @@ def _peers(size: int, repeats: int) -> list[tuple[str, float, str]]:
     return peers
 
 
+def _lean_geometry(scene: Scene) -> None:
+    """The geometry pass alone, as render runs it: band by band into one reused buffer."""
+    width, height = scene.render.width, scene.render.height
+    band_rows = max(1, BAND_PIXELS // width)
+    buffer = GeometryBuffer.empty(min(band_rows, height) * width, len(scene.lights))
+    for row_start in range(0, height, band_rows):
+        trace(scene.camera, scene.objects, scene.lights, width, height, (row_start, min(row_start + band_rows, height)),
+              scene.triangle_soup, buffer)
+
+
+def _paired(first: Any, second: Any, repeats: int) -> tuple[float, float, float, float, float]:
+    """second's time over first's, measured in interleaved pairs so that both see the same machine
+    load: (median ratio, lowest, highest, median first s, median second s)."""
+    first(), second()
+    pairs = []
+    for _ in range(max(repeats, 7)):
+        started = time.perf_counter()
+        first()
+        middle = time.perf_counter()
+        second()
+        pairs.append((middle - started, time.perf_counter() - middle))
+    ratios = [b / a for a, b in pairs]
+    return (statistics.median(ratios), min(ratios), max(ratios),
+            statistics.median(a for a, _ in pairs), statistics.median(b for _, b in pairs))
+
+
 def _targets(repeats: int) -> list[tuple[str, float, str]]:
     """Issue #2 and #4's 1024×1024 default-scene targets."""
     scene = _sized(load_scene(builtin_scene_path("default")), 1024, 1024)
-    lean, _ = _timed(lambda: trace(scene.camera, scene.objects, scene.lights, 1024, 1024), repeats)
-    factorized, result = _timed(lambda: render(scene, "factorized", spectral=False), repeats)
+    ratio, low, high, lean, factorized = _paired(lambda: _lean_geometry(scene),
+                                                 lambda: render(scene, "factorized", spectral=False), repeats)
     reference, _ = _timed(lambda: render(scene, "reference", spectral=False), repeats)
+    result = render(scene, "factorized", spectral=False)
     srgb, _ = _timed(lambda: np.clip(colour.XYZ_to_RGB(result.xyz, "sRGB", apply_cctf_encoding=True), 0, 1), repeats)
     return [
-        ("geometry-only pass, default scene 1024²", lean, "the lean pass factorized is compared with"),
-        ("factorized, default scene 1024² (to XYZ)", factorized, f"{factorized / lean:.2f}× the geometry pass; target ≤ 0.15 s, ≤ 2×"),
-        ("reference, default scene 1024² (to XYZ)", reference, f"{reference / factorized:.1f}× factorized; target ≤ 1.5 s, ≥ 20×"),
+        ("geometry-only pass, default scene 1024² (bands into one buffer, as render)", lean, "the lean pass factorized is compared with"),
+        ("factorized, default scene 1024² (to XYZ)", factorized,
+         f"{ratio:.2f}× the geometry pass (median of interleaved pairs, range {low:.2f}–{high:.2f}); target ≤ 0.15 s, ≤ 2×"),
+        ("reference, default scene 1024² (to XYZ)", reference, "target ≤ 1.5 s; ratio to factorized below"),
         ("XYZ → encoded sRGB of that image (colour-science)", srgb, "RenderResult.srgb, computed on first access"),
     ]
+
+
+def _ratio_lines(repeats: int) -> list[str]:
+    """Issue #4's speed ratio (target ≥ 20×) at 1024² and at the default scene's own size."""
+    default = load_scene(builtin_scene_path("default"))
+    lines = ["## Reference against factorized, interleaved pairs", "",
+             "Each pair renders factorized then reference (to XYZ), so both see the same machine load. Target ≥ 20×.", "",
+             "| default scene | factorized s (median) | reference s (median) | ratio, median of pairs | lowest | highest |",
+             "| --- | ---: | ---: | ---: | ---: | ---: |"]
+    for size in (1024, default.render.width):
+        scene = _sized(default, size, size)
+        median, low, high, fast, slow = _paired(lambda s=scene: render(s, "factorized", spectral=False),
+                                                lambda s=scene: render(s, "reference", spectral=False), repeats)
+        lines.append(f"| {size}² | {fast:.4f} | {slow:.4f} | {median:.1f}× | {low:.1f}× | {high:.1f}× |")
+    return lines
 
 
 def _mesh_targets(repeats: int) -> list[tuple[str, float, str]]:
@@ -280,7 +323,7 @@ def run_benchmark(outdir: Path, quick: bool = False, progress: bool = True) -> P
     ]
     if not quick:
         lines += [f"| CLI render of the default scene, empty numba cache (JIT included) | {cold:.2f} | target ≤ 30 s |",
-                  f"| the same, numba cache warm | {warm:.2f} | target ≤ 5 s |"]
+                  f"| the same, numba cache warm | {warm:.2f} | target ≤ 5 s |", "", *_ratio_lines(repeats)]
     report = outdir / "benchmark.md"
     report.write_text("\n".join(lines) + "\n")
     return report

@@ -24,9 +24,9 @@ from .grid import REFERENCE_GRID
 from .methods import FRESNEL_TABLE_SIZE, FactorizedTerms, SpectralSampling, factorized_terms, grid_for_step, sampling_for
 from .scene import METHODS, Scene, SceneError
 
-__all__ = ["RenderResult", "choose_method", "render"]
+__all__ = ["BAND_PIXELS", "RenderResult", "choose_method", "render"]
 
-_BAND_PIXELS = 1 << 16  # pixels per band: a few MB of geometry buffers
+BAND_PIXELS = 1 << 16  # pixels per band: a few MB of geometry buffers
 _PROBE_SIZE = 24  # pixels per side of the scene probe that auto measures errors on
 _PROBE_COSINES = (1.0, 0.5, 0.05)  # angles of incidence at which auto checks Fresnel terms
 _EXACT_FRESNEL_COST = 12.0  # one complex Fresnel evaluation ≈ this many multiply-adds (measured)
@@ -161,7 +161,7 @@ def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bo
 
     xyz = np.empty((height, width, 3))
     spectral_image = np.empty((height, width, centres.size), dtype=np.float32)
-    band_rows = max(supersample, (_BAND_PIXELS // width) // supersample * supersample)
+    band_rows = max(supersample, (BAND_PIXELS // width) // supersample * supersample)
     # One geometry buffer for every band: fresh pages would cost more than the tracing.
     band_buffer = GeometryBuffer.empty(min(band_rows, height) * width, len(scene.lights))
     for row_start in tqdm(range(0, height, band_rows), desc="render", unit="band", disable=not progress, delay=1.0, leave=False):
