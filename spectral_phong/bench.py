@@ -131,18 +131,28 @@ def _peers(size: int, repeats: int) -> list[tuple[str, float, str]]:
     spectral = render(full, "reference").spectral  # float32, as the renderer keeps it
     sampling = sampling_for(scene, "reference", False)
     white = scene.white().on_grid(REFERENCE_GRID)
-    ours, xyz = _timed(lambda: spectral_to_xyz(spectral, REFERENCE_GRID.wavelengths, white=white), repeats)
     shape = colour.SpectralShape(REFERENCE_GRID.start_nm, REFERENCE_GRID.stop_nm, REFERENCE_GRID.step_nm)
     cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
     # msds_to_XYZ weights by an illuminant: a flat one, with k fixed to our normaliser
     # (times 100: colour-science's integration result is on its 0–100 scale).
     flat = colour.SpectralDistribution(np.ones(REFERENCE_GRID.size), REFERENCE_GRID.wavelengths)
     k = 100.0 / float(white @ cmfs.values[:, 1] * REFERENCE_GRID.step_nm)
-    theirs, their_xyz = _timed(lambda: colour.msds_to_XYZ(spectral, cmfs, flat, k=k, method="Integration", shape=shape), repeats)
+
+    def ours() -> np.ndarray:
+        return spectral_to_xyz(spectral, REFERENCE_GRID.wavelengths, white=white)
+
+    def theirs() -> np.ndarray:
+        return colour.msds_to_XYZ(spectral, cmfs, flat, k=k, method="Integration", shape=shape)
+
+    # Not interleaved: colour-science's matrix product leaves BLAS threads spinning, which
+    # would slow whatever ran next.
+    our_seconds, xyz = _timed(ours, repeats)
+    their_seconds, their_xyz = _timed(theirs, repeats)
     gap = float(np.max(np.abs(their_xyz - xyz)) / np.max(np.abs(xyz)))
-    peers.append((f"integration: spectral_to_xyz on the ({size}, {size}, 471) float32 spectral image", ours, "one parallel pass, float64 sums"))
-    peers.append(("integration: colour.msds_to_XYZ on the same array", theirs,
-                  f"{theirs / ours:.1f}× slower; max relative gap {gap:.1e}"))
+    peers.append((f"integration: spectral_to_xyz on the ({size}, {size}, 471) float32 spectral image", our_seconds,
+                  "one parallel pass, float64 sums"))
+    peers.append(("integration: colour.msds_to_XYZ on the same array", their_seconds,
+                  f"{their_seconds / our_seconds:.1f}× slower; max relative gap {gap:.1e}"))
     oracle = _oracle()
     if oracle is not None:
         def numpy_reference() -> None:
