@@ -291,60 +291,6 @@ def tile_set_up(camera, width, height, row_start, row_stop, tile, spheres, candi
     return first_row, last_row, first_column, last_column, n_candidates
 
 
-@jit(inline=True)
-def TileScratch(n_spheres, n_lights):  # noqa: N802 (a record of arrays, built once per parallel task)
-    """Per-task scratch: sphere candidates of primary and shadow rays, BVH stack, and the tile's hits."""
-    return (np.empty(n_spheres, dtype=np.int64), np.empty((n_lights, n_spheres), dtype=np.int64),
-            np.empty(n_lights, dtype=np.int64), np.empty(_STACK, dtype=np.int64),
-            np.empty((_TILE * _TILE, 6)), np.empty(_TILE * _TILE, dtype=np.int64))
-
-
-@jit(inline=True)
-def trace_tile(camera, width, height, row_start, row_stop, tile, spheres, sphere_material, planes, plane_material,
-               mesh, has_mesh, mesh_normals, mesh_material, mesh_shading, light_vectors, light_directional, light_shadows,
-               scratch, origin_row, stride, material_id, normal, to_viewer, to_light, light_distance, visibility,
-               triangle, barycentric):
-    """The geometry of one culling tile, pixel (row, column) written at (row − origin_row)·stride + column.
-
-    Returns the tile's pixel range. Primary rays test only the spheres that survive
-    _tile_candidates, and shadow rays, cast once the tile's hits are known, those that
-    survive _shadow_candidates.
-    """
-    candidates, shadow_candidates, shadow_counts, stack, hits, hit_pixels = scratch
-    half_height, aspect = camera[12], camera[13]
-    first_row, last_row, first_column, last_column, n_candidates = tile_set_up(
-        camera, width, height, row_start, row_stop, tile, spheres, candidates)
-    if n_candidates == 0 and planes.shape[0] == 0 and not has_mesh:
-        # Nothing for this tile's rays to hit.
-        for row in range(first_row, last_row):
-            for column in range(first_column, last_column):
-                material_id[(row - origin_row) * stride + column] = MISS
-                triangle[(row - origin_row) * stride + column] = -1
-        return first_row, last_row, first_column, last_column
-    n_hits = 0
-    for row in range(first_row, last_row):
-        y = (1.0 - 2.0 * (row + 0.5) / height) * half_height
-        for column in range(first_column, last_column):
-            x = (2.0 * (column + 0.5) / width - 1.0) * half_height * aspect
-            index = (row - origin_row) * stride + column
-            hit, px, py, pz, gx, gy, gz = primary_hit(
-                camera, x, y, spheres, candidates, n_candidates, sphere_material, planes, plane_material,
-                mesh, has_mesh, mesh_normals, mesh_material, mesh_shading, stack, index,
-                material_id, normal, to_viewer, triangle, barycentric)
-            if hit:
-                hits[n_hits, 0], hits[n_hits, 1], hits[n_hits, 2] = px, py, pz
-                hits[n_hits, 3], hits[n_hits, 4], hits[n_hits, 5] = gx, gy, gz
-                hit_pixels[n_hits] = index
-                n_hits += 1
-    if n_hits:
-        _shadow_candidates(hits, n_hits, light_vectors, light_directional, spheres, shadow_candidates, shadow_counts)
-    for h in range(n_hits):
-        _light_geometry(hits[h, 0], hits[h, 1], hits[h, 2], hits[h, 3], hits[h, 4], hits[h, 5],
-                        light_vectors, light_directional, light_shadows, spheres, shadow_candidates, shadow_counts,
-                        planes, mesh, stack, hit_pixels[h], to_light, light_distance, visibility)
-    return first_row, last_row, first_column, last_column
-
-
 @jit(parallel=True)
 def trace_pixels(
     camera, width, height, row_start, row_stop,
@@ -362,18 +308,53 @@ def trace_pixels(
     material id (MISS where the ray escapes), the unit shading normal facing the viewer,
     the unit vector to the viewer, per light the vector to it, its distance and S; and
     for a Gouraud triangle its index and barycentric (u, v) (triangle -1 otherwise).
-    Tile by tile (trace_tile), tiles dealt round-robin to PARALLEL_TASKS tasks.
+
+    Tile by tile, tiles dealt round-robin to PARALLEL_TASKS tasks: primary rays test
+    only the spheres that survive _tile_candidates, and shadow rays, cast once the
+    tile's hits are known, those that survive _shadow_candidates.
     """
+    n_spheres, n_lights = spheres.shape[0], light_vectors.shape[0]
     has_mesh = mesh[5].shape[0] > 0  # skip the BVH calls (and their array reference counting) when empty
     tiles = ((row_stop - row_start + _TILE - 1) // _TILE) * ((width + _TILE - 1) // _TILE)
     tasks = min(tiles, PARALLEL_TASKS)
     for task in prange(tasks):
-        scratch = TileScratch(spheres.shape[0], light_vectors.shape[0])
+        candidates = np.empty(n_spheres, dtype=np.int64)
+        shadow_candidates = np.empty((n_lights, n_spheres), dtype=np.int64)
+        shadow_counts = np.empty(n_lights, dtype=np.int64)
+        stack = np.empty(_STACK, dtype=np.int64)
+        hits = np.empty((_TILE * _TILE, 6))  # point and geometric normal of each hit of a tile
+        hit_pixels = np.empty(_TILE * _TILE, dtype=np.int64)
         for tile in range(task, tiles, tasks):
-            trace_tile(camera, width, height, row_start, row_stop, tile, spheres, sphere_material, planes, plane_material,
-                       mesh, has_mesh, mesh_normals, mesh_material, mesh_shading, light_vectors, light_directional,
-                       light_shadows, scratch, row_start, width, material_id, normal, to_viewer, to_light,
-                       light_distance, visibility, triangle, barycentric)
+            first_row, last_row, first_column, last_column, n_candidates = tile_set_up(
+                camera, width, height, row_start, row_stop, tile, spheres, candidates)
+            if n_candidates == 0 and planes.shape[0] == 0 and not has_mesh:
+                # Nothing for this tile's rays to hit.
+                for row in range(first_row, last_row):
+                    for column in range(first_column, last_column):
+                        material_id[(row - row_start) * width + column] = MISS
+                        triangle[(row - row_start) * width + column] = -1
+                continue
+            n_hits = 0
+            for row in range(first_row, last_row):
+                y = (1.0 - 2.0 * (row + 0.5) / height) * camera[12]
+                for column in range(first_column, last_column):
+                    x = (2.0 * (column + 0.5) / width - 1.0) * camera[12] * camera[13]
+                    index = (row - row_start) * width + column
+                    hit, px, py, pz, gx, gy, gz = primary_hit(
+                        camera, x, y, spheres, candidates, n_candidates, sphere_material, planes, plane_material,
+                        mesh, has_mesh, mesh_normals, mesh_material, mesh_shading, stack, index,
+                        material_id, normal, to_viewer, triangle, barycentric)
+                    if hit:
+                        hits[n_hits, 0], hits[n_hits, 1], hits[n_hits, 2] = px, py, pz
+                        hits[n_hits, 3], hits[n_hits, 4], hits[n_hits, 5] = gx, gy, gz
+                        hit_pixels[n_hits] = index
+                        n_hits += 1
+            if n_hits:
+                _shadow_candidates(hits, n_hits, light_vectors, light_directional, spheres, shadow_candidates, shadow_counts)
+            for h in range(n_hits):
+                _light_geometry(hits[h, 0], hits[h, 1], hits[h, 2], hits[h, 3], hits[h, 4], hits[h, 5],
+                                light_vectors, light_directional, light_shadows, spheres, shadow_candidates, shadow_counts,
+                                planes, mesh, stack, hit_pixels[h], to_light, light_distance, visibility)
 
 
 @jit(parallel=True)
