@@ -1,5 +1,8 @@
 """EXR and PNG files read back: channel names, header attributes, values."""
 
+import os
+import stat
+
 import numpy as np
 import OpenEXR
 import pytest
@@ -67,3 +70,14 @@ def test_failed_write_leaves_no_file(tmp_path, result, monkeypatch):
     with pytest.raises(OSError):
         write_exr(tmp_path / "image.exr", result)
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077])
+def test_written_files_get_the_umask_mode(tmp_path, result, umask):
+    previous = os.umask(umask)
+    try:
+        paths = [write_png(tmp_path / "image.png", result), write_exr(tmp_path / "image.exr", result),
+                 write_spectral_exr(tmp_path / "spectral.exr", result)]
+    finally:
+        os.umask(previous)
+    assert [stat.S_IMODE(p.stat().st_mode) for p in paths] == [0o666 & ~umask] * 3
