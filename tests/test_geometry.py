@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from spectral_phong.geometry import MISS, Camera, Plane, Sphere, trace
+from spectral_phong.geometry import MISS, Camera, GeometryBuffer, Plane, Sphere, trace
 from spectral_phong.illumination import DirectionalLight, PointLight
 from spectral_phong.spectra import spectrum
 
@@ -148,3 +148,20 @@ def test_shadow_culling_misses_no_occluder(seed, directional):
     expected_shadow = (clearances < 0.0).any(axis=1)
     assert np.count_nonzero(expected_shadow & decided) > 100 and np.count_nonzero(~expected_shadow & decided) > 100
     np.testing.assert_array_equal((buffer.visibility[lit, 0] == 0.0)[decided], expected_shadow[decided])
+
+
+def test_trace_into_a_reused_buffer_equals_fresh_trace():
+    camera = Camera()
+    objects = (Sphere((0.0, 0.0, 0.0), 1.0, 0), Sphere((0.8, 0.6, -1.0), 0.5, 1))
+    lights = (PointLight((3.0, 4.0, 5.0), D65),)
+    band = GeometryBuffer.empty(6 * 20, 1)
+    for rows in [(0, 6), (6, 10)]:  # the second band is smaller than the buffer
+        fresh = trace(camera, objects, lights, 20, 10, rows)
+        reused = trace(camera, objects, lights, 20, 10, rows, out=band)
+        assert reused.material_id.shape == fresh.material_id.shape
+        hit = fresh.material_id != MISS
+        np.testing.assert_array_equal(reused.material_id, fresh.material_id)
+        for name in ("normal", "to_viewer", "to_light", "light_distance", "visibility"):
+            np.testing.assert_array_equal(getattr(reused, name)[hit], getattr(fresh, name)[hit])
+    with pytest.raises(ValueError, match="out holds 120 pixels × 1 lights, need 200 × 1"):
+        trace(camera, objects, lights, 20, 10, out=band)
