@@ -92,7 +92,7 @@ def _inverse(d):
     return 1.0 / d if d != 0.0 else math.copysign(math.inf, d)
 
 
-@jit
+@jit(inline=True)
 def _slab(ox, oy, oz, ix, iy, iz, node_min, node_max, node, t_max):
     """Entry distance of the ray into the node's box, or inf if it misses before t_max."""
     t0x, t1x = (node_min[node, 0] - ox) * ix, (node_max[node, 0] - ox) * ix
@@ -103,7 +103,7 @@ def _slab(ox, oy, oz, ix, iy, iz, node_min, node_max, node, t_max):
     return near if near <= far else math.inf
 
 
-@jit
+@jit(inline=True)
 def intersect_triangle(ox, oy, oz, dx, dy, dz, vertices, triangles, t, t_min):
     """Möller–Trumbore [MollerTrumbore1997]: (t, u, v) of the hit, t = inf on a miss."""
     a, b, c = triangles[t, 0], triangles[t, 1], triangles[t, 2]
