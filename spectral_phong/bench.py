@@ -26,11 +26,11 @@ import numpy as np
 from tqdm import tqdm
 
 from .colorimetry import delta_e_2000, spectral_to_xyz
-from .geometry import GeometryBuffer, TriangleSoup, trace
+from .geometry import TriangleSoup, trace, trace_bands
 from .grid import REFERENCE_GRID
 from .methods import sampling_for
 from .scene import Scene, builtin_scene_path, load_scene
-from .shading import BAND_PIXELS, render
+from .shading import band_rows, render
 
 __all__ = ["SETTINGS", "benchmark_scenes", "colorchecker_scene", "run_benchmark"]
 
@@ -169,13 +169,10 @@ def _peers(size: int, repeats: int) -> list[tuple[str, float, str]]:
 
 
 def _lean_geometry(scene: Scene) -> None:
-    """The geometry pass alone, as render runs it: band by band into one reused buffer."""
+    """The geometry pass alone, as render runs it."""
     width, height = scene.render.width, scene.render.height
-    band_rows = max(1, BAND_PIXELS // width)
-    buffer = GeometryBuffer.empty(min(band_rows, height) * width, len(scene.lights))
-    for row_start in range(0, height, band_rows):
-        trace(scene.camera, scene.objects, scene.lights, width, height, (row_start, min(row_start + band_rows, height)),
-              scene.triangle_soup, buffer)
+    for _ in trace_bands(scene.camera, scene.objects, scene.lights, width, height, band_rows(width), scene.triangle_soup):
+        pass
 
 
 def _paired(first: Any, second: Any, repeats: int) -> tuple[float, float, float, float, float]:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, fields
 from functools import lru_cache
 
@@ -21,7 +22,7 @@ from ._types import FloatArray
 from .illumination import DirectionalLight, PointLight
 
 __all__ = ["MISS", "SHADING_MODELS", "Camera", "GeometryBuffer", "Mesh", "Plane", "Sphere", "TriangleSoup", "trace",
-           "trace_points", "triangle_soup"]
+           "trace_bands", "trace_points", "triangle_soup"]
 
 MISS = _geometry.MISS
 SHADING_MODELS = {
@@ -260,6 +261,24 @@ def trace(
         buffer.to_light, buffer.light_distance, buffer.visibility, buffer.triangle, buffer.barycentric,
     )
     return buffer
+
+
+def trace_bands(
+    camera: Camera,
+    objects: tuple[Sphere | Plane | Mesh, ...],
+    lights: tuple[PointLight | DirectionalLight, ...],
+    width: int,
+    height: int,
+    band_rows: int,
+    soup: TriangleSoup | None = None,
+) -> Iterator[tuple[int, int, GeometryBuffer]]:
+    """``trace`` band by band of ``band_rows`` rows into one reused buffer (fresh pages would cost
+    more than the tracing): yields (row_start, row_stop, geometry), each overwritten by the next band."""
+    soup = soup if soup is not None else triangle_soup(objects)
+    buffer = GeometryBuffer.empty(min(band_rows, height) * width, len(lights))
+    for row_start in range(0, height, band_rows):
+        row_stop = min(row_start + band_rows, height)
+        yield row_start, row_stop, trace(camera, objects, lights, width, height, (row_start, row_stop), soup, buffer)
 
 
 def trace_points(

@@ -19,14 +19,14 @@ from ._kernels import phong as _phong
 from ._types import FloatArray
 from .colorimetry import delta_e_2000, xyz_to_srgb
 from .fresnel import fresnel_reflectance, schlick_reflectance
-from .geometry import GeometryBuffer, trace, trace_points
+from .geometry import GeometryBuffer, trace_bands, trace_points
 from .grid import REFERENCE_GRID
 from .methods import FRESNEL_TABLE_SIZE, FactorizedTerms, SpectralSampling, factorized_terms, grid_for_step, sampling_for
 from .scene import METHODS, Scene, SceneError
 
-__all__ = ["BAND_PIXELS", "RenderResult", "choose_method", "render"]
+__all__ = ["RenderResult", "band_rows", "choose_method", "render"]
 
-BAND_PIXELS = 1 << 16  # pixels per band: a few MB of geometry buffers
+_BAND_PIXELS = 1 << 16  # pixels per band: a few MB of geometry buffers
 _PROBE_SIZE = 24  # pixels per side of the scene probe that auto measures errors on
 _PROBE_COSINES = (1.0, 0.5, 0.05)  # angles of incidence at which auto checks Fresnel terms
 _EXACT_FRESNEL_COST = 12.0  # one complex Fresnel evaluation ≈ this many multiply-adds (measured)
@@ -161,16 +161,14 @@ def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bo
 
     xyz = np.empty((height, width, 3))
     spectral_image = np.empty((height, width, centres.size), dtype=np.float32)
-    band_rows = max(supersample, (BAND_PIXELS // width) // supersample * supersample)
-    # One geometry buffer for every band: fresh pages would cost more than the tracing.
-    band_buffer = GeometryBuffer.empty(min(band_rows, height) * width, len(scene.lights))
-    for row_start in tqdm(range(0, height, band_rows), desc="render", unit="band", disable=not progress, delay=1.0, leave=False):
-        row_stop = min(row_start + band_rows, height)
+    rows_per_band = band_rows(width, supersample)
+    bands = trace_bands(scene.camera, scene.objects, scene.lights, width, height, rows_per_band, soup)
+    tick = time.perf_counter()
+    for row_start, row_stop, g in tqdm(bands, total=-(-height // rows_per_band), desc="render", unit="band",
+                                       disable=not progress, delay=1.0, leave=False):
+        seconds["geometry"] += time.perf_counter() - tick  # the band was traced inside the iterator
+        tick = time.perf_counter()
         n_band = (row_stop - row_start) * width
-        tick = time.perf_counter()
-        g = trace(scene.camera, scene.objects, scene.lights, width, height, (row_start, row_stop), soup, band_buffer)
-        seconds["geometry"] += time.perf_counter() - tick
-        tick = time.perf_counter()
         xyz_band = xyz[row_start:row_stop].reshape(n_band, 3)
         spectral_band = spectral_image[row_start:row_stop].reshape(n_band, centres.size)
         illuminate(g, row_start * width, xyz_band, spectral_band)
@@ -181,6 +179,7 @@ def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bo
             for image, at_corner in ((xyz_band, vertex_xyz), (spectral_band, vertex_spectral)):
                 image[gouraud] = (1.0 - u - v) * at_corner[corners[:, 0]] + u * at_corner[corners[:, 1]] + v * at_corner[corners[:, 2]]
         seconds["illumination"] += time.perf_counter() - tick
+        tick = time.perf_counter()
 
     if supersample > 1:
         xyz = _box_downsample(xyz, supersample)
@@ -195,6 +194,11 @@ def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bo
         seconds=seconds,
         adapt_from_xy=_white_xy(scene) if settings.adapt else None,
     )
+
+
+def band_rows(width: int, supersample: int = 1) -> int:
+    """Rows per band of a render ``width`` pixels wide: about _BAND_PIXELS pixels, whole supersample blocks."""
+    return max(supersample, (_BAND_PIXELS // width) // supersample * supersample)
 
 
 def _white_xyz(scene: Scene) -> FloatArray:

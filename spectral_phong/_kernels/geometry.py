@@ -314,6 +314,7 @@ def trace_pixels(
     tile's hits are known, those that survive _shadow_candidates.
     """
     n_spheres, n_lights = spheres.shape[0], light_vectors.shape[0]
+    half_height, aspect = camera[12], camera[13]
     has_mesh = mesh[5].shape[0] > 0  # skip the BVH calls (and their array reference counting) when empty
     tiles = ((row_stop - row_start + _TILE - 1) // _TILE) * ((width + _TILE - 1) // _TILE)
     tasks = min(tiles, PARALLEL_TASKS)
@@ -336,9 +337,9 @@ def trace_pixels(
                 continue
             n_hits = 0
             for row in range(first_row, last_row):
-                y = (1.0 - 2.0 * (row + 0.5) / height) * camera[12]
+                y = (1.0 - 2.0 * (row + 0.5) / height) * half_height
                 for column in range(first_column, last_column):
-                    x = (2.0 * (column + 0.5) / width - 1.0) * camera[12] * camera[13]
+                    x = (2.0 * (column + 0.5) / width - 1.0) * half_height * aspect
                     index = (row - row_start) * width + column
                     hit, px, py, pz, gx, gy, gz = primary_hit(
                         camera, x, y, spheres, candidates, n_candidates, sphere_material, planes, plane_material,
