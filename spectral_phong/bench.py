@@ -209,17 +209,24 @@ def _targets(repeats: int) -> list[tuple[str, float, str]]:
 
 
 def _ratio_lines(repeats: int) -> list[str]:
-    """Issue #4's speed ratio (target ≥ 20×) at 1024² and at the default scene's own size."""
+    """Issue #4's speed ratio (target ≥ 20×) at 1024² and at the default scene's own size, whole
+    renders and their illumination passes alone (the geometry pass is the same for both)."""
     default = load_scene(builtin_scene_path("default"))
     lines = ["## Reference against factorized, interleaved pairs", "",
              "Each pair renders factorized then reference (to XYZ), so both see the same machine load. Target ≥ 20×.", "",
-             "| default scene | factorized s (median) | reference s (median) | ratio, median of pairs | lowest | highest |",
-             "| --- | ---: | ---: | ---: | ---: | ---: |"]
+             "| default scene | factorized s (median) | reference s (median) | ratio, median of pairs | lowest | highest "
+             "| illumination passes only |",
+             "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for size in (1024, default.render.width):
         scene = _sized(default, size, size)
-        median, low, high, fast, slow = _paired(lambda s=scene: render(s, "factorized", spectral=False),
-                                                lambda s=scene: render(s, "reference", spectral=False), repeats)
-        lines.append(f"| {size}² | {fast:.4f} | {slow:.4f} | {median:.1f}× | {low:.1f}× | {high:.1f}× |")
+        illumination: dict[str, list[float]] = {"factorized": [], "reference": []}
+
+        def run(method: str, scene: Scene = scene, illumination: dict[str, list[float]] = illumination) -> None:
+            illumination[method].append(render(scene, method, spectral=False).seconds["illumination"])
+
+        median, low, high, fast, slow = _paired(lambda: run("factorized"), lambda: run("reference"), repeats)
+        passes = statistics.median(illumination["reference"]) / statistics.median(illumination["factorized"])
+        lines.append(f"| {size}² | {fast:.4f} | {slow:.4f} | {median:.1f}× | {low:.1f}× | {high:.1f}× | {passes:.0f}× |")
     return lines
 
 

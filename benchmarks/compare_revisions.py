@@ -1,0 +1,91 @@
+"""Time one render at two git revisions in one process, interleaved (A, B, A, B, ...).
+
+    python benchmarks/compare_revisions.py REV_A REV_B [--method M] [--size N] [--mesh] [--repeats K]
+
+Each revision's ``spectral_phong/`` is exported with ``git archive`` into a temporary
+folder under its own package name, so both load side by side (the package uses
+relative imports only); each compiles its kernels afresh (about 20 s) before timing. Interleaving makes both
+see the same machine load, which on a shared host swings by tens of percent from one
+minute to the next. ``--mesh`` times the geometry pass of a 250 000-triangle sphere
+over a plane instead of a render of the default scene.
+"""
+
+import argparse
+import importlib
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def export(revision: str, name: str, folder: Path) -> None:
+    archive = subprocess.run(["git", "archive", revision, "spectral_phong"], cwd=ROOT, check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(folder)], input=archive, check=True)
+    (folder / "spectral_phong").rename(folder / name)
+
+
+def workload(name: str, args: argparse.Namespace, mesh_path: Path):  # type: ignore[no-untyped-def]
+    scene_module = importlib.import_module(f"{name}.scene")
+    if args.mesh:
+        geometry = importlib.import_module(f"{name}.geometry")
+        scene = scene_module.Scene.from_dict({
+            "render": {"width": args.size, "height": args.size, "spectral_step": 0},
+            "camera": {"position": [0, 0.5, 5], "look_at": [0, 0, 0], "fov": 40},
+            "lights": [{"type": "point", "position": [3, 4, 5]}],
+            "materials": [{"name": "m"}],
+            "objects": [{"type": "mesh", "path": str(mesh_path), "material": "m"},
+                        {"type": "plane", "point": [0, -1, 0], "normal": [0, 1, 0], "material": "m"}],
+        }, source="compare")
+        soup = geometry.TriangleSoup.from_objects(scene.objects)
+        return lambda: geometry.trace(scene.camera, scene.objects, scene.lights, args.size, args.size, soup=soup)
+    shading = importlib.import_module(f"{name}.shading")
+    default = scene_module.load_scene(scene_module.builtin_scene_path("default"))
+    scene = replace(default, render=replace(default.render, width=args.size, height=args.size))
+    return lambda: shading.render(scene, args.method, spectral=False)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("revisions", nargs=2)
+    parser.add_argument("--method", default="factorized")
+    parser.add_argument("--size", type=int, default=1024)
+    parser.add_argument("--mesh", action="store_true")
+    parser.add_argument("--repeats", type=int, default=12)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as folder:
+        folder_path = Path(folder)
+        (folder_path / "spectra").symlink_to(ROOT / "spectra")
+        mesh_path = folder_path / "sphere.ply"
+        if args.mesh:
+            import pyvista
+
+            pyvista.Sphere(radius=1.0, theta_resolution=500, phi_resolution=250).save(mesh_path)
+        sys.path.insert(0, folder)
+        runs = []
+        for index, revision in enumerate(args.revisions):
+            name = f"revision_{'ab'[index]}"
+            export(revision, name, folder_path)
+            run = workload(name, args, mesh_path)
+            run()  # JIT and caches
+            runs.append(run)
+        times: list[list[float]] = [[], []]
+        for _ in range(args.repeats):
+            for run, column in zip(runs, times, strict=True):
+                started = time.perf_counter()
+                run()
+                column.append(time.perf_counter() - started)
+    what = "mesh geometry pass" if args.mesh else f"{args.method} render"
+    for revision, column in zip(args.revisions, times, strict=True):
+        print(f"{revision}: {what} {args.size}², median {statistics.median(column):.4f} s, min {min(column):.4f} s")
+    ratios = [b / a for a, b in zip(*times, strict=True)]
+    print(f"{args.revisions[1]} / {args.revisions[0]}: median of pairs {statistics.median(ratios):.3f} "
+          f"(range {min(ratios):.3f}–{max(ratios):.3f})")
+
+
+if __name__ == "__main__":
+    main()
