@@ -16,72 +16,35 @@ SHADING_FLAT, SHADING_GOURAUD, SHADING_PHONG = 0, 1, 2
 _SHADOW_OFFSET = 1e-7  # × (1 + |p|): lifts a shadow-ray origin off its own surface
 
 
-@jit
-def _intersect_sphere(ox, oy, oz, dx, dy, dz, cx, cy, cz, r, t_min):
-    """Nearest t > t_min of the ray with the sphere, or inf."""
+# A culling tile is _TILE × _TILE pixels; its rays sit in columns k = _TILE i + j of
+# (component, k) scratch arrays, so that loops over k vectorise.
+_TILE_SHIFT = 4
+_TILE = 1 << _TILE_SHIFT
+_TILE_PIXELS = _TILE * _TILE
+
+
+@jit(inline=True)
+def _sphere_t(ox, oy, oz, dx, dy, dz, cx, cy, cz, r, t_min):
+    """Nearest t > t_min of the ray with the sphere, or inf (branch-free: loops over rays vectorise)."""
     px, py, pz = ox - cx, oy - cy, oz - cz
     b = px * dx + py * dy + pz * dz
     c = px * px + py * py + pz * pz - r * r
     disc = b * b - c
-    if disc < 0.0:
-        return math.inf
     # q = -(b + sign(b)·√disc) avoids cancellation; roots are q and c/q.
-    q = -(b + math.copysign(math.sqrt(disc), b))
-    t_near, t_far = q, (c / q if q != 0.0 else q)
-    if t_near > t_far:
-        t_near, t_far = t_far, t_near
-    if t_near > t_min:
-        return t_near
-    if t_far > t_min:
-        return t_far
-    return math.inf
+    q = -(b + math.copysign(math.sqrt(max(disc, 0.0)), b))
+    other = c / q if q != 0.0 else q
+    t_near, t_far = min(q, other), max(q, other)
+    t = t_near if t_near > t_min else (t_far if t_far > t_min else math.inf)
+    return t if disc >= 0.0 else math.inf
 
 
-@jit
-def _intersect_plane(ox, oy, oz, dx, dy, dz, qx, qy, qz, mx, my, mz, t_min):
+@jit(inline=True)
+def _plane_t(ox, oy, oz, dx, dy, dz, planes, s, t_min):
+    """t > t_min where the ray meets plane s, or inf (branch-free)."""
+    mx, my, mz = planes[s, 3], planes[s, 4], planes[s, 5]
     denominator = mx * dx + my * dy + mz * dz
-    if abs(denominator) < 1e-15:
-        return math.inf
-    t = ((qx - ox) * mx + (qy - oy) * my + (qz - oz) * mz) / denominator
-    return t if t > t_min else math.inf
-
-
-@jit(inline=True)
-def _nearest_hit(ox, oy, oz, dx, dy, dz, t_min, t_max, spheres, candidates, n_candidates, planes):
-    """(t, kind, index) of the nearest hit in (t_min, t_max) among the candidate spheres and all
-    planes; kind 0 sphere, 1 plane, -1 none."""
-    best_t, kind, index = t_max, MISS, MISS
-    for c in range(n_candidates):
-        s = candidates[c]
-        t = _intersect_sphere(ox, oy, oz, dx, dy, dz, spheres[s, 0], spheres[s, 1], spheres[s, 2], spheres[s, 3], t_min)
-        if t < best_t:
-            best_t, kind, index = t, 0, s
-    for s in range(planes.shape[0]):
-        t = _intersect_plane(
-            ox, oy, oz, dx, dy, dz,
-            planes[s, 0], planes[s, 1], planes[s, 2], planes[s, 3], planes[s, 4], planes[s, 5], t_min,
-        )
-        if t < best_t:
-            best_t, kind, index = t, 1, s
-    return best_t, kind, index
-
-
-@jit(inline=True)
-def _occluded(ox, oy, oz, dx, dy, dz, t_max, spheres, candidates, light, n_candidates, planes, mesh, stack):
-    for c in range(n_candidates):
-        s = candidates[light, c]
-        if _intersect_sphere(ox, oy, oz, dx, dy, dz, spheres[s, 0], spheres[s, 1], spheres[s, 2], spheres[s, 3], 0.0) < t_max:
-            return True
-    for s in range(planes.shape[0]):
-        t = _intersect_plane(
-            ox, oy, oz, dx, dy, dz,
-            planes[s, 0], planes[s, 1], planes[s, 2], planes[s, 3], planes[s, 4], planes[s, 5], 0.0,
-        )
-        if t < t_max:
-            return True
-    if mesh[5].shape[0] == 0:
-        return False
-    return any_triangle(ox, oy, oz, dx, dy, dz, t_max, mesh[0], mesh[1], mesh[2], mesh[3], mesh[4], mesh[5], mesh[6], stack)
+    t = ((planes[s, 0] - ox) * mx + (planes[s, 1] - oy) * my + (planes[s, 2] - oz) * mz) / denominator
+    return t if (abs(denominator) >= 1e-15) & (t > t_min) else math.inf
 
 
 @jit(inline=True)
@@ -90,33 +53,55 @@ def _shadow_lift(px, py, pz):
 
 
 @jit(inline=True)
-def _light_geometry(px, py, pz, nx, ny, nz, light_vectors, light_directional, light_shadows, spheres,
-                    shadow_candidates, shadow_counts, planes, mesh, stack, point, to_light, light_distance, visibility):
-    """Per light: unit vector to it, distance (inf if directional) and shadow factor at point p, testing
-    the spheres shadow_candidates[p, :shadow_counts[p]] as occluders."""
-    lift = _shadow_lift(px, py, pz)
-    sx, sy, sz = px + lift * nx, py + lift * ny, pz + lift * nz
+def _shadow_rays(points, n_points, point_pixels, light_vectors, light_directional, light_shadows, spheres,
+                 shadow_candidates, shadow_counts, planes, mesh, has_mesh, stack, rays, reach, lit,
+                 to_light, light_distance, visibility):
+    """Per light: unit vector to it, distance (inf if directional) and shadow factor S at each of
+    points[:, :n_points] (rows: point, then the geometric normal it is lifted along), written at
+    entry point_pixels[i] of the buffers. Spheres shadow_candidates[p, :shadow_counts[p]] are the
+    only occluders tested; rays, reach (2, n) and lit (n,) are scratch."""
     for p in range(light_vectors.shape[0]):
-        if light_directional[p]:
-            lx, ly, lz = light_vectors[p, 0], light_vectors[p, 1], light_vectors[p, 2]
-            distance = math.inf
-        else:
-            lx, ly, lz = light_vectors[p, 0] - px, light_vectors[p, 1] - py, light_vectors[p, 2] - pz
-            distance = math.sqrt(lx * lx + ly * ly + lz * lz)
-            if distance > 0.0:
-                lx, ly, lz = lx / distance, ly / distance, lz / distance
-        to_light[point, p, 0], to_light[point, p, 1], to_light[point, p, 2] = lx, ly, lz
-        light_distance[point, p] = distance
-        shadowed = False
-        if light_shadows[p] and lx * nx + ly * ny + lz * nz > 0.0:
-            shadowed = _occluded(sx, sy, sz, lx, ly, lz, distance, spheres, shadow_candidates, p, shadow_counts[p],
-                                 planes, mesh, stack)
-        visibility[point, p] = 0.0 if shadowed else 1.0
+        directional = light_directional[p] != 0
+        qx, qy, qz = light_vectors[p, 0], light_vectors[p, 1], light_vectors[p, 2]
+        cast = light_shadows[p] != 0
+        for i in range(n_points):
+            px, py, pz, gx, gy, gz = points[0, i], points[1, i], points[2, i], points[3, i], points[4, i], points[5, i]
+            vx, vy, vz = qx - px, qy - py, qz - pz
+            distance = math.sqrt(vx * vx + vy * vy + vz * vz)
+            inverse = 1.0 / distance if distance > 0.0 else 0.0
+            lx, ly, lz = (qx, qy, qz) if directional else (vx * inverse, vy * inverse, vz * inverse)
+            distance = math.inf if directional else distance
+            lift = _shadow_lift(px, py, pz)
+            rays[0, i], rays[1, i], rays[2, i] = px + lift * gx, py + lift * gy, pz + lift * gz
+            rays[3, i], rays[4, i], rays[5, i] = lx, ly, lz
+            # A shadow ray is cast only towards a light in front of the surface; reach −1 blocks nothing.
+            reach[0, i] = distance
+            reach[1, i] = distance if cast & (lx * gx + ly * gy + lz * gz > 0.0) else -1.0
+            lit[i] = 1.0
+        for c in range(shadow_counts[p]):
+            s = shadow_candidates[p, c]
+            cx, cy, cz, r = spheres[s, 0], spheres[s, 1], spheres[s, 2], spheres[s, 3]
+            for i in range(n_points):
+                t = _sphere_t(rays[0, i], rays[1, i], rays[2, i], rays[3, i], rays[4, i], rays[5, i], cx, cy, cz, r, 0.0)
+                lit[i] = 0.0 if t < reach[1, i] else lit[i]
+        for s in range(planes.shape[0]):
+            for i in range(n_points):
+                t = _plane_t(rays[0, i], rays[1, i], rays[2, i], rays[3, i], rays[4, i], rays[5, i], planes, s, 0.0)
+                lit[i] = 0.0 if t < reach[1, i] else lit[i]
+        for i in range(n_points):
+            if has_mesh and lit[i] > 0.0 and reach[1, i] > 0.0 and any_triangle(
+                    rays[0, i], rays[1, i], rays[2, i], rays[3, i], rays[4, i], rays[5, i], reach[1, i],
+                    mesh[0], mesh[1], mesh[2], mesh[3], mesh[4], mesh[5], mesh[6], stack):
+                lit[i] = 0.0
+            pixel = point_pixels[i]
+            to_light[pixel, p, 0], to_light[pixel, p, 1], to_light[pixel, p, 2] = rays[3, i], rays[4, i], rays[5, i]
+            light_distance[pixel, p] = reach[0, i]
+            visibility[pixel, p] = lit[i]
 
 
 @jit
 def _shadow_candidates(points, n_points, light_vectors, light_directional, spheres, candidates, counts):
-    """Per light, the spheres that may block a shadow ray from any of points[:n_points].
+    """Per light, the spheres that may block a shadow ray from any of points[0:3, :n_points].
 
     The rays start within lift of a point p and run to the light (or to infinity along
     a directional light's vector l). With c, ρ the centre and radius of the points'
@@ -127,9 +112,9 @@ def _shadow_candidates(points, n_points, light_vectors, light_directional, spher
     low_x = low_y = low_z = math.inf
     high_x = high_y = high_z = -math.inf
     for i in range(n_points):
-        low_x, high_x = min(low_x, points[i, 0]), max(high_x, points[i, 0])
-        low_y, high_y = min(low_y, points[i, 1]), max(high_y, points[i, 1])
-        low_z, high_z = min(low_z, points[i, 2]), max(high_z, points[i, 2])
+        low_x, high_x = min(low_x, points[0, i]), max(high_x, points[0, i])
+        low_y, high_y = min(low_y, points[1, i]), max(high_y, points[1, i])
+        low_z, high_z = min(low_z, points[2, i]), max(high_z, points[2, i])
     cx, cy, cz = 0.5 * (low_x + high_x), 0.5 * (low_y + high_y), 0.5 * (low_z + high_z)
     spread = 0.5 * math.sqrt((high_x - low_x) ** 2 + (high_y - low_y) ** 2 + (high_z - low_z) ** 2)
     reach = spread + _shadow_lift(max(abs(low_x), abs(high_x)), max(abs(low_y), abs(high_y)), max(abs(low_z), abs(high_z)))
@@ -155,17 +140,16 @@ def _shadow_candidates(points, n_points, light_vectors, light_directional, spher
 
 @jit(inline=True)
 def _ray(camera, x, y):
-    """Origin and unit direction of the camera ray through image-plane point (x, y)."""
-    if camera[14] > 0.5:
-        ox = camera[0] + x * camera[6] + y * camera[9]
-        oy = camera[1] + x * camera[7] + y * camera[10]
-        oz = camera[2] + x * camera[8] + y * camera[11]
-        return ox, oy, oz, camera[3], camera[4], camera[5]
-    dx = camera[3] + x * camera[6] + y * camera[9]
-    dy = camera[4] + x * camera[7] + y * camera[10]
-    dz = camera[5] + x * camera[8] + y * camera[11]
-    length = math.sqrt(dx * dx + dy * dy + dz * dz)
-    return camera[0], camera[1], camera[2], dx / length, dy / length, dz / length
+    """Origin and unit direction of the camera ray through image-plane point (x, y): the image-plane
+    offset x·right + y·up moves the origin (orthographic) or tilts the direction (perspective)."""
+    orthographic = camera[14] > 0.5
+    sx, sy, sz = x * camera[6] + y * camera[9], x * camera[7] + y * camera[10], x * camera[8] + y * camera[11]
+    origin_scale = 1.0 if orthographic else 0.0
+    tilt = 1.0 - origin_scale
+    dx, dy, dz = camera[3] + tilt * sx, camera[4] + tilt * sy, camera[5] + tilt * sz
+    inverse = 1.0 / math.sqrt(dx * dx + dy * dy + dz * dz)
+    return (camera[0] + origin_scale * sx, camera[1] + origin_scale * sy, camera[2] + origin_scale * sz,
+            dx * inverse, dy * inverse, dz * inverse)
 
 
 @jit
@@ -212,32 +196,66 @@ def _tile_candidates(camera, x0, x1, y0, y1, spheres, candidates):
     return count
 
 
-_TILE = 16  # pixels per side of a culling tile
+_SPHERE, _PLANE, _TRIANGLE = 0, 1, 2  # kinds of primary hit
 
 
 @jit(inline=True)
-def primary_hit(camera, x, y, spheres, candidates, n_candidates, sphere_material, planes, plane_material,
-                mesh, has_mesh, mesh_normals, mesh_material, mesh_shading, stack, index,
-                material_id, normal, to_viewer, triangle, barycentric):
-    """The camera ray through image-plane point (x, y): writes its hit at ``index`` of the buffers and
-    returns (hit, point, geometric normal facing the viewer)."""
-    ox, oy, oz, dx, dy, dz = _ray(camera, x, y)
-    t, kind, hit_index = _nearest_hit(ox, oy, oz, dx, dy, dz, 0.0, math.inf, spheres, candidates, n_candidates, planes)
+def _tile_rays(camera, width, height, first_row, first_column, n_rays, rays):
+    """Camera rays through the first n_rays pixel centres of the tile at (first_row, first_column):
+    pixel (first_row + k // _TILE, first_column + k % _TILE) in column k of rays (rows: origin, unit
+    direction). Rows are whole: pixels past the image's right edge get rays too, which the caller ignores."""
+    half_height, aspect = camera[12], camera[13]
+    x_step, y_step = 2.0 * half_height * aspect / width, 2.0 * half_height / height
+    for k in range(n_rays):
+        x = (first_column + (k & (_TILE - 1)) + 0.5) * x_step - half_height * aspect
+        y = half_height - (first_row + (k >> _TILE_SHIFT) + 0.5) * y_step
+        rays[0, k], rays[1, k], rays[2, k], rays[3, k], rays[4, k], rays[5, k] = _ray(camera, x, y)
+
+
+@jit(inline=True)
+def _tile_nearest(rays, n_rays, spheres, candidates, n_candidates, planes, nearest_t, nearest_kind, nearest_index):
+    """Nearest hit (t, kind, index; MISS if none) of each of the first n_rays tile rays among the
+    candidate spheres and all planes, one shape at a time over all rays."""
+    for k in range(n_rays):
+        nearest_t[k], nearest_kind[k], nearest_index[k] = math.inf, MISS, MISS
+    for c in range(n_candidates):
+        s = candidates[c]
+        cx, cy, cz, r = spheres[s, 0], spheres[s, 1], spheres[s, 2], spheres[s, 3]
+        for k in range(n_rays):
+            t = _sphere_t(rays[0, k], rays[1, k], rays[2, k], rays[3, k], rays[4, k], rays[5, k], cx, cy, cz, r, 0.0)
+            closer = t < nearest_t[k]
+            nearest_t[k] = t if closer else nearest_t[k]
+            nearest_kind[k] = _SPHERE if closer else nearest_kind[k]
+            nearest_index[k] = s if closer else nearest_index[k]
+    for s in range(planes.shape[0]):
+        for k in range(n_rays):
+            t = _plane_t(rays[0, k], rays[1, k], rays[2, k], rays[3, k], rays[4, k], rays[5, k], planes, s, 0.0)
+            closer = t < nearest_t[k]
+            nearest_t[k] = t if closer else nearest_t[k]
+            nearest_kind[k] = _PLANE if closer else nearest_kind[k]
+            nearest_index[k] = s if closer else nearest_index[k]
+
+
+@jit(inline=True)
+def _surface(rays, k, t, kind, hit_index, u, v, spheres, sphere_material, planes, plane_material, mesh,
+             mesh_normals, mesh_material, mesh_shading, index, material_id, normal, to_viewer, triangle, barycentric,
+             hits, column):
+    """Writes the primary hit of tile ray k at ``index`` of the buffers, and its point and geometric
+    normal facing the viewer in hits[:, column]; returns whether the ray hit anything."""
     triangle[index] = -1
-    if has_mesh:
-        t_mesh, hit, u, v = nearest_triangle(ox, oy, oz, dx, dy, dz, t, mesh[0], mesh[1], mesh[2], mesh[3], mesh[4], mesh[5], mesh[6], stack)
-        if hit >= 0:
-            t, kind, hit_index = t_mesh, 2, hit
     if kind == MISS:
         material_id[index] = MISS
-        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
-    if kind == 0:
-        r = spheres[hit_index, 3]
-        nx, ny, nz = (px - spheres[hit_index, 0]) / r, (py - spheres[hit_index, 1]) / r, (pz - spheres[hit_index, 2]) / r
+        return False
+    dx, dy, dz = rays[3, k], rays[4, k], rays[5, k]
+    px, py, pz = rays[0, k] + t * dx, rays[1, k] + t * dy, rays[2, k] + t * dz
+    if kind == _SPHERE:
+        inverse_r = 1.0 / spheres[hit_index, 3]
+        nx = (px - spheres[hit_index, 0]) * inverse_r
+        ny = (py - spheres[hit_index, 1]) * inverse_r
+        nz = (pz - spheres[hit_index, 2]) * inverse_r
         gx, gy, gz = nx, ny, nz
         material_id[index] = sphere_material[hit_index]
-    elif kind == 1:
+    elif kind == _PLANE:
         nx, ny, nz = planes[hit_index, 3], planes[hit_index, 4], planes[hit_index, 5]
         gx, gy, gz = nx, ny, nz
         material_id[index] = plane_material[hit_index]
@@ -271,7 +289,9 @@ def primary_hit(camera, x, y, spheres, candidates, n_candidates, sphere_material
         nx, ny, nz, gx, gy, gz = -nx, -ny, -nz, -gx, -gy, -gz
     normal[index, 0], normal[index, 1], normal[index, 2] = nx, ny, nz
     to_viewer[index, 0], to_viewer[index, 1], to_viewer[index, 2] = -dx, -dy, -dz
-    return True, px, py, pz, gx, gy, gz
+    hits[0, column], hits[1, column], hits[2, column] = px, py, pz
+    hits[3, column], hits[4, column], hits[5, column] = gx, gy, gz
+    return True
 
 
 @jit(inline=True)
@@ -311,10 +331,10 @@ def trace_pixels(
 
     Tile by tile, tiles dealt round-robin to PARALLEL_TASKS tasks: primary rays test
     only the spheres that survive _tile_candidates, and shadow rays, cast once the
-    tile's hits are known, those that survive _shadow_candidates.
+    tile's hits are known, those that survive _shadow_candidates. Spheres and planes
+    are tested against all of a tile's rays at once (vectorised); the mesh BVH ray by ray.
     """
     n_spheres, n_lights = spheres.shape[0], light_vectors.shape[0]
-    half_height, aspect = camera[12], camera[13]
     has_mesh = mesh[5].shape[0] > 0  # skip the BVH calls (and their array reference counting) when empty
     tiles = ((row_stop - row_start + _TILE - 1) // _TILE) * ((width + _TILE - 1) // _TILE)
     tasks = min(tiles, PARALLEL_TASKS)
@@ -323,8 +343,14 @@ def trace_pixels(
         shadow_candidates = np.empty((n_lights, n_spheres), dtype=np.int64)
         shadow_counts = np.empty(n_lights, dtype=np.int64)
         stack = np.empty(_STACK, dtype=np.int64)
-        hits = np.empty((_TILE * _TILE, 6))  # point and geometric normal of each hit of a tile
-        hit_pixels = np.empty(_TILE * _TILE, dtype=np.int64)
+        rays = np.empty((6, _TILE_PIXELS))
+        nearest_t = np.empty(_TILE_PIXELS)
+        nearest_kind = np.empty(_TILE_PIXELS, dtype=np.int64)
+        nearest_index = np.empty(_TILE_PIXELS, dtype=np.int64)
+        hits = np.empty((6, _TILE_PIXELS))  # point and geometric normal of each hit of a tile
+        hit_pixels = np.empty(_TILE_PIXELS, dtype=np.int64)
+        reach = np.empty((2, _TILE_PIXELS))
+        lit = np.empty(_TILE_PIXELS)
         for tile in range(task, tiles, tasks):
             first_row, last_row, first_column, last_column, n_candidates = tile_set_up(
                 camera, width, height, row_start, row_stop, tile, spheres, candidates)
@@ -335,27 +361,31 @@ def trace_pixels(
                         material_id[(row - row_start) * width + column] = MISS
                         triangle[(row - row_start) * width + column] = -1
                 continue
+            n_rays = (last_row - first_row) << _TILE_SHIFT
+            _tile_rays(camera, width, height, first_row, first_column, n_rays, rays)
+            _tile_nearest(rays, n_rays, spheres, candidates, n_candidates, planes, nearest_t, nearest_kind, nearest_index)
             n_hits = 0
             for row in range(first_row, last_row):
-                y = (1.0 - 2.0 * (row + 0.5) / height) * half_height
                 for column in range(first_column, last_column):
-                    x = (2.0 * (column + 0.5) / width - 1.0) * half_height * aspect
+                    k = ((row - first_row) << _TILE_SHIFT) + column - first_column
                     index = (row - row_start) * width + column
-                    hit, px, py, pz, gx, gy, gz = primary_hit(
-                        camera, x, y, spheres, candidates, n_candidates, sphere_material, planes, plane_material,
-                        mesh, has_mesh, mesh_normals, mesh_material, mesh_shading, stack, index,
-                        material_id, normal, to_viewer, triangle, barycentric)
-                    if hit:
-                        hits[n_hits, 0], hits[n_hits, 1], hits[n_hits, 2] = px, py, pz
-                        hits[n_hits, 3], hits[n_hits, 4], hits[n_hits, 5] = gx, gy, gz
+                    t, kind, hit_index, u, v = nearest_t[k], nearest_kind[k], nearest_index[k], 0.0, 0.0
+                    if has_mesh:
+                        t_mesh, hit, u_mesh, v_mesh = nearest_triangle(
+                            rays[0, k], rays[1, k], rays[2, k], rays[3, k], rays[4, k], rays[5, k], t,
+                            mesh[0], mesh[1], mesh[2], mesh[3], mesh[4], mesh[5], mesh[6], stack)
+                        if hit >= 0:
+                            t, kind, hit_index, u, v = t_mesh, _TRIANGLE, hit, u_mesh, v_mesh
+                    if _surface(rays, k, t, kind, hit_index, u, v, spheres, sphere_material, planes, plane_material,
+                                mesh, mesh_normals, mesh_material, mesh_shading, index, material_id, normal, to_viewer,
+                                triangle, barycentric, hits, n_hits):
                         hit_pixels[n_hits] = index
                         n_hits += 1
             if n_hits:
                 _shadow_candidates(hits, n_hits, light_vectors, light_directional, spheres, shadow_candidates, shadow_counts)
-            for h in range(n_hits):
-                _light_geometry(hits[h, 0], hits[h, 1], hits[h, 2], hits[h, 3], hits[h, 4], hits[h, 5],
-                                light_vectors, light_directional, light_shadows, spheres, shadow_candidates, shadow_counts,
-                                planes, mesh, stack, hit_pixels[h], to_light, light_distance, visibility)
+                _shadow_rays(hits, n_hits, hit_pixels, light_vectors, light_directional, light_shadows, spheres,
+                             shadow_candidates, shadow_counts, planes, mesh, has_mesh, stack, rays, reach, lit,
+                             to_light, light_distance, visibility)
 
 
 @jit(parallel=True)
@@ -363,24 +393,40 @@ def trace_points(
     camera, points, point_normals, spheres, planes, mesh, light_vectors, light_directional, light_shadows,
     normal, to_viewer, to_light, light_distance, visibility,
 ):
-    """Geometry of given surface points (Gouraud vertices) as trace_pixels writes it for pixels."""
+    """Geometry of given surface points (Gouraud vertices) as trace_pixels writes it for pixels,
+    in chunks of _TILE_PIXELS points with every sphere a shadow candidate."""
     orthographic = camera[14] > 0.5
-    every_sphere = np.empty((light_vectors.shape[0], spheres.shape[0]), dtype=np.int64)
+    n_points, n_lights = points.shape[0], light_vectors.shape[0]
+    has_mesh = mesh[5].shape[0] > 0
+    every_sphere = np.empty((n_lights, spheres.shape[0]), dtype=np.int64)
     every_sphere[:] = np.arange(spheres.shape[0])
-    every_count = np.full(light_vectors.shape[0], spheres.shape[0], dtype=np.int64)
-    for point in prange(points.shape[0]):
+    every_count = np.full(n_lights, spheres.shape[0], dtype=np.int64)
+    for chunk in prange((n_points + _TILE_PIXELS - 1) // _TILE_PIXELS):
         stack = np.empty(_STACK, dtype=np.int64)
-        px, py, pz = points[point, 0], points[point, 1], points[point, 2]
-        if orthographic:
-            vx, vy, vz = -camera[3], -camera[4], -camera[5]
-        else:
-            vx, vy, vz = camera[0] - px, camera[1] - py, camera[2] - pz
-            length = math.sqrt(vx * vx + vy * vy + vz * vz)
-            vx, vy, vz = vx / length, vy / length, vz / length
-        nx, ny, nz = point_normals[point, 0], point_normals[point, 1], point_normals[point, 2]
-        if nx * vx + ny * vy + nz * vz < 0.0:
-            nx, ny, nz = -nx, -ny, -nz
-        normal[point, 0], normal[point, 1], normal[point, 2] = nx, ny, nz
-        to_viewer[point, 0], to_viewer[point, 1], to_viewer[point, 2] = vx, vy, vz
-        _light_geometry(px, py, pz, nx, ny, nz, light_vectors, light_directional, light_shadows, spheres,
-                        every_sphere, every_count, planes, mesh, stack, point, to_light, light_distance, visibility)
+        rays = np.empty((6, _TILE_PIXELS))
+        reach = np.empty((2, _TILE_PIXELS))
+        lit = np.empty(_TILE_PIXELS)
+        surface = np.empty((6, _TILE_PIXELS))  # point and normal facing the viewer
+        point_index = np.empty(_TILE_PIXELS, dtype=np.int64)
+        first = chunk * _TILE_PIXELS
+        count = min(_TILE_PIXELS, n_points - first)
+        for i in range(count):
+            point = first + i
+            px, py, pz = points[point, 0], points[point, 1], points[point, 2]
+            if orthographic:
+                vx, vy, vz = -camera[3], -camera[4], -camera[5]
+            else:
+                vx, vy, vz = camera[0] - px, camera[1] - py, camera[2] - pz
+                length = math.sqrt(vx * vx + vy * vy + vz * vz)
+                vx, vy, vz = vx / length, vy / length, vz / length
+            nx, ny, nz = point_normals[point, 0], point_normals[point, 1], point_normals[point, 2]
+            if nx * vx + ny * vy + nz * vz < 0.0:
+                nx, ny, nz = -nx, -ny, -nz
+            normal[point, 0], normal[point, 1], normal[point, 2] = nx, ny, nz
+            to_viewer[point, 0], to_viewer[point, 1], to_viewer[point, 2] = vx, vy, vz
+            surface[0, i], surface[1, i], surface[2, i] = px, py, pz
+            surface[3, i], surface[4, i], surface[5, i] = nx, ny, nz
+            point_index[i] = point
+        _shadow_rays(surface, count, point_index, light_vectors, light_directional, light_shadows, spheres,
+                     every_sphere, every_count, planes, mesh, has_mesh, stack, rays, reach, lit,
+                     to_light, light_distance, visibility)
