@@ -112,11 +112,15 @@ def test_reference_kernel_stays_finite_at_extremes(shininess):
     assert np.all(np.isfinite(xyz))
 
 
-@given(st.floats(0.0, 1.0), st.one_of(st.integers(0, int(phong.SQUARING_LIMIT)).map(float), st.floats(0.0, 1e6)))
-def test_lobe_power_matches_pow(x, n):
+@given(st.lists(st.floats(0.0, 1.0), min_size=1, max_size=40),
+       st.one_of(st.integers(0, int(phong.SQUARING_LIMIT)).map(float), st.floats(0.0, 1e6)))
+def test_lobe_powers_match_pow(xs, n):
     # Squaring doubles the relative error each time: below n·2⁻⁵³ (+ 1 ulp for the last product).
-    expected = x**n
-    assert phong.lobe_power(x, n) == pytest.approx(expected, rel=(n + 2) * 2.0**-53, abs=1e-300)
+    base = np.array(xs)
+    expected = base**n
+    power = np.empty_like(base)
+    phong.lobe_powers(base.copy(), base.size, n, power)
+    np.testing.assert_allclose(power, expected, rtol=(n + 2) * 2.0**-53, atol=1e-300)
 
 
 @pytest.mark.parametrize("model, constants", [("none", {}), ("offset", {"c1": 1.5}), ("inverse_square", {}),

@@ -329,7 +329,8 @@ def trace_pixels(
     the unit vector to the viewer, per light the vector to it, its distance and S; and
     for a Gouraud triangle its index and barycentric (u, v) (triangle -1 otherwise).
 
-    Tile by tile, tiles dealt round-robin to PARALLEL_TASKS tasks: primary rays test
+    Tile by tile, each of PARALLEL_TASKS tasks taking a contiguous run of tiles (the shading
+    kernels split the buffer the same way, so a thread shades what it traced): primary rays test
     only the spheres that survive _tile_candidates, and shadow rays, cast once the
     tile's hits are known, those that survive _shadow_candidates. Spheres and planes
     are tested against all of a tile's rays at once (vectorised); the mesh BVH ray by ray.
@@ -351,7 +352,7 @@ def trace_pixels(
         hit_pixels = np.empty(_TILE_PIXELS, dtype=np.int64)
         reach = np.empty((2, _TILE_PIXELS))
         lit = np.empty(_TILE_PIXELS)
-        for tile in range(task, tiles, tasks):
+        for tile in range(task * tiles // tasks, (task + 1) * tiles // tasks):
             first_row, last_row, first_column, last_column, n_candidates = tile_set_up(
                 camera, width, height, row_start, row_stop, tile, spheres, candidates)
             if n_candidates == 0 and planes.shape[0] == 0 and not has_mesh:

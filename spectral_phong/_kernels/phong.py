@@ -47,56 +47,75 @@ def attenuation_factor(model, c1, c2, c3, distance):
 SQUARING_LIMIT = 1024.0  # whole exponents up to this are raised by repeated squaring
 
 
-@jit
-def lobe_power(x, n):
-    """x^n for x in [0, 1], n ≥ 0: by binary exponentiation when n is a whole number ≤ SQUARING_LIMIT
-    (several times faster than pow; each squaring doubles the relative error, so it stays below
-    n·2⁻⁵³ ≤ 1.2e-13), else pow."""
-    if n == math.floor(n) and n <= SQUARING_LIMIT:
-        exponent = int(n)
-        result, base = 1.0, x
-        while exponent > 0:
-            if exponent & 1:
-                result *= base
-            base *= base
-            exponent >>= 1
-        return result
-    return x**n
+@jit(inline=True)
+def lobe_powers(base, count, n, power):
+    """power[i] = base[i]^n for i < count, base in [0, 1], n ≥ 0; base is overwritten. By binary
+    exponentiation when n is a whole number ≤ SQUARING_LIMIT (several times faster than pow; each
+    squaring doubles the relative error, so it stays below n·2⁻⁵³ ≤ 1.2e-13), else pow. Each pass
+    runs over all lanes, so the loops vectorise."""
+    if n != math.floor(n) or n > SQUARING_LIMIT:
+        for i in range(count):
+            power[i] = base[i] ** n
+        return
+    exponent = int(n)
+    for i in range(count):
+        power[i] = 1.0
+    while exponent > 0:
+        if exponent & 1:
+            for i in range(count):
+                power[i] *= base[i]
+        exponent >>= 1
+        if exponent > 0:
+            for i in range(count):
+                base[i] *= base[i]
 
 
 @jit(inline=True)
-def light_weights(coefficients, m, attenuation, normal, to_viewer, to_light, light_distance, visibility, pixel,
-                  diffuse_out, specular_out, cos_incidence_out):
-    """Per light p: S f_att k_d (N·L), the specular lobe S f_att k_s (R·V)^n [× (N·L)(n+2)/2], and N·L
-    for material m (indices, not slices, in per-pixel code: a slice costs two atomic reference counts)."""
+def run_end(material_id, first, stop):
+    """End of the run of pixels from ``first`` (before ``stop``) that share its material id."""
+    m = material_id[first]
+    last = first + 1
+    while last < stop and material_id[last] == m:
+        last += 1
+    return last
+
+
+@jit(inline=True)
+def run_weights(m, first, count, coefficients, attenuation, normal, to_viewer, to_light, light_distance, visibility,
+                weights, scratch):
+    """Scalar weights of pixels first + i, i < count, all of material m, per light p:
+    weights[0, p, i] = S f_att k_d (N·L), weights[1, p, i] = the specular lobe S f_att k_s (R·V)^n
+    [× (N·L)(n+2)/2], weights[2, p, i] = N·L (zero weights where N·L ≤ 0 or S = 0).
+
+    The material's constants are hoisted and every loop runs over the whole run, so they
+    vectorise; indices are unsigned, which spares the negative-index wraparound that stops it.
+    scratch: (2, count) or wider.
+    """
     k_d, k_s, n = coefficients[m, 1], coefficients[m, 2], coefficients[m, 3]
     normalized = coefficients[m, 5] == MODEL_NORMALIZED
-    nx, ny, nz = normal[pixel, 0], normal[pixel, 1], normal[pixel, 2]
-    vx, vy, vz = to_viewer[pixel, 0], to_viewer[pixel, 1], to_viewer[pixel, 2]
+    base, power = scratch[0], scratch[1]
     for p in range(to_light.shape[1]):
-        lx, ly, lz = to_light[pixel, p, 0], to_light[pixel, p, 1], to_light[pixel, p, 2]
-        n_dot_l = nx * lx + ny * ly + nz * lz
-        cos_incidence_out[p] = n_dot_l
-        if n_dot_l <= 0.0 or visibility[pixel, p] == 0.0:
-            diffuse_out[p] = 0.0
-            specular_out[p] = 0.0
-            continue
-        f_att = attenuation_factor(
-            int(attenuation[p, 0]), attenuation[p, 1], attenuation[p, 2], attenuation[p, 3], light_distance[pixel, p]
-        )
-        scale = visibility[pixel, p] * f_att
-        # R = 2 (N·L) N − L: reflect L about N.
-        rx, ry, rz = 2.0 * n_dot_l * nx - lx, 2.0 * n_dot_l * ny - ly, 2.0 * n_dot_l * nz - lz
-        r_dot_v = max(rx * vx + ry * vy + rz * vz, 0.0)
-        diffuse_out[p] = scale * k_d * n_dot_l
-        lobe = scale * k_s * lobe_power(r_dot_v, n)
-        if normalized:
-            # Modified Phong [LafortuneWillems1994]: f_s = k_s (n+2)/(2π) cos^n α, times the cosine N·L.
-            lobe *= n_dot_l * (n + 2.0) * 0.5
-        specular_out[p] = lobe
-
-
-_BLOCK = 64  # pixels dealt to a parallel task at a time
+        model, c1, c2, c3 = int(attenuation[p, 0]), attenuation[p, 1], attenuation[p, 2], attenuation[p, 3]
+        for i in range(count):
+            pixel = np.uint64(first + i)
+            nx, ny, nz = normal[pixel, 0], normal[pixel, 1], normal[pixel, 2]
+            lx, ly, lz = to_light[pixel, p, 0], to_light[pixel, p, 1], to_light[pixel, p, 2]
+            n_dot_l = nx * lx + ny * ly + nz * lz
+            lit = (n_dot_l > 0.0) & (visibility[pixel, p] != 0.0)
+            scale = visibility[pixel, p] * attenuation_factor(model, c1, c2, c3, light_distance[pixel, p]) if lit else 0.0
+            # R = 2 (N·L) N − L: reflect L about N.
+            rx, ry, rz = 2.0 * n_dot_l * nx - lx, 2.0 * n_dot_l * ny - ly, 2.0 * n_dot_l * nz - lz
+            base[i] = max(rx * to_viewer[pixel, 0] + ry * to_viewer[pixel, 1] + rz * to_viewer[pixel, 2], 0.0)
+            weights[0, p, i] = scale * k_d * n_dot_l if lit else 0.0
+            weights[1, p, i] = scale * k_s if lit else 0.0
+            weights[2, p, i] = n_dot_l
+        lobe_powers(base, count, n, power)
+        for i in range(count):
+            lobe = weights[1, p, i] * power[i]
+            if normalized:
+                # Modified Phong [LafortuneWillems1994]: f_s = k_s (n+2)/(2π) cos^n α, times the cosine N·L.
+                lobe *= weights[2, p, i] * (n + 2.0) * 0.5
+            weights[1, p, i] = lobe
 
 
 @jit(inline=True)
@@ -110,23 +129,29 @@ def fresnel_weight(mode, cos_incidence, f0, ior_n, ior_k):
 
 
 @jit(inline=True)
-def radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, diffuse_weight, specular_weight, cos_incidence,
-                diffuse, f0, ior_n, ior_k, light_spd, ambient_spd):
-    """I_λ of one pixel at sample wl from its per-light scalar weights."""
+def radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, i, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd):
+    """I_λ of pixel i of a run at sample wl from its per-light scalar weights (run_weights)."""
     o_d = diffuse[m, wl]
     # I_λ = I_aλ k_a O_dλ + Σ_p S f_att I_pλ [k_d O_dλ (N·L) (1 − F if diffuse_fresnel) + W(θ, λ) (R·V)^n]
     radiance = ambient_spd[wl] * k_a * o_d
     if plain:
         for p in range(light_spd.shape[0]):
-            radiance += light_spd[p, wl] * (diffuse_weight[p] * o_d + specular_weight[p])
+            radiance += light_spd[p, wl] * (weights[0, p, i] * o_d + weights[1, p, i])
         return radiance
     for p in range(light_spd.shape[0]):
-        if diffuse_weight[p] == 0.0 and specular_weight[p] == 0.0:
+        if weights[0, p, i] == 0.0 and weights[1, p, i] == 0.0:
             continue
-        f = fresnel_weight(mode, cos_incidence[p], f0[m, wl], ior_n[m, wl], ior_k[m, wl])
+        f = fresnel_weight(mode, weights[2, p, i], f0[m, wl], ior_n[m, wl], ior_k[m, wl])
         body = 1.0 - f if diffuse_fresnel else 1.0
-        radiance += light_spd[p, wl] * (diffuse_weight[p] * o_d * body + specular_weight[p] * f)
+        radiance += light_spd[p, wl] * (weights[0, p, i] * o_d * body + weights[1, p, i] * f)
     return radiance
+
+
+@jit(inline=True)
+def task_span(task, tasks, n_pixels):
+    """Pixels [start, stop) of parallel task ``task``: contiguous, so that with the static schedule a
+    thread shades the pixels it traced (trace_pixels deals its tiles the same way) and reads them in order."""
+    return task * n_pixels // tasks, (task + 1) * n_pixels // tasks
 
 
 @jit(parallel=True)
@@ -143,78 +168,77 @@ def shade_spectral(
     """
     n_pixels, n_lights, n_wavelengths = material_id.shape[0], light_spd.shape[0], light_spd.shape[1]
     keep_spectral = spectral_out.shape[1] > 0
-    blocks = (n_pixels + _BLOCK - 1) // _BLOCK
-    tasks = min(blocks, PARALLEL_TASKS)
+    tasks = min(n_pixels, PARALLEL_TASKS)
     for task in prange(tasks):
-        diffuse_weight = np.empty(n_lights)
-        specular_weight = np.empty(n_lights)
-        cos_incidence = np.empty(n_lights)
-        for block in range(task, blocks, tasks):
-            for pixel in range(block * _BLOCK, min((block + 1) * _BLOCK, n_pixels)):
-                m = material_id[pixel]
-                if keep_spectral:
-                    for band in range(spectral_out.shape[1]):
-                        spectral_out[pixel, band] = 0.0
-                if m < 0:
+        start, stop = task_span(task, tasks, n_pixels)
+        weights = np.empty((3, n_lights, stop - start))
+        scratch = np.empty((2, stop - start))
+        first = start
+        while first < stop:
+            last = run_end(material_id, first, stop)
+            m = material_id[first]
+            for pixel in range(first, last):
+                for band in range(spectral_out.shape[1]):
+                    spectral_out[pixel, band] = 0.0
+            if m < 0:
+                for pixel in range(first, last):
                     xyz_out[pixel, 0] = xyz_out[pixel, 1] = xyz_out[pixel, 2] = 0.0
-                    continue
-                light_weights(coefficients, m, attenuation, normal, to_viewer, to_light, light_distance, visibility,
-                              pixel, diffuse_weight, specular_weight, cos_incidence)
-                k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
-                plain = mode == SPECULAR_CONSTANT and not diffuse_fresnel
+                first = last
+                continue
+            run_weights(m, first, last - first, coefficients, attenuation, normal, to_viewer, to_light,
+                        light_distance, visibility, weights, scratch)
+            k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
+            plain = mode == SPECULAR_CONSTANT and not diffuse_fresnel
+            for pixel in range(first, last):
                 x = y = z = 0.0
                 for wl in range(n_wavelengths):
-                    radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, diffuse_weight, specular_weight,
-                                           cos_incidence, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
+                    radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
+                                           diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
                     x += radiance * cmf_weights[wl, 0]
                     y += radiance * cmf_weights[wl, 1]
                     z += radiance * cmf_weights[wl, 2]
                     if keep_spectral and spectral_bin[wl] >= 0:
                         spectral_out[pixel, spectral_bin[wl]] += radiance * spectral_bin_scale[spectral_bin[wl]]
                 xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x, y, z
+            first = last
 
 
 @jit(inline=True)
-def factorized_pixel(m, coefficients, diffuse_weight, specular_weight, cos_incidence, ambient_term, diffuse_term,
-                     diffuse_schlick_term, specular_term, specular_schlick_term, diffuse_fresnel_table,
-                     specular_fresnel_table, out, pixel):
-    """Every output functional of one pixel from its scalar weights (see shade_factorized).
-
-    The branches on the W mode sit outside the loops over outputs, which then vectorise.
-    """
+def factorized_run(m, first, count, coefficients, weights, ambient_term, diffuse_term, diffuse_schlick_term,
+                   specular_term, specular_schlick_term, diffuse_fresnel_table, specular_fresnel_table, out):
+    """Every output functional of pixels first + i, i < count, of material m, from their weights
+    (see shade_factorized). The branches on the W mode sit outside the loops over the run."""
     k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
-    n_outputs, last = out.shape[1], specular_fresnel_table.shape[2] - 1
-    for c in range(n_outputs):
-        out[pixel, c] = k_a * ambient_term[m, c]
-    for p in range(diffuse_weight.shape[0]):
-        d, s = diffuse_weight[p], specular_weight[p]
-        if d == 0.0 and s == 0.0:
-            continue
-        if mode == SPECULAR_EXACT:
-            # Linear interpolation in the cos θ tables, sampled uniformly on [0, 1].
-            position = min(max(cos_incidence[p], 0.0), 1.0) * last
-            index = min(int(position), last - 1)
-            t = position - index
-            for c in range(n_outputs):
-                specular = specular_fresnel_table[m, p, index, c] * (1.0 - t) + specular_fresnel_table[m, p, index + 1, c] * t
-                if diffuse_fresnel:
-                    body = diffuse_fresnel_table[m, p, index, c] * (1.0 - t) + diffuse_fresnel_table[m, p, index + 1, c] * t
-                else:
-                    body = diffuse_term[m, p, c]
-                out[pixel, c] += d * body + s * specular
-        elif mode == SPECULAR_SCHLICK:
-            q = 1.0 - min(max(cos_incidence[p], 0.0), 1.0)
-            q5 = q * q * q * q * q
-            # 1 − F = (1 − F0)(1 − q^5)
-            if diffuse_fresnel:
-                for c in range(n_outputs):
-                    out[pixel, c] += d * diffuse_schlick_term[m, p, c] * (1.0 - q5) + s * (specular_term[m, p, c] + q5 * specular_schlick_term[m, p, c])
+    last_cosine = specular_fresnel_table.shape[2] - 1
+    for c in range(out.shape[1]):
+        ambient = k_a * ambient_term[m, c]
+        for i in range(count):
+            out[np.uint64(first + i), c] = ambient
+    for p in range(weights.shape[1]):
+        for c in range(out.shape[1]):
+            diffuse, specular = diffuse_term[m, p, c], specular_term[m, p, c]
+            diffuse_schlick, specular_schlick = diffuse_schlick_term[m, p, c], specular_schlick_term[m, p, c]
+            if mode == SPECULAR_EXACT:
+                for i in range(count):
+                    # Linear interpolation in the cos θ tables, sampled uniformly on [0, 1].
+                    position = min(max(weights[2, p, i], 0.0), 1.0) * last_cosine
+                    index = min(int(position), last_cosine - 1)
+                    t = position - index
+                    body = diffuse
+                    if diffuse_fresnel:
+                        body = diffuse_fresnel_table[m, p, index, c] * (1.0 - t) + diffuse_fresnel_table[m, p, index + 1, c] * t
+                    lobe = specular_fresnel_table[m, p, index, c] * (1.0 - t) + specular_fresnel_table[m, p, index + 1, c] * t
+                    out[np.uint64(first + i), c] += weights[0, p, i] * body + weights[1, p, i] * lobe
+            elif mode == SPECULAR_SCHLICK:
+                for i in range(count):
+                    q = 1.0 - min(max(weights[2, p, i], 0.0), 1.0)
+                    q5 = q * q * q * q * q
+                    # 1 − F = (1 − F0)(1 − q^5)
+                    body = diffuse_schlick * (1.0 - q5) if diffuse_fresnel else diffuse
+                    out[np.uint64(first + i), c] += weights[0, p, i] * body + weights[1, p, i] * (specular + q5 * specular_schlick)
             else:
-                for c in range(n_outputs):
-                    out[pixel, c] += d * diffuse_term[m, p, c] + s * (specular_term[m, p, c] + q5 * specular_schlick_term[m, p, c])
-        else:
-            for c in range(n_outputs):
-                out[pixel, c] += d * diffuse_term[m, p, c] + s * specular_term[m, p, c]
+                for i in range(count):
+                    out[np.uint64(first + i), c] += weights[0, p, i] * diffuse + weights[1, p, i] * specular
 
 
 @jit(parallel=True)
@@ -234,24 +258,26 @@ def shade_factorized(
     exact Fresnel F(cos θ, λ), T samples of cos θ in [0, 1].
     """
     n_pixels, n_lights = material_id.shape[0], to_light.shape[1]
-    blocks = (n_pixels + _BLOCK - 1) // _BLOCK
-    tasks = min(blocks, PARALLEL_TASKS)
+    tasks = min(n_pixels, PARALLEL_TASKS)
     for task in prange(tasks):
-        diffuse_weight = np.empty(n_lights)
-        specular_weight = np.empty(n_lights)
-        cos_incidence = np.empty(n_lights)
-        for block in range(task, blocks, tasks):
-            for pixel in range(block * _BLOCK, min((block + 1) * _BLOCK, n_pixels)):
-                m = material_id[pixel]
-                if m < 0:
+        start, stop = task_span(task, tasks, n_pixels)
+        weights = np.empty((3, n_lights, stop - start))
+        scratch = np.empty((2, stop - start))
+        first = start
+        while first < stop:
+            last = run_end(material_id, first, stop)
+            m = material_id[first]
+            if m < 0:
+                for pixel in range(first, last):
                     for c in range(out.shape[1]):
                         out[pixel, c] = 0.0
-                    continue
-                light_weights(coefficients, m, attenuation, normal, to_viewer, to_light, light_distance, visibility,
-                              pixel, diffuse_weight, specular_weight, cos_incidence)
-                factorized_pixel(m, coefficients, diffuse_weight, specular_weight, cos_incidence, ambient_term, diffuse_term,
-                                 diffuse_schlick_term, specular_term, specular_schlick_term, diffuse_fresnel_table,
-                                 specular_fresnel_table, out, pixel)
+            else:
+                run_weights(m, first, last - first, coefficients, attenuation, normal, to_viewer, to_light,
+                            light_distance, visibility, weights, scratch)
+                factorized_run(m, first, last - first, coefficients, weights, ambient_term, diffuse_term,
+                               diffuse_schlick_term, specular_term, specular_schlick_term, diffuse_fresnel_table,
+                               specular_fresnel_table, out)
+            first = last
 
 
 @jit
@@ -278,29 +304,33 @@ def shade_hero(
     """
     n_pixels, n_lights, n_wavelengths = material_id.shape[0], light_spd.shape[0], light_spd.shape[1]
     scale = n_wavelengths / samples
-    blocks = (n_pixels + _BLOCK - 1) // _BLOCK
-    tasks = min(blocks, PARALLEL_TASKS)
+    tasks = min(n_pixels, PARALLEL_TASKS)
     for task in prange(tasks):
-        diffuse_weight = np.empty(n_lights)
-        specular_weight = np.empty(n_lights)
-        cos_incidence = np.empty(n_lights)
-        for block in range(task, blocks, tasks):
-            for pixel in range(block * _BLOCK, min((block + 1) * _BLOCK, n_pixels)):
-                m = material_id[pixel]
-                if m < 0:
+        start, stop = task_span(task, tasks, n_pixels)
+        weights = np.empty((3, n_lights, stop - start))
+        scratch = np.empty((2, stop - start))
+        first = start
+        while first < stop:
+            last = run_end(material_id, first, stop)
+            m = material_id[first]
+            if m < 0:
+                for pixel in range(first, last):
                     xyz_out[pixel, 0] = xyz_out[pixel, 1] = xyz_out[pixel, 2] = 0.0
-                    continue
-                light_weights(coefficients, m, attenuation, normal, to_viewer, to_light, light_distance, visibility,
-                              pixel, diffuse_weight, specular_weight, cos_incidence)
-                k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
-                plain = mode == SPECULAR_CONSTANT and not diffuse_fresnel
+                first = last
+                continue
+            run_weights(m, first, last - first, coefficients, attenuation, normal, to_viewer, to_light,
+                        light_distance, visibility, weights, scratch)
+            k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
+            plain = mode == SPECULAR_CONSTANT and not diffuse_fresnel
+            for pixel in range(first, last):
                 hero = int(_uniform(seed, pixel_offset + pixel) * n_wavelengths)
                 x = y = z = 0.0
                 for j in range(samples):
                     wl = (hero + (j * n_wavelengths) // samples) % n_wavelengths
-                    radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, diffuse_weight, specular_weight,
-                                           cos_incidence, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
+                    radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
+                                           diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
                     x += radiance * cmf_weights[wl, 0]
                     y += radiance * cmf_weights[wl, 1]
                     z += radiance * cmf_weights[wl, 2]
                 xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x * scale, y * scale, z * scale
+            first = last
