@@ -22,8 +22,9 @@ def jit(function=None, *, parallel=False, inline=False):  # type: ignore[no-unty
 
 prange = numba.prange
 
-# Parallel kernels split their work into this many tasks, each dealt items round-robin:
-# enough to balance a few dozen threads, few enough that each task's scratch arrays
-# (allocated once per task, not per item) cost nothing. Per-item allocation made the
-# threads contend on the allocator and reference counts.
+# Parallel kernels split their work into this many tasks: enough to balance a few dozen
+# threads, few enough that each task's scratch arrays (allocated once per task, not per
+# item) cost nothing; per-item allocation made the threads contend on the allocator and
+# reference counts. Heavy per-pixel work is dealt to the tasks in round-robin blocks
+# (balance); light work in one contiguous span per task (locality).
 PARALLEL_TASKS = 64

@@ -147,11 +147,18 @@ def radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, i, diffuse, f
     return radiance
 
 
+# Sampled methods spend hundreds of operations per pixel: their pixels are dealt to the
+# tasks in round-robin blocks of this many, which balances the threads. Factorized spends
+# a few dozen: each task takes one contiguous block, so that with the static schedule a
+# thread shades the pixels it traced (trace_pixels splits its tiles the same way) in order.
+_BLOCK = 64
+
+
 @jit(inline=True)
-def task_span(task, tasks, n_pixels):
-    """Pixels [start, stop) of parallel task ``task``: contiguous, so that with the static schedule a
-    thread shades the pixels it traced (trace_pixels deals its tiles the same way) and reads them in order."""
-    return task * n_pixels // tasks, (task + 1) * n_pixels // tasks
+def block_layout(n_pixels, block_size):
+    """(blocks, tasks) for ``n_pixels`` in blocks of ``block_size``, block b going to task b % tasks."""
+    blocks = (n_pixels + block_size - 1) // block_size
+    return blocks, min(blocks, PARALLEL_TASKS)
 
 
 @jit(parallel=True)
@@ -168,39 +175,39 @@ def shade_spectral(
     """
     n_pixels, n_lights, n_wavelengths = material_id.shape[0], light_spd.shape[0], light_spd.shape[1]
     keep_spectral = spectral_out.shape[1] > 0
-    tasks = min(n_pixels, PARALLEL_TASKS)
+    blocks, tasks = block_layout(n_pixels, _BLOCK)
     for task in prange(tasks):
-        start, stop = task_span(task, tasks, n_pixels)
-        weights = np.empty((3, n_lights, stop - start))
-        scratch = np.empty((2, stop - start))
-        first = start
-        while first < stop:
-            last = run_end(material_id, first, stop)
-            m = material_id[first]
-            for pixel in range(first, last):
-                for band in range(spectral_out.shape[1]):
-                    spectral_out[pixel, band] = 0.0
-            if m < 0:
+        weights = np.empty((3, n_lights, _BLOCK))
+        scratch = np.empty((2, _BLOCK))
+        for block in range(task, blocks, tasks):
+            first, stop = block * _BLOCK, min((block + 1) * _BLOCK, n_pixels)
+            while first < stop:
+                last = run_end(material_id, first, stop)
+                m = material_id[first]
                 for pixel in range(first, last):
-                    xyz_out[pixel, 0] = xyz_out[pixel, 1] = xyz_out[pixel, 2] = 0.0
+                    for band in range(spectral_out.shape[1]):
+                        spectral_out[pixel, band] = 0.0
+                if m < 0:
+                    for pixel in range(first, last):
+                        xyz_out[pixel, 0] = xyz_out[pixel, 1] = xyz_out[pixel, 2] = 0.0
+                    first = last
+                    continue
+                run_weights(m, first, last - first, coefficients, attenuation, normal, to_viewer, to_light,
+                            light_distance, visibility, weights, scratch)
+                k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
+                plain = mode == SPECULAR_CONSTANT and not diffuse_fresnel
+                for pixel in range(first, last):
+                    x = y = z = 0.0
+                    for wl in range(n_wavelengths):
+                        radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
+                                               diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
+                        x += radiance * cmf_weights[wl, 0]
+                        y += radiance * cmf_weights[wl, 1]
+                        z += radiance * cmf_weights[wl, 2]
+                        if keep_spectral and spectral_bin[wl] >= 0:
+                            spectral_out[pixel, spectral_bin[wl]] += radiance * spectral_bin_scale[spectral_bin[wl]]
+                    xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x, y, z
                 first = last
-                continue
-            run_weights(m, first, last - first, coefficients, attenuation, normal, to_viewer, to_light,
-                        light_distance, visibility, weights, scratch)
-            k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
-            plain = mode == SPECULAR_CONSTANT and not diffuse_fresnel
-            for pixel in range(first, last):
-                x = y = z = 0.0
-                for wl in range(n_wavelengths):
-                    radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
-                                           diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
-                    x += radiance * cmf_weights[wl, 0]
-                    y += radiance * cmf_weights[wl, 1]
-                    z += radiance * cmf_weights[wl, 2]
-                    if keep_spectral and spectral_bin[wl] >= 0:
-                        spectral_out[pixel, spectral_bin[wl]] += radiance * spectral_bin_scale[spectral_bin[wl]]
-                xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x, y, z
-            first = last
 
 
 @jit(inline=True)
@@ -258,26 +265,27 @@ def shade_factorized(
     exact Fresnel F(cos θ, λ), T samples of cos θ in [0, 1].
     """
     n_pixels, n_lights = material_id.shape[0], to_light.shape[1]
-    tasks = min(n_pixels, PARALLEL_TASKS)
+    block_size = (n_pixels + PARALLEL_TASKS - 1) // PARALLEL_TASKS  # one contiguous block per task
+    blocks, tasks = block_layout(n_pixels, block_size)
     for task in prange(tasks):
-        start, stop = task_span(task, tasks, n_pixels)
-        weights = np.empty((3, n_lights, stop - start))
-        scratch = np.empty((2, stop - start))
-        first = start
-        while first < stop:
-            last = run_end(material_id, first, stop)
-            m = material_id[first]
-            if m < 0:
-                for pixel in range(first, last):
-                    for c in range(out.shape[1]):
-                        out[pixel, c] = 0.0
-            else:
-                run_weights(m, first, last - first, coefficients, attenuation, normal, to_viewer, to_light,
-                            light_distance, visibility, weights, scratch)
-                factorized_run(m, first, last - first, coefficients, weights, ambient_term, diffuse_term,
-                               diffuse_schlick_term, specular_term, specular_schlick_term, diffuse_fresnel_table,
-                               specular_fresnel_table, out)
-            first = last
+        weights = np.empty((3, n_lights, block_size))
+        scratch = np.empty((2, block_size))
+        for block in range(task, blocks, tasks):
+            first, stop = block * block_size, min((block + 1) * block_size, n_pixels)
+            while first < stop:
+                last = run_end(material_id, first, stop)
+                m = material_id[first]
+                if m < 0:
+                    for pixel in range(first, last):
+                        for c in range(out.shape[1]):
+                            out[pixel, c] = 0.0
+                else:
+                    run_weights(m, first, last - first, coefficients, attenuation, normal, to_viewer, to_light,
+                                light_distance, visibility, weights, scratch)
+                    factorized_run(m, first, last - first, coefficients, weights, ambient_term, diffuse_term,
+                                   diffuse_schlick_term, specular_term, specular_schlick_term, diffuse_fresnel_table,
+                                   specular_fresnel_table, out)
+                first = last
 
 
 @jit
@@ -304,33 +312,34 @@ def shade_hero(
     """
     n_pixels, n_lights, n_wavelengths = material_id.shape[0], light_spd.shape[0], light_spd.shape[1]
     scale = n_wavelengths / samples
-    tasks = min(n_pixels, PARALLEL_TASKS)
+    block_size = _BLOCK
+    blocks, tasks = block_layout(n_pixels, block_size)
     for task in prange(tasks):
-        start, stop = task_span(task, tasks, n_pixels)
-        weights = np.empty((3, n_lights, stop - start))
-        scratch = np.empty((2, stop - start))
-        first = start
-        while first < stop:
-            last = run_end(material_id, first, stop)
-            m = material_id[first]
-            if m < 0:
+        weights = np.empty((3, n_lights, block_size))
+        scratch = np.empty((2, block_size))
+        for block in range(task, blocks, tasks):
+            first, stop = block * block_size, min((block + 1) * block_size, n_pixels)
+            while first < stop:
+                last = run_end(material_id, first, stop)
+                m = material_id[first]
+                if m < 0:
+                    for pixel in range(first, last):
+                        xyz_out[pixel, 0] = xyz_out[pixel, 1] = xyz_out[pixel, 2] = 0.0
+                    first = last
+                    continue
+                run_weights(m, first, last - first, coefficients, attenuation, normal, to_viewer, to_light,
+                            light_distance, visibility, weights, scratch)
+                k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
+                plain = mode == SPECULAR_CONSTANT and not diffuse_fresnel
                 for pixel in range(first, last):
-                    xyz_out[pixel, 0] = xyz_out[pixel, 1] = xyz_out[pixel, 2] = 0.0
+                    hero = int(_uniform(seed, pixel_offset + pixel) * n_wavelengths)
+                    x = y = z = 0.0
+                    for j in range(samples):
+                        wl = (hero + (j * n_wavelengths) // samples) % n_wavelengths
+                        radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
+                                               diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
+                        x += radiance * cmf_weights[wl, 0]
+                        y += radiance * cmf_weights[wl, 1]
+                        z += radiance * cmf_weights[wl, 2]
+                    xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x * scale, y * scale, z * scale
                 first = last
-                continue
-            run_weights(m, first, last - first, coefficients, attenuation, normal, to_viewer, to_light,
-                        light_distance, visibility, weights, scratch)
-            k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
-            plain = mode == SPECULAR_CONSTANT and not diffuse_fresnel
-            for pixel in range(first, last):
-                hero = int(_uniform(seed, pixel_offset + pixel) * n_wavelengths)
-                x = y = z = 0.0
-                for j in range(samples):
-                    wl = (hero + (j * n_wavelengths) // samples) % n_wavelengths
-                    radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
-                                           diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
-                    x += radiance * cmf_weights[wl, 0]
-                    y += radiance * cmf_weights[wl, 1]
-                    z += radiance * cmf_weights[wl, 2]
-                xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x * scale, y * scale, z * scale
-            first = last
