@@ -81,6 +81,15 @@ def run_end(material_id, first, stop):
 
 
 @jit(inline=True)
+def zero_rows(array, first, last):
+    """array[first:last] = 0 for a C-contiguous 2-D array, as one flat loop: LLVM turns it into one
+    memset, where a loop per row made a memset call per pixel."""
+    flat = array.reshape(array.size)
+    for j in range(first * array.shape[1], last * array.shape[1]):
+        flat[j] = 0.0
+
+
+@jit(inline=True)
 def run_weights(m, first, count, coefficients, attenuation, normal, to_viewer, to_light, light_distance, visibility,
                 weights, scratch):
     """Scalar weights of pixels first + i, i < count, all of material m, per light p:
@@ -184,12 +193,9 @@ def shade_spectral(
             while first < stop:
                 last = run_end(material_id, first, stop)
                 m = material_id[first]
-                for pixel in range(first, last):
-                    for band in range(spectral_out.shape[1]):
-                        spectral_out[pixel, band] = 0.0
+                zero_rows(spectral_out, first, last)
                 if m < 0:
-                    for pixel in range(first, last):
-                        xyz_out[pixel, 0] = xyz_out[pixel, 1] = xyz_out[pixel, 2] = 0.0
+                    zero_rows(xyz_out, first, last)
                     first = last
                     continue
                 run_weights(m, first, last - first, coefficients, attenuation, normal, to_viewer, to_light,
@@ -276,9 +282,7 @@ def shade_factorized(
                 last = run_end(material_id, first, stop)
                 m = material_id[first]
                 if m < 0:
-                    for pixel in range(first, last):
-                        for c in range(out.shape[1]):
-                            out[pixel, c] = 0.0
+                    zero_rows(out, first, last)
                 else:
                     run_weights(m, first, last - first, coefficients, attenuation, normal, to_viewer, to_light,
                                 light_distance, visibility, weights, scratch)
@@ -323,8 +327,7 @@ def shade_hero(
                 last = run_end(material_id, first, stop)
                 m = material_id[first]
                 if m < 0:
-                    for pixel in range(first, last):
-                        xyz_out[pixel, 0] = xyz_out[pixel, 1] = xyz_out[pixel, 2] = 0.0
+                    zero_rows(xyz_out, first, last)
                     first = last
                     continue
                 run_weights(m, first, last - first, coefficients, attenuation, normal, to_viewer, to_light,
