@@ -21,10 +21,11 @@ from ._kernels import geometry as _geometry
 from ._types import FloatArray
 from .illumination import DirectionalLight, PointLight
 
-__all__ = ["MISS", "SHADING_MODELS", "Camera", "GeometryBuffer", "Mesh", "Plane", "Sphere", "TriangleSoup", "trace",
+__all__ = ["MISS", "SHADING_MODELS", "TILE", "Camera", "GeometryBuffer", "Mesh", "Plane", "Sphere", "TriangleSoup", "trace",
            "trace_bands", "trace_points", "triangle_soup"]
 
 MISS = _geometry.MISS
+TILE = _geometry._TILE  # rows and columns of a culling tile: bands of whole tiles waste no rays
 SHADING_MODELS = {
     "flat": _geometry.SHADING_FLAT,  # one normal per face
     "gouraud": _geometry.SHADING_GOURAUD,  # illumination at the vertices, interpolated across the face

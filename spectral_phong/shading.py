@@ -8,6 +8,7 @@ methods by derivation, the others by measurement on the scene's own spectra.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field, replace
 from functools import cached_property
@@ -19,14 +20,14 @@ from ._kernels import phong as _phong
 from ._types import FloatArray
 from .colorimetry import delta_e_2000, xyz_to_srgb
 from .fresnel import fresnel_reflectance, schlick_reflectance
-from .geometry import GeometryBuffer, trace_bands, trace_points
+from .geometry import TILE, GeometryBuffer, trace_bands, trace_points
 from .grid import REFERENCE_GRID
 from .methods import FRESNEL_TABLE_SIZE, FactorizedTerms, SpectralSampling, factorized_terms, grid_for_step, sampling_for
 from .scene import METHODS, Scene, SceneError
 
 __all__ = ["RenderResult", "band_rows", "choose_method", "render"]
 
-_BAND_PIXELS = 1 << 16  # pixels per band: a few MB of geometry buffers
+_BAND_PIXELS = 1 << 15  # pixels per band: 3.7 MB of geometry buffers (fastest of 2^13–2^17 at 1024², 2 cores)
 _PROBE_SIZE = 24  # pixels per side of the scene probe that auto measures errors on
 _PROBE_COSINES = (1.0, 0.5, 0.05)  # angles of incidence at which auto checks Fresnel terms
 _EXACT_FRESNEL_COST = 12.0  # one complex Fresnel evaluation ≈ this many multiply-adds (measured)
@@ -197,8 +198,11 @@ def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bo
 
 
 def band_rows(width: int, supersample: int = 1) -> int:
-    """Rows per band of a render ``width`` pixels wide: about _BAND_PIXELS pixels, whole supersample blocks."""
-    return max(supersample, (_BAND_PIXELS // width) // supersample * supersample)
+    """Rows per band of a render ``width`` pixels wide: about _BAND_PIXELS pixels in whole supersample
+    blocks, and whole culling tiles where the band is at least one tile high."""
+    rows = max(supersample, (_BAND_PIXELS // width) // supersample * supersample)
+    unit = math.lcm(TILE, supersample)
+    return rows // unit * unit if rows >= unit else rows
 
 
 def _white_xyz(scene: Scene) -> FloatArray:

@@ -1,10 +1,14 @@
 """Rendered images against closed forms: Lambert's law, ambient, attenuation, mirror direction, shadows."""
 
+import math
+
 import colour
 import numpy as np
 import pytest
 
 import spectral_phong as sp
+from spectral_phong.geometry import TILE
+from spectral_phong.shading import _BAND_PIXELS, band_rows
 
 from .reference.phong import attenuation as attenuation_formula
 from .tolerances import INTEGRATION_REL, INVARIANCE_REL, PEAK_PIXELS, ZERO_ABS
@@ -216,3 +220,15 @@ def test_monochromatic_light_renders_its_line_colour():
     np.testing.assert_allclose(xyz / xyz[1], cmf / cmf[1], rtol=1e-12)
 
 
+
+
+@pytest.mark.parametrize("width, supersample", [(512, 1), (1024, 1), (1920, 1), (1000, 3), (3000, 2), (70000, 1), (64, 4)])
+def test_band_rows_are_whole_supersample_blocks_and_tiles_within_budget(width, supersample):
+    rows = band_rows(width, supersample)
+    assert rows >= supersample and rows % supersample == 0
+    unit = math.lcm(TILE, supersample)
+    if unit * width <= _BAND_PIXELS:
+        # A band of whole tiles fits the budget: no tile is cut short, and the band is the largest such.
+        assert rows % TILE == 0 and rows * width <= _BAND_PIXELS < (rows + unit) * width
+    else:
+        assert rows == max(supersample, _BAND_PIXELS // width // supersample * supersample)
