@@ -311,6 +311,16 @@ def tile_set_up(camera, width, height, row_start, row_stop, tile, spheres, candi
     return first_row, last_row, first_column, last_column, n_candidates
 
 
+@jit(inline=True)
+def _task_tiles(task, tasks, tiles, round_robin):
+    """(start, stop, step) of the tiles of one task: a contiguous run (factorized shading splits its
+    pixels the same way, so a thread shades what it traced), or every tasks-th tile where a BVH makes
+    the cost per tile uneven and contiguous runs would leave a thread idle."""
+    if round_robin:
+        return task, tiles, tasks
+    return task * tiles // tasks, (task + 1) * tiles // tasks, 1
+
+
 @jit(parallel=True)
 def trace_pixels(
     camera, width, height, row_start, row_stop,
@@ -329,8 +339,7 @@ def trace_pixels(
     the unit vector to the viewer, per light the vector to it, its distance and S; and
     for a Gouraud triangle its index and barycentric (u, v) (triangle -1 otherwise).
 
-    Tile by tile, each of PARALLEL_TASKS tasks taking a contiguous run of tiles (the shading
-    kernels split the buffer the same way, so a thread shades what it traced): primary rays test
+    Tile by tile, tiles dealt to PARALLEL_TASKS tasks by _task_tiles: primary rays test
     only the spheres that survive _tile_candidates, and shadow rays, cast once the
     tile's hits are known, those that survive _shadow_candidates. Spheres and planes
     are tested against all of a tile's rays at once (vectorised); the mesh BVH ray by ray.
@@ -352,7 +361,7 @@ def trace_pixels(
         hit_pixels = np.empty(_TILE_PIXELS, dtype=np.int64)
         reach = np.empty((2, _TILE_PIXELS))
         lit = np.empty(_TILE_PIXELS)
-        for tile in range(task * tiles // tasks, (task + 1) * tiles // tasks):
+        for tile in range(*_task_tiles(task, tasks, tiles, has_mesh)):
             first_row, last_row, first_column, last_column, n_candidates = tile_set_up(
                 camera, width, height, row_start, row_stop, tile, spheres, candidates)
             if n_candidates == 0 and planes.shape[0] == 0 and not has_mesh:
