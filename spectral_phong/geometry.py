@@ -13,6 +13,7 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass, fields
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -243,21 +244,32 @@ def trace(
     row_start, row_stop = rows if rows is not None else (0, height)
     if not 0 <= row_start < row_stop <= height:
         raise ValueError(f"rows must satisfy 0 ≤ start < stop ≤ {height}, got {rows}")
-    soup = soup if soup is not None else triangle_soup(objects)
     n_pixels, n_lights = (row_stop - row_start) * width, len(lights)
-    spheres, sphere_material, planes, plane_material = _shape_arrays(objects)
-    light_vectors, directional, shadows = _light_arrays(lights)
     if out is None:
-        buffer = GeometryBuffer.empty(n_pixels, n_lights)
+        out = GeometryBuffer.empty(n_pixels, n_lights)
     elif out.material_id.shape[0] < n_pixels or out.to_light.shape[1] != n_lights:
         raise ValueError(f"out holds {out.material_id.shape[0]} pixels × {out.to_light.shape[1]} lights, "
                          f"need {n_pixels} × {n_lights}")
-    else:
-        buffer = out.head(n_pixels)
+    scene = _kernel_scene(camera, objects, lights, width, height, soup if soup is not None else triangle_soup(objects))
+    return _trace_rows(scene, row_start, row_stop, out)
+
+
+def _kernel_scene(camera: Camera, objects: tuple[Sphere | Plane | Mesh, ...],
+                  lights: tuple[PointLight | DirectionalLight, ...], width: int, height: int,
+                  soup: TriangleSoup) -> tuple[Any, ...]:
+    """The scene arguments of _geometry.trace_pixels, built once per render rather than per band."""
+    spheres, sphere_material, planes, plane_material = _shape_arrays(objects)
+    return (camera.as_array(width, height), width, height, spheres, sphere_material, planes, plane_material,
+            soup.kernel_mesh(), soup.normals, soup.material, soup.shading, *_light_arrays(lights))
+
+
+def _trace_rows(scene: tuple[Any, ...], row_start: int, row_stop: int, out: GeometryBuffer) -> GeometryBuffer:
+    """trace_pixels for rows [row_start, row_stop) into the head of ``out`` (the whole of it when it fits exactly)."""
+    camera, width, height, *shapes = scene
+    n_pixels = (row_stop - row_start) * width
+    buffer = out if out.material_id.shape[0] == n_pixels else out.head(n_pixels)
     _geometry.trace_pixels(
-        camera.as_array(width, height), width, height, row_start, row_stop,
-        spheres, sphere_material, planes, plane_material, soup.kernel_mesh(), soup.normals, soup.material, soup.shading,
-        light_vectors, directional, shadows,
+        camera, width, height, row_start, row_stop, *shapes,
         buffer.material_id, buffer.normal, buffer.to_viewer,
         buffer.to_light, buffer.light_distance, buffer.visibility, buffer.triangle, buffer.barycentric,
     )
@@ -275,11 +287,13 @@ def trace_bands(
 ) -> Iterator[tuple[int, int, GeometryBuffer]]:
     """``trace`` band by band of ``band_rows`` rows into one reused buffer (fresh pages would cost
     more than the tracing): yields (row_start, row_stop, geometry), each overwritten by the next band."""
-    soup = soup if soup is not None else triangle_soup(objects)
+    if width < 1 or height < 1:
+        raise ValueError(f"image size must be at least 1×1, got {width}×{height}")
+    scene = _kernel_scene(camera, objects, lights, width, height, soup if soup is not None else triangle_soup(objects))
     buffer = GeometryBuffer.empty(min(band_rows, height) * width, len(lights))
     for row_start in range(0, height, band_rows):
         row_stop = min(row_start + band_rows, height)
-        yield row_start, row_stop, trace(camera, objects, lights, width, height, (row_start, row_stop), soup, buffer)
+        yield row_start, row_stop, _trace_rows(scene, row_start, row_stop, buffer)
 
 
 def trace_points(
