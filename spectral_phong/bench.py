@@ -144,15 +144,16 @@ def _peers(size: int, repeats: int) -> list[tuple[str, float, str]]:
     def theirs() -> np.ndarray:
         return colour.msds_to_XYZ(spectral, cmfs, flat, k=k, method="Integration", shape=shape)
 
-    # Not interleaved: colour-science's matrix product leaves BLAS threads spinning, which
-    # would slow whatever ran next.
-    our_seconds, xyz = _timed(ours, repeats)
-    their_seconds, their_xyz = _timed(theirs, repeats)
+    # Interleaved pairs with a pause after each: colour-science's matrix product leaves BLAS
+    # threads spinning for a while, which slowed whatever ran next on these 2 cores.
+    ratio, low, high, our_seconds, their_seconds = _paired(ours, theirs, repeats, settle_seconds=0.3)
+    xyz, their_xyz = ours(), theirs()
     gap = float(np.max(np.abs(their_xyz - xyz)) / np.max(np.abs(xyz)))
     peers.append((f"integration: spectral_to_xyz on the ({size}, {size}, 471) float32 spectral image", our_seconds,
                   "one parallel pass, float64 sums"))
     peers.append(("integration: colour.msds_to_XYZ on the same array", their_seconds,
-                  f"{their_seconds / our_seconds:.1f}× slower; max relative gap {gap:.1e}"))
+                  f"{ratio:.1f}× slower (median of interleaved pairs, range {low:.1f}–{high:.1f}); "
+                  f"max relative gap {gap:.1e}"))
     oracle = _oracle()
     if oracle is not None:
         def numpy_reference() -> None:
@@ -175,12 +176,14 @@ def _lean_geometry(scene: Scene) -> None:
         pass
 
 
-def _paired(first: Any, second: Any, repeats: int) -> tuple[float, float, float, float, float]:
+def _paired(first: Any, second: Any, repeats: int, settle_seconds: float = 0.0) -> tuple[float, float, float, float, float]:
     """second's time over first's, measured in interleaved pairs so that both see the same machine
-    load: (median ratio, lowest, highest, median first s, median second s)."""
+    load, with a pause of ``settle_seconds`` after each pair: (median ratio, lowest, highest, median
+    first s, median second s)."""
     first(), second()
     pairs = []
     for _ in range(max(repeats, 7)):
+        time.sleep(settle_seconds)
         started = time.perf_counter()
         first()
         middle = time.perf_counter()
