@@ -63,14 +63,25 @@ def _widths(wavelengths: FloatArray) -> FloatArray:
     return np.gradient(wavelengths)
 
 
+@lru_cache(maxsize=16)
+def _grid_cmf_widths(grid: WavelengthGrid, observer: str) -> FloatArray:
+    """c̄(λ) Δλ on a uniform grid, shared by every render on it (read-only)."""
+    cmfs = cmfs_at(grid.wavelengths, observer) * grid.step_nm
+    cmfs.setflags(write=False)
+    return cmfs
+
+
 def integration_weights(
     wavelengths: Any, observer: str = OBSERVERS[0], white: Any = None
 ) -> FloatArray:
     """(L, 3) weights M with XYZ = values @ M: M = k c̄(λ) Δλ (see the module docstring)."""
     if isinstance(wavelengths, WavelengthGrid):
-        wavelengths = wavelengths.wavelengths
-    grid = np.asarray(wavelengths, dtype=np.float64)
-    cmfs = cmfs_at(grid, observer) * _widths(grid)[:, None]
+        _check_observer(observer)
+        grid = wavelengths.wavelengths
+        cmfs = _grid_cmf_widths(wavelengths, observer)
+    else:
+        grid = np.asarray(wavelengths, dtype=np.float64)
+        cmfs = cmfs_at(grid, observer) * _widths(grid)[:, None]
     if white is None:
         normaliser = cmfs[:, 1].sum()
     else:

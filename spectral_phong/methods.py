@@ -95,8 +95,16 @@ def _bands(scene: Scene, wavelengths: FloatArray, keep: bool) -> tuple[FloatArra
 
 
 def _material_tables(scene: Scene, grid: WavelengthGrid) -> tuple[FloatArray, ...]:
-    diffuse = np.array([m.diffuse.on_grid(grid) for m in scene.materials]).reshape(-1, grid.size)
-    tables = [m.ior_on_grid(grid) for m in scene.materials]
+    # Materials often share one library spectrum object: resample each once.
+    diffuse_on_grid: dict[int, FloatArray] = {}
+    ior_on_grid: dict[int, tuple[FloatArray, FloatArray, FloatArray]] = {}
+    for m in scene.materials:
+        if id(m.diffuse) not in diffuse_on_grid:
+            diffuse_on_grid[id(m.diffuse)] = m.diffuse.on_grid(grid)
+        if id(m.ior) not in ior_on_grid:
+            ior_on_grid[id(m.ior)] = m.ior_on_grid(grid)
+    diffuse = np.array([diffuse_on_grid[id(m.diffuse)] for m in scene.materials]).reshape(-1, grid.size)
+    tables = [ior_on_grid[id(m.ior)] for m in scene.materials]
     f0, n, k = (np.array([t[i] for t in tables]).reshape(-1, grid.size) for i in range(3))
     return diffuse, f0, n, k
 
