@@ -20,6 +20,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from spectral_phong.bench import mesh_scene_description  # the working tree's: plain data for either revision
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -33,14 +35,7 @@ def workload(name: str, args: argparse.Namespace, mesh_path: Path):  # type: ign
     scene_module = importlib.import_module(f"{name}.scene")
     if args.mesh:
         geometry = importlib.import_module(f"{name}.geometry")
-        scene = scene_module.Scene.from_dict({
-            "render": {"width": args.size, "height": args.size, "spectral_step": 0},
-            "camera": {"position": [0, 0.5, 5], "look_at": [0, 0, 0], "fov": 40},
-            "lights": [{"type": "point", "position": [3, 4, 5]}],
-            "materials": [{"name": "m"}],
-            "objects": [{"type": "mesh", "path": str(mesh_path), "material": "m"},
-                        {"type": "plane", "point": [0, -1, 0], "normal": [0, 1, 0], "material": "m"}],
-        }, source="compare")
+        scene = scene_module.Scene.from_dict(mesh_scene_description(mesh_path, args.size), source="compare")
         soup = geometry.TriangleSoup.from_objects(scene.objects)
         return lambda: geometry.trace(scene.camera, scene.objects, scene.lights, args.size, args.size, soup=soup)
     shading = importlib.import_module(f"{name}.shading")

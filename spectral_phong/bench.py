@@ -32,7 +32,7 @@ from .methods import sampling_for
 from .scene import Scene, builtin_scene_path, load_scene
 from .shading import band_rows, render
 
-__all__ = ["SETTINGS", "benchmark_scenes", "colorchecker_scene", "run_benchmark"]
+__all__ = ["SETTINGS", "benchmark_scenes", "colorchecker_scene", "mesh_scene_description", "run_benchmark"]
 
 SETTINGS: list[tuple[str, dict[str, float]]] = (
     [("reference", {}), ("factorized", {}), ("rgb", {})]
@@ -233,6 +233,20 @@ def _ratio_lines(repeats: int) -> list[str]:
     return lines
 
 
+def mesh_scene_description(path: Path, size: int) -> dict[str, Any]:
+    """The mesh benchmark scene (a size² view of the mesh at ``path`` over a plane, one shadowing
+    point light) as a scene-file dict: plain data, so that benchmarks/compare_revisions.py can
+    hand it to any revision's Scene.from_dict."""
+    return {
+        "render": {"width": size, "height": size, "spectral_step": 0},
+        "camera": {"position": [0, 0.5, 5], "look_at": [0, 0, 0], "fov": 40},
+        "lights": [{"type": "point", "position": [3, 4, 5]}],
+        "materials": [{"name": "m"}],
+        "objects": [{"type": "mesh", "path": str(path), "material": "m"},
+                    {"type": "plane", "point": [0, -1, 0], "normal": [0, 1, 0], "material": "m"}],
+    }
+
+
 def _mesh_targets(repeats: int) -> list[tuple[str, float, str]]:
     """Issue #6's target: 1024² visibility of a 1M-triangle mesh with one shadowing point light."""
     import tempfile
@@ -243,14 +257,7 @@ def _mesh_targets(repeats: int) -> list[tuple[str, float, str]]:
         path = Path(folder) / "sphere.ply"
         pyvista.Sphere(radius=1.0, theta_resolution=1000, phi_resolution=502).save(path)
         started = time.perf_counter()
-        scene = Scene.from_dict({
-            "render": {"width": 1024, "height": 1024, "spectral_step": 0},
-            "camera": {"position": [0, 0.5, 5], "look_at": [0, 0, 0], "fov": 40},
-            "lights": [{"type": "point", "position": [3, 4, 5]}],
-            "materials": [{"name": "m"}],
-            "objects": [{"type": "mesh", "path": str(path), "material": "m"},
-                        {"type": "plane", "point": [0, -1, 0], "normal": [0, 1, 0], "material": "m"}],
-        }, source="bench")
+        scene = Scene.from_dict(mesh_scene_description(path, 1024), source="bench")
         load = time.perf_counter() - started
     build, soup = _timed(lambda: TriangleSoup.from_objects(scene.objects), max(1, repeats // 2))
     visibility, _ = _timed(lambda: trace(scene.camera, scene.objects, scene.lights, 1024, 1024, soup=soup), repeats)

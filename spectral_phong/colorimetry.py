@@ -76,7 +76,6 @@ def integration_weights(
 ) -> FloatArray:
     """(L, 3) weights M with XYZ = values @ M: M = k c̄(λ) Δλ (see the module docstring)."""
     if isinstance(wavelengths, WavelengthGrid):
-        _check_observer(observer)
         grid = wavelengths.wavelengths
         cmfs = _grid_cmf_widths(wavelengths, observer)
     else:

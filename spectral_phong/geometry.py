@@ -239,8 +239,7 @@ def trace(
     -------
     GeometryBuffer for (stop − start)·width pixels, row-major (views into ``out`` if given).
     """
-    if width < 1 or height < 1:
-        raise ValueError(f"image size must be at least 1×1, got {width}×{height}")
+    scene = _kernel_scene(camera, objects, lights, width, height, soup)
     row_start, row_stop = rows if rows is not None else (0, height)
     if not 0 <= row_start < row_stop <= height:
         raise ValueError(f"rows must satisfy 0 ≤ start < stop ≤ {height}, got {rows}")
@@ -250,14 +249,17 @@ def trace(
     elif out.material_id.shape[0] < n_pixels or out.to_light.shape[1] != n_lights:
         raise ValueError(f"out holds {out.material_id.shape[0]} pixels × {out.to_light.shape[1]} lights, "
                          f"need {n_pixels} × {n_lights}")
-    scene = _kernel_scene(camera, objects, lights, width, height, soup if soup is not None else triangle_soup(objects))
     return _trace_rows(scene, row_start, row_stop, out)
 
 
 def _kernel_scene(camera: Camera, objects: tuple[Sphere | Plane | Mesh, ...],
                   lights: tuple[PointLight | DirectionalLight, ...], width: int, height: int,
-                  soup: TriangleSoup) -> tuple[Any, ...]:
-    """The scene arguments of _geometry.trace_pixels, built once per render rather than per band."""
+                  soup: TriangleSoup | None) -> tuple[Any, ...]:
+    """The scene arguments of _geometry.trace_pixels (the BVH built here when ``soup`` is None),
+    built once per render rather than per band."""
+    if width < 1 or height < 1:
+        raise ValueError(f"image size must be at least 1×1, got {width}×{height}")
+    soup = soup if soup is not None else triangle_soup(objects)
     spheres, sphere_material, planes, plane_material = _shape_arrays(objects)
     return (camera.as_array(width, height), width, height, spheres, sphere_material, planes, plane_material,
             soup.kernel_mesh(), soup.normals, soup.material, soup.shading, *_light_arrays(lights))
@@ -287,9 +289,7 @@ def trace_bands(
 ) -> Iterator[tuple[int, int, GeometryBuffer]]:
     """``trace`` band by band of ``band_rows`` rows into one reused buffer (fresh pages would cost
     more than the tracing): yields (row_start, row_stop, geometry), each overwritten by the next band."""
-    if width < 1 or height < 1:
-        raise ValueError(f"image size must be at least 1×1, got {width}×{height}")
-    scene = _kernel_scene(camera, objects, lights, width, height, soup if soup is not None else triangle_soup(objects))
+    scene = _kernel_scene(camera, objects, lights, width, height, soup)
     buffer = GeometryBuffer.empty(min(band_rows, height) * width, len(lights))
     for row_start in range(0, height, band_rows):
         row_stop = min(row_start + band_rows, height)
