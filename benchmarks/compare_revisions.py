@@ -23,12 +23,15 @@ from pathlib import Path
 from spectral_phong.bench import mesh_scene_description  # the working tree's: plain data for either revision
 
 ROOT = Path(__file__).resolve().parents[1]
+ROOT_OF: dict[str, Path] = {}  # exported package name → its folder
 
 
 def export(revision: str, name: str, folder: Path) -> None:
-    archive = subprocess.run(["git", "archive", revision, "spectral_phong"], cwd=ROOT, check=True, capture_output=True).stdout
+    archive = subprocess.run(["git", "archive", revision, "spectral_phong"], cwd=ROOT, check=True,
+                             capture_output=True).stdout
     subprocess.run(["tar", "-x", "-C", str(folder)], input=archive, check=True)
     (folder / "spectral_phong").rename(folder / name)
+    ROOT_OF[name] = folder / name
 
 
 def workload(name: str, args: argparse.Namespace, mesh_path: Path):  # type: ignore[no-untyped-def]
@@ -38,10 +41,10 @@ def workload(name: str, args: argparse.Namespace, mesh_path: Path):  # type: ign
         scene = scene_module.Scene.from_dict(mesh_scene_description(mesh_path, args.size), source="compare")
         soup = geometry.TriangleSoup.from_objects(scene.objects)
         return lambda: geometry.trace(scene.camera, scene.objects, scene.lights, args.size, args.size, soup=soup)
-    shading = importlib.import_module(f"{name}.shading")
+    pipeline = importlib.import_module(f"{name}.render" if (ROOT_OF[name] / "render.py").is_file() else f"{name}.shading")
     default = scene_module.load_scene(scene_module.builtin_scene_path("default"))
     scene = replace(default, render=replace(default.render, width=args.size, height=args.size))
-    return lambda: shading.render(scene, args.method, spectral=False)
+    return lambda: pipeline.render(scene, args.method, spectral=False)
 
 
 def main() -> None:

@@ -3,7 +3,7 @@
 from .colorimetry import spectral_to_xyz, xyz_to_srgb
 from .grid import REFERENCE_GRID, WavelengthGrid
 from .scene import Scene, SceneError, load_scene
-from .shading import RenderResult, render
+from .render import RenderResult, render
 from .spectra import Spectrum, SpectrumError, load_spectrum, spectrum
 
 __all__ = [

@@ -10,6 +10,7 @@ geometry-only pass, and the 1024×1024 default-scene targets.
 
 from __future__ import annotations
 
+import collections
 import os
 import platform
 import statistics
@@ -29,8 +30,8 @@ from .colorimetry import delta_e_2000, spectral_to_xyz
 from .geometry import TriangleSoup, trace, trace_bands
 from .grid import REFERENCE_GRID
 from .methods import sampling_for
+from .render import band_rows, render
 from .scene import Scene, builtin_scene_path, load_scene
-from .shading import band_rows, render
 
 __all__ = ["SETTINGS", "benchmark_scenes", "colorchecker_scene", "mesh_scene_description", "run_benchmark"]
 
@@ -88,10 +89,6 @@ class Row:
     max: float
 
 
-def _white(scene: Scene) -> np.ndarray:
-    return scene.white().on_grid(REFERENCE_GRID) @ sampling_for(scene, "reference", False).weights
-
-
 def _method_rows(scenes: dict[str, Scene], repeats: int, progress: bool) -> list[Row]:
     rows = []
     jobs = [(name, scene, method, changes) for name, scene in scenes.items() for method, changes in SETTINGS]
@@ -103,7 +100,7 @@ def _method_rows(scenes: dict[str, Scene], repeats: int, progress: bool) -> list
             references[name] = result.xyz
         reference = references[name]
         covered = np.any(reference > 0, axis=-1)
-        errors = delta_e_2000(result.xyz[covered], reference[covered], _white(scene))
+        errors = delta_e_2000(result.xyz[covered], reference[covered], scene.white_xyz())
         megapixels = scene.render.width * scene.render.height / 1e6
         label = method + "".join(f" {k.removesuffix('_nm')}={v:g}" for k, v in changes.items())
         rows.append(Row(name, label, seconds / megapixels, float(errors.mean()), float(np.percentile(errors, 95)), float(errors.max())))
@@ -222,7 +219,7 @@ def _ratio_lines(repeats: int) -> list[str]:
              "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for size in (1024, default.render.width):
         scene = _sized(default, size, size)
-        illumination: dict[str, list[float]] = {"factorized": [], "reference": []}
+        illumination: dict[str, list[float]] = collections.defaultdict(list)
 
         def run(method: str, scene: Scene = scene, illumination: dict[str, list[float]] = illumination) -> None:
             illumination[method].append(render(scene, method, spectral=False).seconds["illumination"])

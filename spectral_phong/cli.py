@@ -8,8 +8,9 @@ import time
 from pathlib import Path
 
 from .output import WRITERS
-from .scene import METHODS, SceneError, builtin_scene_names, builtin_scene_path, load_scene
-from .shading import render
+from .methods import METHOD_NAMES
+from .render import render
+from .scene import SceneError, builtin_scene_names, builtin_scene_path, load_scene
 from .spectra import SpectrumError
 
 __all__ = ["main"]
@@ -24,7 +25,7 @@ def _parser() -> argparse.ArgumentParser:
     draw.add_argument("scene", nargs="?", type=Path, help="scene file (.toml or .json)")
     draw.add_argument("-o", "--outdir", type=Path, default=Path("out"), help="output folder (default: out)")
     draw.add_argument("--scene", dest="builtin", metavar="NAME", help="render a built-in scene (see 'scenes')")
-    draw.add_argument("--method", choices=METHODS, help="evaluation method (default: the scene's)")
+    draw.add_argument("--method", choices=METHOD_NAMES, help="evaluation method (default: the scene's)")
     draw.add_argument("--quiet", action="store_true", help="no progress bar")
     commands.add_parser("scenes", help="list the built-in scenes")
     validate = commands.add_parser("validate", help="run the invariance validation suite, write reports/validation.md")

@@ -11,9 +11,9 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from typing import NamedTuple
 
 import numpy as np
 
@@ -22,8 +22,8 @@ from ._kernels import geometry as _geometry
 from ._types import FloatArray
 from .illumination import DirectionalLight, PointLight
 
-__all__ = ["MISS", "SHADING_MODELS", "TILE", "Camera", "GeometryBuffer", "Mesh", "Plane", "Sphere", "TriangleSoup", "trace",
-           "trace_bands", "trace_points", "triangle_soup"]
+__all__ = ["MISS", "SHADING_MODELS", "TILE", "Camera", "GeometryBuffer", "Mesh", "MeshArrays", "Plane", "Sphere", "TraceScene",
+           "TriangleSoup", "trace", "trace_bands", "trace_points", "triangle_soup"]
 
 MISS = _geometry.MISS
 TILE = _geometry._TILE  # rows and columns of a culling tile: bands of whole tiles waste no rays
@@ -71,11 +71,17 @@ class Camera:
 
     @lru_cache(maxsize=16)  # noqa: B019 (frozen and small: a render's bands share one array)
     def as_array(self, width: int, height: int) -> FloatArray:
-        """The kernels' camera row (_kernels/geometry.py, trace_pixels); shared, not to be modified."""
+        """The kernels' camera row (columns CAMERA_* of _kernels/geometry.py); shared, not to be modified."""
         forward, right, up = self.basis()
-        half = math.tan(math.radians(self.fov_deg) / 2) if self.type == "perspective" else self.height / 2
-        orthographic = 1.0 if self.type == "orthographic" else 0.0
-        return np.concatenate([self.position, forward, right, up, [half, width / height, orthographic, 0.0]])
+        row = np.zeros(_geometry.CAMERA_COLUMNS)
+        for column, vector in ((_geometry.CAMERA_ORIGIN, self.position), (_geometry.CAMERA_FORWARD, forward),
+                               (_geometry.CAMERA_RIGHT, right), (_geometry.CAMERA_UP, up)):
+            row[column:column + 3] = vector
+        perspective = self.type == "perspective"
+        row[_geometry.CAMERA_HALF_HEIGHT] = math.tan(math.radians(self.fov_deg) / 2) if perspective else self.height / 2
+        row[_geometry.CAMERA_ASPECT] = width / height
+        row[_geometry.CAMERA_ORTHOGRAPHIC] = 0.0 if perspective else 1.0
+        return row
 
 
 @dataclass(frozen=True)
@@ -105,6 +111,23 @@ class Mesh:
     material: int
     shading: str = "phong"
     name: str = ""
+
+
+class MeshArrays(NamedTuple):
+    """Every mesh triangle of a scene with its BVH, as the kernels read them (see _kernels/bvh.py).
+
+    vertices (V, 3) world space; triangles (T, 3) vertex indices; order (T,) triangle
+    indices in leaf order; node_min, node_max (K, 3) node bounds; child (K, 2) the
+    children of an inner node; leaf (K, 2) the first entry of ``order`` and count of a leaf.
+    """
+
+    vertices: FloatArray
+    triangles: np.ndarray
+    order: np.ndarray
+    node_min: FloatArray
+    node_max: FloatArray
+    child: np.ndarray
+    leaf: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -137,8 +160,8 @@ class TriangleSoup:
             bvh = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2), np.int64), np.zeros((0, 2), np.int64))
         return cls(vertices, normals, triangles, material, shading, vertex_material, bvh, time.perf_counter() - started)
 
-    def kernel_mesh(self) -> tuple[np.ndarray, ...]:
-        return (self.vertices, self.triangles, *self.bvh)
+    def kernel_mesh(self) -> MeshArrays:
+        return MeshArrays(self.vertices, self.triangles, *self.bvh)
 
     @property
     def gouraud_vertices(self) -> np.ndarray:
@@ -153,9 +176,8 @@ def triangle_soup(objects: tuple[Sphere | Plane | Mesh, ...]) -> TriangleSoup:
     return TriangleSoup.from_objects(objects)
 
 
-@dataclass(frozen=True)
-class GeometryBuffer:
-    """Per-pixel output of the geometry pass for rows [row_start, row_stop), flattened.
+class GeometryBuffer(NamedTuple):
+    """Per-pixel output of the geometry pass (and input of the shading kernels), flattened.
 
     material_id (N,) int32, MISS where the ray escapes; normal, to_viewer (N, 3)
     unit vectors; to_light (N, P, 3) unit vectors; light_distance (N, P) scene
@@ -184,7 +206,35 @@ class GeometryBuffer:
 
     def head(self, n_pixels: int) -> GeometryBuffer:
         """Views of the first ``n_pixels`` entries."""
-        return GeometryBuffer(*(getattr(self, f.name)[:n_pixels] for f in fields(self)))
+        return GeometryBuffer(*(array[:n_pixels] for array in self))
+
+
+class TraceScene(NamedTuple):
+    """The scene as the geometry kernels read it, built once per render (``_kernel_scene``).
+
+    camera (CAMERA_COLUMNS,) the camera row; width, height image size in pixels;
+    spheres (S, SPHERE_COLUMNS) centre and radius, sphere_material (S,) int32;
+    planes (Q, PLANE_COLUMNS) point and unit normal, plane_material (Q,) int32;
+    mesh_normals (V, 3) unit shading normals of the mesh vertices, mesh_material (T,)
+    int32 and mesh_shading (T,) int8 (SHADING_MODELS) per triangle (the triangles
+    themselves are the MeshArrays passed beside it: numba cannot nest them in here);
+    light_vectors (P, 3) a point light's position or the unit direction towards a
+    directional one, light_directional and light_shadows (P,) int8 flags.
+    """
+
+    camera: FloatArray
+    width: int
+    height: int
+    spheres: FloatArray
+    sphere_material: np.ndarray
+    planes: FloatArray
+    plane_material: np.ndarray
+    mesh_normals: FloatArray
+    mesh_material: np.ndarray
+    mesh_shading: np.ndarray
+    light_vectors: FloatArray
+    light_directional: np.ndarray
+    light_shadows: np.ndarray
 
 
 @lru_cache(maxsize=8)
@@ -192,11 +242,13 @@ def _shape_arrays(objects: tuple[Sphere | Plane | Mesh, ...]) -> tuple[FloatArra
     """Sphere rows (centre, radius), plane rows (point, unit normal) and their materials; shared, not to be modified."""
     spheres = [o for o in objects if isinstance(o, Sphere)]
     planes = [o for o in objects if isinstance(o, Plane)]
-    sphere_rows = np.array([[*s.center, s.radius] for s in spheres], dtype=np.float64).reshape(-1, 4)
-    plane_rows = np.array(
-        [[*p.point, *_unit(np.asarray(p.normal, dtype=np.float64), "plane normal")] for p in planes],
-        dtype=np.float64,
-    ).reshape(-1, 6)
+    sphere_rows = np.zeros((len(spheres), _geometry.SPHERE_COLUMNS))
+    for row, sphere in zip(sphere_rows, spheres, strict=True):
+        row[_geometry.SPHERE_CENTRE:_geometry.SPHERE_CENTRE + 3], row[_geometry.SPHERE_RADIUS] = sphere.center, sphere.radius
+    plane_rows = np.zeros((len(planes), _geometry.PLANE_COLUMNS))
+    for row, plane in zip(plane_rows, planes, strict=True):
+        row[_geometry.PLANE_POINT:_geometry.PLANE_POINT + 3] = plane.point
+        row[_geometry.PLANE_NORMAL:_geometry.PLANE_NORMAL + 3] = _unit(np.asarray(plane.normal, dtype=np.float64), "plane normal")
     return (sphere_rows, np.array([s.material for s in spheres], dtype=np.int32),
             plane_rows, np.array([p.material for p in planes], dtype=np.int32))
 
@@ -254,27 +306,23 @@ def trace(
 
 def _kernel_scene(camera: Camera, objects: tuple[Sphere | Plane | Mesh, ...],
                   lights: tuple[PointLight | DirectionalLight, ...], width: int, height: int,
-                  soup: TriangleSoup | None) -> tuple[Any, ...]:
-    """The scene arguments of _geometry.trace_pixels (the BVH built here when ``soup`` is None),
-    built once per render rather than per band."""
+                  soup: TriangleSoup | None) -> tuple[TraceScene, MeshArrays]:
+    """The TraceScene and MeshArrays of a render (the BVH built here when ``soup`` is None), built
+    once per render rather than per band."""
     if width < 1 or height < 1:
         raise ValueError(f"image size must be at least 1×1, got {width}×{height}")
     soup = soup if soup is not None else triangle_soup(objects)
     spheres, sphere_material, planes, plane_material = _shape_arrays(objects)
-    return (camera.as_array(width, height), width, height, spheres, sphere_material, planes, plane_material,
-            soup.kernel_mesh(), soup.normals, soup.material, soup.shading, *_light_arrays(lights))
+    return (TraceScene(camera.as_array(width, height), width, height, spheres, sphere_material, planes, plane_material,
+                       soup.normals, soup.material, soup.shading, *_light_arrays(lights)), soup.kernel_mesh())
 
 
-def _trace_rows(scene: tuple[Any, ...], row_start: int, row_stop: int, out: GeometryBuffer) -> GeometryBuffer:
+def _trace_rows(scene: tuple[TraceScene, MeshArrays], row_start: int, row_stop: int, out: GeometryBuffer) -> GeometryBuffer:
     """trace_pixels for rows [row_start, row_stop) into the head of ``out`` (the whole of it when it fits exactly)."""
-    camera, width, height, *shapes = scene
-    n_pixels = (row_stop - row_start) * width
+    shapes, mesh = scene
+    n_pixels = (row_stop - row_start) * shapes.width
     buffer = out if out.material_id.shape[0] == n_pixels else out.head(n_pixels)
-    _geometry.trace_pixels(
-        camera, width, height, row_start, row_stop, *shapes,
-        buffer.material_id, buffer.normal, buffer.to_viewer,
-        buffer.to_light, buffer.light_distance, buffer.visibility, buffer.triangle, buffer.barycentric,
-    )
+    _geometry.trace_pixels(shapes, mesh, row_start, row_stop, buffer)
     return buffer
 
 
@@ -305,14 +353,9 @@ def trace_points(
     soup: TriangleSoup,
 ) -> GeometryBuffer:
     """The geometry pass at given surface points with given normals (Gouraud vertices); material_id unset (0)."""
-    count, n_lights = points.shape[0], len(lights)
-    spheres, _, planes, _ = _shape_arrays(objects)
-    light_vectors, directional, shadows = _light_arrays(lights)
-    buffer = GeometryBuffer.empty(count, n_lights)
+    count = points.shape[0]
+    buffer = GeometryBuffer.empty(count, len(lights))
     buffer.material_id[:], buffer.triangle[:], buffer.barycentric[:] = 0, -1, 0.0
-    _geometry.trace_points(
-        camera.as_array(1, 1), np.ascontiguousarray(points), np.ascontiguousarray(normals), spheres, planes,
-        soup.kernel_mesh(), light_vectors, directional, shadows,
-        buffer.normal, buffer.to_viewer, buffer.to_light, buffer.light_distance, buffer.visibility,
-    )
+    shapes, mesh = _kernel_scene(camera, objects, lights, 1, 1, soup)
+    _geometry.trace_points(shapes, mesh, np.ascontiguousarray(points), np.ascontiguousarray(normals), buffer)
     return buffer

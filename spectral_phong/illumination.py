@@ -22,6 +22,7 @@ coupling of the two, so it is not reciprocal.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -40,6 +41,7 @@ __all__ = [
     "PhongMaterial",
     "SPECULAR_MODES",
     "PointLight",
+    "ShadingConstants",
 ]
 
 ATTENUATION_MODELS = {
@@ -66,7 +68,11 @@ class Attenuation:
             raise ValueError(f"attenuation constants must be finite and ≥ 0, got {self.c1, self.c2, self.c3}")
 
     def as_row(self) -> FloatArray:
-        return np.array([ATTENUATION_MODELS[self.model], self.c1, self.c2, self.c3], dtype=np.float64)
+        """The kernels' attenuation row (columns ATTENUATION_* of _kernels/phong.py)."""
+        row = np.zeros(_phong.ATTENUATION_COLUMNS)
+        row[_phong.ATTENUATION_MODEL] = ATTENUATION_MODELS[self.model]
+        row[_phong.ATTENUATION_C1], row[_phong.ATTENUATION_C2], row[_phong.ATTENUATION_C3] = self.c1, self.c2, self.c3
+        return row
 
 
 SPECULAR_MODES = {
@@ -108,12 +114,18 @@ class PhongMaterial:
         if self.diffuse_fresnel and self.specular == "constant":
             raise ValueError("diffuse_fresnel needs a Fresnel specular (schlick or dielectric)")
 
+    @property
+    def exact_fresnel(self) -> bool:
+        """Whether W is the exact Fresnel reflectance of the IOR (not a closed form in F0)."""
+        return SPECULAR_MODES[self.specular] == _phong.SPECULAR_EXACT
+
     def coefficients(self) -> FloatArray:
-        return np.array(
-            [self.k_a, self.k_d, self.k_s, self.shininess, SPECULAR_MODES[self.specular],
-             LOBE_MODELS[self.model], float(self.diffuse_fresnel)],
-            dtype=np.float64,
-        )
+        """The kernels' coefficient row (columns K_A … DIFFUSE_FRESNEL of _kernels/phong.py)."""
+        row = np.zeros(_phong.COEFFICIENTS)
+        row[_phong.K_A], row[_phong.K_D], row[_phong.K_S], row[_phong.SHININESS] = self.k_a, self.k_d, self.k_s, self.shininess
+        row[_phong.SPECULAR_MODE], row[_phong.LOBE_MODEL] = SPECULAR_MODES[self.specular], LOBE_MODELS[self.model]
+        row[_phong.DIFFUSE_FRESNEL] = float(self.diffuse_fresnel)
+        return row
 
     def ior_on_grid(self, grid: WavelengthGrid) -> tuple[FloatArray, FloatArray, FloatArray]:
         """(F0, n, k) on ``grid``; zeros for the constant W, which uses none of them."""
@@ -155,3 +167,17 @@ class DirectionalLight:
     @property
     def attenuation(self) -> Attenuation:
         return Attenuation()
+
+
+class ShadingConstants(NamedTuple):
+    """The scalar constants of every shading kernel: coefficients (M, COEFFICIENTS), one
+    PhongMaterial.coefficients row per material, and attenuation (P, ATTENUATION_COLUMNS),
+    one Attenuation.as_row per light."""
+
+    coefficients: FloatArray
+    attenuation: FloatArray
+
+    @classmethod
+    def of(cls, materials: tuple[PhongMaterial, ...], lights: tuple[PointLight | DirectionalLight, ...]) -> ShadingConstants:
+        return cls(np.array([m.coefficients() for m in materials]).reshape(-1, _phong.COEFFICIENTS),
+                   np.array([light.attenuation.as_row() for light in lights]).reshape(-1, _phong.ATTENUATION_COLUMNS))

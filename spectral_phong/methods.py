@@ -1,4 +1,10 @@
-"""Evaluation methods: how the spectra of a scene are sampled before the illumination pass.
+"""Evaluation methods: the one registry of how a scene's spectra are sampled and shaded.
+
+Each entry of ``METHODS`` is a ``Method``: its spectral sampling (or set-up), the kernel
+it runs, its cost model, whether and why it is exact on a scene, whether it yields a
+spectral image, and the settings ``auto`` may try. Adding a method means adding one
+entry. ``choose_method`` is ``auto``: the cheapest entry whose error bound for the scene
+is under ``render.tolerance``.
 
 | method | spectral samples | exact? |
 | --- | --- | --- |
@@ -9,51 +15,66 @@
 | rgb | the three linear-sRGB channels: every spectrum reduced to a triplet first | biased |
 | factorized | XYZ (and spectral bands) of each spectral product precomputed on the 1 nm grid | exact (Fresnel: table error) |
 
-Every sampled method (all but factorized and hero) is a ``SpectralSampling``: values
-of every spectrum at S samples and an (S, 3) matrix with XYZ = Σ_s I_s M_s.
+Every sampled method (all but factorized) runs on a ``SpectralSampling``: the values of
+every spectrum at S samples and an (S, 3) matrix with XYZ = Σ_s I_s M_s.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
+from types import MappingProxyType
+from typing import TYPE_CHECKING, NamedTuple
 
 import colour
 import numpy as np
 from scipy.linalg import eigh_tridiagonal
 
 from ._kernels import fresnel as _fresnel
+from ._kernels import phong as _phong
 from ._types import FloatArray
-from .colorimetry import cmfs_at, integration_weights
-from .fresnel import normal_incidence_reflectance
+from .colorimetry import cmfs_at, delta_e_2000, integration_weights
+from .fresnel import fresnel_reflectance, normal_incidence_reflectance, schlick_reflectance
+from .geometry import GeometryBuffer
 from .grid import REFERENCE_GRID, WavelengthGrid
-from .scene import Scene
+from .illumination import ShadingConstants
+
+if TYPE_CHECKING:  # the scene is passed in; scene.py validates method names against METHOD_NAMES
+    from .scene import Scene
 
 __all__ = [
     "FRESNEL_TABLE_SIZE",
     "METHODS",
+    "METHOD_NAMES",
     "RGB_WAVELENGTHS_NM",
     "FactorizedTerms",
+    "Illumination",
+    "Method",
     "SpectralSampling",
+    "choose_method",
     "factorized_terms",
     "gauss_nodes",
     "grid_for_step",
     "sampling_for",
 ]
 
-METHODS = ("auto", "reference", "grid", "quadrature", "hero", "rgb", "factorized")
 FRESNEL_TABLE_SIZE = 1025  # cos θ samples of the exact-Fresnel tables: step 1/1024
 RGB_WAVELENGTHS_NM = (612.0, 549.0, 465.0)  # where the rgb method reads an IOR (sRGB primaries' dominant λ)
 _SRGB = colour.RGB_COLOURSPACES["sRGB"]
+_PROBE_SIZE = 24  # pixels per side of the scene probe that auto measures errors on
+_PROBE_COSINES = (1.0, 0.5, 0.05)  # angles of incidence at which auto checks Fresnel terms
+_EXACT_FRESNEL_COST = 12.0  # one complex Fresnel evaluation ≈ this many multiply-adds (measured)
 
 
-@dataclass(frozen=True)
-class SpectralSampling:
-    """The scene's spectra at S samples, for the ``shade_spectral`` kernel.
+class SpectralSampling(NamedTuple):
+    """The scene's spectra at S samples, as the ``shade_sampled`` kernel reads them.
 
     wavelengths (S,) nm; weights (S, 3) XYZ per unit radiance at each sample;
-    diffuse, f0, ior_n, ior_k (M, S); light_spd (P, S); ambient_spd (S,);
-    bands (S,) spectral-output band of each sample (-1: none) and band_scale (B,).
+    diffuse O_d, f0, ior_n, ior_k (M, S) per material; light_spd I_p (P, S) times
+    intensity; ambient_spd I_a (S,) times intensity; band_centres (B,) nm of the
+    spectral output; bands (S,) int64 band of each sample (-1: none) and band_scale
+    (B,) 1 / samples per band.
     """
 
     wavelengths: FloatArray
@@ -67,6 +88,29 @@ class SpectralSampling:
     band_centres: FloatArray
     bands: np.ndarray
     band_scale: FloatArray
+
+
+class FactorizedTerms(NamedTuple):
+    """Precomputed output functionals (C = 3 XYZ + B bands) of each spectral product, as the
+    ``shade_factorized`` kernel reads them.
+
+    ambient (M, C) I_a O_d; diffuse (M, P, C) I_p O_d; diffuse_schlick (M, P, C)
+    I_p O_d (1 − F0); specular (M, P, C) I_p (constant W) or I_p F0 (Schlick);
+    specular_schlick (M, P, C) I_p (1 − F0); diffuse_fresnel_table and
+    specular_fresnel_table (M, P, T, C) I_p O_d (1 − F) and I_p F at T uniform samples
+    of cos θ in [0, 1] (exact Fresnel); band_centres (B,) nm; table_error the largest
+    interpolation error in F of the tables.
+    """
+
+    ambient: FloatArray
+    diffuse: FloatArray
+    diffuse_schlick: FloatArray
+    specular: FloatArray
+    specular_schlick: FloatArray
+    diffuse_fresnel_table: FloatArray
+    specular_fresnel_table: FloatArray
+    band_centres: FloatArray
+    table_error: float
 
 
 def grid_for_step(step_nm: float) -> WavelengthGrid:
@@ -110,6 +154,7 @@ def _material_tables(scene: Scene, grid: WavelengthGrid) -> tuple[FloatArray, ..
 
 
 def _grid_sampling(scene: Scene, grid: WavelengthGrid, keep_spectral: bool) -> SpectralSampling:
+    """Every spectrum on a uniform grid; XYZ weights k c̄ Δλ normalised by the scene white on that grid."""
     diffuse, f0, n, k = _material_tables(scene, grid)
     light_spd = np.array([light.spectrum.on_grid(grid) * light.intensity for light in scene.lights]).reshape(-1, grid.size)
     weights = integration_weights(grid, scene.render.observer, scene.white().on_grid(grid))
@@ -144,9 +189,9 @@ def gauss_nodes(observer: str, channel: int, count: int) -> tuple[FloatArray, Fl
     return centre + half * nodes, total * vectors[0] ** 2
 
 
-def _quadrature_sampling(scene: Scene, samples: int) -> SpectralSampling:
-    """Gauss nodes for x̄, ȳ, z̄ (samples split as evenly as possible), plus one node per emission line."""
-    observer = scene.render.observer
+def _quadrature_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
+    """Gauss nodes for x̄, ȳ, z̄ (render.samples split as evenly as possible), plus one node per emission line."""
+    observer, samples = scene.render.observer, scene.render.samples
     per_channel = [samples // 3 + (1 if c < samples % 3 else 0) for c in (1, 0, 2)]  # ȳ first
     nodes, rows = [], []
     for channel, count in zip((1, 0, 2), per_channel, strict=True):
@@ -175,8 +220,7 @@ def _quadrature_sampling(scene: Scene, samples: int) -> SpectralSampling:
     # Normalise each channel so that the scene white integrates to its exact XYZ: the
     # white diffuser is then exact and near-neutral colours err least.
     white = scene.white()
-    exact_white = white.on_grid(REFERENCE_GRID) @ integration_weights(REFERENCE_GRID, observer, white.on_grid(REFERENCE_GRID))
-    normaliser = (emitter_values(white, 1.0) @ weights) / exact_white
+    normaliser = (emitter_values(white, 1.0) @ weights) / scene.white_xyz()
     diffuse = np.array([m.diffuse.at(wavelengths) for m in scene.materials]).reshape(-1, wavelengths.size)
     iors = [m.ior for m in scene.materials]
     n = np.array([np.interp(wavelengths, i.wavelengths, i.n) if i else np.zeros(wavelengths.size) for i in iors]).reshape(-1, wavelengths.size)
@@ -186,7 +230,7 @@ def _quadrature_sampling(scene: Scene, samples: int) -> SpectralSampling:
                             light_spd, ambient_spd, centres, bands, scale)
 
 
-def _rgb_sampling(scene: Scene) -> SpectralSampling:
+def _rgb_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
     """The usual shortcut: lights as the linear sRGB of their XYZ, reflectances as their sRGB under D65."""
     grid = REFERENCE_GRID
     to_rgb = np.asarray(_SRGB.matrix_XYZ_to_RGB)
@@ -211,34 +255,6 @@ def _rgb_sampling(scene: Scene) -> SpectralSampling:
                             light_spd, ambient, centres, bands, scale)
 
 
-def sampling_for(scene: Scene, method: str, keep_spectral: bool = True) -> SpectralSampling:
-    """The SpectralSampling of a sampled method (reference, grid, quadrature, rgb); hero uses reference's."""
-    if method in ("reference", "hero"):
-        return _grid_sampling(scene, REFERENCE_GRID, keep_spectral and method == "reference")
-    if method == "grid":
-        return _grid_sampling(scene, grid_for_step(scene.render.step_nm), keep_spectral)
-    if method == "quadrature":
-        return _quadrature_sampling(scene, scene.render.samples)
-    if method == "rgb":
-        return _rgb_sampling(scene)
-    raise ValueError(f"method '{method}' has no spectral sampling")
-
-
-@dataclass(frozen=True)
-class FactorizedTerms:
-    """Precomputed output functionals (C = 3 XYZ + B bands) of each spectral product, see shade_factorized."""
-
-    ambient: FloatArray
-    diffuse: FloatArray
-    diffuse_schlick: FloatArray
-    specular: FloatArray
-    specular_schlick: FloatArray
-    diffuse_fresnel_table: FloatArray
-    specular_fresnel_table: FloatArray
-    band_centres: FloatArray
-    table_error: float
-
-
 def _fresnel_matrix(cosines: FloatArray, n: FloatArray, k: FloatArray) -> FloatArray:
     """(T, L) exact Fresnel reflectance for every cos θ sample and wavelength."""
     shape = (cosines.size, n.size)
@@ -256,7 +272,7 @@ def factorized_terms(scene: Scene, keep_spectral: bool = True) -> FactorizedTerm
     bands[np.flatnonzero(inside), base.bands[inside]] = base.band_scale[base.bands[inside]]
     functionals = np.concatenate([base.weights, bands], axis=1)
     n_materials, n_lights, n_outputs = base.diffuse.shape[0], base.light_spd.shape[0], functionals.shape[1]
-    exact = [m.specular in ("dielectric", "conductor") for m in scene.materials]
+    exact = [m.exact_fresnel for m in scene.materials]
     table_size = FRESNEL_TABLE_SIZE if any(exact) else 2
     cosines = np.linspace(0.0, 1.0, table_size)
     tables = np.zeros((2, n_materials, n_lights, table_size, n_outputs))
@@ -285,3 +301,246 @@ def factorized_terms(scene: Scene, keep_spectral: bool = True) -> FactorizedTerm
         band_centres=base.band_centres,
         table_error=table_error,
     )
+
+
+# ------------------------------------------------------------ illumination ---
+
+
+@dataclass
+class Illumination:
+    """One render's set-up of a method: its kernel inputs, and the call that shades a geometry buffer.
+
+    band_centres (B,) nm of the spectral image it yields; n_wavelengths the spectral samples
+    it evaluates per pixel.
+    """
+
+    constants: ShadingConstants
+    band_centres: FloatArray
+    n_wavelengths: int
+
+    def illuminate(self, geometry: GeometryBuffer, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray) -> None:
+        """XYZ (N, 3) and float32 spectral bands (N, B) of the N points of ``geometry``; ``pixel_offset``
+        is the index of its first point in the image (it seeds per-pixel random numbers)."""
+        raise NotImplementedError
+
+
+@dataclass
+class SampledIllumination(Illumination):
+    """shade_sampled on a SpectralSampling; hero_samples > 0 draws that many hero wavelengths per pixel."""
+
+    sampling: SpectralSampling = field(kw_only=True)
+    hero_samples: int = field(kw_only=True, default=0)
+    seed: int = field(kw_only=True, default=0)
+
+    def illuminate(self, geometry: GeometryBuffer, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray) -> None:
+        _phong.shade_sampled(geometry, self.constants, self.sampling, self.hero_samples, self.seed, pixel_offset,
+                             xyz_out, spectral_out)
+
+
+@dataclass
+class FactorizedIllumination(Illumination):
+    """shade_factorized on FactorizedTerms: one output row of C = 3 + B functionals per point."""
+
+    terms: FactorizedTerms = field(kw_only=True)
+    _scratch: FloatArray = field(default_factory=lambda: np.empty((0, 0)), init=False)
+
+    def illuminate(self, geometry: GeometryBuffer, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray) -> None:
+        n_points, n_bands = geometry.material_id.shape[0], self.band_centres.size
+        if n_bands == 0:
+            _phong.shade_factorized(geometry, self.constants, self.terms, xyz_out)
+            return
+        if self._scratch.shape[0] < n_points:
+            self._scratch = np.empty((n_points, 3 + n_bands))
+        out = self._scratch[:n_points]
+        _phong.shade_factorized(geometry, self.constants, self.terms, out)
+        xyz_out[:], spectral_out[:] = out[:, :3], out[:, 3:]
+
+
+# ---------------------------------------------------------------- registry ---
+
+
+@dataclass(frozen=True)
+class Method:
+    """One evaluation method.
+
+    name, summary : its name and one line on what it does.
+    spectral_image : whether it can yield a spectral image.
+    samples : spectral samples per pixel it evaluates on a scene.
+    label : its name with the settings it runs at on a scene.
+    cost : estimated operations of its illumination pass (and set-up) on a scene.
+    exact_on : why it is exact on a scene, or None where its error must be measured.
+    auto_settings : the render settings ``auto`` may try it at; empty: never a candidate.
+    sampling : its SpectralSampling of a scene (keep_spectral: with spectral bands), for
+        the sampled methods; None for factorized.
+    hero : whether the sampling is drawn per pixel, ``render.samples`` hero wavelengths.
+    """
+
+    name: str
+    summary: str
+    spectral_image: bool
+    samples: Callable[[Scene], int]
+    label: Callable[[Scene], str]
+    auto_settings: tuple[Mapping[str, float], ...]
+    sampling: Callable[[Scene, bool], SpectralSampling] | None = None
+    hero: bool = False
+    exact_on: Callable[[Scene], str | None] = lambda scene: None
+
+    def cost(self, scene: Scene) -> float:
+        """Operations of the illumination pass: pixels × samples × (4 + 2 per light, × the exact-Fresnel
+        cost where one is used); factorized: pixels × outputs × (1 + 2 per light) plus its set-up."""
+        settings = scene.render
+        pixels = settings.width * settings.height * settings.samples_per_pixel
+        lights = len(scene.lights)
+        exact = _has_exact_fresnel(scene)
+        if self.sampling is None:
+            outputs = 3 + _band_count(scene)
+            table = FRESNEL_TABLE_SIZE * (_EXACT_FRESNEL_COST + outputs) if exact else 0
+            setup = max(1, len(scene.materials)) * max(1, lights) * REFERENCE_GRID.size * (5 * outputs + table)
+            return pixels * outputs * (1 + 2 * lights) + setup
+        fresnel = _EXACT_FRESNEL_COST if exact else 1.0
+        return pixels * self.samples(scene) * (4 + 2 * lights * fresnel)
+
+    def prepare(self, scene: Scene, keep_spectral: bool) -> Illumination:
+        """The set-up of one render of ``scene`` (keep_spectral: with its spectral image, where it has one)."""
+        constants = ShadingConstants.of(scene.materials, scene.lights)
+        keep = keep_spectral and self.spectral_image
+        if self.sampling is None:
+            terms = factorized_terms(scene, keep)
+            return FactorizedIllumination(constants, terms.band_centres, REFERENCE_GRID.size, terms=terms)
+        sampling = self.sampling(scene, keep)
+        hero_samples = scene.render.samples if self.hero else 0
+        return SampledIllumination(constants, sampling.band_centres, hero_samples or sampling.wavelengths.size,
+                                   sampling=sampling, hero_samples=hero_samples, seed=scene.render.seed)
+
+
+def _has_exact_fresnel(scene: Scene) -> bool:
+    return any(m.exact_fresnel for m in scene.materials)
+
+
+def _band_count(scene: Scene) -> int:
+    settings = scene.render
+    span = settings.spectral_range_nm[1] - settings.spectral_range_nm[0]
+    return int(span / settings.spectral_step_nm + 1) if settings.spectral_step_nm else 0
+
+
+def _reference_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
+    return _grid_sampling(scene, REFERENCE_GRID, keep_spectral)
+
+
+def _factorized_exactness(scene: Scene) -> str | None:
+    return None if _has_exact_fresnel(scene) else "exact: XYZ of each spectral product precomputed"
+
+
+_METHOD_LIST = (
+    Method("reference", "per-pixel, per-λ Phong on the 1 nm grid, then CMF contraction", True,
+           samples=lambda scene: REFERENCE_GRID.size, label=lambda scene: "reference", auto_settings=({},),
+           sampling=_reference_sampling, exact_on=lambda scene: "exact on the 1 nm grid"),
+    Method("grid", "the same on a uniform render.step nm grid from 360 nm (lines kept as hats)", True,
+           samples=lambda scene: grid_for_step(scene.render.step_nm).size,
+           label=lambda scene: f"grid (step {scene.render.step_nm:g} nm)",
+           auto_settings=tuple({"step_nm": step} for step in (40.0, 20.0, 10.0, 5.0, 2.0)),
+           sampling=lambda scene, keep: _grid_sampling(scene, grid_for_step(scene.render.step_nm), keep)),
+    Method("quadrature", "render.samples Gauss nodes against the CMFs, white-balanced per channel, plus every emission line",
+           False, samples=lambda scene: scene.render.samples,
+           label=lambda scene: f"quadrature ({scene.render.samples} samples)",
+           auto_settings=tuple({"samples": count} for count in (3, 4, 6, 8, 12, 16)), sampling=_quadrature_sampling),
+    # hero is never a candidate of auto: its per-pixel error is random, and its maximum over
+    # an image grows with the pixel count, so no bound measured on a probe holds.
+    Method("hero", "render.samples 1 nm-grid wavelengths per pixel: a uniform hero and fixed rotations", False,
+           samples=lambda scene: scene.render.samples, label=lambda scene: f"hero ({scene.render.samples} samples)",
+           auto_settings=(), sampling=lambda scene, keep: _reference_sampling(scene, False), hero=True),
+    Method("rgb", "every spectrum reduced to linear sRGB first, triplets multiplied", False,
+           samples=lambda scene: 3, label=lambda scene: "rgb", auto_settings=({},), sampling=_rgb_sampling),
+    Method("factorized", "XYZ and bands of each spectral product precomputed, combined per pixel with scalar weights", True,
+           samples=lambda scene: REFERENCE_GRID.size, label=lambda scene: "factorized", auto_settings=({},),
+           exact_on=_factorized_exactness),
+)
+METHODS: Mapping[str, Method] = MappingProxyType({method.name: method for method in _METHOD_LIST})
+METHOD_NAMES = ("auto", *METHODS)  # what render.method and --method accept
+
+
+def sampling_for(scene: Scene, method: str, keep_spectral: bool = True) -> SpectralSampling:
+    """The SpectralSampling of a sampled method on ``scene`` (hero: the reference grid's, without bands)."""
+    sampling = METHODS[method].sampling
+    if sampling is None:
+        raise ValueError(f"method '{method}' has no spectral sampling")
+    return sampling(scene, keep_spectral and METHODS[method].spectral_image)
+
+
+# -------------------------------------------------------------------- auto ---
+
+
+def _with_render(scene: Scene, **changes: float) -> Scene:
+    return replace(scene, render=replace(scene.render, **changes))
+
+
+def _probe_scene(scene: Scene) -> Scene:
+    return _with_render(scene, width=_PROBE_SIZE, height=_PROBE_SIZE, samples_per_pixel=1)
+
+
+def _term_xyz(scene: Scene, sampling: SpectralSampling) -> FloatArray:
+    """XYZ of each pure term at full weight: ambient, and per light the diffuse and the specular lobe at a few θ."""
+    terms = []
+    for m, material in enumerate(scene.materials):
+        terms.append(material.k_a * (sampling.ambient_spd * sampling.diffuse[m]) @ sampling.weights)
+        for p in range(sampling.light_spd.shape[0]):
+            light = sampling.light_spd[p]
+            terms.append(material.k_d * (light * sampling.diffuse[m]) @ sampling.weights)
+            for cosine in _PROBE_COSINES:
+                if material.specular == "constant":
+                    fresnel = np.ones_like(light)
+                elif material.specular == "schlick":
+                    fresnel = schlick_reflectance(cosine, sampling.ior_n[m], sampling.ior_k[m])
+                else:
+                    fresnel = fresnel_reflectance(cosine, sampling.ior_n[m], sampling.ior_k[m])
+                terms.append(material.k_s * (light * fresnel) @ sampling.weights)
+    return np.array(terms).reshape(-1, 3)
+
+
+def choose_method(scene: Scene, spectral: bool, probe: Callable[[Scene, str], FloatArray]) -> tuple[Scene, str, str]:
+    """``auto``: the cheapest method whose error bound for ``scene`` is under ``render.tolerance``.
+
+    Exact methods (``Method.exact_on``) have bound 0; every other bound is measured: the
+    largest ΔE2000 against reference over a 24×24 render of the scene (``probe(scene,
+    method)`` renders one to XYZ) and, for the sampled methods, over each pure term
+    (ambient, each light's diffuse, its lobe at three angles) at full weight. Methods
+    without a spectral image are skipped when one is asked for.
+
+    Returns the scene with the chosen method's settings, the method, and why.
+    """
+    tolerance = scene.render.tolerance
+    needs_spectral = spectral and scene.render.spectral_step_nm > 0
+    # Where costs tie (rgb and quadrature at 3 samples, quadrature at 12 and a 40 nm grid), the
+    # later registry entry is tried first: the sort is stable over the reversed registry.
+    options = [(method, _with_render(scene, **settings)) for method in reversed(METHODS.values())
+               if method.spectral_image or not needs_spectral for settings in method.auto_settings]
+    options.sort(key=lambda option: option[0].cost(option[1]))
+    reference = METHODS["reference"]
+    reference_cost = reference.cost(scene)
+    white = scene.white_xyz()
+    rejected: list[str] = []
+    measured: tuple[FloatArray, FloatArray] | None = None
+    for method, candidate in options:
+        label = method.label(candidate)
+        cost = method.cost(candidate) / reference_cost
+        exact = method.exact_on(candidate)
+        if exact is not None:
+            return candidate, method.name, _auto_reason(label, exact, cost, rejected)
+        if measured is None:
+            measured = (probe(_probe_scene(scene), reference.name), _term_xyz(scene, sampling_for(scene, reference.name, False)))
+        errors = [float(np.max(delta_e_2000(probe(_probe_scene(candidate), method.name), measured[0], white)))]
+        if method.sampling is not None:
+            # factorized's only error is its Fresnel table's, which the probe render checks.
+            errors.append(float(np.max(delta_e_2000(_term_xyz(candidate, method.sampling(candidate, False)), measured[1], white))))
+        error = max(errors)
+        if error <= tolerance:
+            return candidate, method.name, _auto_reason(label, f"measured ΔE2000 ≤ {error:.3g} on this scene", cost, rejected)
+        rejected.append(f"{label} ΔE2000 {error:.3g}")
+    raise AssertionError("reference is always a candidate")  # pragma: no cover
+
+
+def _auto_reason(label: str, why: str, cost: float, rejected: list[str]) -> str:
+    reason = f"auto: {label}, {why}; est. cost {cost:.3g}× reference"
+    if rejected:
+        reason += f"; cheaper but over tolerance: {', '.join(rejected)}"
+    return reason

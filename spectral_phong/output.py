@@ -22,7 +22,7 @@ import OpenEXR
 from PIL import Image
 
 from .colorimetry import xyz_to_srgb
-from .shading import RenderResult
+from .render import RenderResult
 
 __all__ = ["spectral_channel_name", "write_exr", "write_png", "write_spectral_exr"]
 

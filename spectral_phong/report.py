@@ -27,9 +27,8 @@ from tqdm import tqdm
 from .colorimetry import delta_e_2000, xyz_to_srgb
 from .fresnel import METALS
 from .grid import REFERENCE_GRID
-from .methods import sampling_for
+from .render import render
 from .scene import Scene
-from .shading import render
 from .spectra import _data_dir
 
 __all__ = ["ACCURACY_LAMPS", "ACCURACY_METHODS", "patch_xyz", "run_report"]
@@ -73,8 +72,7 @@ def patch_xyz(lamp: str, method: str, changes: dict[str, float] | None = None, s
 
 
 def _white(lamp: str) -> np.ndarray:
-    scene = _patch_scene(lamp, "white", 1, 0)
-    return scene.white().on_grid(REFERENCE_GRID) @ sampling_for(scene, "reference", False).weights
+    return _patch_scene(lamp, "white", 1, 0).white_xyz()
 
 
 def _adapt(xyz: np.ndarray, white: np.ndarray, transform: str) -> np.ndarray:
@@ -208,7 +206,7 @@ def _lines_between_samples() -> list[str]:
     for light in ("monochromatic:532.4", "monochromatic:587.7", "illuminant:FL11", "illuminant:LED-RGB1"):
         scene = _plane({"type": "directional", "direction": [0, 0, 1], "spectrum": light}, {"diffuse": "colorchecker:green", "k_d": 1.0, "k_s": 0.0}, white=light)
         reference = render(scene, "reference").xyz
-        white = scene.white().on_grid(REFERENCE_GRID) @ sampling_for(scene, "reference", False).weights
+        white = scene.white_xyz()
         for method, changes in [("grid", {"step_nm": 5.0}), ("grid", {"step_nm": 10.0}), ("grid", {"step_nm": 20.0}), ("quadrature", {"samples": 8})]:
             xyz = render(replace(scene, render=replace(scene.render, **changes)), method).xyz
             rows.append(f"| {light} | {_label(method, changes)} | {float(delta_e_2000(xyz, reference, white).max()):.3g} |")
@@ -337,7 +335,7 @@ def _gouraud_phong(quick: bool) -> list[str]:
     for dy in (-1, 0, 1):
         for dx in (-1, 0, 1):
             inner &= np.roll(np.roll(covered, dy, axis=0), dx, axis=1)
-    white = analytic.white().on_grid(REFERENCE_GRID) @ sampling_for(analytic, "reference", False).weights
+    white = analytic.white_xyz()
     rows = ["| tessellation (θ × φ) | triangles | Phong ΔE mean | max | Gouraud ΔE mean | max |", "| --- | ---: | ---: | ---: | ---: | ---: |"]
     with tempfile.TemporaryDirectory() as folder:
         for resolution in ((8, 16) if quick else (8, 16, 32, 64)):

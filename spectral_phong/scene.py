@@ -16,7 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .colorimetry import OBSERVERS
+from ._types import FloatArray
+from .colorimetry import OBSERVERS, integration_weights
 from .geometry import SHADING_MODELS, Camera, Mesh, Plane, Sphere, TriangleSoup, triangle_soup
 from .fresnel import DEFAULT_SCHLICK_IOR, RefractiveIndex, cauchy, refractive_index
 from .illumination import (
@@ -28,11 +29,12 @@ from .illumination import (
     PhongMaterial,
     PointLight,
 )
+from .grid import REFERENCE_GRID
 from .mesh import MeshError, Transform, load_mesh
+from .methods import METHOD_NAMES
 from .spectra import Spectrum, SpectrumError, spectrum, srgb_to_reflectance
 
 __all__ = [
-    "METHODS",
     "RenderSettings",
     "Scene",
     "SceneError",
@@ -41,7 +43,6 @@ __all__ = [
     "load_scene",
 ]
 
-METHODS = ("auto", "reference", "grid", "quadrature", "hero", "rgb", "factorized")
 _MAX_PIXELS_PER_SIDE = 16384
 _BUILTIN_DIR = Path(__file__).resolve().parent / "scenes"
 _MISSING = object()
@@ -101,6 +102,11 @@ class Scene:
         if self.lights:
             return self.lights[0].spectrum.scaled(self.lights[0].intensity)
         return self.ambient.spectrum.scaled(self.ambient.intensity)
+
+    def white_xyz(self) -> FloatArray:
+        """(3,) XYZ of the white (Y = 1 by construction): the white point of every ΔE and adaptation."""
+        white = self.white().on_grid(REFERENCE_GRID)
+        return white @ integration_weights(REFERENCE_GRID, self.render.observer, white)
 
 
 def load_scene(path: str | Path) -> Scene:
@@ -277,7 +283,7 @@ class _Parser:
         return RenderSettings(
             width=self.integer(table, "width", key, 512, 1, _MAX_PIXELS_PER_SIDE),
             height=self.integer(table, "height", key, 512, 1, _MAX_PIXELS_PER_SIDE),
-            method=self.choice(table, "method", key, "auto", METHODS),
+            method=self.choice(table, "method", key, "auto", METHOD_NAMES),
             tolerance=self.number(table, "tolerance", key, 0.1, low=0.0, low_open=True),
             white=self.spectrum(table["white"], f"{key}.white") if "white" in table else None,
             observer=self.choice(table, "observer", key, OBSERVERS[0], OBSERVERS),

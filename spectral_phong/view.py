@@ -18,9 +18,8 @@ import numpy as np
 from .colorimetry import xyz_to_srgb
 from .fresnel import fresnel_reflectance, refractive_index
 from .geometry import Mesh, Plane, Sphere, trace_points
-from .methods import factorized_terms
+from .methods import METHODS
 from .scene import Scene
-from ._kernels import phong as _phong
 
 __all__ = ["draw_lobe", "view_scene"]
 
@@ -56,15 +55,10 @@ def _object_meshes(scene: Scene) -> list[tuple[np.ndarray, np.ndarray, np.ndarra
 
 def vertex_srgb(scene: Scene, points: np.ndarray, normals: np.ndarray, material: int) -> np.ndarray:
     """(V, 3) encoded sRGB of the illumination at each vertex (factorized, exact), clipped to [0, 1]."""
-    terms = factorized_terms(scene, keep_spectral=False)
+    illumination = METHODS["factorized"].prepare(scene, keep_spectral=False)
     g = trace_points(scene.camera, scene.objects, scene.lights, points, normals, scene.triangle_soup)
-    coefficients = np.array([m.coefficients() for m in scene.materials]).reshape(-1, _phong.COEFFICIENTS)
-    attenuation = np.array([light.attenuation.as_row() for light in scene.lights]).reshape(-1, 4)
-    out = np.empty((points.shape[0], 3))
-    _phong.shade_factorized(np.full(points.shape[0], material, dtype=np.int32), g.normal, g.to_viewer, g.to_light,
-                            g.light_distance, g.visibility, attenuation, coefficients, terms.ambient, terms.diffuse,
-                            terms.diffuse_schlick, terms.specular, terms.specular_schlick, terms.diffuse_fresnel_table,
-                            terms.specular_fresnel_table, out)
+    out, no_bands = np.empty((points.shape[0], 3)), np.empty((points.shape[0], 0), dtype=np.float32)
+    illumination.illuminate(g._replace(material_id=np.full(points.shape[0], material, dtype=np.int32)), 0, out, no_bands)
     return np.clip(xyz_to_srgb(out), 0.0, 1.0)
 
 

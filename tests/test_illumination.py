@@ -11,6 +11,7 @@ from spectral_phong.colorimetry import integration_weights
 from spectral_phong.fresnel import normal_incidence_reflectance, refractive_index
 from spectral_phong.illumination import ATTENUATION_MODELS, LOBE_MODELS, SPECULAR_MODES, Attenuation
 
+from .kernels import shade_points
 from .reference.phong import attenuation as oracle_attenuation
 from .reference.phong import phong_spectral_radiance
 from .strategies import materials, nonnegative_spectra
@@ -34,22 +35,14 @@ def _random_pixels(rng, n_pixels, n_lights):
 def _shade(material, light_spd, ambient_spd, diffuse, geometry, attenuation_rows, spectral_bins=None,
            specular="constant", ior=None, model="classic", diffuse_fresnel=False):
     normal, to_viewer, to_light, distance, visibility = geometry
-    n_pixels = normal.shape[0]
     weights = integration_weights(GRID)
-    xyz = np.empty((n_pixels, 3))
-    if spectral_bins is None:
-        bins, scale, spectral = np.full(GRID.size, -1), np.empty(0), np.empty((n_pixels, 0), np.float32)
-    else:
-        bins, scale = spectral_bins
-        spectral = np.empty((n_pixels, scale.size), np.float32)
+    bins, scale = spectral_bins if spectral_bins is not None else (None, None)
     row = np.array([*material, SPECULAR_MODES[specular], LOBE_MODELS[model], float(diffuse_fresnel)])
     n, k = ior if ior is not None else (np.zeros(GRID.size), np.zeros(GRID.size))
     f0 = normal_incidence_reflectance(n, k)
-    phong.shade_spectral(
-        np.zeros(n_pixels, np.int32), normal, to_viewer, to_light, distance, visibility,
-        attenuation_rows, row[None, :], diffuse[None, :], f0[None, :], n[None, :], k[None, :], light_spd, ambient_spd,
-        weights, bins, scale, xyz, spectral,
-    )
+    xyz, spectral = shade_points(normal, to_viewer, to_light, distance, visibility, row[None, :], attenuation_rows,
+                                 diffuse[None, :], f0[None, :], n[None, :], k[None, :], light_spd, ambient_spd, weights,
+                                 bins, scale, 0 if scale is None else scale.size)
     return xyz, spectral, weights
 
 

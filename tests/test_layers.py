@@ -1,27 +1,42 @@
-"""Imports only point backwards along the pipeline (STYLE.md §1), and kernels stay kernels."""
+"""Imports only point backwards along the pipeline, kernels stay kernels, and methods have one home."""
 
 import ast
 from pathlib import Path
 
 import pytest
 
+from spectral_phong.methods import METHODS
+
 PACKAGE = Path(__file__).resolve().parents[1] / "spectral_phong"
-LAYERS = ["_types", "_jit", "_kernels", "grid", "spectra", "colorimetry", "fresnel", "illumination", "geometry", "mesh",
-          "scene", "methods", "shading", "output", "bench", "report", "view", "cli", "__init__"]
+VALIDATION = Path(__file__).resolve().parents[1] / "validation"
+LAYERS = ["_types", "_jit", "_kernels", "_provenance", "grid", "spectra", "colorimetry", "fresnel", "illumination",
+          "geometry", "mesh", "methods", "schema", "scene", "render", "output", "validation", "bench", "report", "view",
+          "cli", "__init__"]
 KERNEL_IMPORTS = {"numpy", "math", "cmath", "numba"}
 
 
-def relative_imports(path: Path) -> list[tuple[int, str]]:
+def runtime_imports(path: Path) -> list[ast.ImportFrom]:
+    """Relative imports, less those under ``if TYPE_CHECKING:`` (annotations only, never executed)."""
     tree = ast.parse(path.read_text())
-    return [(node.level, node.module or "") for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.level > 0]
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING":
+            node.body = []
+    return [node for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.level > 0]
 
 
-@pytest.mark.parametrize("path", sorted(PACKAGE.glob("*.py")), ids=lambda p: p.name)
+def module_layer(path: Path) -> str:
+    return "validation" if path.parent == VALIDATION else path.stem
+
+
+@pytest.mark.parametrize("path", sorted(PACKAGE.glob("*.py")) + sorted(VALIDATION.glob("*.py")), ids=lambda p: p.name)
 def test_module_imports_only_earlier_layers(path):
-    layer = LAYERS.index(path.stem)
-    for _, module in relative_imports(path):
-        target = module.split(".")[0]
-        assert LAYERS.index(target) < layer, f"{path.name} imports .{module}, a later layer"
+    layer = LAYERS.index(module_layer(path))
+    for node in runtime_imports(path):
+        depth = node.level - (1 if path.parent == VALIDATION else 0)
+        if depth == 0:
+            continue  # a sibling inside the validation package
+        target = (node.module or "").split(".")[0]
+        assert LAYERS.index(target) < layer, f"{path.name} imports {'.' * node.level}{node.module}, a later layer"
 
 
 @pytest.mark.parametrize("path", sorted((PACKAGE / "_kernels").glob("*.py")), ids=lambda p: p.name)
@@ -35,3 +50,26 @@ def test_kernels_import_only_numpy_math_numba_and_jit(path):
                 assert node.module.split(".")[0] in KERNEL_IMPORTS, (path.name, node.module)
             elif node.level == 2:
                 assert node.module == "_jit", (path.name, node.module)
+
+
+def method_name_collections(path: Path) -> list[int]:
+    """Lines of literal lists, tuples, sets and dict keys that name two or more methods."""
+    lines = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        elements = node.keys if isinstance(node, ast.Dict) else getattr(node, "elts", None)
+        if isinstance(node, (ast.List, ast.Tuple, ast.Set, ast.Dict)) and elements:
+            names = {e.value for e in elements if isinstance(e, ast.Constant) and e.value in METHODS}
+            if len(names) >= 2:
+                lines.append(node.lineno)
+    return lines
+
+
+@pytest.mark.parametrize("path", sorted(PACKAGE.rglob("*.py")) + sorted(VALIDATION.glob("*.py")), ids=lambda p: p.name)
+def test_every_method_name_comes_from_the_registry(path):
+    assert method_name_collections(path) == [], f"{path.name} lists methods by name; use spectral_phong.methods.METHODS"
+
+
+def test_a_second_method_list_is_detected(tmp_path):
+    planted = tmp_path / "planted.py"
+    planted.write_text('SPECTRAL = ("reference", "grid")\nif method in {"hero": 1, "rgb": 2}:\n    pass\n')
+    assert method_name_collections(planted) == [1, 2]

@@ -7,7 +7,6 @@ import pyvista
 import spectral_phong as sp
 from spectral_phong.colorimetry import delta_e_2000
 from spectral_phong.geometry import MISS, TriangleSoup, trace, trace_points
-from spectral_phong.methods import sampling_for
 
 from .tolerances import MESH_SPHERE_DELTA_E
 
@@ -21,10 +20,6 @@ def sphere_scene(objects, materials=None, size=96, light=None):
         "materials": materials or [{"name": "m", "diffuse": "colorchecker:orange", "k_d": 0.6, "k_s": 0.4, "n": 30}],
         "objects": objects,
     }, source="test")
-
-
-def white_of(scene):
-    return scene.white().on_grid(sp.REFERENCE_GRID) @ sampling_for(scene, "reference", False).weights
 
 
 def interior(covered):
@@ -46,7 +41,7 @@ def test_tessellated_sphere_converges_to_the_analytic_sphere(tmp_path):
         pyvista.Sphere(radius=1.0, theta_resolution=resolution, phi_resolution=resolution).save(path)
         meshed = sphere_scene([{"type": "mesh", "path": str(path), "material": "m", "shading": "phong"}])
         xyz = sp.render(meshed, "factorized").xyz
-        errors[resolution] = float(delta_e_2000(xyz[inner], reference[inner], white_of(analytic)).mean())
+        errors[resolution] = float(delta_e_2000(xyz[inner], reference[inner], analytic.white_xyz()).mean())
     assert errors[256] <= MESH_SPHERE_DELTA_E, errors
     assert errors[32] > errors[64] > errors[128] > errors[256], errors
 

@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 import spectral_phong as sp
 from spectral_phong.colorimetry import delta_e_2000
 from spectral_phong.methods import factorized_terms, gauss_nodes, grid_for_step
+from spectral_phong.render import auto_method
 from spectral_phong.scene import builtin_scene_path
 
 from .tolerances import (
@@ -27,11 +28,6 @@ PATCHES = ["colorchecker:red", "colorchecker:blue sky", "colorchecker:yellow gre
 
 def with_render(scene, **changes):
     return replace(scene, render=replace(scene.render, **changes))
-
-
-def white_of(scene):
-    sampling = sp.methods.sampling_for(scene, "reference", keep_spectral=False)
-    return scene.white().on_grid(GRID) @ sampling.weights
 
 
 @st.composite
@@ -111,7 +107,7 @@ def smooth_scene(light="illuminant:D65", diffuse="colorchecker:orange", size=32)
 
 def max_delta_e(scene, method):
     reference = sp.render(scene, "reference").xyz
-    return float(np.max(delta_e_2000(sp.render(scene, method).xyz, reference, white_of(scene))))
+    return float(np.max(delta_e_2000(sp.render(scene, method).xyz, reference, scene.white_xyz())))
 
 
 @pytest.mark.parametrize("light", ["illuminant:D65", "blackbody:4000", "illuminant:A"])
@@ -201,7 +197,7 @@ def test_rgb_fails_under_fl11_where_spectral_methods_do_not():
 
 @pytest.mark.parametrize("name", ["default", "materials"])
 def test_auto_picks_factorized_for_builtin_scenes(name):
-    scene, method, reason = sp.shading.choose_method(sp.load_scene(builtin_scene_path(name)))
+    scene, method, reason = auto_method(sp.load_scene(builtin_scene_path(name)))
     assert method == "factorized", reason
 
 
@@ -209,8 +205,8 @@ def test_auto_picks_factorized_for_builtin_scenes(name):
 @pytest.mark.parametrize("tolerance", [0.1, 1.0, 3.0])
 def test_auto_never_exceeds_the_tolerance(light, tolerance):
     scene = with_render(colorchecker_plane(light), width=96, height=6, tolerance=tolerance)
-    chosen, method, reason = sp.shading.choose_method(scene, spectral=False)
-    error = float(np.max(delta_e_2000(sp.render(chosen, method).xyz, sp.render(scene, "reference").xyz, white_of(scene))))
+    chosen, method, reason = auto_method(scene, spectral=False)
+    error = float(np.max(delta_e_2000(sp.render(chosen, method).xyz, sp.render(scene, "reference").xyz, scene.white_xyz())))
     assert error <= tolerance, (method, reason, error)
 
 
@@ -220,7 +216,7 @@ def test_auto_does_not_hand_a_monochromatic_light_to_a_method_that_misses_it(spe
     # seen by hero with probability samples/471; quadrature adds a node at the line.
     scene = with_render(colorchecker_plane("monochromatic:589"), width=96, height=6, tolerance=0.1,
                         spectral_step_nm=spectral_step)
-    chosen, method, reason = sp.shading.choose_method(scene)
+    chosen, method, reason = auto_method(scene)
     assert method in ("factorized", "reference", "quadrature"), reason
-    error = float(np.max(delta_e_2000(sp.render(chosen, method).xyz, sp.render(scene, "reference").xyz, white_of(scene))))
+    error = float(np.max(delta_e_2000(sp.render(chosen, method).xyz, sp.render(scene, "reference").xyz, scene.white_xyz())))
     assert error <= 0.1

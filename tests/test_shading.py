@@ -8,7 +8,7 @@ import pytest
 
 import spectral_phong as sp
 from spectral_phong.geometry import TILE
-from spectral_phong.shading import _BAND_PIXELS, band_rows
+from spectral_phong.render import _BAND_PIXELS, band_rows
 
 from .reference.phong import attenuation as attenuation_formula
 from .tolerances import INTEGRATION_REL, INVARIANCE_REL, PEAK_PIXELS, ZERO_ABS

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 import spectral_phong as sp
-from spectral_phong._kernels import phong
 from spectral_phong.colorimetry import integration_weights
 from spectral_phong.fresnel import refractive_index
 from spectral_phong.illumination import LOBE_MODELS, SPECULAR_MODES
 
+from .kernels import shade_points
 from .reference.fresnel import fresnel_exact, fresnel_schlick
 from .tolerances import (
     ALBEDO_QUADRATURE_REL,
@@ -120,13 +120,9 @@ def lobe_values(to_light, to_viewer, k_d, k_s, n, model):
     to_light = np.broadcast_to(to_light, (count, 3)).reshape(count, 1, 3).copy()
     row = np.array([[0.0, k_d, k_s, n, SPECULAR_MODES["constant"], LOBE_MODELS[model], 0.0]])
     zeros = np.zeros((1, GRID.size))
-    xyz = np.empty((count, 3))
-    phong.shade_spectral(
-        np.zeros(count, np.int32), normal, np.ascontiguousarray(to_viewer), to_light, np.full((count, 1), np.inf),
-        np.ones((count, 1)), np.zeros((1, 4)), row, np.ones((1, GRID.size)), zeros, zeros, zeros,
-        np.ones((1, GRID.size)), np.zeros(GRID.size), integration_weights(GRID), np.full(GRID.size, -1), np.empty(0),
-        xyz, np.empty((count, 0), np.float32),
-    )
+    xyz, _ = shade_points(normal, np.ascontiguousarray(to_viewer), to_light, np.full((count, 1), np.inf), np.ones((count, 1)),
+                          row, np.zeros((1, 4)), np.ones((1, GRID.size)), zeros, zeros, zeros, np.ones((1, GRID.size)),
+                          np.zeros(GRID.size), integration_weights(GRID))
     return xyz[:, 1]
 
 

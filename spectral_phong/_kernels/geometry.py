@@ -1,7 +1,15 @@
-"""Ray-casting kernels: primary visibility and hard shadows for spheres and planes.
+"""Ray-casting kernels: primary visibility and hard shadows for spheres, planes and meshes.
 
 Notation: o ray origin, d unit ray direction, t ray parameter, c sphere centre,
 r sphere radius, q a point on a plane, m the plane's unit normal.
+
+Kernel inputs are named tuples packed on the Python side and documented there once; a kernel
+unpacks them before its parallel loop (numba's parfor lowering would copy a named tuple into
+the loop, losing the writes through it), and its helpers take the arrays under the same names:
+``scene`` a spectral_phong.geometry.TraceScene (camera row with the columns CAMERA_*
+below, sphere rows SPHERE_*, plane rows PLANE_*, the lights), ``mesh`` the
+spectral_phong.geometry.MeshArrays of every mesh triangle with its BVH, ``out`` a
+spectral_phong.geometry.GeometryBuffer.
 """
 
 import math
@@ -12,6 +20,13 @@ from .._jit import PARALLEL_TASKS, jit, prange
 from .bvh import _STACK, any_triangle, nearest_triangle
 
 MISS = -1
+# Columns of the camera row: origin, forward, right and up (3 each), tan(fov/2) or half the
+# orthographic height, width/height, and 1 for an orthographic camera.
+CAMERA_ORIGIN, CAMERA_FORWARD, CAMERA_RIGHT, CAMERA_UP = 0, 3, 6, 9
+CAMERA_HALF_HEIGHT, CAMERA_ASPECT, CAMERA_ORTHOGRAPHIC = 12, 13, 14
+CAMERA_COLUMNS = 15
+SPHERE_CENTRE, SPHERE_RADIUS, SPHERE_COLUMNS = 0, 3, 4  # sphere rows: centre (3), radius
+PLANE_POINT, PLANE_NORMAL, PLANE_COLUMNS = 0, 3, 6  # plane rows: a point (3), the unit normal (3)
 SHADING_FLAT, SHADING_GOURAUD, SHADING_PHONG = 0, 1, 2
 _SHADOW_OFFSET = 1e-7  # × (1 + |p|): lifts a shadow-ray origin off its own surface
 
@@ -41,9 +56,10 @@ def _sphere_t(ox, oy, oz, dx, dy, dz, cx, cy, cz, r, t_min):
 @jit(inline=True)
 def _plane_t(ox, oy, oz, dx, dy, dz, planes, s, t_min):
     """t > t_min where the ray meets plane s, or inf (branch-free)."""
-    mx, my, mz = planes[s, 3], planes[s, 4], planes[s, 5]
+    mx, my, mz = planes[s, PLANE_NORMAL], planes[s, PLANE_NORMAL + 1], planes[s, PLANE_NORMAL + 2]
     denominator = mx * dx + my * dy + mz * dz
-    t = ((planes[s, 0] - ox) * mx + (planes[s, 1] - oy) * my + (planes[s, 2] - oz) * mz) / denominator
+    qx, qy, qz = planes[s, PLANE_POINT], planes[s, PLANE_POINT + 1], planes[s, PLANE_POINT + 2]
+    t = ((qx - ox) * mx + (qy - oy) * my + (qz - oz) * mz) / denominator
     return t if (abs(denominator) >= 1e-15) & (t > t_min) else math.inf
 
 
@@ -54,8 +70,8 @@ def _shadow_lift(px, py, pz):
 
 @jit(inline=True)
 def _shadow_rays(points, n_points, point_pixels, light_vectors, light_directional, light_shadows, spheres,
-                 shadow_candidates, shadow_counts, planes, mesh, has_mesh, stack, rays, reach, lit,
-                 to_light, light_distance, visibility):
+                 shadow_candidates, shadow_counts, planes, vertices, triangles, order, node_min, node_max, child, leaf,
+                 has_mesh, stack, rays, reach, lit, to_light, light_distance, visibility):
     """Per light: unit vector to it, distance (inf if directional) and shadow factor S at each of
     points[:, :n_points] (rows: point, then the geometric normal it is lifted along), written at
     entry point_pixels[i] of the buffers. Spheres shadow_candidates[p, :shadow_counts[p]] are the
@@ -80,7 +96,7 @@ def _shadow_rays(points, n_points, point_pixels, light_vectors, light_directiona
             lit[i] = 1.0
         for c in range(shadow_counts[p]):
             s = shadow_candidates[p, c]
-            cx, cy, cz, r = spheres[s, 0], spheres[s, 1], spheres[s, 2], spheres[s, 3]
+            cx, cy, cz, r = spheres[s, SPHERE_CENTRE], spheres[s, SPHERE_CENTRE + 1], spheres[s, SPHERE_CENTRE + 2], spheres[s, SPHERE_RADIUS]
             for i in range(n_points):
                 t = _sphere_t(rays[0, i], rays[1, i], rays[2, i], rays[3, i], rays[4, i], rays[5, i], cx, cy, cz, r, 0.0)
                 lit[i] = 0.0 if t < reach[1, i] else lit[i]
@@ -91,7 +107,7 @@ def _shadow_rays(points, n_points, point_pixels, light_vectors, light_directiona
         for i in range(n_points):
             if has_mesh and lit[i] > 0.0 and reach[1, i] > 0.0 and any_triangle(
                     rays[0, i], rays[1, i], rays[2, i], rays[3, i], rays[4, i], rays[5, i], reach[1, i],
-                    mesh[0], mesh[1], mesh[2], mesh[3], mesh[4], mesh[5], mesh[6], stack):
+                    vertices, triangles, order, node_min, node_max, child, leaf, stack):
                 lit[i] = 0.0
             pixel = point_pixels[i]
             to_light[pixel, p, 0], to_light[pixel, p, 1], to_light[pixel, p, 2] = rays[3, i], rays[4, i], rays[5, i]
@@ -126,13 +142,13 @@ def _shadow_candidates(points, n_points, light_vectors, light_directional, spher
         length_squared = ex * ex + ey * ey + ez * ez
         count = 0
         for s in range(spheres.shape[0]):
-            vx, vy, vz = spheres[s, 0] - cx, spheres[s, 1] - cy, spheres[s, 2] - cz
+            vx, vy, vz = spheres[s, SPHERE_CENTRE] - cx, spheres[s, SPHERE_CENTRE + 1] - cy, spheres[s, SPHERE_CENTRE + 2] - cz
             along = (vx * ex + vy * ey + vz * ez) / length_squared if length_squared > 0.0 else 0.0
             along = max(along, 0.0) if light_directional[p] else min(max(along, 0.0), 1.0)
             wx, wy, wz = vx - along * ex, vy - along * ey, vz - along * ez
             gap = math.sqrt(wx * wx + wy * wy + wz * wz)
             scale = 1.0 + math.sqrt(vx * vx + vy * vy + vz * vz)
-            if gap <= (spheres[s, 3] + reach) * (1.0 + 1e-9) + 1e-12 * scale:
+            if gap <= (spheres[s, SPHERE_RADIUS] + reach) * (1.0 + 1e-9) + 1e-12 * scale:
                 candidates[p, count] = s
                 count += 1
         counts[p] = count
@@ -142,13 +158,16 @@ def _shadow_candidates(points, n_points, light_vectors, light_directional, spher
 def _ray(camera, x, y):
     """Origin and unit direction of the camera ray through image-plane point (x, y): the image-plane
     offset x·right + y·up moves the origin (orthographic) or tilts the direction (perspective)."""
-    orthographic = camera[14] > 0.5
-    sx, sy, sz = x * camera[6] + y * camera[9], x * camera[7] + y * camera[10], x * camera[8] + y * camera[11]
+    orthographic = camera[CAMERA_ORTHOGRAPHIC] > 0.5
+    right, up, forward, origin = CAMERA_RIGHT, CAMERA_UP, CAMERA_FORWARD, CAMERA_ORIGIN
+    sx = x * camera[right] + y * camera[up]
+    sy = x * camera[right + 1] + y * camera[up + 1]
+    sz = x * camera[right + 2] + y * camera[up + 2]
     origin_scale = 1.0 if orthographic else 0.0
     tilt = 1.0 - origin_scale
-    dx, dy, dz = camera[3] + tilt * sx, camera[4] + tilt * sy, camera[5] + tilt * sz
+    dx, dy, dz = camera[forward] + tilt * sx, camera[forward + 1] + tilt * sy, camera[forward + 2] + tilt * sz
     inverse = 1.0 / math.sqrt(dx * dx + dy * dy + dz * dz)
-    return (camera[0] + origin_scale * sx, camera[1] + origin_scale * sy, camera[2] + origin_scale * sz,
+    return (camera[origin] + origin_scale * sx, camera[origin + 1] + origin_scale * sy, camera[origin + 2] + origin_scale * sz,
             dx * inverse, dy * inverse, dz * inverse)
 
 
@@ -165,7 +184,7 @@ def _tile_candidates(camera, x0, x1, y0, y1, spheres, candidates):
     """
     cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
     ox, oy, oz, dx, dy, dz = _ray(camera, cx, cy)
-    orthographic = camera[14] > 0.5
+    orthographic = camera[CAMERA_ORTHOGRAPHIC] > 0.5
     spread, cos_spread = 0.0, 1.0
     for corner in range(4):
         corner_x = x0 if corner < 2 else x1
@@ -178,7 +197,8 @@ def _tile_candidates(camera, x0, x1, y0, y1, spheres, candidates):
     sin_spread = math.sqrt(max(1.0 - cos_spread * cos_spread, 0.0))
     count = 0
     for s in range(spheres.shape[0]):
-        vx, vy, vz, r = spheres[s, 0] - ox, spheres[s, 1] - oy, spheres[s, 2] - oz, spheres[s, 3]
+        vx, vy, vz = spheres[s, SPHERE_CENTRE] - ox, spheres[s, SPHERE_CENTRE + 1] - oy, spheres[s, SPHERE_CENTRE + 2] - oz
+        r = spheres[s, SPHERE_RADIUS]
         along = vx * dx + vy * dy + vz * dz
         distance = math.sqrt(vx * vx + vy * vy + vz * vz)
         if orthographic:
@@ -204,7 +224,7 @@ def _tile_rays(camera, width, height, first_row, first_column, n_rays, rays):
     """Camera rays through the first n_rays pixel centres of the tile at (first_row, first_column):
     pixel (first_row + k // _TILE, first_column + k % _TILE) in column k of rays (rows: origin, unit
     direction). Rows are whole: pixels past the image's right edge get rays too, which the caller ignores."""
-    half_height, aspect = camera[12], camera[13]
+    half_height, aspect = camera[CAMERA_HALF_HEIGHT], camera[CAMERA_ASPECT]
     x_step, y_step = 2.0 * half_height * aspect / width, 2.0 * half_height / height
     for k in range(n_rays):
         x = (first_column + (k & (_TILE - 1)) + 0.5) * x_step - half_height * aspect
@@ -220,7 +240,7 @@ def _tile_nearest(rays, n_rays, spheres, candidates, n_candidates, planes, neare
         nearest_t[k], nearest_kind[k], nearest_index[k] = math.inf, MISS, MISS
     for c in range(n_candidates):
         s = candidates[c]
-        cx, cy, cz, r = spheres[s, 0], spheres[s, 1], spheres[s, 2], spheres[s, 3]
+        cx, cy, cz, r = spheres[s, SPHERE_CENTRE], spheres[s, SPHERE_CENTRE + 1], spheres[s, SPHERE_CENTRE + 2], spheres[s, SPHERE_RADIUS]
         for k in range(n_rays):
             t = _sphere_t(rays[0, k], rays[1, k], rays[2, k], rays[3, k], rays[4, k], rays[5, k], cx, cy, cz, r, 0.0)
             closer = t < nearest_t[k]
@@ -237,11 +257,11 @@ def _tile_nearest(rays, n_rays, spheres, candidates, n_candidates, planes, neare
 
 
 @jit(inline=True)
-def _surface(rays, k, t, kind, hit_index, u, v, spheres, sphere_material, planes, plane_material, mesh,
+def _surface(rays, k, t, kind, hit_index, u, v, spheres, sphere_material, planes, plane_material, vertices, triangles,
              mesh_normals, mesh_material, mesh_shading, index, material_id, normal, to_viewer, triangle, barycentric,
              hits, column):
-    """Writes the primary hit of tile ray k at ``index`` of the buffers, and its point and geometric
-    normal facing the viewer in hits[:, column]; returns whether the ray hit anything."""
+    """Writes the primary hit of tile ray k at ``index`` of the GeometryBuffer arrays, and its point and
+    geometric normal facing the viewer in hits[:, column]; returns whether the ray hit anything."""
     triangle[index] = -1
     if kind == MISS:
         material_id[index] = MISS
@@ -249,18 +269,17 @@ def _surface(rays, k, t, kind, hit_index, u, v, spheres, sphere_material, planes
     dx, dy, dz = rays[3, k], rays[4, k], rays[5, k]
     px, py, pz = rays[0, k] + t * dx, rays[1, k] + t * dy, rays[2, k] + t * dz
     if kind == _SPHERE:
-        inverse_r = 1.0 / spheres[hit_index, 3]
-        nx = (px - spheres[hit_index, 0]) * inverse_r
-        ny = (py - spheres[hit_index, 1]) * inverse_r
-        nz = (pz - spheres[hit_index, 2]) * inverse_r
+        inverse_r = 1.0 / spheres[hit_index, SPHERE_RADIUS]
+        nx = (px - spheres[hit_index, SPHERE_CENTRE]) * inverse_r
+        ny = (py - spheres[hit_index, SPHERE_CENTRE + 1]) * inverse_r
+        nz = (pz - spheres[hit_index, SPHERE_CENTRE + 2]) * inverse_r
         gx, gy, gz = nx, ny, nz
         material_id[index] = sphere_material[hit_index]
     elif kind == _PLANE:
-        nx, ny, nz = planes[hit_index, 3], planes[hit_index, 4], planes[hit_index, 5]
+        nx, ny, nz = planes[hit_index, PLANE_NORMAL], planes[hit_index, PLANE_NORMAL + 1], planes[hit_index, PLANE_NORMAL + 2]
         gx, gy, gz = nx, ny, nz
         material_id[index] = plane_material[hit_index]
     else:
-        vertices, triangles = mesh[0], mesh[1]
         a, b, c = triangles[hit_index, 0], triangles[hit_index, 1], triangles[hit_index, 2]
         e1x, e1y, e1z = vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1], vertices[b, 2] - vertices[a, 2]
         e2x, e2y, e2z = vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1], vertices[c, 2] - vertices[a, 2]
@@ -297,7 +316,7 @@ def _surface(rays, k, t, kind, hit_index, u, v, spheres, sphere_material, planes
 @jit(inline=True)
 def tile_set_up(camera, width, height, row_start, row_stop, tile, spheres, candidates):
     """Pixel range of one culling tile, and the spheres its rays may hit written into ``candidates``."""
-    half_height, aspect = camera[12], camera[13]
+    half_height, aspect = camera[CAMERA_HALF_HEIGHT], camera[CAMERA_ASPECT]
     tile_columns = (width + _TILE - 1) // _TILE
     first_row = row_start + (tile // tile_columns) * _TILE
     first_column = (tile % tile_columns) * _TILE
@@ -322,30 +341,25 @@ def _task_tiles(task, tasks, tiles, round_robin):
 
 
 @jit(parallel=True)
-def trace_pixels(
-    camera, width, height, row_start, row_stop,
-    spheres, sphere_material, planes, plane_material, mesh, mesh_normals, mesh_material, mesh_shading,
-    light_vectors, light_directional, light_shadows,
-    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric,
-):
-    """Geometry pass of ``shading.render``; oracle: tests/reference/raycast.py.
+def trace_pixels(scene, mesh, row_start, row_stop, out):
+    """Geometry pass of ``render`` for rows [row_start, row_stop) into ``out``; oracle: tests/reference/raycast.py.
 
-    camera: (16,) origin, forward, right, up (each 3), half-height, aspect, orthographic, 0.
-    mesh: (vertices, triangles, BVH order, node_min, node_max, child, leaf) of every
-    mesh triangle; mesh_normals (V, 3) shading normals, mesh_material and mesh_shading
-    per triangle. light_vectors: (P, 3) position of a point light, or unit direction
-    towards a directional one. Writes per pixel of rows [row_start, row_stop): the
-    material id (MISS where the ray escapes), the unit shading normal facing the viewer,
-    the unit vector to the viewer, per light the vector to it, its distance and S; and
-    for a Gouraud triangle its index and barycentric (u, v) (triangle -1 otherwise).
+    Writes per pixel (see GeometryBuffer): the material id (MISS where the ray escapes),
+    the unit shading normal facing the viewer, the unit vector to the viewer, per light the
+    vector to it, its distance and S; and for a Gouraud triangle its index and barycentric
+    (u, v) (triangle -1 otherwise).
 
     Tile by tile, tiles dealt to PARALLEL_TASKS tasks by _task_tiles: primary rays test
     only the spheres that survive _tile_candidates, and shadow rays, cast once the
     tile's hits are known, those that survive _shadow_candidates. Spheres and planes
     are tested against all of a tile's rays at once (vectorised); the mesh BVH ray by ray.
     """
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     light_vectors, light_directional, light_shadows) = scene
+    vertices, triangles, order, node_min, node_max, child, leaf = mesh
+    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = out
     n_spheres, n_lights = spheres.shape[0], light_vectors.shape[0]
-    has_mesh = mesh[5].shape[0] > 0  # skip the BVH calls (and their array reference counting) when empty
+    has_mesh = child.shape[0] > 0  # skip the BVH calls (and their array reference counting) when empty
     tiles = ((row_stop - row_start + _TILE - 1) // _TILE) * ((width + _TILE - 1) // _TILE)
     tasks = min(tiles, PARALLEL_TASKS)
     for task in prange(tasks):
@@ -383,31 +397,33 @@ def trace_pixels(
                     if has_mesh:
                         t_mesh, hit, u_mesh, v_mesh = nearest_triangle(
                             rays[0, k], rays[1, k], rays[2, k], rays[3, k], rays[4, k], rays[5, k], t,
-                            mesh[0], mesh[1], mesh[2], mesh[3], mesh[4], mesh[5], mesh[6], stack)
+                            vertices, triangles, order, node_min, node_max, child, leaf, stack)
                         if hit >= 0:
                             t, kind, hit_index, u, v = t_mesh, _TRIANGLE, hit, u_mesh, v_mesh
                     if _surface(rays, k, t, kind, hit_index, u, v, spheres, sphere_material, planes, plane_material,
-                                mesh, mesh_normals, mesh_material, mesh_shading, index, material_id, normal, to_viewer,
-                                triangle, barycentric, hits, n_hits):
+                                vertices, triangles, mesh_normals, mesh_material, mesh_shading, index, material_id, normal,
+                                to_viewer, triangle, barycentric, hits, n_hits):
                         hit_pixels[n_hits] = index
                         n_hits += 1
             if n_hits:
                 _shadow_candidates(hits, n_hits, light_vectors, light_directional, spheres, shadow_candidates, shadow_counts)
                 _shadow_rays(hits, n_hits, hit_pixels, light_vectors, light_directional, light_shadows, spheres,
-                             shadow_candidates, shadow_counts, planes, mesh, has_mesh, stack, rays, reach, lit,
-                             to_light, light_distance, visibility)
+                             shadow_candidates, shadow_counts, planes, vertices, triangles, order, node_min, node_max,
+                             child, leaf, has_mesh, stack, rays, reach, lit, to_light, light_distance, visibility)
 
 
 @jit(parallel=True)
-def trace_points(
-    camera, points, point_normals, spheres, planes, mesh, light_vectors, light_directional, light_shadows,
-    normal, to_viewer, to_light, light_distance, visibility,
-):
-    """Geometry of given surface points (Gouraud vertices) as trace_pixels writes it for pixels,
-    in chunks of _TILE_PIXELS points with every sphere a shadow candidate."""
-    orthographic = camera[14] > 0.5
+def trace_points(scene, mesh, points, point_normals, out):
+    """Geometry of given surface points (N, 3) with normals (N, 3), e.g. Gouraud vertices, written into
+    ``out`` as trace_pixels writes it for pixels (material id and triangle left alone), in chunks of
+    _TILE_PIXELS points with every sphere a shadow candidate."""
+    camera, spheres, planes = scene.camera, scene.spheres, scene.planes
+    light_vectors, light_directional, light_shadows = scene.light_vectors, scene.light_directional, scene.light_shadows
+    vertices, triangles, order, node_min, node_max, child, leaf = mesh
+    normal, to_viewer, to_light, light_distance, visibility = out.normal, out.to_viewer, out.to_light, out.light_distance, out.visibility
+    orthographic = camera[CAMERA_ORTHOGRAPHIC] > 0.5
     n_points, n_lights = points.shape[0], light_vectors.shape[0]
-    has_mesh = mesh[5].shape[0] > 0
+    has_mesh = child.shape[0] > 0
     every_sphere = np.empty((n_lights, spheres.shape[0]), dtype=np.int64)
     every_sphere[:] = np.arange(spheres.shape[0])
     every_count = np.full(n_lights, spheres.shape[0], dtype=np.int64)
@@ -424,9 +440,9 @@ def trace_points(
             point = first + i
             px, py, pz = points[point, 0], points[point, 1], points[point, 2]
             if orthographic:
-                vx, vy, vz = -camera[3], -camera[4], -camera[5]
+                vx, vy, vz = -camera[CAMERA_FORWARD], -camera[CAMERA_FORWARD + 1], -camera[CAMERA_FORWARD + 2]
             else:
-                vx, vy, vz = camera[0] - px, camera[1] - py, camera[2] - pz
+                vx, vy, vz = camera[CAMERA_ORIGIN] - px, camera[CAMERA_ORIGIN + 1] - py, camera[CAMERA_ORIGIN + 2] - pz
                 length = math.sqrt(vx * vx + vy * vy + vz * vz)
                 vx, vy, vz = vx / length, vy / length, vz / length
             nx, ny, nz = point_normals[point, 0], point_normals[point, 1], point_normals[point, 2]
@@ -438,5 +454,5 @@ def trace_points(
             surface[3, i], surface[4, i], surface[5, i] = nx, ny, nz
             point_index[i] = point
         _shadow_rays(surface, count, point_index, light_vectors, light_directional, light_shadows, spheres,
-                     every_sphere, every_count, planes, mesh, has_mesh, stack, rays, reach, lit,
+                     every_sphere, every_count, planes, vertices, triangles, order, node_min, node_max, child, leaf, has_mesh, stack, rays, reach, lit,
                      to_light, light_distance, visibility)

@@ -12,8 +12,12 @@ S               shadow factor (0 or 1)
 F               Fresnel reflectance at the angle of incidence θ (cos θ = N·L)
 W               specular weight: k_s (constant) or k_s F(θ, λ)
 
-Per-material coefficient rows: k_a, k_d, k_s, n, specular mode (SPECULAR_*),
-lobe model (MODEL_*), diffuse_fresnel flag (weights the diffuse term by 1 − F).
+Kernel inputs are named tuples packed on the Python side, each documented once there:
+``geometry`` a spectral_phong.geometry.GeometryBuffer, ``constants`` a
+spectral_phong.illumination.ShadingConstants (material rows with the columns K_A …
+DIFFUSE_FRESNEL below, light rows with ATTENUATION_MODEL … ATTENUATION_C3),
+``sampling`` a spectral_phong.methods.SpectralSampling and ``terms`` a
+spectral_phong.methods.FactorizedTerms.
 """
 
 
@@ -27,7 +31,13 @@ from .fresnel import fresnel_exact, fresnel_schlick
 ATTENUATION_NONE, ATTENUATION_OFFSET, ATTENUATION_INVERSE_SQUARE, ATTENUATION_FOLEY = 0, 1, 2, 3
 SPECULAR_CONSTANT, SPECULAR_SCHLICK, SPECULAR_EXACT = 0, 1, 2
 MODEL_CLASSIC, MODEL_NORMALIZED = 0, 1
-COEFFICIENTS = 7  # columns of a material's coefficient row
+# Columns of a material's coefficient row: k_a, k_d, k_s, n, W mode (SPECULAR_*), lobe model
+# (MODEL_*), and whether the diffuse term is weighted by 1 − F.
+K_A, K_D, K_S, SHININESS, SPECULAR_MODE, LOBE_MODEL, DIFFUSE_FRESNEL = range(7)
+COEFFICIENTS = 7
+# Columns of a light's attenuation row: the f_att model (ATTENUATION_*) and its constants.
+ATTENUATION_MODEL, ATTENUATION_C1, ATTENUATION_C2, ATTENUATION_C3 = range(4)
+ATTENUATION_COLUMNS = 4
 _TINY_DISTANCE = 1e-12  # keeps 1/U² finite for a light sitting on the surface
 
 
@@ -100,11 +110,12 @@ def run_weights(m, first, count, coefficients, attenuation, normal, to_viewer, t
     vectorise; indices are unsigned, which spares the negative-index wraparound that stops it.
     scratch: (2, count) or wider.
     """
-    k_d, k_s, n = coefficients[m, 1], coefficients[m, 2], coefficients[m, 3]
-    normalized = coefficients[m, 5] == MODEL_NORMALIZED
+    k_d, k_s, n = coefficients[m, K_D], coefficients[m, K_S], coefficients[m, SHININESS]
+    normalized = coefficients[m, LOBE_MODEL] == MODEL_NORMALIZED
     base, power = scratch[0], scratch[1]
     for p in range(to_light.shape[1]):
-        model, c1, c2, c3 = int(attenuation[p, 0]), attenuation[p, 1], attenuation[p, 2], attenuation[p, 3]
+        model, c1 = int(attenuation[p, ATTENUATION_MODEL]), attenuation[p, ATTENUATION_C1]
+        c2, c3 = attenuation[p, ATTENUATION_C2], attenuation[p, ATTENUATION_C3]
         for i in range(count):
             pixel = np.uint64(first + i)
             nx, ny, nz = normal[pixel, 0], normal[pixel, 1], normal[pixel, 2]
@@ -170,20 +181,46 @@ def block_layout(n_pixels, block_size):
     return blocks, min(blocks, PARALLEL_TASKS)
 
 
-@jit(parallel=True)
-def shade_spectral(
-    material_id, normal, to_viewer, to_light, light_distance, visibility,
-    attenuation, coefficients, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd,
-    cmf_weights, spectral_bin, spectral_bin_scale, xyz_out, spectral_out,
-):
-    """Sampled methods of ``shading.render`` (reference, grid, quadrature, rgb); oracle: tests/reference/phong.py.
+@jit(inline=True)
+def material_constants(coefficients, m):
+    """k_a, the W mode, the diffuse-Fresnel flag, and whether W is the plain constant k_s."""
+    k_a, mode, diffuse_fresnel = coefficients[m, K_A], int(coefficients[m, SPECULAR_MODE]), coefficients[m, DIFFUSE_FRESNEL] > 0.0
+    return k_a, mode, diffuse_fresnel, mode == SPECULAR_CONSTANT and not diffuse_fresnel
 
-    Evaluates the Phong equation at each of the L spectral samples and contracts it
-    with ``cmf_weights`` (L, 3) into XYZ. Where ``spectral_out`` has columns, also
-    box-averages the radiance into them (bin -1: not kept).
+
+@jit
+def _uniform(seed, index):
+    """A uniform double in [0, 1) from (seed, index): splitmix64 of their mix."""
+    z = np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(index) + np.uint64(0x632BE59BD9B4E019)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    z = z ^ (z >> np.uint64(31))
+    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@jit(parallel=True)
+def shade_sampled(geometry, constants, sampling, hero_samples, seed, pixel_offset, xyz_out, spectral_out):
+    """Sampled methods of ``render`` (reference, grid, quadrature, rgb, hero); oracle: tests/reference/phong.py.
+
+    hero_samples 0: evaluates the Phong equation at each of the L samples of ``sampling``,
+    contracts it with its (L, 3) CMF weights into XYZ and, where ``spectral_out`` has
+    columns, box-averages the radiance into them (band -1: not kept).
+    hero_samples > 0: hero wavelengths [Wilkie2014]; per pixel a hero index i0 uniform on
+    the L samples (hashed from ``seed`` and the pixel's index + ``pixel_offset``) and
+    hero_samples − 1 companions at fixed rotations i_j = (i0 + ⌊j L / hero_samples⌋) mod L:
+    each is marginally uniform, so (L / hero_samples) Σ_j I(λ_ij) c̄(λ_ij) Δλ k is an
+    unbiased estimate of the full sum. ``spectral_out`` is then left alone.
     """
+    material_id, normal, to_viewer, to_light = geometry.material_id, geometry.normal, geometry.to_viewer, geometry.to_light
+    light_distance, visibility = geometry.light_distance, geometry.visibility
+    coefficients, attenuation = constants.coefficients, constants.attenuation
+    diffuse, f0, ior_n, ior_k = sampling.diffuse, sampling.f0, sampling.ior_n, sampling.ior_k
+    light_spd, ambient_spd, cmf_weights = sampling.light_spd, sampling.ambient_spd, sampling.weights
+    spectral_bin, spectral_bin_scale = sampling.bands, sampling.band_scale
     n_pixels, n_lights, n_wavelengths = material_id.shape[0], light_spd.shape[0], light_spd.shape[1]
-    keep_spectral = spectral_out.shape[1] > 0
+    hero = hero_samples > 0
+    keep_spectral = spectral_out.shape[1] > 0 and not hero
+    hero_scale = n_wavelengths / hero_samples if hero else 1.0
     blocks, tasks = block_layout(n_pixels, _BLOCK)
     for task in prange(tasks):
         weights = np.empty((3, n_lights, _BLOCK))
@@ -193,26 +230,39 @@ def shade_spectral(
             while first < stop:
                 last = run_end(material_id, first, stop)
                 m = material_id[first]
-                zero_rows(spectral_out, first, last)
+                if keep_spectral:
+                    zero_rows(spectral_out, first, last)
                 if m < 0:
                     zero_rows(xyz_out, first, last)
                     first = last
                     continue
                 run_weights(m, first, last - first, coefficients, attenuation, normal, to_viewer, to_light,
                             light_distance, visibility, weights, scratch)
-                k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
-                plain = mode == SPECULAR_CONSTANT and not diffuse_fresnel
-                for pixel in range(first, last):
-                    x = y = z = 0.0
-                    for wl in range(n_wavelengths):
-                        radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
-                                               diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
-                        x += radiance * cmf_weights[wl, 0]
-                        y += radiance * cmf_weights[wl, 1]
-                        z += radiance * cmf_weights[wl, 2]
-                        if keep_spectral and spectral_bin[wl] >= 0:
-                            spectral_out[pixel, spectral_bin[wl]] += radiance * spectral_bin_scale[spectral_bin[wl]]
-                    xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x, y, z
+                k_a, mode, diffuse_fresnel, plain = material_constants(coefficients, m)
+                if hero:
+                    for pixel in range(first, last):
+                        i0 = int(_uniform(seed, pixel_offset + pixel) * n_wavelengths)
+                        x = y = z = 0.0
+                        for j in range(hero_samples):
+                            wl = (i0 + (j * n_wavelengths) // hero_samples) % n_wavelengths
+                            radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
+                                                   diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
+                            x += radiance * cmf_weights[wl, 0]
+                            y += radiance * cmf_weights[wl, 1]
+                            z += radiance * cmf_weights[wl, 2]
+                        xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x * hero_scale, y * hero_scale, z * hero_scale
+                else:
+                    for pixel in range(first, last):
+                        x = y = z = 0.0
+                        for wl in range(n_wavelengths):
+                            radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
+                                                   diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
+                            x += radiance * cmf_weights[wl, 0]
+                            y += radiance * cmf_weights[wl, 1]
+                            z += radiance * cmf_weights[wl, 2]
+                            if keep_spectral and spectral_bin[wl] >= 0:
+                                spectral_out[pixel, spectral_bin[wl]] += radiance * spectral_bin_scale[spectral_bin[wl]]
+                        xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x, y, z
                 first = last
 
 
@@ -221,7 +271,7 @@ def factorized_run(m, first, count, coefficients, weights, ambient_term, diffuse
                    specular_term, specular_schlick_term, diffuse_fresnel_table, specular_fresnel_table, out):
     """Every output functional of pixels first + i, i < count, of material m, from their weights
     (see shade_factorized). The branches on the W mode sit outside the loops over the run."""
-    k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
+    k_a, mode, diffuse_fresnel, _ = material_constants(coefficients, m)
     last_cosine = specular_fresnel_table.shape[2] - 1
     for c in range(out.shape[1]):
         ambient = k_a * ambient_term[m, c]
@@ -255,21 +305,23 @@ def factorized_run(m, first, count, coefficients, weights, ambient_term, diffuse
 
 
 @jit(parallel=True)
-def shade_factorized(
-    material_id, normal, to_viewer, to_light, light_distance, visibility, attenuation, coefficients,
-    ambient_term, diffuse_term, diffuse_schlick_term, specular_term, specular_schlick_term,
-    diffuse_fresnel_table, specular_fresnel_table, out,
-):
-    """Factorized method of ``shading.render`` on a geometry buffer; oracle: shade_spectral on the 1 nm grid.
+def shade_factorized(geometry, constants, terms, out):
+    """Factorized method of ``render``; oracle: shade_sampled on the 1 nm grid.
 
     The equation is linear in the spectra, so each output functional c (XYZ, then
     spectral bands) of a pixel is a sum of precomputed functionals of spectral
-    products weighted by the per-pixel scalars: ambient_term (M, C) = k_a-free
-    I_a O_d; diffuse_term (M, P, C) = I_p O_d; specular_term (M, P, C) = I_p (constant
-    W) or I_p F0 (Schlick); *_schlick_term = I_p O_d (1 − F0) and I_p (1 − F0), the
-    parts weighted by (1 − cos θ)^5; *_fresnel_table (M, P, T, C) the same for the
-    exact Fresnel F(cos θ, λ), T samples of cos θ in [0, 1].
+    products weighted by the per-pixel scalars: terms.ambient (M, C) = k_a-free
+    I_a O_d; terms.diffuse (M, P, C) = I_p O_d; terms.specular (M, P, C) = I_p (constant
+    W) or I_p F0 (Schlick); terms.*_schlick = I_p O_d (1 − F0) and I_p (1 − F0), the
+    parts weighted by (1 − cos θ)^5; terms.*_fresnel_table (M, P, T, C) the same for the
+    exact Fresnel F(cos θ, λ), T samples of cos θ in [0, 1]. ``out`` (N, C).
     """
+    material_id, normal, to_viewer, to_light = geometry.material_id, geometry.normal, geometry.to_viewer, geometry.to_light
+    light_distance, visibility = geometry.light_distance, geometry.visibility
+    coefficients, attenuation = constants.coefficients, constants.attenuation
+    ambient_term, diffuse_term, diffuse_schlick_term = terms.ambient, terms.diffuse, terms.diffuse_schlick
+    specular_term, specular_schlick_term = terms.specular, terms.specular_schlick
+    diffuse_fresnel_table, specular_fresnel_table = terms.diffuse_fresnel_table, terms.specular_fresnel_table
     n_pixels, n_lights = material_id.shape[0], to_light.shape[1]
     block_size = (n_pixels + PARALLEL_TASKS - 1) // PARALLEL_TASKS  # one contiguous block per task
     blocks, tasks = block_layout(n_pixels, block_size)
@@ -289,60 +341,4 @@ def shade_factorized(
                     factorized_run(m, first, last - first, coefficients, weights, ambient_term, diffuse_term,
                                    diffuse_schlick_term, specular_term, specular_schlick_term, diffuse_fresnel_table,
                                    specular_fresnel_table, out)
-                first = last
-
-
-@jit
-def _uniform(seed, index):
-    """A uniform double in [0, 1) from (seed, index): splitmix64 of their mix."""
-    z = np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(index) + np.uint64(0x632BE59BD9B4E019)
-    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-    z = z ^ (z >> np.uint64(31))
-    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
-
-
-@jit(parallel=True)
-def shade_hero(
-    material_id, normal, to_viewer, to_light, light_distance, visibility,
-    attenuation, coefficients, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd,
-    cmf_weights, samples, seed, pixel_offset, xyz_out,
-):
-    """Hero-wavelength method of ``shading.render`` [Wilkie2014]; oracle: the mean over seeds → shade_spectral.
-
-    Per pixel, a hero index i0 uniform on the L grid samples and samples − 1 companions
-    at fixed rotations i_j = (i0 + ⌊j L / samples⌋) mod L: each is marginally uniform,
-    so (L / samples) Σ_j I(λ_ij) c̄(λ_ij) Δλ k is an unbiased estimate of the 1 nm sum.
-    """
-    n_pixels, n_lights, n_wavelengths = material_id.shape[0], light_spd.shape[0], light_spd.shape[1]
-    scale = n_wavelengths / samples
-    block_size = _BLOCK
-    blocks, tasks = block_layout(n_pixels, block_size)
-    for task in prange(tasks):
-        weights = np.empty((3, n_lights, block_size))
-        scratch = np.empty((2, block_size))
-        for block in range(task, blocks, tasks):
-            first, stop = block * block_size, min((block + 1) * block_size, n_pixels)
-            while first < stop:
-                last = run_end(material_id, first, stop)
-                m = material_id[first]
-                if m < 0:
-                    zero_rows(xyz_out, first, last)
-                    first = last
-                    continue
-                run_weights(m, first, last - first, coefficients, attenuation, normal, to_viewer, to_light,
-                            light_distance, visibility, weights, scratch)
-                k_a, mode, diffuse_fresnel = coefficients[m, 0], int(coefficients[m, 4]), coefficients[m, 6] > 0.0
-                plain = mode == SPECULAR_CONSTANT and not diffuse_fresnel
-                for pixel in range(first, last):
-                    hero = int(_uniform(seed, pixel_offset + pixel) * n_wavelengths)
-                    x = y = z = 0.0
-                    for j in range(samples):
-                        wl = (hero + (j * n_wavelengths) // samples) % n_wavelengths
-                        radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
-                                               diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
-                        x += radiance * cmf_weights[wl, 0]
-                        y += radiance * cmf_weights[wl, 1]
-                        z += radiance * cmf_weights[wl, 2]
-                    xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x * scale, y * scale, z * scale
                 first = last

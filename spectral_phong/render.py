@@ -1,0 +1,175 @@
+"""render(scene): the geometry pass, then the illumination pass of the chosen method, then colour.
+
+The image is rendered in bands of rows so that memory stays bounded and
+progress can be shown; every band is independent. The methods, their set-up and
+``auto``'s choice live in ``spectral_phong.methods``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+from tqdm import tqdm
+
+from ._types import FloatArray
+from .colorimetry import xyz_to_srgb
+from .geometry import TILE, trace_bands, trace_points
+from .methods import METHOD_NAMES, METHODS, choose_method
+from .scene import Scene, SceneError
+
+__all__ = ["RenderResult", "auto_method", "band_rows", "render"]
+
+_BAND_PIXELS = 1 << 15  # pixels per band: 3.7 MB of geometry buffers (fastest of 2^13–2^17 at 1024², 2 cores)
+
+
+@dataclass(frozen=True)
+class RenderResult:
+    """What ``render`` returns.
+
+    xyz : (H, W, 3) CIE XYZ, 0–1 scale (Y = 1 for the white diffuser); row 0 on top.
+    srgb : (H, W, 3) encoded sRGB clipped to [0, 1] (computed on first access).
+    spectral : (H, W, B) float32 radiance box-averaged into bands centred on
+        ``wavelengths`` (nm), same scale as the XYZ integrand; None when not kept.
+    method, reason : the method used and why it was chosen.
+    n_wavelengths : spectral samples per pixel the method evaluated.
+    seconds : wall time of each stage ("setup", "geometry", "illumination").
+    adapt_from_xy : the white that sRGB is adapted from (Bradford), or None.
+    """
+
+    xyz: FloatArray
+    spectral: np.ndarray | None
+    wavelengths: FloatArray
+    method: str
+    reason: str
+    n_wavelengths: int
+    seconds: dict[str, float] = field(default_factory=dict)
+    adapt_from_xy: FloatArray | None = None
+
+    @cached_property
+    def srgb(self) -> FloatArray:
+        return np.clip(xyz_to_srgb(self.xyz, encode=True, adapt_from_xy=self.adapt_from_xy), 0.0, 1.0)
+
+
+def render(scene: Scene, method: str | None = None, spectral: bool = True, progress: bool = False, *,
+           band_pixels: int = _BAND_PIXELS) -> RenderResult:
+    """Render ``scene`` with the Phong equation (docs/equation.md).
+
+    Parameters
+    ----------
+    scene : a validated Scene.
+    method : an evaluation method (``METHOD_NAMES``), or None for the scene's (default "auto").
+    spectral : keep the spectral image where the method has one (``render.spectral_step`` 0 drops it).
+    progress : show a progress bar on stderr for renders longer than a second.
+    band_pixels : pixels per band of rows (rounded to whole tiles): bounds the memory of the
+        geometry buffer, about 110 bytes a pixel for one light.
+
+    Returns
+    -------
+    RenderResult.
+    """
+    requested = method or scene.render.method
+    if requested not in METHOD_NAMES:
+        raise SceneError(scene.source, "render.method", f"expected one of {', '.join(METHOD_NAMES)}, got {requested!r}")
+    if requested == "auto":
+        scene, requested, reason = auto_method(scene, spectral)
+    else:
+        reason = "requested"
+    return _render(scene, requested, reason, spectral, progress, band_pixels)
+
+
+def auto_method(scene: Scene, spectral: bool = True) -> tuple[Scene, str, str]:
+    """What ``auto`` picks for ``scene``: the scene at the chosen settings, the method, and why
+    (``methods.choose_method``, measuring on probe renders)."""
+    return choose_method(scene, spectral, _probe)
+
+
+def _probe(scene: Scene, method: str) -> FloatArray:
+    """XYZ of a small render, for auto's measured error bounds."""
+    return _render(scene, method, "probe", False, False).xyz
+
+
+def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bool,
+            band_pixels: int = _BAND_PIXELS) -> RenderResult:
+    settings = scene.render
+    tick = time.perf_counter()
+    illumination = METHODS[method].prepare(scene, spectral)
+    centres = illumination.band_centres
+    seconds = {"setup": time.perf_counter() - tick, "geometry": 0.0, "illumination": 0.0}
+
+    supersample = int(round(np.sqrt(settings.samples_per_pixel)))
+    width, height = settings.width * supersample, settings.height * supersample
+
+    soup = scene.triangle_soup
+    seconds["bvh"] = soup.build_seconds
+    gouraud_vertices = soup.gouraud_vertices
+    if gouraud_vertices.size:
+        # Gouraud shading: the illumination model at the vertices, interpolated across each face.
+        tick = time.perf_counter()
+        vertex_xyz = np.zeros((soup.vertices.shape[0], 3))
+        vertex_spectral = np.zeros((soup.vertices.shape[0], centres.size), dtype=np.float32)
+        at_vertices = trace_points(scene.camera, scene.objects, scene.lights, soup.vertices[gouraud_vertices],
+                                   soup.normals[gouraud_vertices], soup)
+        at_vertices = at_vertices._replace(material_id=soup.vertex_material[gouraud_vertices])
+        xyz_part = np.empty((gouraud_vertices.size, 3))
+        spectral_part = np.empty((gouraud_vertices.size, centres.size), dtype=np.float32)
+        illumination.illuminate(at_vertices, width * height, xyz_part, spectral_part)
+        vertex_xyz[gouraud_vertices], vertex_spectral[gouraud_vertices] = xyz_part, spectral_part
+        seconds["gouraud vertices"] = time.perf_counter() - tick
+
+    xyz = np.empty((height, width, 3))
+    spectral_image = np.empty((height, width, centres.size), dtype=np.float32)
+    rows_per_band = band_rows(width, supersample, band_pixels)
+    bands = trace_bands(scene.camera, scene.objects, scene.lights, width, height, rows_per_band, soup)
+    tick = time.perf_counter()
+    for row_start, row_stop, g in tqdm(bands, total=-(-height // rows_per_band), desc="render", unit="band",
+                                       disable=not progress, delay=1.0, leave=False):
+        seconds["geometry"] += time.perf_counter() - tick  # the band was traced inside the iterator
+        tick = time.perf_counter()
+        n_band = (row_stop - row_start) * width
+        xyz_band = xyz[row_start:row_stop].reshape(n_band, 3)
+        spectral_band = spectral_image[row_start:row_stop].reshape(n_band, centres.size)
+        illumination.illuminate(g, row_start * width, xyz_band, spectral_band)
+        if gouraud_vertices.size:
+            gouraud = np.flatnonzero(g.triangle >= 0)
+            u, v = g.barycentric[gouraud, 0:1], g.barycentric[gouraud, 1:2]
+            corners = soup.triangles[g.triangle[gouraud]]
+            for image, at_corner in ((xyz_band, vertex_xyz), (spectral_band, vertex_spectral)):
+                image[gouraud] = (1.0 - u - v) * at_corner[corners[:, 0]] + u * at_corner[corners[:, 1]] + v * at_corner[corners[:, 2]]
+        seconds["illumination"] += time.perf_counter() - tick
+        tick = time.perf_counter()
+
+    if supersample > 1:
+        xyz = _box_downsample(xyz, supersample)
+        spectral_image = _box_downsample(spectral_image, supersample).astype(np.float32)
+    return RenderResult(
+        xyz=xyz,
+        spectral=spectral_image if centres.size else None,
+        wavelengths=centres,
+        method=method,
+        reason=reason,
+        n_wavelengths=illumination.n_wavelengths,
+        seconds=seconds,
+        adapt_from_xy=_chromaticity(scene.white_xyz()) if settings.adapt else None,
+    )
+
+
+def band_rows(width: int, supersample: int = 1, band_pixels: int = _BAND_PIXELS) -> int:
+    """Rows per band of a render ``width`` pixels wide: about ``band_pixels`` pixels in whole supersample
+    blocks, and whole culling tiles where the band is at least one tile high."""
+    rows = max(supersample, (band_pixels // width) // supersample * supersample)
+    unit = math.lcm(TILE, supersample)
+    return rows // unit * unit if rows >= unit else rows
+
+
+def _chromaticity(xyz: FloatArray) -> FloatArray:
+    return xyz[:2] / xyz.sum()
+
+
+def _box_downsample(image: np.ndarray, factor: int) -> np.ndarray:
+    """Mean of each factor×factor block: the pixel's k×k stratified samples."""
+    h, w, c = image.shape
+    return image.reshape(h // factor, factor, w // factor, factor, c).mean(axis=(1, 3))

@@ -1,0 +1,23 @@
+"""Packs the sampled shading kernel's named inputs from plain arrays, for kernel-level tests."""
+
+import numpy as np
+
+from spectral_phong._kernels import phong
+from spectral_phong.geometry import GeometryBuffer
+from spectral_phong.illumination import ShadingConstants
+from spectral_phong.methods import SpectralSampling
+
+
+def shade_points(normal, to_viewer, to_light, light_distance, visibility, coefficients, attenuation, diffuse, f0, ior_n,
+                 ior_k, light_spd, ambient_spd, weights, bands=None, band_scale=None, n_bands=0):
+    """XYZ (N, 3) and float32 bands (N, n_bands) of N points of material 0 through ``phong.shade_sampled``."""
+    n_points, n_samples = normal.shape[0], light_spd.shape[1]
+    geometry = GeometryBuffer(np.zeros(n_points, np.int32), normal, to_viewer, to_light, light_distance, visibility,
+                              np.full(n_points, -1, np.int64), np.zeros((n_points, 2)))
+    bands = np.full(n_samples, -1, np.int64) if bands is None else np.asarray(bands, np.int64)
+    band_scale = np.empty(0) if band_scale is None else band_scale
+    sampling = SpectralSampling(np.arange(n_samples, dtype=float), weights, diffuse, f0, ior_n, ior_k, light_spd,
+                                ambient_spd, np.arange(n_bands, dtype=float), bands, band_scale)
+    xyz, spectral = np.empty((n_points, 3)), np.empty((n_points, n_bands), np.float32)
+    phong.shade_sampled(geometry, ShadingConstants(coefficients, attenuation), sampling, 0, 0, 0, xyz, spectral)
+    return xyz, spectral
