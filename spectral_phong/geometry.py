@@ -21,6 +21,7 @@ from ._kernels import bvh as _bvh
 from ._kernels import geometry as _geometry
 from ._types import FloatArray
 from .illumination import DirectionalLight, PointLight
+from .schema import check_fields, rule
 
 __all__ = ["MISS", "SHADING_MODELS", "TILE", "Camera", "GeometryBuffer", "Mesh", "MeshArrays", "Plane", "Sphere", "TraceScene",
            "TriangleSoup", "trace", "trace_bands", "trace_points", "triangle_soup"]
@@ -46,20 +47,17 @@ def _unit(vector: np.ndarray, what: str) -> FloatArray:
 class Camera:
     """A pinhole (``perspective``, vertical ``fov_deg``) or ``orthographic`` (``height``) camera."""
 
-    position: Vector = (0.0, 0.0, 6.0)
-    look_at: Vector = (0.0, 0.0, 0.0)
-    up: Vector = (0.0, 1.0, 0.0)
-    type: str = "perspective"
-    fov_deg: float = 40.0
-    height: float = 2.0
+    position: Vector = rule("position", "vector", (0.0, 0.0, 6.0), "the eye point")
+    look_at: Vector = rule("look_at", "vector", (0.0, 0.0, 0.0), "the point at the image centre")
+    up: Vector = rule("up", "vector", (0.0, 1.0, 0.0), "the direction that is up in the image", nonzero=True)
+    type: str = rule("type", "choice", "perspective", "pinhole or parallel projection",
+                     choices=("perspective", "orthographic"))
+    fov_deg: float = rule("fov", "number", 40.0, "vertical field of view in degrees (perspective)",
+                          low=0.0, high=180.0, low_open=True, high_open=True)
+    height: float = rule("height", "number", 2.0, "height of the view in scene units (orthographic)", low=0.0, low_open=True)
 
     def __post_init__(self) -> None:
-        if self.type not in ("perspective", "orthographic"):
-            raise ValueError(f"camera type must be 'perspective' or 'orthographic', got '{self.type}'")
-        if self.type == "perspective" and not 0.0 < self.fov_deg < 180.0:
-            raise ValueError(f"fov must lie in (0, 180) degrees, got {self.fov_deg}")
-        if self.type == "orthographic" and not self.height > 0.0:
-            raise ValueError(f"orthographic height must be > 0, got {self.height}")
+        check_fields(self)
         self.basis()
 
     def basis(self) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -86,18 +84,26 @@ class Camera:
 
 @dataclass(frozen=True)
 class Sphere:
-    center: Vector
-    radius: float
-    material: int
+    """A sphere; ``material`` indexes the scene's materials."""
+
+    center: Vector = rule("center", "vector", help="centre")
+    radius: float = rule("radius", "number", help="radius in scene units", low=0.0, low_open=True)
+    material: int = 0
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
 
 @dataclass(frozen=True)
 class Plane:
     """The infinite plane through ``point`` with normal ``normal`` (shaded two-sided)."""
 
-    point: Vector
-    normal: Vector
-    material: int
+    point: Vector = rule("point", "vector", help="a point on the plane")
+    normal: Vector = rule("normal", "vector", help="its normal (any length)", nonzero=True)
+    material: int = 0
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,8 +115,12 @@ class Mesh:
     normals: FloatArray
     triangles: np.ndarray
     material: int
-    shading: str = "phong"
+    shading: str = rule("shading", "choice", "phong", "flat, gouraud or phong shading (the lecture's shading models)",
+                        choices=tuple(SHADING_MODELS))
     name: str = ""
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
 
 class MeshArrays(NamedTuple):

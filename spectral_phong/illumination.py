@@ -21,7 +21,7 @@ coupling of the two, so it is not reciprocal.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -30,6 +30,7 @@ from ._kernels import phong as _phong
 from ._types import FloatArray
 from .fresnel import RefractiveIndex, normal_incidence_reflectance
 from .grid import WavelengthGrid
+from .schema import Rule, RuleError, check_fields, rule
 from .spectra import Spectrum
 
 __all__ = [
@@ -56,16 +57,13 @@ ATTENUATION_MODELS = {
 class Attenuation:
     """Distance attenuation f_att(U); ``c1`` is the offset C of the ``offset`` form."""
 
-    model: str = "none"
-    c1: float = 0.0
-    c2: float = 0.0
-    c3: float = 0.0
+    model: str = rule("model", "choice", "none", "none, offset, inverse_square or foley", choices=tuple(ATTENUATION_MODELS))
+    c1: float = rule("c1", "number", 0.0, "foley: the constant term (offset: see c)", low=0.0)
+    c2: float = rule("c2", "number", 0.0, "foley: the linear term", low=0.0)
+    c3: float = rule("c3", "number", 0.0, "foley: the quadratic term", low=0.0)
 
     def __post_init__(self) -> None:
-        if self.model not in ATTENUATION_MODELS:
-            raise ValueError(f"attenuation model must be one of {sorted(ATTENUATION_MODELS)}, got '{self.model}'")
-        if min(self.c1, self.c2, self.c3) < 0 or not np.all(np.isfinite([self.c1, self.c2, self.c3])):
-            raise ValueError(f"attenuation constants must be finite and ≥ 0, got {self.c1, self.c2, self.c3}")
+        check_fields(self)
 
     def as_row(self) -> FloatArray:
         """The kernels' attenuation row (columns ATTENUATION_* of _kernels/phong.py)."""
@@ -93,26 +91,28 @@ class PhongMaterial:
     ``diffuse_fresnel`` weights the diffuse term by 1 − F(θ, λ).
     """
 
-    name: str
-    diffuse: Spectrum
-    k_a: float = 1.0
-    k_d: float = 0.7
-    k_s: float = 0.3
-    shininess: float = 40.0
-    specular: str = "constant"
-    model: str = "classic"
+    name: str = rule("name", "string", help="what objects call it")
+    diffuse: Spectrum = rule("diffuse", "spectrum", "constant:0.8", "O_d, the diffuse reflectance spectrum")
+    k_a: float = rule("k_a", "number", 1.0, "ambient coefficient", low=0.0, high=1.0)
+    k_d: float = rule("k_d", "number", 0.7, "diffuse coefficient", low=0.0, high=1.0)
+    k_s: float = rule("k_s", "number", 0.3, "specular coefficient", low=0.0, high=1.0)
+    shininess: float = rule("n", "number", 40.0, "specular exponent of (R·V)^n", low=0.0)
+    specular: str = rule("specular", "specular", "constant", "W(θ, λ): constant, schlick, or a Fresnel table (below)",
+                         field_default="constant")
+    model: str = rule("model", "choice", "classic", "classic Phong or the energy-conserving normalized lobe",
+                      choices=tuple(LOBE_MODELS))
     ior: RefractiveIndex | None = None
-    diffuse_fresnel: bool = False
+    diffuse_fresnel: bool = rule("diffuse_fresnel", "boolean", False,
+                                 "weight the diffuse term by 1 − F(θ, λ) (schlick or dielectric W only)")
 
     def __post_init__(self) -> None:
+        check_fields(self)
         if self.specular not in SPECULAR_MODES:
-            raise ValueError(f"specular must be one of {sorted(SPECULAR_MODES)}, got '{self.specular}'")
-        if self.model not in LOBE_MODELS:
-            raise ValueError(f"model must be one of {sorted(LOBE_MODELS)}, got '{self.model}'")
+            raise RuleError("specular", f"expected one of {', '.join(SPECULAR_MODES)}, got {self.specular!r}")
         if self.specular != "constant" and self.ior is None:
-            raise ValueError(f"specular '{self.specular}' needs an ior")
-        if self.diffuse_fresnel and self.specular == "constant":
-            raise ValueError("diffuse_fresnel needs a Fresnel specular (schlick or dielectric)")
+            raise RuleError("specular", f"'{self.specular}' needs an ior")
+        if self.diffuse_fresnel and self.specular not in ("schlick", "dielectric"):
+            raise RuleError("diffuse_fresnel", "needs specular 'schlick' or { fresnel = \"dielectric\", ior = … }")
 
     @property
     def exact_fresnel(self) -> bool:
@@ -140,29 +140,46 @@ class PhongMaterial:
 class AmbientLight:
     """Uniform light from all directions, I_a = spectrum × intensity."""
 
-    spectrum: Spectrum
-    intensity: float = 0.0
+    spectrum: Spectrum = rule("spectrum", "spectrum", "illuminant:D65", "I_a, the ambient spectrum")
+    intensity: float = rule("intensity", "number", 0.0, "multiplier of the spectrum", low=0.0)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+
+# Keys that point and directional lights share.
+_LIGHT_SPECTRUM = Rule("spectrum", "spectrum", "illuminant:D65", "I_p, the light's spectrum")
+_LIGHT_INTENSITY = Rule("intensity", "number", 1.0, "multiplier of the spectrum", low=0.0)
+_LIGHT_SHADOWS = Rule("shadows", "boolean", True, "cast shadow rays towards it")
 
 
 @dataclass(frozen=True)
 class PointLight:
     """A point source at ``position`` (world units)."""
 
-    position: tuple[float, float, float]
-    spectrum: Spectrum
-    intensity: float = 1.0
-    attenuation: Attenuation = field(default_factory=Attenuation)
-    shadows: bool = True
+    position: tuple[float, float, float] = rule("position", "vector", help="where it is (point lights)")
+    spectrum: Spectrum = rule(_LIGHT_SPECTRUM)
+    intensity: float = rule(_LIGHT_INTENSITY)
+    attenuation: Attenuation = rule("attenuation", "attenuation", "none", "f_att: a model name or a table (below)",
+                                    factory=Attenuation)
+    shadows: bool = rule(_LIGHT_SHADOWS)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
 
 @dataclass(frozen=True)
 class DirectionalLight:
     """A distant source; ``direction`` points from the scene towards the light."""
 
-    direction: tuple[float, float, float]
-    spectrum: Spectrum
-    intensity: float = 1.0
-    shadows: bool = True
+    direction: tuple[float, float, float] = rule("direction", "vector", help="towards the light (directional lights)",
+                                                 nonzero=True)
+    spectrum: Spectrum = rule(_LIGHT_SPECTRUM)
+    intensity: float = rule(_LIGHT_INTENSITY)
+    shadows: bool = rule(_LIGHT_SHADOWS)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
     @property
     def attenuation(self) -> Attenuation:

@@ -16,6 +16,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .geometry import Mesh
+from .schema import check_fields, rule
 
 __all__ = ["MeshError", "Transform", "load_mesh"]
 
@@ -26,9 +27,15 @@ class MeshError(ValueError):
 
 @dataclass(frozen=True)
 class Transform:
-    translate: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    rotate_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    scale: float = 1.0
+    """Scale (uniform), then rotate (degrees about x, then y, then z), then translate."""
+
+    translate: tuple[float, float, float] = rule("translate", "vector", (0.0, 0.0, 0.0), "offset, applied last")
+    rotate_deg: tuple[float, float, float] = rule("rotate", "vector", (0.0, 0.0, 0.0),
+                                                  "degrees about x, then y, then z, applied after the scale")
+    scale: float = rule("scale", "number", 1.0, "uniform scale, applied first", low=0.0, low_open=True)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
     def apply(self, points: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         rotation = Rotation.from_euler("xyz", self.rotate_deg, degrees=True)

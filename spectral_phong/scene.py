@@ -1,8 +1,10 @@
-"""Scenes: parse and validate TOML, JSON or dict scene descriptions (DESIGN.md, "Scene file").
+"""Scenes: parse and validate TOML, JSON or dict scene descriptions (docs/scene.md).
 
-Every problem raises ``SceneError`` naming the source, the key path (for example
-``lights[1].intensity``) and what was expected. Unknown keys are errors too, so a
-typo is never silently ignored.
+Every key is a ``Rule`` declared once (spectral_phong.schema): on the dataclass field it
+fills, or in ``EXTRA_KEYS`` below for keys that fill none. ``SECTIONS`` lists them per
+table; the parser reads each key through its rule, so every problem raises
+``SceneError`` naming the source, the key path (for example ``lights[1].intensity``)
+and what was expected. Unknown keys are errors too, with the closest name as a hint.
 """
 
 from __future__ import annotations
@@ -18,23 +20,18 @@ from typing import Any
 
 from ._types import FloatArray
 from .colorimetry import OBSERVERS, integration_weights
-from .geometry import SHADING_MODELS, Camera, Mesh, Plane, Sphere, TriangleSoup, triangle_soup
 from .fresnel import DEFAULT_SCHLICK_IOR, RefractiveIndex, cauchy, refractive_index
-from .illumination import (
-    ATTENUATION_MODELS,
-    LOBE_MODELS,
-    AmbientLight,
-    Attenuation,
-    DirectionalLight,
-    PhongMaterial,
-    PointLight,
-)
+from .geometry import Camera, Mesh, Plane, Sphere, TriangleSoup, triangle_soup
 from .grid import REFERENCE_GRID
+from .illumination import AmbientLight, Attenuation, DirectionalLight, PhongMaterial, PointLight
 from .mesh import MeshError, Transform, load_mesh
 from .methods import METHOD_NAMES
+from .schema import REQUIRED, Rule, RuleError, check_fields, field_rules, rule
 from .spectra import Spectrum, SpectrumError, spectrum, srgb_to_reflectance
 
 __all__ = [
+    "EXTRA_KEYS",
+    "SECTIONS",
     "RenderSettings",
     "Scene",
     "SceneError",
@@ -45,7 +42,6 @@ __all__ = [
 
 _MAX_PIXELS_PER_SIDE = 16384
 _BUILTIN_DIR = Path(__file__).resolve().parent / "scenes"
-_MISSING = object()
 
 
 class SceneError(ValueError):
@@ -56,23 +52,35 @@ class SceneError(ValueError):
         super().__init__(f"{source}: {key}: {message}" if key else f"{source}: {message}")
 
 
+def _perfect_square(count: int) -> bool:
+    return math.isqrt(count) ** 2 == count
+
+
 @dataclass(frozen=True)
 class RenderSettings:
     """The ``[render]`` table; spectral output is box-averaged on ``spectral_range_nm`` every ``spectral_step_nm``."""
 
-    width: int = 512
-    height: int = 512
-    method: str = "auto"
-    tolerance: float = 0.1
-    white: Spectrum | None = None
-    observer: str = OBSERVERS[0]
-    samples_per_pixel: int = 1
-    adapt: bool = False
-    spectral_step_nm: float = 10.0
-    spectral_range_nm: tuple[float, float] = (380.0, 780.0)
-    step_nm: float = 5.0
-    samples: int = 8
-    seed: int = 0
+    width: int = rule("width", "integer", 512, "image width in pixels", low=1, high=_MAX_PIXELS_PER_SIDE)
+    height: int = rule("height", "integer", 512, "image height in pixels", low=1, high=_MAX_PIXELS_PER_SIDE)
+    method: str = rule("method", "choice", "auto", "evaluation method (docs/methods.md)", choices=METHOD_NAMES)
+    tolerance: float = rule("tolerance", "number", 0.1, "ΔE2000 that auto's choice must stay under", low=0.0, low_open=True)
+    white: Spectrum | None = rule("white", "spectrum", None, "the spectrum that normalises Y to 1 (none: the first light)",
+                                  field_default=None)
+    observer: str = rule("observer", "choice", OBSERVERS[0], "CIE standard observer of the CMFs", choices=OBSERVERS)
+    samples_per_pixel: int = rule("samples_per_pixel", "integer", 1, "rays per pixel, a k×k grid", low=1, high=256,
+                                  condition=(_perfect_square, "a perfect square (1, 4, 9, 16, …: a k×k grid per pixel)"))
+    adapt: bool = rule("adapt", "boolean", False, "adapt from the white to D65 (Bradford) before sRGB")
+    spectral_step_nm: float = rule("spectral_step", "number", 10.0, "band width of the spectral image in nm (0: none)",
+                                   low=0.0, high=470.0)
+    spectral_range_nm: tuple[float, float] = rule("spectral_range", "range", (380.0, 780.0),
+                                                  "[start, stop] nm of the spectral image's band centres",
+                                                  field_default=(380.0, 780.0))
+    step_nm: float = rule("step", "number", 5.0, "grid method: sample step in nm", low=1.0, high=100.0)
+    samples: int = rule("samples", "integer", 8, "quadrature nodes, or hero wavelengths per pixel", low=1, high=471)
+    seed: int = rule("seed", "integer", 0, "hero: seed of the per-pixel random numbers", low=0, high=2**63 - 1)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
 
 @dataclass(frozen=True)
@@ -107,6 +115,40 @@ class Scene:
         """(3,) XYZ of the white (Y = 1 by construction): the white point of every ΔE and adaptation."""
         white = self.white().on_grid(REFERENCE_GRID)
         return white @ integration_weights(REFERENCE_GRID, self.render.observer, white)
+
+
+# Keys that fill no dataclass field: they pick a class, name a material, or read a file.
+EXTRA_KEYS = {
+    "light type": Rule("type", "choice", "point", "point or directional", choices=("point", "directional")),
+    "offset constant": Rule("c", "number", 1.0, "offset: f_att = 1/(c + U)", low=0.0),
+    "fresnel": Rule("fresnel", "choice", "dielectric", "which Fresnel reflectance W uses",
+                    choices=("schlick", "dielectric", "conductor")),
+    "ior": Rule("ior", "ior", help="refractive index: a library name (metal:Au, glass:BK7), a number, {cauchy = [A, B, …]} "
+                                   "or {wavelengths, n, k}"),
+    "object type": Rule("type", "choice", "sphere", "sphere, plane or mesh", choices=("sphere", "plane", "mesh")),
+    "object material": Rule("material", "material", help="the name of one of the materials"),
+    "mesh path": Rule("path", "string", help="mesh file (anything pyvista reads), relative to the scene file"),
+    "mesh smooth": Rule("smooth", "boolean", True, "interpolate vertex normals (false: faceted)"),
+}
+
+
+def _rules(cls: type, *skip: str) -> list[Rule]:
+    return [r for r in field_rules(cls).values() if r.key not in skip]
+
+
+# The tables of a scene file and the keys each takes, in the order docs/scene.md lists them.
+SECTIONS: dict[str, list[Rule]] = {
+    "render": _rules(RenderSettings),
+    "camera": _rules(Camera),
+    "ambient": _rules(AmbientLight),
+    "lights": [EXTRA_KEYS["light type"], *_rules(PointLight), *_rules(DirectionalLight, "spectrum", "intensity", "shadows")],
+    "lights.attenuation": [*_rules(Attenuation, "c1", "c2", "c3"), EXTRA_KEYS["offset constant"],
+                           *_rules(Attenuation, "model")],
+    "materials": _rules(PhongMaterial),
+    "materials.specular": [EXTRA_KEYS["fresnel"], EXTRA_KEYS["ior"]],
+    "objects": [EXTRA_KEYS["object type"], EXTRA_KEYS["object material"], *_rules(Sphere), *_rules(Plane),
+                EXTRA_KEYS["mesh path"], *_rules(Mesh), EXTRA_KEYS["mesh smooth"], *_rules(Transform)],
+}
 
 
 def load_scene(path: str | Path) -> Scene:
@@ -160,9 +202,10 @@ class _Parser:
 
     # ------------------------------------------------------------ values ---
 
-    def table(self, value: Any, key: str, allowed: tuple[str, ...]) -> Mapping[str, Any]:
+    def table(self, value: Any, key: str, rules: list[Rule]) -> Mapping[str, Any]:
         if not isinstance(value, Mapping):
             raise self.fail(key, f"expected a table, got {type(value).__name__}")
+        allowed = list(dict.fromkeys(r.key for r in rules))
         for name in value:
             if name not in allowed:
                 close = difflib.get_close_matches(str(name), allowed, n=1)
@@ -170,71 +213,45 @@ class _Parser:
                 raise self.fail(f"{key}.{name}" if key else str(name), f"unknown key{hint}")
         return value
 
-    def number(self, table: Mapping[str, Any], name: str, key: str, default: Any = _MISSING,
-               low: float = -math.inf, high: float = math.inf, low_open: bool = False) -> float:
-        path = f"{key}.{name}" if key else name
-        value = table.get(name, default)
-        if value is _MISSING:
-            raise self.fail(path, "required number is missing")
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(path, f"expected a number, got {value!r}")
-        value = float(value)
-        if not math.isfinite(value):
-            raise self.fail(path, f"expected a finite number, got {value}")
-        if value < low or (low_open and value == low) or value > high:
-            lower = "(" if low_open else "["
-            raise self.fail(path, f"expected a number in {lower}{low:g}, {high:g}], got {value:g}")
-        return value
+    def value(self, table: Mapping[str, Any], declared: Rule, key: str) -> Any:
+        """The value of ``declared.key`` in ``table`` (or its default), checked by its rule."""
+        path = f"{key}.{declared.key}"
+        raw = table.get(declared.key, declared.default)
+        if raw is REQUIRED:
+            raise self.fail(path, f"required {declared.kind} is missing")
+        if raw is None and declared.default is None:
+            return None
+        if declared.scalar:
+            try:
+                return declared.check(raw)
+            except RuleError as error:
+                raise self.fail(path, error.message) from None
+        parse = {"spectrum": self.spectrum, "range": self.spectral_range, "attenuation": self.attenuation,
+                 "ior": self.ior}[declared.kind]
+        return parse(raw, path)
 
-    def integer(self, table: Mapping[str, Any], name: str, key: str, default: int, low: int, high: int) -> int:
-        path = f"{key}.{name}"
-        value = table.get(name, default)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.fail(path, f"expected an integer, got {value!r}")
-        if not low <= value <= high:
-            raise self.fail(path, f"expected an integer in [{low}, {high}], got {value}")
-        return value
-
-    def boolean(self, table: Mapping[str, Any], name: str, key: str, default: bool) -> bool:
-        value = table.get(name, default)
-        if not isinstance(value, bool):
-            raise self.fail(f"{key}.{name}", f"expected true or false, got {value!r}")
-        return value
-
-    def choice(self, table: Mapping[str, Any], name: str, key: str, default: str, choices: tuple[str, ...]) -> str:
-        value = table.get(name, default)
-        if value not in choices:
-            raise self.fail(f"{key}.{name}", f"expected one of {', '.join(repr(c) for c in choices)}, got {value!r}")
-        return str(value)
-
-    def vector(self, table: Mapping[str, Any], name: str, key: str, default: Any = _MISSING,
-               nonzero: bool = False) -> tuple[float, float, float]:
-        path = f"{key}.{name}"
-        value = table.get(name, default)
-        if value is _MISSING:
-            raise self.fail(path, "required [x, y, z] is missing")
-        if (not isinstance(value, (list, tuple)) or len(value) != 3
-                or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value)):
-            raise self.fail(path, f"expected three numbers [x, y, z], got {value!r}")
-        vector = tuple(float(v) for v in value)
-        if not all(math.isfinite(v) for v in vector):
-            raise self.fail(path, f"expected finite numbers, got {list(vector)}")
-        if nonzero and not any(vector):
-            raise self.fail(path, "expected a non-zero vector, got [0, 0, 0]")
-        return vector  # type: ignore[return-value]
+    def build(self, cls: type, table: Mapping[str, Any], key: str, **given: Any) -> Any:
+        """An instance of ``cls`` from its ruled fields in ``table`` (``given`` fills the others)."""
+        values = {name: self.value(table, r, key) for name, r in field_rules(cls).items() if name not in given}
+        try:
+            return cls(**values, **given)
+        except RuleError as error:
+            raise self.fail(f"{key}.{error.key}", error.message) from None
+        except ValueError as error:
+            raise self.fail(key, str(error)) from None
 
     def spectrum(self, value: Any, key: str) -> Spectrum:
         try:
             if isinstance(value, str):
                 return spectrum(value, self.base_dir)
             if isinstance(value, Mapping) and "rgb" in value:
-                rgb = self.table(value, key, ("rgb",))["rgb"]
+                rgb = self.table(value, key, [Rule("rgb", "list")])["rgb"]
                 channels = self.number_list(rgb, f"{key}.rgb")
                 if len(channels) != 3 or not all(0.0 <= c <= 1.0 for c in channels):
                     raise self.fail(f"{key}.rgb", f"expected three linear sRGB values in [0, 1], got {rgb!r}")
                 return srgb_to_reflectance(channels)
             if isinstance(value, Mapping):
-                inline = self.table(value, key, ("wavelengths", "values"))
+                inline = self.table(value, key, [Rule("wavelengths", "list"), Rule("values", "list")])
                 if "wavelengths" not in inline or "values" not in inline:
                     raise self.fail(key, "an inline spectrum needs both 'wavelengths' and 'values'")
                 return Spectrum(
@@ -251,76 +268,29 @@ class _Parser:
             raise self.fail(key, "expected a list of numbers")
         return [float(v) for v in value]
 
+    def spectral_range(self, value: Any, key: str) -> tuple[float, float]:
+        if (not isinstance(value, (list, tuple)) or len(value) != 2
+                or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value)
+                or not REFERENCE_GRID.start_nm <= value[0] <= value[1] <= REFERENCE_GRID.stop_nm):
+            raise self.fail(key, f"expected [start, stop] nm within 360–830, got {value!r}")
+        return float(value[0]), float(value[1])
+
     # ---------------------------------------------------------- sections ---
 
     def scene(self, data: Mapping[str, Any]) -> Scene:
-        top = self.table(data, "", ("render", "camera", "ambient", "lights", "materials", "objects"))
+        top = self.table(data, "", [Rule(name, "table") for name in ("render", "camera", "ambient", "lights", "materials",
+                                                                      "objects")])
         materials = self.materials(top.get("materials", []))
-        names = {m.name: index for index, m in enumerate(materials)}
         lights = self.lights(top.get("lights", []))
-        objects = self.objects(top.get("objects", []), names)
-        render = self.render(top.get("render", {}))
-        ambient = self.ambient(top.get("ambient", {}))
-        scene = Scene(render, self.camera(top.get("camera", {})), ambient, lights, materials, objects, self.source)
-        white = scene.white()
-        if not white.integral() > 0.0:
-            raise self.fail("render.white", "the scene has no white to normalise by: give render.white, a light or an ambient with intensity > 0")
+        objects = self.objects(top.get("objects", []), {m.name: index for index, m in enumerate(materials)})
+        render = self.build(RenderSettings, self.table(top.get("render", {}), "render", SECTIONS["render"]), "render")
+        ambient = self.build(AmbientLight, self.table(top.get("ambient", {}), "ambient", SECTIONS["ambient"]), "ambient")
+        camera = self.build(Camera, self.table(top.get("camera", {}), "camera", SECTIONS["camera"]), "camera")
+        scene = Scene(render, camera, ambient, lights, materials, objects, self.source)
+        if not scene.white().integral() > 0.0:
+            raise self.fail("render.white", "the scene has no white to normalise by: give render.white, a light or an "
+                                            "ambient with intensity > 0")
         return scene
-
-    def render(self, value: Any) -> RenderSettings:
-        key = "render"
-        table = self.table(value, key, ("width", "height", "method", "tolerance", "white", "observer",
-                                        "samples_per_pixel", "adapt", "spectral_step", "spectral_range",
-                                        "step", "samples", "seed"))
-        samples = self.integer(table, "samples_per_pixel", key, 1, 1, 256)
-        if math.isqrt(samples) ** 2 != samples:
-            raise self.fail(f"{key}.samples_per_pixel", f"expected a perfect square (1, 4, 9, 16, …: a k×k grid per pixel), got {samples}")
-        spectral_range = table.get("spectral_range", [380.0, 780.0])
-        if (not isinstance(spectral_range, (list, tuple)) or len(spectral_range) != 2
-                or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in spectral_range)
-                or not 360.0 <= spectral_range[0] <= spectral_range[1] <= 830.0):
-            raise self.fail(f"{key}.spectral_range", f"expected [start, stop] nm within 360–830, got {spectral_range!r}")
-        return RenderSettings(
-            width=self.integer(table, "width", key, 512, 1, _MAX_PIXELS_PER_SIDE),
-            height=self.integer(table, "height", key, 512, 1, _MAX_PIXELS_PER_SIDE),
-            method=self.choice(table, "method", key, "auto", METHOD_NAMES),
-            tolerance=self.number(table, "tolerance", key, 0.1, low=0.0, low_open=True),
-            white=self.spectrum(table["white"], f"{key}.white") if "white" in table else None,
-            observer=self.choice(table, "observer", key, OBSERVERS[0], OBSERVERS),
-            samples_per_pixel=samples,
-            adapt=self.boolean(table, "adapt", key, False),
-            spectral_step_nm=self.number(table, "spectral_step", key, 10.0, low=0.0, high=470.0),
-            spectral_range_nm=(float(spectral_range[0]), float(spectral_range[1])),
-            step_nm=self.number(table, "step", key, 5.0, low=1.0, high=100.0),
-            samples=self.integer(table, "samples", key, 8, 1, 471),
-            seed=self.integer(table, "seed", key, 0, 0, 2**63 - 1),
-        )
-
-    def camera(self, value: Any) -> Camera:
-        key = "camera"
-        table = self.table(value, key, ("type", "position", "look_at", "up", "fov", "height"))
-        kind = self.choice(table, "type", key, "perspective", ("perspective", "orthographic"))
-        try:
-            return Camera(
-                position=self.vector(table, "position", key, [0.0, 0.0, 6.0]),
-                look_at=self.vector(table, "look_at", key, [0.0, 0.0, 0.0]),
-                up=self.vector(table, "up", key, [0.0, 1.0, 0.0], nonzero=True),
-                type=kind,
-                fov_deg=self.number(table, "fov", key, 40.0, low=0.0, high=179.9, low_open=True),
-                height=self.number(table, "height", key, 2.0, low=0.0, low_open=True),
-            )
-        except ValueError as error:
-            if isinstance(error, SceneError):
-                raise
-            raise self.fail(key, str(error)) from None
-
-    def ambient(self, value: Any) -> AmbientLight:
-        key = "ambient"
-        table = self.table(value, key, ("spectrum", "intensity"))
-        return AmbientLight(
-            self.spectrum(table.get("spectrum", "illuminant:D65"), f"{key}.spectrum"),
-            self.number(table, "intensity", key, 0.0, low=0.0),
-        )
 
     def items(self, value: Any, key: str) -> list[Any]:
         if not isinstance(value, list):
@@ -331,69 +301,45 @@ class _Parser:
         lights: list[PointLight | DirectionalLight] = []
         for index, item in enumerate(self.items(value, "lights")):
             key = f"lights[{index}]"
-            table = self.table(item, key, ("type", "position", "direction", "spectrum", "intensity", "attenuation", "shadows"))
-            kind = self.choice(table, "type", key, "point", ("point", "directional"))
-            spd = self.spectrum(table.get("spectrum", "illuminant:D65"), f"{key}.spectrum")
-            intensity = self.number(table, "intensity", key, 1.0, low=0.0)
-            shadows = self.boolean(table, "shadows", key, True)
-            if kind == "point":
-                if "direction" in table:
-                    raise self.fail(f"{key}.direction", "a point light has a position, not a direction")
-                attenuation = self.attenuation(table.get("attenuation", "none"), f"{key}.attenuation")
-                lights.append(PointLight(self.vector(table, "position", key), spd, intensity, attenuation, shadows))
-            else:
-                for name in ("position", "attenuation"):
-                    if name in table:
-                        raise self.fail(f"{key}.{name}", f"a directional light has no {name} (it is infinitely far away)")
-                lights.append(DirectionalLight(self.vector(table, "direction", key, nonzero=True), spd, intensity, shadows))
+            table = self.table(item, key, SECTIONS["lights"])
+            kind = self.value(table, EXTRA_KEYS["light type"], key)
+            cls = PointLight if kind == "point" else DirectionalLight
+            others = {r.key for r in SECTIONS["lights"]} - {r.key for r in field_rules(cls).values()} - {"type"}
+            for name in sorted(others & set(table)):
+                raise self.fail(f"{key}.{name}", f"a {kind} light takes no {name}"
+                                + (" (it is infinitely far away)" if kind == "directional" else ""))
+            lights.append(self.build(cls, table, key))
         return tuple(lights)
 
     def attenuation(self, value: Any, key: str) -> Attenuation:
         if isinstance(value, str):
             value = {"model": value}
-        table = self.table(value, key, ("model", "c", "c1", "c2", "c3"))
-        model = self.choice(table, "model", key, "none", tuple(ATTENUATION_MODELS))
+        table = self.table(value, key, SECTIONS["lights.attenuation"])
+        rules = field_rules(Attenuation)
+        model = self.value(table, rules["model"], key)
         expected = {"none": (), "inverse_square": (), "offset": ("c",), "foley": ("c1", "c2", "c3")}[model]
         for name in table:
             if name != "model" and name not in expected:
                 raise self.fail(f"{key}.{name}", f"'{model}' attenuation takes {', '.join(expected) or 'no constants'}")
         if model == "offset":
-            return Attenuation(model, c1=self.number(table, "c", key, 1.0, low=0.0))
-        if model == "foley":
-            c1, c2, c3 = (self.number(table, name, key, 0.0, low=0.0) for name in ("c1", "c2", "c3"))
-            if c1 == c2 == c3 == 0.0:
-                raise self.fail(key, "foley attenuation needs at least one of c1, c2, c3 > 0")
-            return Attenuation(model, c1, c2, c3)
-        return Attenuation(model)
+            return Attenuation(model, c1=self.value(table, EXTRA_KEYS["offset constant"], key))
+        constants = {name: self.value(table, rules[name], key) for name in expected}
+        if model == "foley" and not any(constants.values()):
+            raise self.fail(key, "foley attenuation needs at least one of c1, c2, c3 > 0")
+        return Attenuation(model, **constants)
 
     def materials(self, value: Any) -> tuple[PhongMaterial, ...]:
         materials: list[PhongMaterial] = []
         seen: set[str] = set()
         for index, item in enumerate(self.items(value, "materials")):
             key = f"materials[{index}]"
-            table = self.table(item, key, ("name", "diffuse", "k_a", "k_d", "k_s", "n", "specular", "model", "diffuse_fresnel"))
-            name = table.get("name")
-            if not isinstance(name, str) or not name:
-                raise self.fail(f"{key}.name", "expected a non-empty material name")
+            table = self.table(item, key, SECTIONS["materials"])
+            name = self.value(table, field_rules(PhongMaterial)["name"], key)
             if name in seen:
                 raise self.fail(f"{key}.name", f"material '{name}' is defined twice")
             seen.add(name)
             specular, ior = self.specular(table.get("specular", "constant"), f"{key}.specular")
-            diffuse_fresnel = self.boolean(table, "diffuse_fresnel", key, False)
-            if diffuse_fresnel and specular not in ("schlick", "dielectric"):
-                raise self.fail(f"{key}.diffuse_fresnel", "needs specular 'schlick' or { fresnel = \"dielectric\", ior = … }")
-            materials.append(PhongMaterial(
-                name=name,
-                diffuse=self.spectrum(table.get("diffuse", "constant:0.8"), f"{key}.diffuse"),
-                k_a=self.number(table, "k_a", key, 1.0, low=0.0, high=1.0),
-                k_d=self.number(table, "k_d", key, 0.7, low=0.0, high=1.0),
-                k_s=self.number(table, "k_s", key, 0.3, low=0.0, high=1.0),
-                shininess=self.number(table, "n", key, 40.0, low=0.0),
-                specular=specular,
-                model=self.choice(table, "model", key, "classic", tuple(LOBE_MODELS)),
-                ior=ior,
-                diffuse_fresnel=diffuse_fresnel,
-            ))
+            materials.append(self.build(PhongMaterial, table, key, specular=specular, ior=ior))
         return tuple(materials)
 
     def specular(self, value: Any, key: str) -> tuple[str, RefractiveIndex | None]:
@@ -403,11 +349,9 @@ class _Parser:
             return "schlick", RefractiveIndex.constant(DEFAULT_SCHLICK_IOR)
         if not isinstance(value, Mapping):
             raise self.fail(key, f"expected 'constant', 'schlick' or {{ fresnel = …, ior = … }}, got {value!r}")
-        table = self.table(value, key, ("fresnel", "ior"))
-        mode = self.choice(table, "fresnel", key, "dielectric", ("schlick", "dielectric", "conductor"))
-        if "ior" not in table:
-            raise self.fail(f"{key}.ior", "required: a library name (metal:Au, glass:BK7), a number, or inline data")
-        ior = self.ior(table["ior"], f"{key}.ior")
+        table = self.table(value, key, SECTIONS["materials.specular"])
+        mode = self.value(table, EXTRA_KEYS["fresnel"], key)
+        ior = self.value(table, EXTRA_KEYS["ior"], key)
         if mode == "dielectric" and not ior.is_dielectric:
             raise self.fail(f"{key}.ior", f"{ior.name or 'this IOR'} has k > 0: use fresnel = \"conductor\"")
         return mode, ior
@@ -417,15 +361,19 @@ class _Parser:
             if isinstance(value, str):
                 ior = refractive_index(value)
             elif isinstance(value, (int, float)) and not isinstance(value, bool):
-                ior = RefractiveIndex.constant(self.number({"n": value}, "n", key, low=0.0, low_open=True))
+                positive = Rule("ior", "number", low=0.0, low_open=True)
+                try:
+                    ior = RefractiveIndex.constant(positive.check(value))
+                except RuleError as error:
+                    raise self.fail(key, error.message) from None
             elif isinstance(value, Mapping) and "cauchy" in value:
-                self.table(value, key, ("cauchy",))
+                self.table(value, key, [Rule("cauchy", "list")])
                 coefficients = tuple(self.number_list(value["cauchy"], f"{key}.cauchy"))
                 if not coefficients:
                     raise self.fail(f"{key}.cauchy", "expected [A, B, …] with λ in µm")
                 ior = RefractiveIndex.from_dispersion(cauchy(coefficients), f"cauchy{list(coefficients)}")
             elif isinstance(value, Mapping):
-                table = self.table(value, key, ("wavelengths", "n", "k"))
+                table = self.table(value, key, [Rule(name, "list") for name in ("wavelengths", "n", "k")])
                 for name in ("wavelengths", "n"):
                     if name not in table:
                         raise self.fail(f"{key}.{name}", "required in an inline IOR")
@@ -441,43 +389,33 @@ class _Parser:
 
     def objects(self, value: Any, materials: Mapping[str, int]) -> tuple[Sphere | Plane | Mesh, ...]:
         objects: list[Sphere | Plane | Mesh] = []
-        shape_keys = {"sphere": ("center", "radius"), "plane": ("point", "normal"),
-                      "mesh": ("path", "shading", "smooth", "translate", "rotate", "scale")}
         for index, item in enumerate(self.items(value, "objects")):
             key = f"objects[{index}]"
             if not isinstance(item, Mapping):
                 raise self.fail(key, f"expected a table, got {type(item).__name__}")
-            kind = self.choice(item, "type", key, "sphere", tuple(shape_keys))
-            table = self.table(item, key, ("type", "material", *shape_keys[kind]))
+            kind = self.value(item, EXTRA_KEYS["object type"], key)
+            own = {"sphere": _rules(Sphere), "plane": _rules(Plane),
+                   "mesh": [EXTRA_KEYS["mesh path"], *_rules(Mesh), EXTRA_KEYS["mesh smooth"], *_rules(Transform)]}[kind]
+            table = self.table(item, key, [EXTRA_KEYS["object type"], EXTRA_KEYS["object material"], *own])
             material = table.get("material")
             if material not in materials:
                 close = difflib.get_close_matches(str(material), list(materials), n=3)
                 hint = f"; closest: {', '.join(close)}" if close else f"; defined: {', '.join(materials) or 'none'}"
                 raise self.fail(f"{key}.material", f"no material named {material!r}{hint}")
-            if kind == "sphere":
-                objects.append(Sphere(self.vector(table, "center", key),
-                                      self.number(table, "radius", key, low=0.0, low_open=True), materials[material]))
-            elif kind == "plane":
-                objects.append(Plane(self.vector(table, "point", key),
-                                     self.vector(table, "normal", key, nonzero=True), materials[material]))
-            else:
+            if kind == "mesh":
                 objects.append(self.mesh(table, key, materials[material]))
+            else:
+                objects.append(self.build(Sphere if kind == "sphere" else Plane, table, key, material=materials[material]))
         return tuple(objects)
 
     def mesh(self, table: Mapping[str, Any], key: str, material: int) -> Mesh:
-        path = table.get("path")
-        if not isinstance(path, str) or not path:
-            raise self.fail(f"{key}.path", "expected the path of a mesh file (PLY, OBJ, STL, VTK, …)")
+        path = self.value(table, EXTRA_KEYS["mesh path"], key)
         resolved = Path(path).expanduser()
         if not resolved.is_absolute():
             resolved = (self.base_dir or Path.cwd()) / resolved
-        transform = Transform(
-            translate=self.vector(table, "translate", key, [0.0, 0.0, 0.0]),
-            rotate_deg=self.vector(table, "rotate", key, [0.0, 0.0, 0.0]),
-            scale=self.number(table, "scale", key, 1.0, low=0.0, low_open=True),
-        )
+        transform = self.build(Transform, table, key)
+        shading = self.value(table, field_rules(Mesh)["shading"], key)
         try:
-            return load_mesh(resolved, material, self.choice(table, "shading", key, "phong", tuple(SHADING_MODELS)),
-                             self.boolean(table, "smooth", key, True), transform)
+            return load_mesh(resolved, material, shading, self.value(table, EXTRA_KEYS["mesh smooth"], key), transform)
         except MeshError as error:
             raise self.fail(f"{key}.path", str(error)) from None

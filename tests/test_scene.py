@@ -45,7 +45,8 @@ BAD = [
     (("objects", 0, "type"), "cube", "objects[0].type", "'sphere', 'plane'"),
     (("camera", "up"), [0, 0, 0], "camera.up", "non-zero"),
     (("camera", "look_at"), [0, 0, 6], "camera", "look_at"),
-    (("camera", "fov"), 180, "camera.fov", "(0, 179.9]"),
+    (("camera", "fov"), 180, "camera.fov", "(0, 180)"),
+    (("materials", 0, "diffuse_fresnel"), True, "materials[0].diffuse_fresnel", "schlick"),
     (("render", "width"), 0, "render.width", "[1, 16384]"),
     (("render", "width"), 12.5, "render.width", "integer"),
     (("render", "method"), "magic", "render.method", "'auto', 'reference'"),
@@ -140,3 +141,17 @@ def test_builtin_default_scene_is_the_lecture_grid():
 def test_unknown_builtin_scene_lists_the_known_ones():
     with pytest.raises(sp.SceneError, match="default"):
         builtin_scene_path("defualt")
+
+
+@pytest.mark.parametrize("cls, field, value, key", [
+    (sp.scene.Camera, "fov_deg", 180.0, "fov"), (sp.scene.RenderSettings, "samples_per_pixel", 3, "samples_per_pixel"),
+    (sp.scene.Transform, "scale", 0.0, "scale"),
+])
+def test_dataclass_and_parser_apply_one_rule(cls, field, value, key):
+    # The same rule object checks a direct construction and the scene key: one message, one bound.
+    rule = sp.schema.field_rules(cls)[field]
+    with pytest.raises(sp.schema.RuleError) as direct:
+        cls(**{field: value})
+    with pytest.raises(sp.schema.RuleError) as declared:
+        rule.check(value)
+    assert direct.value.key == key and str(direct.value) == str(declared.value)

@@ -1,0 +1,145 @@
+"""The scene schema's building block: one ``Rule`` per key (name, type, default, bounds, help).
+
+A rule is declared once, on the dataclass field it fills (``rule(...)`` returns the
+``dataclasses.field``), or beside the parser for keys that fill no field (an object's
+``type``). The dataclass checks its fields against their rules (``check_fields``); the
+scene parser reads every key through the same rule, and ``docs/scene.md`` lists them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["REQUIRED", "Rule", "RuleError", "check_fields", "field_rules", "rule"]
+
+
+class _Required:
+    def __repr__(self) -> str:
+        return "required"
+
+
+REQUIRED: Any = _Required()
+# Kinds whose values a rule checks itself; the others (spectrum, ior, range, attenuation,
+# specular, material) are parsed by the scene parser into objects first.
+_SCALAR_KINDS = ("integer", "number", "boolean", "choice", "vector", "string")
+
+
+class RuleError(ValueError):
+    """A value that breaks its rule: ``key: what was expected``."""
+
+    def __init__(self, key: str, message: str) -> None:
+        self.key, self.message = key, message
+        super().__init__(f"{key}: {message}")
+
+
+@dataclass(frozen=True)
+class Rule:
+    """One scene key.
+
+    key : its name in the scene file; kind : its type (``_SCALAR_KINDS`` or a parsed kind);
+    default : the value when absent (REQUIRED: none; None: absent means "not given");
+    low, high, low_open, high_open : bounds of a number or integer; choices : of a choice;
+    nonzero : a vector that must not be [0, 0, 0]; condition : (test, expectation) for a
+    rule no bound expresses; help : one line for the docs.
+    """
+
+    key: str
+    kind: str
+    default: Any = REQUIRED
+    help: str = ""
+    low: float = -math.inf
+    high: float = math.inf
+    low_open: bool = False
+    high_open: bool = False
+    choices: tuple[str, ...] = ()
+    nonzero: bool = False
+    condition: tuple[Callable[[Any], bool], str] | None = None
+
+    def check(self, value: Any) -> Any:
+        """``value`` converted to the rule's type (float, int, bool, str, tuple), or RuleError."""
+        if self.kind == "number":
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise RuleError(self.key, f"expected a number, got {value!r}")
+            value = float(value)
+            if not math.isfinite(value):
+                raise RuleError(self.key, f"expected a finite number, got {value}")
+            if self._outside(value):
+                raise RuleError(self.key, f"expected a number in {self.bounds}, got {value:g}")
+        elif self.kind == "integer":
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise RuleError(self.key, f"expected an integer, got {value!r}")
+            if self._outside(value):
+                raise RuleError(self.key, f"expected an integer in {self.bounds}, got {value}")
+        elif self.kind == "boolean":
+            if not isinstance(value, bool):
+                raise RuleError(self.key, f"expected true or false, got {value!r}")
+        elif self.kind == "choice":
+            if value not in self.choices:
+                raise RuleError(self.key, f"expected one of {', '.join(repr(c) for c in self.choices)}, got {value!r}")
+        elif self.kind == "string":
+            if not isinstance(value, str) or not value:
+                raise RuleError(self.key, f"expected a non-empty string, got {value!r}")
+        elif self.kind == "vector":
+            value = self._vector(value)
+        if self.condition is not None and not self.condition[0](value):
+            raise RuleError(self.key, f"expected {self.condition[1]}, got {value!r}")
+        return value
+
+    @property
+    def scalar(self) -> bool:
+        return self.kind in _SCALAR_KINDS
+
+    @property
+    def bounds(self) -> str:
+        """The allowed interval, e.g. ``(0, 180)`` or ``[1, 16384]``."""
+        return f"{'(' if self.low_open else '['}{self.low:g}, {self.high:g}{')' if self.high_open else ']'}"
+
+    def _outside(self, value: float) -> bool:
+        return (value < self.low or value > self.high or (self.low_open and value == self.low)
+                or (self.high_open and value == self.high))
+
+    def _vector(self, value: Any) -> tuple[float, float, float]:
+        if (not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 3
+                or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value)):
+            raise RuleError(self.key, f"expected three numbers [x, y, z], got {value!r}")
+        vector = (float(value[0]), float(value[1]), float(value[2]))
+        if not all(math.isfinite(v) for v in vector):
+            raise RuleError(self.key, f"expected finite numbers, got {list(vector)}")
+        if self.nonzero and not any(vector):
+            raise RuleError(self.key, "expected a non-zero vector, got [0, 0, 0]")
+        return vector
+
+
+def rule(key: str | Rule, kind: str = "", default: Any = REQUIRED, help: str = "", *, field_default: Any = REQUIRED,
+         factory: Callable[[], Any] | None = None, **bounds: Any) -> Any:
+    """A dataclass field carrying its Rule: ``width: int = rule("width", "integer", 512, low=1, ...)``,
+    or ``rule(SHARED_RULE)`` for a rule that several classes share.
+
+    The field's own default is the rule's, except for parsed kinds whose file value (a
+    spectrum name) differs from the field's: ``field_default`` (REQUIRED: none) or ``factory``.
+    """
+    declared = key if isinstance(key, Rule) else Rule(key, kind, default, help, **bounds)
+    metadata = {"rule": declared}
+    if factory is not None:
+        return dataclasses.field(default_factory=factory, metadata=metadata)
+    own_default = declared.default if declared.scalar else field_default
+    if own_default is REQUIRED:
+        return dataclasses.field(metadata=metadata)
+    return dataclasses.field(default=own_default, metadata=metadata)
+
+
+def field_rules(cls: type) -> dict[str, Rule]:
+    """The rules of a dataclass's fields, by field name, in declaration order."""
+    return {f.name: f.metadata["rule"] for f in dataclasses.fields(cls) if "rule" in f.metadata}
+
+
+def check_fields(instance: Any) -> None:
+    """Check (and convert in place) every ruled scalar field of a frozen dataclass instance."""
+    for name, declared in field_rules(type(instance)).items():
+        value = getattr(instance, name)
+        if declared.scalar and not (declared.default is None and value is None):
+            object.__setattr__(instance, name, declared.check(value))
