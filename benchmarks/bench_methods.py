@@ -7,12 +7,9 @@ warm CLI times) and reports/benchmark_pareto.png. See spectral_phong/bench.py.
 """
 
 import argparse
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from spectral_phong.bench import run_benchmark  # noqa: E402
+from spectral_phong.bench import run_benchmark
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -2,8 +2,8 @@
 
 from .colorimetry import spectral_to_xyz, xyz_to_srgb
 from .grid import REFERENCE_GRID, WavelengthGrid
-from .scene import Scene, SceneError, load_scene
 from .render import RenderResult, render
+from .scene import Scene, SceneError, load_scene
 from .spectra import Spectrum, SpectrumError, load_spectrum, spectrum
 
 __all__ = [

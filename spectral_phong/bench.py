@@ -4,7 +4,7 @@ For each benchmark scene and each method setting: the warm render time per
 megapixel (median of ``repeats`` runs after one warm-up) and ΔE2000 against the
 reference render (mean, 95th percentile, max over covered pixels). Beside them,
 in the same run: the integration step against colour-science's ``msds_to_XYZ``,
-the plain-numpy equation (tests/reference, in a source checkout), a lean
+the plain-numpy equation (spectral_phong.validation.numpy_phong), a lean
 geometry-only pass, and the 1024×1024 default-scene targets.
 """
 
@@ -26,12 +26,14 @@ import numba
 import numpy as np
 from tqdm import tqdm
 
+from ._provenance import commit
 from .colorimetry import delta_e_2000, spectral_to_xyz
 from .geometry import TriangleSoup, trace, trace_bands
 from .grid import REFERENCE_GRID
 from .methods import sampling_for
 from .render import band_rows, render
 from .scene import Scene, builtin_scene_path, load_scene
+from .validation.numpy_phong import phong_spectral_radiance
 
 __all__ = ["SETTINGS", "benchmark_scenes", "colorchecker_scene", "mesh_scene_description", "run_benchmark"]
 
@@ -107,17 +109,6 @@ def _method_rows(scenes: dict[str, Scene], repeats: int, progress: bool) -> list
     return rows
 
 
-def _oracle() -> Any:
-    """tests/reference/phong.py from a source checkout (None when installed without it)."""
-    root = Path(__file__).resolve().parents[1]
-    if not (root / "tests" / "reference" / "phong.py").is_file():
-        return None
-    sys.path.insert(0, str(root))
-    from tests.reference.phong import phong_spectral_radiance
-
-    return phong_spectral_radiance
-
-
 def _peers(size: int, repeats: int) -> list[tuple[str, float, str]]:
     """(name, seconds, note) of the side-by-side measurements on the default scene."""
     scene = _sized(load_scene(builtin_scene_path("default")), size, size)
@@ -151,18 +142,17 @@ def _peers(size: int, repeats: int) -> list[tuple[str, float, str]]:
     peers.append(("integration: colour.msds_to_XYZ on the same array", their_seconds,
                   f"{ratio:.1f}× slower (median of interleaved pairs, range {low:.1f}–{high:.1f}); "
                   f"max relative gap {gap:.1e}"))
-    oracle = _oracle()
-    if oracle is not None:
-        def numpy_reference() -> None:
-            for index, material in enumerate(scene.materials):
-                pixels = buffer.material_id == index
-                radiance = oracle(buffer.normal[pixels], buffer.to_viewer[pixels], buffer.to_light[pixels],
-                                  buffer.visibility[pixels], np.ones(buffer.visibility[pixels].shape), material.k_a,
-                                  material.k_d, material.k_s, material.shininess, sampling.diffuse[index],
-                                  sampling.light_spd, sampling.ambient_spd)
-                _ = radiance @ sampling.weights
-        plain, _ = _timed(numpy_reference, max(1, repeats // 2))
-        peers.append((f"plain-numpy equation (tests/reference) on the same geometry, {size}²", plain, "illumination + CMF only"))
+    def numpy_reference() -> None:
+        for index, material in enumerate(scene.materials):
+            pixels = buffer.material_id == index
+            radiance = phong_spectral_radiance(buffer.normal[pixels], buffer.to_viewer[pixels], buffer.to_light[pixels],
+                                               buffer.visibility[pixels], np.ones(buffer.visibility[pixels].shape),
+                                               material.k_a, material.k_d, material.k_s, material.shininess,
+                                               sampling.diffuse[index], sampling.light_spd, sampling.ambient_spd)
+            _ = radiance @ sampling.weights
+
+    plain, _ = _timed(numpy_reference, max(1, repeats // 2))
+    peers.append((f"plain-numpy equation (validation.numpy_phong) on the same geometry, {size}²", plain, "illumination + CMF only"))
     return peers
 
 
@@ -192,7 +182,7 @@ def _paired(first: Any, second: Any, repeats: int, settle_seconds: float = 0.0) 
 
 
 def _targets(repeats: int) -> list[tuple[str, float, str]]:
-    """Issue #2 and #4's 1024×1024 default-scene targets."""
+    """The 1024×1024 default-scene targets: factorized ≤ 0.15 s and ≤ 2× the geometry pass, reference ≤ 1.5 s."""
     scene = _sized(load_scene(builtin_scene_path("default")), 1024, 1024)
     ratio, low, high, lean, factorized = _paired(lambda: _lean_geometry(scene),
                                                  lambda: render(scene, "factorized", spectral=False), repeats)
@@ -209,7 +199,7 @@ def _targets(repeats: int) -> list[tuple[str, float, str]]:
 
 
 def _ratio_lines(repeats: int) -> list[str]:
-    """Issue #4's speed ratio (target ≥ 20×) at 1024² and at the default scene's own size, whole
+    """The reference/factorized speed ratio (target ≥ 20×) at 1024² and at the default scene's own size, whole
     renders and their illumination passes alone (the geometry pass is the same for both)."""
     default = load_scene(builtin_scene_path("default"))
     lines = ["## Reference against factorized, interleaved pairs", "",
@@ -245,7 +235,7 @@ def mesh_scene_description(path: Path, size: int) -> dict[str, Any]:
 
 
 def _mesh_targets(repeats: int) -> list[tuple[str, float, str]]:
-    """Issue #6's target: 1024² visibility of a 1M-triangle mesh with one shadowing point light."""
+    """The mesh target: 1024² visibility of a 1M-triangle mesh with one shadowing point light ≤ 1.5 s."""
     import tempfile
 
     import pyvista
@@ -316,12 +306,10 @@ def run_benchmark(outdir: Path, quick: bool = False, progress: bool = True) -> P
     outdir.mkdir(parents=True, exist_ok=True)
     chart = outdir / "benchmark_pareto.png"
     _pareto_chart(rows, chart)
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                            cwd=Path(__file__).resolve().parent).stdout.strip() or "unknown"
     lines = [
         "# Speed against accuracy",
         "",
-        f"Generated by `spectral-phong bench{' --quick' if quick else ''}` at commit {commit}. "
+        f"Generated by `spectral-phong bench{' --quick' if quick else ''}` at commit {commit()}. "
         f"Machine: {platform.machine()}, {os.cpu_count()} cores, numba threads {numba.get_num_threads()}; "
         f"Python {platform.python_version()}, numpy {np.__version__}, numba {numba.__version__}, "
         f"colour-science {colour.__version__}.",

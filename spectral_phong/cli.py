@@ -1,4 +1,4 @@
-"""The ``spectral-phong`` command line (DESIGN.md, "Command line")."""
+"""The ``spectral-phong`` command line (docs/cli.md)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import sys
 import time
 from pathlib import Path
 
-from .output import WRITERS
 from .methods import METHOD_NAMES
+from .output import WRITERS
 from .render import render
 from .scene import SceneError, builtin_scene_names, builtin_scene_path, load_scene
 from .spectra import SpectrumError
@@ -72,7 +72,7 @@ def _render(args: argparse.Namespace) -> int:
 
 
 def _validate(args: argparse.Namespace) -> int:
-    from validation import run_all, write_json, write_report
+    from .validation import run_all, write_json, write_report
 
     def announce(name: str) -> None:
         if sys.stderr.isatty():

@@ -12,19 +12,18 @@ dispersion formulas are sampled on it at 1 nm.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
-from pathlib import Path
 from types import MappingProxyType
 from typing import Any
-from collections.abc import Mapping
 
 import numpy as np
 
 from ._kernels import fresnel as _fresnel
 from ._types import FloatArray
 from .grid import REFERENCE_GRID, WavelengthGrid
-from .spectra import SpectrumError, _data_dir, load_spectrum
+from .spectra import SpectrumError, data_file, load_spectrum
 
 __all__ = [
     "RefractiveIndex",
@@ -85,8 +84,7 @@ class RefractiveIndex:
                 f"IOR {self.name or '(inline)'} covers {self.wavelengths[0]:g}–{self.wavelengths[-1]:g} nm, "
                 f"not the grid {grid.start_nm:g}–{grid.stop_nm:g} nm"
             )
-        return (np.interp(grid.wavelengths, self.wavelengths, self.n),
-                np.interp(grid.wavelengths, self.wavelengths, self.k))
+        return (np.interp(grid.wavelengths, self.wavelengths, self.n), np.interp(grid.wavelengths, self.wavelengths, self.k))
 
     @classmethod
     def constant(cls, n: float, k: float = 0.0) -> RefractiveIndex:
@@ -103,22 +101,26 @@ class RefractiveIndex:
 
 def sellmeier(b: tuple[float, float, float], c_um2: tuple[float, float, float]) -> Any:
     """n(λ) = √(1 + Σ B_i λ² / (λ² − C_i)), λ in µm [Malitson1965], eq. (1)."""
+
     def n_of_um(um: FloatArray) -> FloatArray:
         square = um * um
         return np.sqrt(1.0 + sum(bi * square / (square - ci) for bi, ci in zip(b, c_um2, strict=True)))
+
     return n_of_um
 
 
 def cauchy(coefficients: tuple[float, ...]) -> Any:
     """n(λ) = A + B/λ² + C/λ⁴ + …, λ in µm."""
+
     def n_of_um(um: FloatArray) -> FloatArray:
         return sum(a * um ** (-2 * power) for power, a in enumerate(coefficients))
+
     return n_of_um
 
 
 @lru_cache(maxsize=1)
 def _glass_table() -> dict[str, tuple[tuple[float, float, float], tuple[float, float, float], dict[str, str]]]:
-    path = _data_dir() / "glass_sellmeier.csv"
+    path = data_file("glass_sellmeier.csv")
     lines = path.read_text(encoding="utf-8").splitlines()
     provenance = {k.strip(): v.strip() for k, v in (line[1:].split(":", 1) for line in lines if line.startswith("#"))}
     rows = [line.split(",") for line in lines if not line.startswith("#")][1:]
@@ -136,7 +138,7 @@ def _library_index(name: str) -> RefractiveIndex:
     if family == "metal":
         if key not in METALS:
             raise SpectrumError(f"unknown metal '{key}'; known: {', '.join(METALS)}")
-        path: Path = _data_dir() / f"metal_{key}.csv"
+        path = data_file(f"metal_{key}.csv")
         n, k = load_spectrum(path, "n"), load_spectrum(path, "k")
         return RefractiveIndex(n.wavelengths, n.values, k.values, name, n.provenance)
     if family == "glass":
@@ -145,7 +147,9 @@ def _library_index(name: str) -> RefractiveIndex:
             raise SpectrumError(f"unknown glass '{key}'; known: {', '.join(glasses)}")
         b, c, provenance = glasses[key]
         return RefractiveIndex.from_dispersion(sellmeier(b, c), name, provenance)
-    raise SpectrumError(f"unknown refractive index '{name}'; use metal:<{'|'.join(METALS)}>, glass:<BK7|fused-silica>, a number or inline data")
+    raise SpectrumError(
+        f"unknown refractive index '{name}'; use metal:<{'|'.join(METALS)}>, glass:<BK7|fused-silica>, a number or inline data"
+    )
 
 
 def normal_incidence_reflectance(n: Any, k: Any = 0.0) -> FloatArray:
@@ -169,7 +173,6 @@ def schlick_reflectance(cos_theta: Any, n: Any, k: Any = 0.0) -> FloatArray:
     out = np.empty(cos_theta.shape)
     _fresnel.fresnel_schlick_array(np.ascontiguousarray(cos_theta).ravel(), np.ascontiguousarray(f0).ravel(), out.reshape(-1))
     return out
-
 
 
 def schlick_error(ior: RefractiveIndex, grid: WavelengthGrid = REFERENCE_GRID, angles: int = 901) -> tuple[float, float, float]:

@@ -23,8 +23,23 @@ from ._types import FloatArray
 from .illumination import DirectionalLight, PointLight
 from .schema import check_fields, rule
 
-__all__ = ["MISS", "SHADING_MODELS", "TILE", "Camera", "GeometryBuffer", "Mesh", "MeshArrays", "Plane", "Sphere", "TraceScene",
-           "TriangleSoup", "trace", "trace_bands", "trace_points", "triangle_soup"]
+__all__ = [
+    "MISS",
+    "SHADING_MODELS",
+    "TILE",
+    "Camera",
+    "GeometryBuffer",
+    "Mesh",
+    "MeshArrays",
+    "Plane",
+    "Sphere",
+    "TraceScene",
+    "TriangleSoup",
+    "trace",
+    "trace_bands",
+    "trace_points",
+    "triangle_soup",
+]
 
 MISS = _geometry.MISS
 TILE = _geometry._TILE  # rows and columns of a culling tile: bands of whole tiles waste no rays
@@ -50,10 +65,10 @@ class Camera:
     position: Vector = rule("position", "vector", (0.0, 0.0, 6.0), "the eye point")
     look_at: Vector = rule("look_at", "vector", (0.0, 0.0, 0.0), "the point at the image centre")
     up: Vector = rule("up", "vector", (0.0, 1.0, 0.0), "the direction that is up in the image", nonzero=True)
-    type: str = rule("type", "choice", "perspective", "pinhole or parallel projection",
-                     choices=("perspective", "orthographic"))
-    fov_deg: float = rule("fov", "number", 40.0, "vertical field of view in degrees (perspective)",
-                          low=0.0, high=180.0, low_open=True, high_open=True)
+    type: str = rule("type", "choice", "perspective", "pinhole or parallel projection", choices=("perspective", "orthographic"))
+    fov_deg: float = rule(
+        "fov", "number", 40.0, "vertical field of view in degrees (perspective)", low=0.0, high=180.0, low_open=True, high_open=True
+    )
     height: float = rule("height", "number", 2.0, "height of the view in scene units (orthographic)", low=0.0, low_open=True)
 
     def __post_init__(self) -> None:
@@ -72,9 +87,13 @@ class Camera:
         """The kernels' camera row (columns CAMERA_* of _kernels/geometry.py); shared, not to be modified."""
         forward, right, up = self.basis()
         row = np.zeros(_geometry.CAMERA_COLUMNS)
-        for column, vector in ((_geometry.CAMERA_ORIGIN, self.position), (_geometry.CAMERA_FORWARD, forward),
-                               (_geometry.CAMERA_RIGHT, right), (_geometry.CAMERA_UP, up)):
-            row[column:column + 3] = vector
+        for column, vector in (
+            (_geometry.CAMERA_ORIGIN, self.position),
+            (_geometry.CAMERA_FORWARD, forward),
+            (_geometry.CAMERA_RIGHT, right),
+            (_geometry.CAMERA_UP, up),
+        ):
+            row[column : column + 3] = vector
         perspective = self.type == "perspective"
         row[_geometry.CAMERA_HALF_HEIGHT] = math.tan(math.radians(self.fov_deg) / 2) if perspective else self.height / 2
         row[_geometry.CAMERA_ASPECT] = width / height
@@ -115,8 +134,9 @@ class Mesh:
     normals: FloatArray
     triangles: np.ndarray
     material: int
-    shading: str = rule("shading", "choice", "phong", "flat, gouraud or phong shading (the lecture's shading models)",
-                        choices=tuple(SHADING_MODELS))
+    shading: str = rule(
+        "shading", "choice", "phong", "flat, gouraud or phong shading (the lecture's shading models)", choices=tuple(SHADING_MODELS)
+    )
     name: str = ""
 
     def __post_init__(self) -> None:
@@ -159,7 +179,9 @@ class TriangleSoup:
         offsets = np.cumsum([0] + [m.vertices.shape[0] for m in meshes])
         vertices = np.concatenate([m.vertices for m in meshes] + [np.zeros((0, 3))])
         normals = np.concatenate([m.normals for m in meshes] + [np.zeros((0, 3))])
-        triangles = np.concatenate([m.triangles + o for m, o in zip(meshes, offsets, strict=False)] + [np.zeros((0, 3), np.int64)]).astype(np.int64)
+        triangles = np.concatenate([m.triangles + o for m, o in zip(meshes, offsets, strict=False)] + [np.zeros((0, 3), np.int64)]).astype(
+            np.int64
+        )
         material = np.concatenate([np.full(len(m.triangles), m.material) for m in meshes] + [np.zeros(0)]).astype(np.int32)
         shading = np.concatenate([np.full(len(m.triangles), SHADING_MODELS[m.shading]) for m in meshes] + [np.zeros(0)]).astype(np.int8)
         vertex_material = np.concatenate([np.full(len(m.vertices), m.material) for m in meshes] + [np.zeros(0)]).astype(np.int32)
@@ -208,10 +230,14 @@ class GeometryBuffer(NamedTuple):
     @classmethod
     def empty(cls, n_pixels: int, n_lights: int) -> GeometryBuffer:
         return cls(
-            material_id=np.empty(n_pixels, dtype=np.int32), normal=np.empty((n_pixels, 3)),
-            to_viewer=np.empty((n_pixels, 3)), to_light=np.empty((n_pixels, n_lights, 3)),
-            light_distance=np.empty((n_pixels, n_lights)), visibility=np.empty((n_pixels, n_lights)),
-            triangle=np.empty(n_pixels, dtype=np.int64), barycentric=np.empty((n_pixels, 2)),
+            material_id=np.empty(n_pixels, dtype=np.int32),
+            normal=np.empty((n_pixels, 3)),
+            to_viewer=np.empty((n_pixels, 3)),
+            to_light=np.empty((n_pixels, n_lights, 3)),
+            light_distance=np.empty((n_pixels, n_lights)),
+            visibility=np.empty((n_pixels, n_lights)),
+            triangle=np.empty(n_pixels, dtype=np.int64),
+            barycentric=np.empty((n_pixels, 2)),
         )
 
     def head(self, n_pixels: int) -> GeometryBuffer:
@@ -254,13 +280,17 @@ def _shape_arrays(objects: tuple[Sphere | Plane | Mesh, ...]) -> tuple[FloatArra
     planes = [o for o in objects if isinstance(o, Plane)]
     sphere_rows = np.zeros((len(spheres), _geometry.SPHERE_COLUMNS))
     for row, sphere in zip(sphere_rows, spheres, strict=True):
-        row[_geometry.SPHERE_CENTRE:_geometry.SPHERE_CENTRE + 3], row[_geometry.SPHERE_RADIUS] = sphere.center, sphere.radius
+        row[_geometry.SPHERE_CENTRE : _geometry.SPHERE_CENTRE + 3], row[_geometry.SPHERE_RADIUS] = sphere.center, sphere.radius
     plane_rows = np.zeros((len(planes), _geometry.PLANE_COLUMNS))
     for row, plane in zip(plane_rows, planes, strict=True):
-        row[_geometry.PLANE_POINT:_geometry.PLANE_POINT + 3] = plane.point
-        row[_geometry.PLANE_NORMAL:_geometry.PLANE_NORMAL + 3] = _unit(np.asarray(plane.normal, dtype=np.float64), "plane normal")
-    return (sphere_rows, np.array([s.material for s in spheres], dtype=np.int32),
-            plane_rows, np.array([p.material for p in planes], dtype=np.int32))
+        row[_geometry.PLANE_POINT : _geometry.PLANE_POINT + 3] = plane.point
+        row[_geometry.PLANE_NORMAL : _geometry.PLANE_NORMAL + 3] = _unit(np.asarray(plane.normal, dtype=np.float64), "plane normal")
+    return (
+        sphere_rows,
+        np.array([s.material for s in spheres], dtype=np.int32),
+        plane_rows,
+        np.array([p.material for p in planes], dtype=np.int32),
+    )
 
 
 def _light_arrays(lights: tuple[PointLight | DirectionalLight, ...]) -> tuple[FloatArray, np.ndarray, np.ndarray]:
@@ -309,22 +339,40 @@ def trace(
     if out is None:
         out = GeometryBuffer.empty(n_pixels, n_lights)
     elif out.material_id.shape[0] < n_pixels or out.to_light.shape[1] != n_lights:
-        raise ValueError(f"out holds {out.material_id.shape[0]} pixels × {out.to_light.shape[1]} lights, "
-                         f"need {n_pixels} × {n_lights}")
+        raise ValueError(f"out holds {out.material_id.shape[0]} pixels × {out.to_light.shape[1]} lights, need {n_pixels} × {n_lights}")
     return _trace_rows(scene, row_start, row_stop, out)
 
 
-def _kernel_scene(camera: Camera, objects: tuple[Sphere | Plane | Mesh, ...],
-                  lights: tuple[PointLight | DirectionalLight, ...], width: int, height: int,
-                  soup: TriangleSoup | None) -> tuple[TraceScene, MeshArrays]:
+def _kernel_scene(
+    camera: Camera,
+    objects: tuple[Sphere | Plane | Mesh, ...],
+    lights: tuple[PointLight | DirectionalLight, ...],
+    width: int,
+    height: int,
+    soup: TriangleSoup | None,
+) -> tuple[TraceScene, MeshArrays]:
     """The TraceScene and MeshArrays of a render (the BVH built here when ``soup`` is None), built
     once per render rather than per band."""
     if width < 1 or height < 1:
         raise ValueError(f"image size must be at least 1×1, got {width}×{height}")
     soup = soup if soup is not None else triangle_soup(objects)
     spheres, sphere_material, planes, plane_material = _shape_arrays(objects)
-    return (TraceScene(camera.as_array(width, height), width, height, spheres, sphere_material, planes, plane_material,
-                       soup.normals, soup.material, soup.shading, *_light_arrays(lights)), soup.kernel_mesh())
+    return (
+        TraceScene(
+            camera.as_array(width, height),
+            width,
+            height,
+            spheres,
+            sphere_material,
+            planes,
+            plane_material,
+            soup.normals,
+            soup.material,
+            soup.shading,
+            *_light_arrays(lights),
+        ),
+        soup.kernel_mesh(),
+    )
 
 
 def _trace_rows(scene: tuple[TraceScene, MeshArrays], row_start: int, row_stop: int, out: GeometryBuffer) -> GeometryBuffer:

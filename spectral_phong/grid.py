@@ -3,7 +3,7 @@
 Every spectral quantity is sampled on a ``WavelengthGrid`` before it enters a
 kernel. The reference grid is the CIE 1931 2° table's own: 360–830 nm at 1 nm
 (471 samples). Sums over a grid use the rectangle rule Σ f(λ_i) Δλ, the
-convention of DESIGN.md's colorimetry contract.
+convention of docs/colorimetry.md.
 """
 
 from __future__ import annotations

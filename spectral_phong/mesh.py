@@ -30,8 +30,9 @@ class Transform:
     """Scale (uniform), then rotate (degrees about x, then y, then z), then translate."""
 
     translate: tuple[float, float, float] = rule("translate", "vector", (0.0, 0.0, 0.0), "offset, applied last")
-    rotate_deg: tuple[float, float, float] = rule("rotate", "vector", (0.0, 0.0, 0.0),
-                                                  "degrees about x, then y, then z, applied after the scale")
+    rotate_deg: tuple[float, float, float] = rule(
+        "rotate", "vector", (0.0, 0.0, 0.0), "degrees about x, then y, then z, applied after the scale"
+    )
     scale: float = rule("scale", "number", 1.0, "uniform scale, applied first", low=0.0, low_open=True)
 
     def __post_init__(self) -> None:
@@ -62,8 +63,7 @@ def _read(path: Path):  # type: ignore[no-untyped-def]
     return surface
 
 
-def load_mesh(path: str | Path, material: int, shading: str = "phong", smooth: bool = True,
-              transform: Transform | None = None) -> Mesh:
+def load_mesh(path: str | Path, material: int, shading: str = "phong", smooth: bool = True, transform: Transform | None = None) -> Mesh:
     """Read ``path`` into a world-space Mesh (see the module docstring)."""
     path = Path(path)
     surface = _read(path)
@@ -80,9 +80,17 @@ def load_mesh(path: str | Path, material: int, shading: str = "phong", smooth: b
     triangles = faces.reshape(-1, 4)[:, 1:].astype(np.int64)
     if smooth:
         has_normals = "Normals" in triangulated.point_data and np.all(np.isfinite(triangulated.point_data["Normals"]))
-        with_normals = triangulated if has_normals else triangulated.compute_normals(
-            point_normals=True, cell_normals=False, split_vertices=False, consistent_normals=False, auto_orient_normals=False)
-        points, normals = np.asarray(with_normals.points, dtype=np.float64), np.asarray(with_normals.point_data["Normals"], dtype=np.float64)
+        with_normals = (
+            triangulated
+            if has_normals
+            else triangulated.compute_normals(
+                point_normals=True, cell_normals=False, split_vertices=False, consistent_normals=False, auto_orient_normals=False
+            )
+        )
+        points, normals = (
+            np.asarray(with_normals.points, dtype=np.float64),
+            np.asarray(with_normals.point_data["Normals"], dtype=np.float64),
+        )
     else:
         # Faceted: every triangle gets its own three vertices with the face normal.
         corners = np.asarray(triangulated.points, dtype=np.float64)[triangles]

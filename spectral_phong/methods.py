@@ -10,7 +10,7 @@ is under ``render.tolerance``.
 | --- | --- | --- |
 | reference | the 1 nm grid, 360–830 nm | ground truth |
 | grid | a uniform grid of ``render.step`` nm (spectra hat/point-sampled onto it) | approximate |
-| quadrature | ``render.samples`` Gauss nodes against each CMF [Meyer1988], white-balanced per channel, plus every emission line exactly | approximate |
+| quadrature | ``render.samples`` Gauss nodes against each CMF [Meyer1988], white-balanced, plus each emission line | approximate |
 | hero | ``render.samples`` 1 nm-grid wavelengths per pixel, hero + rotations [Wilkie2014] | unbiased, noisy |
 | rgb | the three linear-sRGB channels: every spectrum reduced to a triplet first | biased |
 | factorized | XYZ (and spectral bands) of each spectral product precomputed on the 1 nm grid | exact (Fresnel: table error) |
@@ -159,8 +159,19 @@ def _grid_sampling(scene: Scene, grid: WavelengthGrid, keep_spectral: bool) -> S
     light_spd = np.array([light.spectrum.on_grid(grid) * light.intensity for light in scene.lights]).reshape(-1, grid.size)
     weights = integration_weights(grid, scene.render.observer, scene.white().on_grid(grid))
     centres, bands, scale = _bands(scene, grid.wavelengths, keep_spectral)
-    return SpectralSampling(grid.wavelengths, weights, diffuse, f0, n, k, light_spd,
-                            scene.ambient.spectrum.on_grid(grid) * scene.ambient.intensity, centres, bands, scale)
+    return SpectralSampling(
+        grid.wavelengths,
+        weights,
+        diffuse,
+        f0,
+        n,
+        k,
+        light_spd,
+        scene.ambient.spectrum.on_grid(grid) * scene.ambient.intensity,
+        centres,
+        bands,
+        scale,
+    )
 
 
 @lru_cache(maxsize=64)
@@ -223,11 +234,16 @@ def _quadrature_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
     normaliser = (emitter_values(white, 1.0) @ weights) / scene.white_xyz()
     diffuse = np.array([m.diffuse.at(wavelengths) for m in scene.materials]).reshape(-1, wavelengths.size)
     iors = [m.ior for m in scene.materials]
-    n = np.array([np.interp(wavelengths, i.wavelengths, i.n) if i else np.zeros(wavelengths.size) for i in iors]).reshape(-1, wavelengths.size)
-    k = np.array([np.interp(wavelengths, i.wavelengths, i.k) if i else np.zeros(wavelengths.size) for i in iors]).reshape(-1, wavelengths.size)
+    n = np.array([np.interp(wavelengths, i.wavelengths, i.n) if i else np.zeros(wavelengths.size) for i in iors]).reshape(
+        -1, wavelengths.size
+    )
+    k = np.array([np.interp(wavelengths, i.wavelengths, i.k) if i else np.zeros(wavelengths.size) for i in iors]).reshape(
+        -1, wavelengths.size
+    )
     centres, bands, scale = _bands(scene, wavelengths, False)
-    return SpectralSampling(wavelengths, weights / normaliser, diffuse, normal_incidence_reflectance(n, k), n, k,
-                            light_spd, ambient_spd, centres, bands, scale)
+    return SpectralSampling(
+        wavelengths, weights / normaliser, diffuse, normal_incidence_reflectance(n, k), n, k, light_spd, ambient_spd, centres, bands, scale
+    )
 
 
 def _rgb_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
@@ -251,8 +267,9 @@ def _rgb_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
     k = np.array([np.interp(wavelengths, i.wavelengths, i.k) if i else np.zeros(3) for i in iors]).reshape(-1, 3)
     weights = np.linalg.inv(to_rgb).T  # XYZ = RGB @ M⁻¹ᵀ
     centres, bands, scale = _bands(scene, wavelengths, False)
-    return SpectralSampling(wavelengths, weights, diffuse, normal_incidence_reflectance(n, k), n, k,
-                            light_spd, ambient, centres, bands, scale)
+    return SpectralSampling(
+        wavelengths, weights, diffuse, normal_incidence_reflectance(n, k), n, k, light_spd, ambient, centres, bands, scale
+    )
 
 
 def _fresnel_matrix(cosines: FloatArray, n: FloatArray, k: FloatArray) -> FloatArray:
@@ -333,8 +350,7 @@ class SampledIllumination(Illumination):
     seed: int = field(kw_only=True, default=0)
 
     def illuminate(self, geometry: GeometryBuffer, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray) -> None:
-        _phong.shade_sampled(geometry, self.constants, self.sampling, self.hero_samples, self.seed, pixel_offset,
-                             xyz_out, spectral_out)
+        _phong.shade_sampled(geometry, self.constants, self.sampling, self.hero_samples, self.seed, pixel_offset, xyz_out, spectral_out)
 
 
 @dataclass
@@ -409,8 +425,14 @@ class Method:
             return FactorizedIllumination(constants, terms.band_centres, REFERENCE_GRID.size, terms=terms)
         sampling = self.sampling(scene, keep)
         hero_samples = scene.render.samples if self.hero else 0
-        return SampledIllumination(constants, sampling.band_centres, hero_samples or sampling.wavelengths.size,
-                                   sampling=sampling, hero_samples=hero_samples, seed=scene.render.seed)
+        return SampledIllumination(
+            constants,
+            sampling.band_centres,
+            hero_samples or sampling.wavelengths.size,
+            sampling=sampling,
+            hero_samples=hero_samples,
+            seed=scene.render.seed,
+        )
 
 
 def _has_exact_fresnel(scene: Scene) -> bool:
@@ -432,28 +454,64 @@ def _factorized_exactness(scene: Scene) -> str | None:
 
 
 _METHOD_LIST = (
-    Method("reference", "per-pixel, per-λ Phong on the 1 nm grid, then CMF contraction", True,
-           samples=lambda scene: REFERENCE_GRID.size, label=lambda scene: "reference", auto_settings=({},),
-           sampling=_reference_sampling, exact_on=lambda scene: "exact on the 1 nm grid"),
-    Method("grid", "the same on a uniform render.step nm grid from 360 nm (lines kept as hats)", True,
-           samples=lambda scene: grid_for_step(scene.render.step_nm).size,
-           label=lambda scene: f"grid (step {scene.render.step_nm:g} nm)",
-           auto_settings=tuple({"step_nm": step} for step in (40.0, 20.0, 10.0, 5.0, 2.0)),
-           sampling=lambda scene, keep: _grid_sampling(scene, grid_for_step(scene.render.step_nm), keep)),
-    Method("quadrature", "render.samples Gauss nodes against the CMFs, white-balanced per channel, plus every emission line",
-           False, samples=lambda scene: scene.render.samples,
-           label=lambda scene: f"quadrature ({scene.render.samples} samples)",
-           auto_settings=tuple({"samples": count} for count in (3, 4, 6, 8, 12, 16)), sampling=_quadrature_sampling),
+    Method(
+        "reference",
+        "per-pixel, per-λ Phong on the 1 nm grid, then CMF contraction",
+        True,
+        samples=lambda scene: REFERENCE_GRID.size,
+        label=lambda scene: "reference",
+        auto_settings=({},),
+        sampling=_reference_sampling,
+        exact_on=lambda scene: "exact on the 1 nm grid",
+    ),
+    Method(
+        "grid",
+        "the same on a uniform render.step nm grid from 360 nm (lines kept as hats)",
+        True,
+        samples=lambda scene: grid_for_step(scene.render.step_nm).size,
+        label=lambda scene: f"grid (step {scene.render.step_nm:g} nm)",
+        auto_settings=tuple({"step_nm": step} for step in (40.0, 20.0, 10.0, 5.0, 2.0)),
+        sampling=lambda scene, keep: _grid_sampling(scene, grid_for_step(scene.render.step_nm), keep),
+    ),
+    Method(
+        "quadrature",
+        "render.samples Gauss nodes against the CMFs, white-balanced per channel, plus every emission line",
+        False,
+        samples=lambda scene: scene.render.samples,
+        label=lambda scene: f"quadrature ({scene.render.samples} samples)",
+        auto_settings=tuple({"samples": count} for count in (3, 4, 6, 8, 12, 16)),
+        sampling=_quadrature_sampling,
+    ),
     # hero is never a candidate of auto: its per-pixel error is random, and its maximum over
     # an image grows with the pixel count, so no bound measured on a probe holds.
-    Method("hero", "render.samples 1 nm-grid wavelengths per pixel: a uniform hero and fixed rotations", False,
-           samples=lambda scene: scene.render.samples, label=lambda scene: f"hero ({scene.render.samples} samples)",
-           auto_settings=(), sampling=lambda scene, keep: _reference_sampling(scene, False), hero=True),
-    Method("rgb", "every spectrum reduced to linear sRGB first, triplets multiplied", False,
-           samples=lambda scene: 3, label=lambda scene: "rgb", auto_settings=({},), sampling=_rgb_sampling),
-    Method("factorized", "XYZ and bands of each spectral product precomputed, combined per pixel with scalar weights", True,
-           samples=lambda scene: REFERENCE_GRID.size, label=lambda scene: "factorized", auto_settings=({},),
-           exact_on=_factorized_exactness),
+    Method(
+        "hero",
+        "render.samples 1 nm-grid wavelengths per pixel: a uniform hero and fixed rotations",
+        False,
+        samples=lambda scene: scene.render.samples,
+        label=lambda scene: f"hero ({scene.render.samples} samples)",
+        auto_settings=(),
+        sampling=lambda scene, keep: _reference_sampling(scene, False),
+        hero=True,
+    ),
+    Method(
+        "rgb",
+        "every spectrum reduced to linear sRGB first, triplets multiplied",
+        False,
+        samples=lambda scene: 3,
+        label=lambda scene: "rgb",
+        auto_settings=({},),
+        sampling=_rgb_sampling,
+    ),
+    Method(
+        "factorized",
+        "XYZ and bands of each spectral product precomputed, combined per pixel with scalar weights",
+        True,
+        samples=lambda scene: REFERENCE_GRID.size,
+        label=lambda scene: "factorized",
+        auto_settings=({},),
+        exact_on=_factorized_exactness,
+    ),
 )
 METHODS: Mapping[str, Method] = MappingProxyType({method.name: method for method in _METHOD_LIST})
 METHOD_NAMES = ("auto", *METHODS)  # what render.method and --method accept
@@ -512,8 +570,12 @@ def choose_method(scene: Scene, spectral: bool, probe: Callable[[Scene, str], Fl
     needs_spectral = spectral and scene.render.spectral_step_nm > 0
     # Where costs tie (rgb and quadrature at 3 samples, quadrature at 12 and a 40 nm grid), the
     # later registry entry is tried first: the sort is stable over the reversed registry.
-    options = [(method, _with_render(scene, **settings)) for method in reversed(METHODS.values())
-               if method.spectral_image or not needs_spectral for settings in method.auto_settings]
+    options = [
+        (method, _with_render(scene, **settings))
+        for method in reversed(METHODS.values())
+        if method.spectral_image or not needs_spectral
+        for settings in method.auto_settings
+    ]
     options.sort(key=lambda option: option[0].cost(option[1]))
     reference = METHODS["reference"]
     reference_cost = reference.cost(scene)

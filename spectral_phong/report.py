@@ -14,22 +14,20 @@ from __future__ import annotations
 import base64
 import hashlib
 import io
-import platform
-import subprocess
 from dataclasses import replace
 from pathlib import Path
 
 import colour
-import numba
 import numpy as np
 from tqdm import tqdm
 
+from ._provenance import commit, versions
 from .colorimetry import delta_e_2000, xyz_to_srgb
 from .fresnel import METALS
 from .grid import REFERENCE_GRID
 from .render import render
 from .scene import Scene
-from .spectra import _data_dir
+from .spectra import data_files
 
 __all__ = ["ACCURACY_LAMPS", "ACCURACY_METHODS", "patch_xyz", "run_report"]
 
@@ -50,17 +48,21 @@ def _label(method: str, changes: dict[str, float]) -> str:
 
 
 def _patch_scene(lamp: str, patch: str, size: int, seed: int) -> Scene:
-    return Scene.from_dict({
-        "render": {"width": size, "height": size, "spectral_step": 0, "seed": seed},
-        "camera": {"type": "orthographic", "position": [0, 0, 5], "height": 1.0},
-        "lights": [{"type": "directional", "direction": [0, 0, 1], "spectrum": f"illuminant:{lamp}"}],
-        "materials": [{"name": "patch", "diffuse": f"colorchecker:{patch}", "k_a": 0.0, "k_d": 1.0, "k_s": 0.0}],
-        "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "patch"}],
-    }, source=f"{patch} under {lamp}")
+    return Scene.from_dict(
+        {
+            "render": {"width": size, "height": size, "spectral_step": 0, "seed": seed},
+            "camera": {"type": "orthographic", "position": [0, 0, 5], "height": 1.0},
+            "lights": [{"type": "directional", "direction": [0, 0, 1], "spectrum": f"illuminant:{lamp}"}],
+            "materials": [{"name": "patch", "diffuse": f"colorchecker:{patch}", "k_a": 0.0, "k_d": 1.0, "k_s": 0.0}],
+            "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "patch"}],
+        },
+        source=f"{patch} under {lamp}",
+    )
 
 
-def patch_xyz(lamp: str, method: str, changes: dict[str, float] | None = None, seed: int = 0,
-              patches: tuple[str, ...] = PATCHES) -> np.ndarray:
+def patch_xyz(
+    lamp: str, method: str, changes: dict[str, float] | None = None, seed: int = 0, patches: tuple[str, ...] = PATCHES
+) -> np.ndarray:
     """(24, pixels, 3) XYZ of every patch, a Lambertian plane facing the lamp (white = the lamp)."""
     size = _PLANE_PIXELS if method == "hero" else 1
     out = []
@@ -145,9 +147,9 @@ def _patches_picture(lamp: str) -> bytes:
     image = np.zeros((4 * tile, 6 * tile, 3))
     for index in range(24):
         row, column = divmod(index, 6)
-        block = image[row * tile:(row + 1) * tile, column * tile:(column + 1) * tile]
+        block = image[row * tile : (row + 1) * tile, column * tile : (column + 1) * tile]
         block[:, : tile // 2] = np.clip(xyz_to_srgb(reference[index]), 0, 1)
-        block[:, tile // 2:] = np.clip(xyz_to_srgb(rgb[index]), 0, 1)
+        block[:, tile // 2 :] = np.clip(xyz_to_srgb(rgb[index]), 0, 1)
         block[:2], block[:, :2] = 0.0, 0.0
     figure, axis = plt.subplots(figsize=(6, 4.3), dpi=110)
     axis.imshow(image, interpolation="nearest")
@@ -163,13 +165,16 @@ def _patches_picture(lamp: str) -> bytes:
 
 
 def _plane(light: dict, material: dict, camera: dict | None = None, size: int = 1, white: str = "illuminant:D65") -> Scene:
-    return Scene.from_dict({
-        "render": {"width": size, "height": size, "spectral_step": 0, "white": white},
-        "camera": camera or {"type": "orthographic", "position": [0, 0, 5], "height": 0.1},
-        "lights": [light],
-        "materials": [{"name": "m", "k_a": 0.0} | material],
-        "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "m"}],
-    }, source="stability")
+    return Scene.from_dict(
+        {
+            "render": {"width": size, "height": size, "spectral_step": 0, "white": white},
+            "camera": camera or {"type": "orthographic", "position": [0, 0, 5], "height": 0.1},
+            "lights": [light],
+            "materials": [{"name": "m", "k_a": 0.0} | material],
+            "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "m"}],
+        },
+        source="stability",
+    )
 
 
 def _direction(theta_deg: float) -> list[float]:
@@ -194,20 +199,38 @@ def _huge_exponents() -> list[str]:
             single = float(np.float32(r_dot_v) ** np.float32(n))
             error = abs(single - exact) / exact if exact > 0 else 0.0
             rows.append(f"| {n:.0e} | {r_dot_v} | {exact:.6e} | {single:.6e} | {error:.1e} |")
-    peak = render(_plane({"type": "directional", "direction": _direction(30.0)}, {"k_d": 0.0, "k_s": 1.0, "n": 1e5},
-                         camera={"type": "orthographic", "position": [-2.5, 0, 4.33], "look_at": [0, 0, 0], "height": 0.1}), "reference")
+    peak = render(
+        _plane(
+            {"type": "directional", "direction": _direction(30.0)},
+            {"k_d": 0.0, "k_s": 1.0, "n": 1e5},
+            camera={"type": "orthographic", "position": [-2.5, 0, 4.33], "look_at": [0, 0, 0], "height": 0.1},
+        ),
+        "reference",
+    )
     rows.append("")
-    rows.append(f"A mirror-direction render with n = 1e5 gives Y = {float(peak.xyz[0, 0, 1]):.6f} (expected k_s = 1 at R·V = 1), finite: {bool(np.all(np.isfinite(peak.xyz)))}.")
+    rows.append(
+        f"A mirror-direction render with n = 1e5 gives Y = {float(peak.xyz[0, 0, 1]):.6f} (expected k_s = 1 at R·V = 1), "
+        f"finite: {bool(np.all(np.isfinite(peak.xyz)))}."
+    )
     return rows
 
 
 def _lines_between_samples() -> list[str]:
     rows = ["| light | method | ΔE2000 vs reference |", "| --- | --- | ---: |"]
     for light in ("monochromatic:532.4", "monochromatic:587.7", "illuminant:FL11", "illuminant:LED-RGB1"):
-        scene = _plane({"type": "directional", "direction": [0, 0, 1], "spectrum": light}, {"diffuse": "colorchecker:green", "k_d": 1.0, "k_s": 0.0}, white=light)
+        scene = _plane(
+            {"type": "directional", "direction": [0, 0, 1], "spectrum": light},
+            {"diffuse": "colorchecker:green", "k_d": 1.0, "k_s": 0.0},
+            white=light,
+        )
         reference = render(scene, "reference").xyz
         white = scene.white_xyz()
-        for method, changes in [("grid", {"step_nm": 5.0}), ("grid", {"step_nm": 10.0}), ("grid", {"step_nm": 20.0}), ("quadrature", {"samples": 8})]:
+        for method, changes in [
+            ("grid", {"step_nm": 5.0}),
+            ("grid", {"step_nm": 10.0}),
+            ("grid", {"step_nm": 20.0}),
+            ("quadrature", {"samples": 8}),
+        ]:
             xyz = render(replace(scene, render=replace(scene.render, **changes)), method).xyz
             rows.append(f"| {light} | {_label(method, changes)} | {float(delta_e_2000(xyz, reference, white).max()):.3g} |")
     return rows
@@ -220,8 +243,13 @@ def _schlick_near_grazing() -> list[str]:
         for theta in (60.0, 75.0, 85.0, 89.0):
             mirror = _direction(theta)
             camera = {"type": "orthographic", "position": [-5 * mirror[0], 0, 5 * mirror[2]], "look_at": [0, 0, 0], "height": 0.1}
+
             def xyz(specular: object) -> np.ndarray:
-                return render(_plane({"type": "directional", "direction": mirror}, {"k_d": 0.0, "k_s": 1.0, "n": 50, "specular": specular}, camera), "reference").xyz
+                return render(
+                    _plane({"type": "directional", "direction": mirror}, {"k_d": 0.0, "k_s": 1.0, "n": 50, "specular": specular}, camera),
+                    "reference",
+                ).xyz
+
             exact, schlick = xyz({"fresnel": "conductor", "ior": f"metal:{metal}"}), xyz({"fresnel": "schlick", "ior": f"metal:{metal}"})
             errors.append(float(delta_e_2000(schlick, exact, _white("D65")).max()))
         rows.append(f"| metal:{metal} | " + " | ".join(f"{e:.2f}" for e in errors) + " |")
@@ -255,11 +283,20 @@ def _out_of_gamut() -> list[str]:
     rows = ["| colour | clip linear sRGB | chroma ↓ in CIELAB | chroma ↓ in Oklab |", "| --- | ---: | ---: | ---: |"]
     d65 = _white("D65")
     white_xy = d65[:2] / d65.sum()
-    cases = {"532 nm laser on white": "monochromatic:532", "470 nm LED on white": "monochromatic:470", "FL11 on ColorChecker green": "illuminant:FL11"}
+    cases = {
+        "532 nm laser on white": "monochromatic:532",
+        "470 nm LED on white": "monochromatic:470",
+        "FL11 on ColorChecker green": "illuminant:FL11",
+    }
     for label, light in cases.items():
         diffuse = "colorchecker:green" if "green" in label else "constant:1"
-        xyz = render(_plane({"type": "directional", "direction": [0, 0, 1], "spectrum": light, "intensity": 0.3},
-                            {"diffuse": diffuse, "k_d": 1.0, "k_s": 0.0}), "reference").xyz[0, 0]
+        xyz = render(
+            _plane(
+                {"type": "directional", "direction": [0, 0, 1], "spectrum": light, "intensity": 0.3},
+                {"diffuse": diffuse, "k_d": 1.0, "k_s": 0.0},
+            ),
+            "reference",
+        ).xyz[0, 0]
         clipped = colour.RGB_to_XYZ(np.clip(xyz_to_srgb(xyz, encode=False), 0, 1), "sRGB")
         mapped = [_gamut_map_lab(xyz, white_xy, space) for space in ("CIELAB", "Oklab")]
         errors = [float(delta_e_2000(candidate, xyz, d65)) for candidate in (clipped, *mapped)]
@@ -268,26 +305,37 @@ def _out_of_gamut() -> list[str]:
 
 
 def _provenance() -> list[str]:
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                            cwd=Path(__file__).resolve().parent).stdout.strip() or "unknown"
-    files = sorted(_data_dir().glob("*.csv"))
-    hashes = ", ".join(f"{p.name} ({hashlib.sha256(p.read_bytes()).hexdigest()[:12]})" for p in files)
-    return [f"Commit {commit}; Python {platform.python_version()}, numpy {np.__version__}, numba {numba.__version__}, "
-            f"colour-science {colour.__version__}; reference grid {REFERENCE_GRID.start_nm:g}–{REFERENCE_GRID.stop_nm:g} nm "
-            f"at {REFERENCE_GRID.step_nm:g} nm; CIE 1931 2° observer. Data files: {hashes}; illuminants and "
-            "ColorChecker N Ohta from colour-science."]
+    hashes = ", ".join(f"{p.name} ({hashlib.sha256(p.read_bytes()).hexdigest()[:12]})" for p in data_files())
+    return [
+        f"Commit {commit()}; {versions()}; reference grid {REFERENCE_GRID.start_nm:g}–{REFERENCE_GRID.stop_nm:g} nm "
+        f"at {REFERENCE_GRID.step_nm:g} nm; CIE 1931 2° observer. Data files: {hashes}; illuminants and "
+        "ColorChecker N Ohta from colour-science."
+    ]
 
 
 def _accuracy_markdown(results: dict[str, dict[str, np.ndarray]], quick: bool) -> list[str]:
-    lines = ["# Colour accuracy", "", *_provenance(), "",
-             f"Generated by `spectral-phong report{' --quick' if quick else ''}`. Each patch is a Lambertian plane "
-             "(k_d = 1) lit head-on by the lamp, normalised so the lamp's perfect white diffuser has Y = 1. ΔE2000 "
-             "in CIELAB of the lamp's white; hero is the mean over 64 independent pixels. \"adapted\" compares both "
-             "images after adapting the lamp's white to D65 (colour-science's CATs), in CIELAB of D65.", "",
-             "![mean ΔE per lamp](colour_accuracy.png)", ""]
+    lines = [
+        "# Colour accuracy",
+        "",
+        *_provenance(),
+        "",
+        f"Generated by `spectral-phong report{' --quick' if quick else ''}`. Each patch is a Lambertian plane "
+        "(k_d = 1) lit head-on by the lamp, normalised so the lamp's perfect white diffuser has Y = 1. ΔE2000 "
+        'in CIELAB of the lamp\'s white; hero is the mean over 64 independent pixels. "adapted" compares both '
+        "images after adapting the lamp's white to D65 (colour-science's CATs), in CIELAB of D65.",
+        "",
+        "![mean ΔE per lamp](colour_accuracy.png)",
+        "",
+    ]
     for lamp, by_method in results.items():
-        lines += [f"## {lamp}", "", f"![patches under {lamp}](patches_{lamp}.png)", "",
-                  "| method | mean | max | worst patch |", "| --- | ---: | ---: | --- |"]
+        lines += [
+            f"## {lamp}",
+            "",
+            f"![patches under {lamp}](patches_{lamp}.png)",
+            "",
+            "| method | mean | max | worst patch |",
+            "| --- | ---: | ---: | --- |",
+        ]
         for label, errors in by_method.items():
             lines.append(f"| {label} | {errors.mean():.3g} | {errors.max():.3g} | {PATCHES[int(np.argmax(errors))]} |")
         lines.append("")
@@ -296,19 +344,53 @@ def _accuracy_markdown(results: dict[str, dict[str, np.ndarray]], quick: bool) -
 
 def _stability_markdown(quick: bool) -> list[str]:
     sections = [
-        ("Grazing incidence (N·L → 0)", "N·L and R·V are clamped at 0 and the lobe is 0 where N·L ≤ 0, so radiance falls continuously to 0 at 90° and stays 0 beyond.", _grazing),
-        ("Huge specular exponents", "kernels are float64 throughout; (R·V)^n underflows to 0, never NaN; float32 is shown for comparison (its rounding of R·V is amplified n times).", _huge_exponents),
-        ("Monochromatic and spiky lights between grid samples", "lines are kept as hat pairs (their energy is exact on every grid), quadrature adds a node at each line, and auto measures the colour error a grid leaves.", _lines_between_samples),
-        ("Schlick against exact Fresnel near grazing (mirror direction, ΔE2000)", "exact Fresnel is available for every metal; Schlick is opt-in, its worst reflectance error per metal is in the README.", _schlick_near_grazing),
-        ("Hero wavelength at 1–4 samples (ColorChecker under FL11)", "hero is unbiased but never chosen by auto, since its noise has no bound a probe can measure.", _hero_few_samples),
-        ("Out-of-gamut colours (ΔE2000 of each mapping to sRGB)", "renders keep XYZ and linear sRGB unclipped in the EXR; only the PNG clips. colour-science has no gamut mapping, so chroma reduction at constant lightness and hue (CIELAB, Oklab via colour-science) is shown beside clipping.", _out_of_gamut),
+        (
+            "Grazing incidence (N·L → 0)",
+            "N·L and R·V are clamped at 0 and the lobe is 0 where N·L ≤ 0, so radiance falls continuously to 0 at 90° and stays 0 beyond.",
+            _grazing,
+        ),
+        (
+            "Huge specular exponents",
+            "kernels are float64 throughout; (R·V)^n underflows to 0, never NaN; float32 is shown for comparison "
+            "(its rounding of R·V is amplified n times).",
+            _huge_exponents,
+        ),
+        (
+            "Monochromatic and spiky lights between grid samples",
+            "lines are kept as hat pairs (their energy is exact on every grid), quadrature adds a node at each line, "
+            "and auto measures the colour error a grid leaves.",
+            _lines_between_samples,
+        ),
+        (
+            "Schlick against exact Fresnel near grazing (mirror direction, ΔE2000)",
+            "exact Fresnel is available for every metal; Schlick is opt-in, its worst reflectance error per metal is in the README.",
+            _schlick_near_grazing,
+        ),
+        (
+            "Hero wavelength at 1–4 samples (ColorChecker under FL11)",
+            "hero is unbiased but never chosen by auto, since its noise has no bound a probe can measure.",
+            _hero_few_samples,
+        ),
+        (
+            "Out-of-gamut colours (ΔE2000 of each mapping to sRGB)",
+            "renders keep XYZ and linear sRGB unclipped in the EXR; only the PNG clips. colour-science has no gamut "
+            "mapping, so chroma reduction at constant lightness and hue (CIELAB, Oklab via colour-science) is shown "
+            "beside clipping.",
+            _out_of_gamut,
+        ),
     ]
     lines = ["# Stability where methods fail", "", *_provenance(), ""]
     for title, safeguard, compute in sections:
         lines += [f"## {title}", "", f"Safeguard: {safeguard}", "", *compute(), ""]
-    lines += ["## Gouraud against Phong shading at low tessellation", "",
-              "Safeguard: Phong shading (per-pixel illumination with interpolated normals) is the default; Gouraud is "
-              "opt-in per object and documented to lose highlights that fall inside a triangle.", "", *_gouraud_phong(quick), ""]
+    lines += [
+        "## Gouraud against Phong shading at low tessellation",
+        "",
+        "Safeguard: Phong shading (per-pixel illumination with interpolated normals) is the default; Gouraud is "
+        "opt-in per object and documented to lose highlights that fall inside a triangle.",
+        "",
+        *_gouraud_phong(quick),
+        "",
+    ]
     return lines
 
 
@@ -319,14 +401,17 @@ def _gouraud_phong(quick: bool) -> list[str]:
     import pyvista
 
     def scene(objects: list[dict]) -> Scene:
-        return Scene.from_dict({
-            "render": {"width": 96, "height": 96, "spectral_step": 0, "white": "illuminant:D65"},
-            "camera": {"position": [0, 0, 6], "look_at": [0, 0, 0], "fov": 24},
-            "ambient": {"intensity": 0.05},
-            "lights": [{"type": "point", "position": [3, 4, 6]}],
-            "materials": [{"name": "m", "diffuse": "colorchecker:orange", "k_d": 0.6, "k_s": 0.4, "n": 30}],
-            "objects": objects,
-        }, source="stability")
+        return Scene.from_dict(
+            {
+                "render": {"width": 96, "height": 96, "spectral_step": 0, "white": "illuminant:D65"},
+                "camera": {"position": [0, 0, 6], "look_at": [0, 0, 0], "fov": 24},
+                "ambient": {"intensity": 0.05},
+                "lights": [{"type": "point", "position": [3, 4, 6]}],
+                "materials": [{"name": "m", "diffuse": "colorchecker:orange", "k_d": 0.6, "k_s": 0.4, "n": 30}],
+                "objects": objects,
+            },
+            source="stability",
+        )
 
     analytic = scene([{"type": "sphere", "center": [0, 0, 0], "radius": 1.0, "material": "m"}])
     reference = render(analytic, "factorized").xyz
@@ -336,9 +421,12 @@ def _gouraud_phong(quick: bool) -> list[str]:
         for dx in (-1, 0, 1):
             inner &= np.roll(np.roll(covered, dy, axis=0), dx, axis=1)
     white = analytic.white_xyz()
-    rows = ["| tessellation (θ × φ) | triangles | Phong ΔE mean | max | Gouraud ΔE mean | max |", "| --- | ---: | ---: | ---: | ---: | ---: |"]
+    rows = [
+        "| tessellation (θ × φ) | triangles | Phong ΔE mean | max | Gouraud ΔE mean | max |",
+        "| --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
     with tempfile.TemporaryDirectory() as folder:
-        for resolution in ((8, 16) if quick else (8, 16, 32, 64)):
+        for resolution in (8, 16) if quick else (8, 16, 32, 64):
             path = Path(folder) / f"sphere{resolution}.ply"
             mesh = pyvista.Sphere(radius=1.0, theta_resolution=resolution, phi_resolution=resolution)
             mesh.save(path)
@@ -354,9 +442,11 @@ def _gouraud_phong(quick: bool) -> list[str]:
 def _html(markdown: dict[str, list[str]], images: dict[str, bytes]) -> str:
     import html
 
-    parts = ["<!doctype html><html><head><meta charset='utf-8'><title>spectral_phong reports</title>",
-             "<style>body{font-family:sans-serif;max-width:1000px;margin:2em auto}table{border-collapse:collapse}"
-             "td,th{border:1px solid #ccc;padding:2px 6px;font-size:13px}</style></head><body>"]
+    parts = [
+        "<!doctype html><html><head><meta charset='utf-8'><title>spectral_phong reports</title>",
+        "<style>body{font-family:sans-serif;max-width:1000px;margin:2em auto}table{border-collapse:collapse}"
+        "td,th{border:1px solid #ccc;padding:2px 6px;font-size:13px}</style></head><body>",
+    ]
     for lines in markdown.values():
         table: list[str] = []
         for line in lines + [""]:
@@ -369,7 +459,7 @@ def _html(markdown: dict[str, list[str]], images: dict[str, bytes]) -> str:
                 parts.append("<table>" + "".join(table) + "</table>")
                 table = []
             if line.startswith("!["):
-                name = line[line.index("(") + 1:-1]
+                name = line[line.index("(") + 1 : -1]
                 parts.append(f"<img alt='{html.escape(name)}' src='data:image/png;base64,{base64.b64encode(images[name]).decode()}'>")
             elif line.startswith("#"):
                 level = len(line) - len(line.lstrip("#"))

@@ -100,7 +100,7 @@ class Scene:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], source: str = "<dict>", base_dir: str | Path | None = None) -> Scene:
-        """Build a scene from the keys of DESIGN.md; ``base_dir`` resolves relative ``csv:`` paths."""
+        """Build a scene from the keys of docs/scene.md; ``base_dir`` resolves relative ``csv:`` paths."""
         return _Parser(source, Path(base_dir) if base_dir is not None else None).scene(data)
 
     def white(self) -> Spectrum:

@@ -28,6 +28,8 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
+from importlib import resources
+from importlib.resources.abc import Traversable
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -42,6 +44,8 @@ __all__ = [
     "PROVENANCE_KEYS",
     "Spectrum",
     "SpectrumError",
+    "data_file",
+    "data_files",
     "library_names",
     "load_spectrum",
     "spectrum",
@@ -193,13 +197,15 @@ class Spectrum:
 # ---------------------------------------------------------------- library ---
 
 
-def _data_dir() -> Path:
-    """spectra/ inside an installed wheel, or at the top of a source checkout."""
-    package = Path(__file__).resolve().parent
-    for candidate in (package / "spectra", package.parent / "spectra"):
-        if candidate.is_dir():
-            return candidate
-    raise SpectrumError(f"spectral data folder not found beside {package}")
+def data_files() -> list[Traversable]:
+    """Every spectral data file the package ships (``spectral_phong.data``, the spectra/ folder)."""
+    return sorted((f for f in resources.files("spectral_phong.data").iterdir() if f.name.endswith(".csv")),
+                  key=lambda f: f.name)
+
+
+def data_file(name: str) -> Traversable:
+    """One shipped data file by name, e.g. ``data_file("metal_Au.csv")``."""
+    return resources.files("spectral_phong.data").joinpath(name)
 
 
 @lru_cache(maxsize=1)
@@ -308,7 +314,7 @@ def _parse_header(lines: list[str], path: Path) -> tuple[dict[str, str], int]:
     raise SpectrumError(f"{path}: no data after the header")
 
 
-def load_spectrum(path: str | Path, column: str | None = None) -> Spectrum:
+def load_spectrum(path: str | Path | Traversable, column: str | None = None) -> Spectrum:
     """Read a spectrum CSV: '# key: value' provenance lines, a header row, then data.
 
     Parameters
@@ -320,7 +326,7 @@ def load_spectrum(path: str | Path, column: str | None = None) -> Spectrum:
     -------
     Spectrum with ``provenance`` from the header and a ``sha256`` of the file.
     """
-    path = Path(path)
+    path = Path(path) if isinstance(path, str) else path
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as error:

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from spectral_phong.validation.numpy_fresnel import fresnel_exact as oracle_exact
 
 from spectral_phong.fresnel import (
     METALS,
@@ -13,7 +14,6 @@ from spectral_phong.fresnel import (
 )
 from spectral_phong.spectra import SpectrumError
 
-from .reference.fresnel import fresnel_exact as oracle_exact
 from .tolerances import FRESNEL_ABS
 
 LIBRARY = [f"metal:{m}" for m in METALS] + ["glass:BK7", "glass:fused-silica"]

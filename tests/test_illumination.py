@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from spectral_phong.validation.numpy_phong import attenuation as oracle_attenuation
+from spectral_phong.validation.numpy_phong import phong_spectral_radiance
 
 import spectral_phong as sp
 from spectral_phong._kernels import phong
@@ -12,8 +14,6 @@ from spectral_phong.fresnel import normal_incidence_reflectance, refractive_inde
 from spectral_phong.illumination import ATTENUATION_MODELS, LOBE_MODELS, SPECULAR_MODES, Attenuation
 
 from .kernels import shade_points
-from .reference.phong import attenuation as oracle_attenuation
-from .reference.phong import phong_spectral_radiance
 from .strategies import materials, nonnegative_spectra
 from .tolerances import KERNEL_REL, ZERO_ABS
 
@@ -32,17 +32,44 @@ def _random_pixels(rng, n_pixels, n_lights):
     return normal, to_viewer, to_light, distance, visibility
 
 
-def _shade(material, light_spd, ambient_spd, diffuse, geometry, attenuation_rows, spectral_bins=None,
-           specular="constant", ior=None, model="classic", diffuse_fresnel=False):
+def _shade(
+    material,
+    light_spd,
+    ambient_spd,
+    diffuse,
+    geometry,
+    attenuation_rows,
+    spectral_bins=None,
+    specular="constant",
+    ior=None,
+    model="classic",
+    diffuse_fresnel=False,
+):
     normal, to_viewer, to_light, distance, visibility = geometry
     weights = integration_weights(GRID)
     bins, scale = spectral_bins if spectral_bins is not None else (None, None)
     row = np.array([*material, SPECULAR_MODES[specular], LOBE_MODELS[model], float(diffuse_fresnel)])
     n, k = ior if ior is not None else (np.zeros(GRID.size), np.zeros(GRID.size))
     f0 = normal_incidence_reflectance(n, k)
-    xyz, spectral = shade_points(normal, to_viewer, to_light, distance, visibility, row[None, :], attenuation_rows,
-                                 diffuse[None, :], f0[None, :], n[None, :], k[None, :], light_spd, ambient_spd, weights,
-                                 bins, scale, 0 if scale is None else scale.size)
+    xyz, spectral = shade_points(
+        normal,
+        to_viewer,
+        to_light,
+        distance,
+        visibility,
+        row[None, :],
+        attenuation_rows,
+        diffuse[None, :],
+        f0[None, :],
+        n[None, :],
+        k[None, :],
+        light_spd,
+        ambient_spd,
+        weights,
+        bins,
+        scale,
+        0 if scale is None else scale.size,
+    )
     return xyz, spectral, weights
 
 
@@ -63,7 +90,9 @@ def test_reference_kernel_matches_numpy_equation(seed, n_lights, material, model
     rows = np.array([Attenuation(model, **constants).as_row()] * n_lights)
     xyz, _, weights = _shade(material, light_spd, ambient_spd, diffuse, geometry, rows)
     f_att = oracle_attenuation(model, constants.get("c1", 0), constants.get("c2", 0), constants.get("c3", 0), geometry[3])
-    radiance = phong_spectral_radiance(geometry[0], geometry[1], geometry[2], geometry[4], f_att, *material, diffuse, light_spd, ambient_spd)
+    radiance = phong_spectral_radiance(
+        geometry[0], geometry[1], geometry[2], geometry[4], f_att, *material, diffuse, light_spd, ambient_spd
+    )
     np.testing.assert_allclose(xyz, radiance @ weights, rtol=KERNEL_REL, atol=ZERO_ABS)
 
 
@@ -100,13 +129,21 @@ def test_reference_kernel_stays_finite_at_extremes(shininess):
     to_light[:8] = normal[:8, None, :] * np.array([1, 1, 1e-300])[None, None, :]  # grazing and degenerate
     distance[:8] = 0.0
     rows = np.array([Attenuation("inverse_square").as_row()])
-    xyz, _, _ = _shade((1.0, 0.5, 0.5, shininess), rng.random((1, GRID.size)), np.zeros(GRID.size), rng.random(GRID.size),
-                       (normal, to_viewer, to_light, distance, visibility), rows)
+    xyz, _, _ = _shade(
+        (1.0, 0.5, 0.5, shininess),
+        rng.random((1, GRID.size)),
+        np.zeros(GRID.size),
+        rng.random(GRID.size),
+        (normal, to_viewer, to_light, distance, visibility),
+        rows,
+    )
     assert np.all(np.isfinite(xyz))
 
 
-@given(st.lists(st.floats(0.0, 1.0), min_size=1, max_size=40),
-       st.one_of(st.integers(0, int(phong.SQUARING_LIMIT)).map(float), st.floats(0.0, 1e6)))
+@given(
+    st.lists(st.floats(0.0, 1.0), min_size=1, max_size=40),
+    st.one_of(st.integers(0, int(phong.SQUARING_LIMIT)).map(float), st.floats(0.0, 1e6)),
+)
 def test_lobe_powers_match_pow(xs, n):
     # Squaring doubles the relative error each time: below n·2⁻⁵³ (+ 1 ulp for the last product).
     base = np.array(xs)
@@ -116,8 +153,9 @@ def test_lobe_powers_match_pow(xs, n):
     np.testing.assert_allclose(power, expected, rtol=(n + 2) * 2.0**-53, atol=1e-300)
 
 
-@pytest.mark.parametrize("model, constants", [("none", {}), ("offset", {"c1": 1.5}), ("inverse_square", {}),
-                                              ("foley", {"c1": 0.2, "c2": 0.3, "c3": 0.05})])
+@pytest.mark.parametrize(
+    "model, constants", [("none", {}), ("offset", {"c1": 1.5}), ("inverse_square", {}), ("foley", {"c1": 0.2, "c2": 0.3, "c3": 0.05})]
+)
 def test_attenuation_factor_matches_formula(model, constants):
     distances = np.array([0.1, 0.5, 1.0, 2.0, 7.5])
     row = Attenuation(model, **constants).as_row()
@@ -153,6 +191,16 @@ def test_reference_kernel_matches_numpy_equation_with_fresnel(seed, n_lights, ma
     rows = np.array([Attenuation().as_row()] * n_lights)
     options = dict(specular=specular, ior=ior, model=model, diffuse_fresnel=diffuse_fresnel)
     xyz, _, weights = _shade(material, light_spd, np.zeros(GRID.size), diffuse, geometry, rows, **options)
-    radiance = phong_spectral_radiance(geometry[0], geometry[1], geometry[2], geometry[4], np.ones((48, n_lights)),
-                                       *material, diffuse, light_spd, np.zeros(GRID.size), **options)
+    radiance = phong_spectral_radiance(
+        geometry[0],
+        geometry[1],
+        geometry[2],
+        geometry[4],
+        np.ones((48, n_lights)),
+        *material,
+        diffuse,
+        light_spd,
+        np.zeros(GRID.size),
+        **options,
+    )
     np.testing.assert_allclose(xyz, radiance @ weights, rtol=KERNEL_REL, atol=ZERO_ABS)

@@ -5,12 +5,12 @@ import math
 import colour
 import numpy as np
 import pytest
+from spectral_phong.validation.numpy_phong import attenuation as attenuation_formula
 
 import spectral_phong as sp
 from spectral_phong.geometry import TILE
 from spectral_phong.render import _BAND_PIXELS, band_rows
 
-from .reference.phong import attenuation as attenuation_formula
 from .tolerances import INTEGRATION_REL, INVARIANCE_REL, PEAK_PIXELS, ZERO_ABS
 
 GRID = sp.REFERENCE_GRID
@@ -36,7 +36,10 @@ def plane_scene(light, camera, size=(16, 12), material=None, ambient=0.0, extra=
         "camera": camera,
         "ambient": {"spectrum": "illuminant:D65", "intensity": ambient},
         "lights": [light] if isinstance(light, dict) else light,
-        "materials": [{"name": "m", "diffuse": "colorchecker:orange", "k_a": 1.0, "k_d": 0.8, "k_s": 0.0, "n": 10} | (material or {}), *extra_materials],
+        "materials": [
+            {"name": "m", "diffuse": "colorchecker:orange", "k_a": 1.0, "k_d": 0.8, "k_s": 0.0, "n": 10} | (material or {}),
+            *extra_materials,
+        ],
         "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "m"}] + (extra or []),
     }
     return sp.Scene.from_dict(data)
@@ -101,11 +104,15 @@ def test_point_light_attenuation_follows_its_formula(attenuation, formula, metho
     # Centre pixel of a 5×5 image lies under the light: N·L = 1, U = height.
     for height in (0.5, 1.0, 2.0, 4.0):
         light = {"type": "point", "position": [0, 0, height], "spectrum": "illuminant:D65", "attenuation": attenuation}
-        scene = sp.Scene.from_dict({
-            "render": {"width": 5, "height": 5, "spectral_step": 0, "white": "illuminant:D65"}, "camera": FACING,
-            "lights": [light], "materials": [{"name": "m", "diffuse": "constant:1", "k_d": 1.0, "k_s": 0.0}],
-            "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "m"}],
-        })
+        scene = sp.Scene.from_dict(
+            {
+                "render": {"width": 5, "height": 5, "spectral_step": 0, "white": "illuminant:D65"},
+                "camera": FACING,
+                "lights": [light],
+                "materials": [{"name": "m", "diffuse": "constant:1", "k_d": 1.0, "k_s": 0.0}],
+                "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "m"}],
+            }
+        )
         y_centre = render(scene, method).xyz[2, 2, 1]
         assert y_centre == pytest.approx(float(attenuation_formula(*formula, height)), rel=INTEGRATION_REL)
 
@@ -148,8 +155,10 @@ def test_specular_peak_sits_where_r_equals_v():
 
 @pytest.mark.parametrize("method", EXACT_METHODS)
 def test_point_in_shadow_of_every_light_shows_only_ambient(method):
-    lights = [{"type": "directional", "direction": [0, 0, 1]},
-              {"type": "directional", "direction": [0.1, 0, 1], "spectrum": "illuminant:A"}]
+    lights = [
+        {"type": "directional", "direction": [0, 0, 1]},
+        {"type": "directional", "direction": [0.1, 0, 1], "spectrum": "illuminant:A"},
+    ]
     sphere = [{"type": "sphere", "center": [0, 0, 1], "radius": 0.5, "material": "ball"}]
     camera = {"type": "orthographic", "position": [6, 0, 4], "look_at": [0, 0, 0], "up": [0, 0, 1], "height": 3.0}
     scene = plane_scene(lights, camera, size=(80, 80), ambient=0.2, extra=sphere, extra_materials=[{"name": "ball"}])
@@ -199,11 +208,15 @@ def test_supersampling_averages_the_fine_image():
 
 def test_spectral_image_is_the_box_average_of_the_radiance():
     light = {"type": "directional", "direction": [0, 0, 1], "spectrum": "illuminant:D65"}
-    scene = sp.Scene.from_dict({
-        "render": {"width": 4, "height": 4, "spectral_step": 20, "spectral_range": [400, 700]}, "camera": FACING,
-        "lights": [light], "materials": [{"name": "m", "diffuse": "colorchecker:orange", "k_d": 0.8, "k_s": 0.0}],
-        "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "m"}],
-    })
+    scene = sp.Scene.from_dict(
+        {
+            "render": {"width": 4, "height": 4, "spectral_step": 20, "spectral_range": [400, 700]},
+            "camera": FACING,
+            "lights": [light],
+            "materials": [{"name": "m", "diffuse": "colorchecker:orange", "k_d": 0.8, "k_s": 0.0}],
+            "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "m"}],
+        }
+    )
     result = render(scene)
     radiance = 0.8 * sp.spectrum("colorchecker:orange").on_grid(GRID) * sp.spectrum("illuminant:D65").on_grid(GRID)
     assert result.wavelengths.tolist() == list(range(400, 701, 20))
@@ -218,8 +231,6 @@ def test_monochromatic_light_renders_its_line_colour():
     xyz = result.xyz[1, 1]
     cmf = np.array([np.interp(532.4, GRID.wavelengths, CMFS.values[:, c]) for c in range(3)])
     np.testing.assert_allclose(xyz / xyz[1], cmf / cmf[1], rtol=1e-12)
-
-
 
 
 @pytest.mark.parametrize("width, supersample", [(512, 1), (1024, 1), (1920, 1), (1000, 3), (3000, 2), (70000, 1), (64, 4)])

@@ -6,13 +6,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spectral_phong.spectra import PROVENANCE_KEYS, _data_dir, load_spectrum
+from spectral_phong.spectra import PROVENANCE_KEYS, data_files, load_spectrum
 
-FILES = sorted(_data_dir().glob("*.csv"))
+FILES = data_files()
 
 
 def test_spectra_folder_has_data():
-    assert FILES, f"no CSV files in {_data_dir()}"
+    assert FILES, "no CSV files in spectral_phong.data"
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: p.name)

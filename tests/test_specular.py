@@ -4,6 +4,7 @@ and the normalised model's energy conservation and reciprocity."""
 import colour
 import numpy as np
 import pytest
+from spectral_phong.validation.numpy_fresnel import fresnel_exact, fresnel_schlick
 
 import spectral_phong as sp
 from spectral_phong.colorimetry import integration_weights
@@ -11,7 +12,6 @@ from spectral_phong.fresnel import refractive_index
 from spectral_phong.illumination import LOBE_MODELS, SPECULAR_MODES
 
 from .kernels import shade_points
-from .reference.fresnel import fresnel_exact, fresnel_schlick
 from .tolerances import (
     ALBEDO_QUADRATURE_REL,
     DISPERSION_XY,
@@ -29,13 +29,15 @@ def mirror_scene(theta_deg, specular, diffuse="colorchecker:blue", k_d=0.0, ligh
     theta = np.radians(theta_deg)
     to_light = [np.sin(theta), 0.0, np.cos(theta)]
     mirror = [-np.sin(theta), 0.0, np.cos(theta)]
-    return sp.Scene.from_dict({
-        "render": {"width": size, "height": size, "spectral_step": 0, "white": light},
-        "camera": {"type": "orthographic", "position": list(5 * np.array(mirror)), "look_at": [0, 0, 0], "height": 1.0},
-        "lights": [{"type": "directional", "direction": to_light, "spectrum": light}],
-        "materials": [{"name": "m", "diffuse": diffuse, "k_a": 0.0, "k_d": k_d, "k_s": 0.7, "n": 50, "specular": specular}],
-        "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "m"}],
-    })
+    return sp.Scene.from_dict(
+        {
+            "render": {"width": size, "height": size, "spectral_step": 0, "white": light},
+            "camera": {"type": "orthographic", "position": list(5 * np.array(mirror)), "look_at": [0, 0, 0], "height": 1.0},
+            "lights": [{"type": "directional", "direction": to_light, "spectrum": light}],
+            "materials": [{"name": "m", "diffuse": diffuse, "k_a": 0.0, "k_d": k_d, "k_s": 0.7, "n": 50, "specular": specular}],
+            "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "m"}],
+        }
+    )
 
 
 def colour_xyz(values, light):
@@ -98,7 +100,9 @@ def test_dielectric_highlight_has_the_chromaticity_of_f_times_the_light(diffuse)
     specular = {"fresnel": "dielectric", "ior": "glass:BK7"}
     xy = specular_chromaticity(specular, diffuse, "illuminant:A")
     n, k = refractive_index("glass:BK7").on_grid(GRID)
-    weighted = sp.spectral_to_xyz(fresnel_exact(np.cos(np.radians(35.0)), n, k) * sp.spectrum("illuminant:A").on_grid(GRID), GRID.wavelengths)
+    weighted = sp.spectral_to_xyz(
+        fresnel_exact(np.cos(np.radians(35.0)), n, k) * sp.spectrum("illuminant:A").on_grid(GRID), GRID.wavelengths
+    )
     np.testing.assert_allclose(xy, weighted[:2] / weighted.sum(), atol=1e-12)
     # …which is the light's own, but for the glass's dispersion.
     np.testing.assert_allclose(xy, light_chromaticity("illuminant:A"), atol=DISPERSION_XY)
@@ -120,9 +124,22 @@ def lobe_values(to_light, to_viewer, k_d, k_s, n, model):
     to_light = np.broadcast_to(to_light, (count, 3)).reshape(count, 1, 3).copy()
     row = np.array([[0.0, k_d, k_s, n, SPECULAR_MODES["constant"], LOBE_MODELS[model], 0.0]])
     zeros = np.zeros((1, GRID.size))
-    xyz, _ = shade_points(normal, np.ascontiguousarray(to_viewer), to_light, np.full((count, 1), np.inf), np.ones((count, 1)),
-                          row, np.zeros((1, 4)), np.ones((1, GRID.size)), zeros, zeros, zeros, np.ones((1, GRID.size)),
-                          np.zeros(GRID.size), integration_weights(GRID))
+    xyz, _ = shade_points(
+        normal,
+        np.ascontiguousarray(to_viewer),
+        to_light,
+        np.full((count, 1), np.inf),
+        np.ones((count, 1)),
+        row,
+        np.zeros((1, 4)),
+        np.ones((1, GRID.size)),
+        zeros,
+        zeros,
+        zeros,
+        np.ones((1, GRID.size)),
+        np.zeros(GRID.size),
+        integration_weights(GRID),
+    )
     return xyz[:, 1]
 
 
@@ -200,38 +217,49 @@ def test_rgb_uplift_round_trips_under_d65(rgb):
 
 
 def test_rgb_diffuse_in_a_scene():
-    scene = sp.Scene.from_dict({"lights": [{"type": "point", "position": [1, 1, 5]}],
-                                "materials": [{"name": "m", "diffuse": {"rgb": [0.8, 0.2, 0.1]}}]})
+    scene = sp.Scene.from_dict(
+        {"lights": [{"type": "point", "position": [1, 1, 5]}], "materials": [{"name": "m", "diffuse": {"rgb": [0.8, 0.2, 0.1]}}]}
+    )
     assert scene.materials[0].diffuse.name.startswith("rgb:")
     with pytest.raises(sp.SceneError, match=r"materials\[0\].diffuse.rgb"):
-        sp.Scene.from_dict({"lights": [{"type": "point", "position": [1, 1, 5]}],
-                            "materials": [{"name": "m", "diffuse": {"rgb": [1.2, 0.2, 0.1]}}]})
+        sp.Scene.from_dict(
+            {"lights": [{"type": "point", "position": [1, 1, 5]}], "materials": [{"name": "m", "diffuse": {"rgb": [1.2, 0.2, 0.1]}}]}
+        )
 
 
 @pytest.mark.parametrize(
     "specular, key, message",
-    [({"fresnel": "dielectric", "ior": "metal:Au"}, "specular.ior", "conductor"),
-     ({"fresnel": "conductor", "ior": "metal:Pt"}, "specular.ior", "unknown metal"),
-     ({"fresnel": "conductor"}, "specular.ior", "required"),
-     ({"fresnel": "dielectric", "ior": {"wavelengths": [400, 300], "n": [1.5, 1.5]}}, "specular.ior", "increasing"),
-     ({"fresnel": "conductor", "ior": {"wavelengths": [360, 830], "n": [1.5, 1.5], "k": [1, -1]}}, "specular.ior", "k must be ≥ 0"),
-     ({"fresnel": "dielectric", "ior": {"wavelengths": [360, 830], "n": [1.5, float("nan")]}}, "specular.ior", "finite"),
-     ({"fresnel": "dielectric", "ior": {"wavelengths": [400, 700], "n": [1.5, 1.5]}}, "specular.ior", "not the grid"),
-     ({"fresnel": "dielectric", "ior": -1.5}, "specular.ior", "expected a number in"),
-     ({"fresnel": "mirror", "ior": 1.5}, "specular.fresnel", "'schlick'"),
-     ("phong", "specular", "expected 'constant'")],
+    [
+        ({"fresnel": "dielectric", "ior": "metal:Au"}, "specular.ior", "conductor"),
+        ({"fresnel": "conductor", "ior": "metal:Pt"}, "specular.ior", "unknown metal"),
+        ({"fresnel": "conductor"}, "specular.ior", "required"),
+        ({"fresnel": "dielectric", "ior": {"wavelengths": [400, 300], "n": [1.5, 1.5]}}, "specular.ior", "increasing"),
+        ({"fresnel": "conductor", "ior": {"wavelengths": [360, 830], "n": [1.5, 1.5], "k": [1, -1]}}, "specular.ior", "k must be ≥ 0"),
+        ({"fresnel": "dielectric", "ior": {"wavelengths": [360, 830], "n": [1.5, float("nan")]}}, "specular.ior", "finite"),
+        ({"fresnel": "dielectric", "ior": {"wavelengths": [400, 700], "n": [1.5, 1.5]}}, "specular.ior", "not the grid"),
+        ({"fresnel": "dielectric", "ior": -1.5}, "specular.ior", "expected a number in"),
+        ({"fresnel": "mirror", "ior": 1.5}, "specular.fresnel", "'schlick'"),
+        ("phong", "specular", "expected 'constant'"),
+    ],
 )
 def test_bad_specular_settings_name_the_key(specular, key, message):
     with pytest.raises(sp.SceneError, match=message) as error:
-        sp.Scene.from_dict({"lights": [{"type": "point", "position": [1, 1, 5]}],
-                            "materials": [{"name": "m", "specular": specular}]}, source="s.toml")
+        sp.Scene.from_dict(
+            {"lights": [{"type": "point", "position": [1, 1, 5]}], "materials": [{"name": "m", "specular": specular}]}, source="s.toml"
+        )
     assert f"s.toml: materials[0].{key}" in str(error.value)
 
 
 def test_cauchy_ior_and_constant_ior():
-    scene = sp.Scene.from_dict({"lights": [{"type": "point", "position": [1, 1, 5]}], "materials": [
-        {"name": "a", "specular": {"fresnel": "dielectric", "ior": {"cauchy": [1.5046, 0.00420]}}},
-        {"name": "b", "specular": {"fresnel": "dielectric", "ior": 1.33}}]})
+    scene = sp.Scene.from_dict(
+        {
+            "lights": [{"type": "point", "position": [1, 1, 5]}],
+            "materials": [
+                {"name": "a", "specular": {"fresnel": "dielectric", "ior": {"cauchy": [1.5046, 0.00420]}}},
+                {"name": "b", "specular": {"fresnel": "dielectric", "ior": 1.33}},
+            ],
+        }
+    )
     n, _ = scene.materials[0].ior.on_grid(GRID)
     assert n[500 - 360] == pytest.approx(1.5046 + 0.00420 / 0.5**2, rel=INTEGRATION_REL)
     assert np.all(scene.materials[1].ior.on_grid(GRID)[0] == 1.33)

@@ -7,13 +7,12 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from spectral_phong.validation import CHECKS, check, run_all
+from spectral_phong.validation.numpy_phong import phong_spectral_radiance
 
 import spectral_phong as sp
 from spectral_phong.geometry import trace
 from spectral_phong.methods import sampling_for
-from validation import CHECKS, check, run_all
-
-from .reference.phong import phong_spectral_radiance
 
 
 @pytest.mark.parametrize("name", CHECKS)
@@ -35,8 +34,20 @@ def _numpy_renderer(scene, drop_cosine=False, ignore_shadows=False):
         normal = g.normal[pixels]
         if ignore_shadows:
             visibility = np.ones_like(visibility)
-        radiance = phong_spectral_radiance(normal, g.to_viewer[pixels], to_light, visibility, np.ones(visibility.shape),
-                                           m.k_a, m.k_d, m.k_s, m.shininess, s.diffuse[index], s.light_spd, s.ambient_spd)
+        radiance = phong_spectral_radiance(
+            normal,
+            g.to_viewer[pixels],
+            to_light,
+            visibility,
+            np.ones(visibility.shape),
+            m.k_a,
+            m.k_d,
+            m.k_s,
+            m.shininess,
+            s.diffuse[index],
+            s.light_spd,
+            s.ambient_spd,
+        )
         if drop_cosine:
             # Divide the diffuse part by its N·L: a renderer that forgot Lambert's cosine.
             n_dot_l = np.clip(np.einsum("ic,ipc->ip", normal, to_light), 1e-12, None)
@@ -83,8 +94,11 @@ def test_run_all_reports_every_property():
 
 
 def test_cli_validate_writes_report_and_json(tmp_path):
-    completed = subprocess.run([sys.executable, "-m", "spectral_phong.cli", "validate", "--quick", "-o", str(tmp_path),
-                                "--json", str(tmp_path / "v.json")], capture_output=True, text=True)
+    completed = subprocess.run(
+        [sys.executable, "-m", "spectral_phong.cli", "validate", "--quick", "-o", str(tmp_path), "--json", str(tmp_path / "v.json")],
+        capture_output=True,
+        text=True,
+    )
     assert completed.returncode == 0, completed.stdout + completed.stderr
     assert completed.stdout.strip().splitlines()[-1].startswith(f"{len(CHECKS)} passed, 0 failed")
     records = json.loads((tmp_path / "v.json").read_text())
@@ -94,6 +108,8 @@ def test_cli_validate_writes_report_and_json(tmp_path):
 
 
 def test_a_validation_script_runs_on_its_own():
-    completed = subprocess.run([sys.executable, "-m", "validation.view_invariance", "--quick"], capture_output=True, text=True)
+    completed = subprocess.run(
+        [sys.executable, "-m", "spectral_phong.validation.view_invariance", "--quick"], capture_output=True, text=True
+    )
     assert completed.returncode == 0, completed.stderr
     assert [r["name"] for r in json.loads(completed.stdout)] == ["view_orientation_invariance", "viewer_distance_invariance"]

@@ -1,6 +1,6 @@
 """Named test tolerances, each with its reason."""
 
-# Issue #2's bound for our integration vs colour-science's on the same 1 nm data; the
+# The contract's bound for our integration vs colour-science's on the same 1 nm data; the
 # actual gap is float64 reordering of a 471-term sum, about 1e-15 relative.
 INTEGRATION_REL = 1e-9
 
@@ -45,7 +45,7 @@ DISPERSION_XY = 4e-3
 ALBEDO_QUADRATURE_REL = 1e-3
 
 # factorized vs reference: the same products summed in another order (XYZ of each
-# product, then a handful of weighted sums), float64: ≈ 1e-13 relative; issue #4's bound.
+# product, then a handful of weighted sums), float64: ≈ 1e-13 relative; the bound the method's exactness is held to.
 FACTORIZED_REL = 1e-9
 
 # The exact-Fresnel table (1025 cos θ samples, linear) is good to this absolute error in F;
@@ -60,6 +60,6 @@ QUADRATURE_EXACT_REL = 1e-9
 # (three tests at once: a false alarm has probability ≈ 3 × 6e-5 per sample count).
 HERO_STANDARD_ERRORS = 4.0
 
-# Issue #6: a 256 × 256 pyvista sphere with Phong shading against the analytic sphere,
+# A 256 × 256 pyvista sphere with Phong shading against the analytic sphere,
 # mean ΔE2000 over interior pixels (the facets' flat patches shift positions and normals).
 MESH_SPHERE_DELTA_E = 0.3

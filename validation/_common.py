@@ -46,7 +46,7 @@ def timed_check(name: str, tolerance: float, reason: str, measure: Callable[[], 
 
 
 def cli(*runs: Callable[..., CheckResult]) -> None:
-    """``python -m validation.<check> [--quick]``: print each result as JSON, exit 1 if any fails."""
+    """``python -m spectral_phong.validation.<check> [--quick]``: print each result as JSON, exit 1 if any fails."""
     results = [run(quick="--quick" in sys.argv[1:]) for run in runs]
     print(json.dumps([result.as_json() for result in results], indent=2))
     sys.exit(0 if all(result.passed is not False for result in results) else 1)

@@ -12,15 +12,20 @@ from ._common import CheckResult, Renderer, cli, directional, plane_scene, refer
 NAME = "normalized_energy_reciprocity"
 # Midpoint rule on the view hemisphere (24 × 48 cells quick, 48 × 96 full): the n = 20
 # lobe spans several cells; measured quadrature error ≤ 3e-3 relative, the check allows
-# 1e-2 over k_d + k_s (the normalised model meets k_d + k_s exactly at normal incidence). Reciprocity is exact up to float64 rounding (< 1e-12).
+# 1e-2 over k_d + k_s (the normalised model meets k_d + k_s exactly at normal incidence). Reciprocity is exact
+# up to float64 rounding (< 1e-12).
 REASON = "albedo ≤ (k_d + k_s)(1 + midpoint-rule error); reciprocity to float rounding"
 
 
 def _brdf(renderer: Renderer, to_light: np.ndarray, to_viewer: np.ndarray) -> float:
     theta = float(np.degrees(np.arccos(to_light[2])))
     phi = float(np.degrees(np.arctan2(to_light[1], to_light[0])))
-    scene = plane_scene([directional(theta, phi, "illuminant:D65")], view_camera(to_viewer),
-                        material={"k_a": 0.0, "k_d": 0.3, "k_s": 0.7, "n": 20, "model": "normalized"}, size=1)
+    scene = plane_scene(
+        [directional(theta, phi, "illuminant:D65")],
+        view_camera(to_viewer),
+        material={"k_a": 0.0, "k_d": 0.3, "k_s": 0.7, "n": 20, "model": "normalized"},
+        size=1,
+    )
     return float(renderer(scene)[0, 0, 1]) / to_light[2]
 
 
@@ -36,13 +41,21 @@ def run(quick: bool = False, renderer: Renderer = reference_renderer) -> CheckRe
         excess = []
         for incidence in incidences:
             to_light = unit(incidence, 0.0)
-            albedo = sum(_brdf(renderer, to_light, unit(t, p)) * np.cos(np.radians(t)) * np.sin(np.radians(t)) * d_omega
-                         for t in thetas for p in phis) / np.pi
+            albedo = (
+                sum(
+                    _brdf(renderer, to_light, unit(t, p)) * np.cos(np.radians(t)) * np.sin(np.radians(t)) * d_omega
+                    for t in thetas
+                    for p in phis
+                )
+                / np.pi
+            )
             excess.append(albedo / 1.0 - 1.0)
         rng = np.random.default_rng(5)
         pairs = [(unit(*rng.uniform([5, 0], [80, 360])), unit(*rng.uniform([5, 0], [80, 360]))) for _ in range(4 if quick else 12)]
         asymmetry = max(abs(_brdf(renderer, l, v) - _brdf(renderer, v, l)) / max(_brdf(renderer, l, v), 1e-300) for l, v in pairs)
-        detail = ", ".join(f"ρ({i:g}°) − 1 = {e:+.2e}" for i, e in zip(incidences, excess, strict=True)) + f"; reciprocity gap {asymmetry:.1e}"
+        detail = (
+            ", ".join(f"ρ({i:g}°) − 1 = {e:+.2e}" for i, e in zip(incidences, excess, strict=True)) + f"; reciprocity gap {asymmetry:.1e}"
+        )
         return max(max(excess), 0.0) + (0.0 if asymmetry < 1e-10 else float("inf")), detail
 
     return timed_check(NAME, tolerance, REASON, measure)

@@ -18,18 +18,33 @@ REASON = "geometry rounding in the moved frame, amplified by (R·V)^25"
 
 def _scene(transform, size: int) -> sp.Scene:  # type: ignore[no-untyped-def]
     point, direction = transform
-    return sp.Scene.from_dict({
-        "render": {"width": size, "height": size, "spectral_step": 0, "white": "illuminant:D65"},
-        "camera": {"position": point([0, 2, 6]), "look_at": point([0, 0.4, 0]), "up": direction([0, 1, 0]), "fov": 45},
-        "ambient": {"intensity": 0.1},
-        "lights": [{"type": "point", "position": point([3, 4, 3]), "spectrum": "illuminant:A", "attenuation": "inverse_square", "intensity": 20.0},
-                   {"type": "directional", "direction": direction([-1, 1.5, 0.5]), "spectrum": "illuminant:D65", "intensity": 0.5}],
-        "materials": [{"name": "ball", "diffuse": "colorchecker:red", "k_d": 0.6, "k_s": 0.4, "n": 25},
-                      {"name": "floor", "diffuse": "colorchecker:neutral 8", "k_d": 0.9, "k_s": 0.0}],
-        "objects": [{"type": "sphere", "center": point([0, 0.8, 0]), "radius": 0.8, "material": "ball"},
-                    {"type": "sphere", "center": point([1.3, 0.3, 0.6]), "radius": 0.3, "material": "ball"},
-                    {"type": "plane", "point": point([0, 0, 0]), "normal": direction([0, 1, 0]), "material": "floor"}],
-    }, source="validation")
+    return sp.Scene.from_dict(
+        {
+            "render": {"width": size, "height": size, "spectral_step": 0, "white": "illuminant:D65"},
+            "camera": {"position": point([0, 2, 6]), "look_at": point([0, 0.4, 0]), "up": direction([0, 1, 0]), "fov": 45},
+            "ambient": {"intensity": 0.1},
+            "lights": [
+                {
+                    "type": "point",
+                    "position": point([3, 4, 3]),
+                    "spectrum": "illuminant:A",
+                    "attenuation": "inverse_square",
+                    "intensity": 20.0,
+                },
+                {"type": "directional", "direction": direction([-1, 1.5, 0.5]), "spectrum": "illuminant:D65", "intensity": 0.5},
+            ],
+            "materials": [
+                {"name": "ball", "diffuse": "colorchecker:red", "k_d": 0.6, "k_s": 0.4, "n": 25},
+                {"name": "floor", "diffuse": "colorchecker:neutral 8", "k_d": 0.9, "k_s": 0.0},
+            ],
+            "objects": [
+                {"type": "sphere", "center": point([0, 0.8, 0]), "radius": 0.8, "material": "ball"},
+                {"type": "sphere", "center": point([1.3, 0.3, 0.6]), "radius": 0.3, "material": "ball"},
+                {"type": "plane", "point": point([0, 0, 0]), "normal": direction([0, 1, 0]), "material": "floor"},
+            ],
+        },
+        source="validation",
+    )
 
 
 def _motion(rotation: Rotation, translation: np.ndarray):  # type: ignore[no-untyped-def]
@@ -40,8 +55,10 @@ def run(quick: bool = False, renderer: Renderer = reference_renderer) -> CheckRe
     size = 24 if quick else 64
     motions = [(Rotation.from_euler("xyz", [30, -50, 10], degrees=True), np.array([5.0, -2.0, 3.0]))]
     if not quick:
-        motions += [(Rotation.from_euler("zyx", [170, 80, -35], degrees=True), np.array([-40.0, 12.0, 7.0])),
-                    (Rotation.identity(), np.array([1000.0, 0.0, 0.0]))]
+        motions += [
+            (Rotation.from_euler("zyx", [170, 80, -35], degrees=True), np.array([-40.0, 12.0, 7.0])),
+            (Rotation.identity(), np.array([1000.0, 0.0, 0.0])),
+        ]
 
     def measure() -> tuple[float, str]:
         still = renderer(_scene(_motion(Rotation.identity(), np.zeros(3)), size))

@@ -18,13 +18,27 @@ def run(quick: bool = False, renderer: Renderer = reference_renderer) -> CheckRe
     blocker = [{"type": "sphere", "center": [0, 0, 3], "radius": 1.0, "material": "blocker"}]
 
     def measure() -> tuple[float, str]:
-        scene = plane_scene(lights, {"type": "orthographic", "position": [4, 0, 0.5], "look_at": [0, 0, 0], "up": [0, 0, 1], "height": 0.05},
-                            material={"diffuse": "colorchecker:green", "k_a": 0.9, "k_d": 0.8, "k_s": 0.5},
-                            ambient=0.2, extra_objects=blocker, extra_materials=[{"name": "blocker"}])
+        scene = plane_scene(
+            lights,
+            {"type": "orthographic", "position": [4, 0, 0.5], "look_at": [0, 0, 0], "up": [0, 0, 1], "height": 0.05},
+            material={"diffuse": "colorchecker:green", "k_a": 0.9, "k_d": 0.8, "k_s": 0.5},
+            ambient=0.2,
+            extra_objects=blocker,
+            extra_materials=[{"name": "blocker"}],
+        )
         xyz = renderer(scene)
-        expected = 0.9 * 0.2 * sp.spectral_to_xyz(sp.spectrum("colorchecker:green").on_grid() * sp.spectrum("illuminant:D65").on_grid(),
-                                                  sp.REFERENCE_GRID.wavelengths, white=sp.spectrum("illuminant:D65").on_grid())
-        return float(np.max(np.abs(xyz.reshape(-1, 3) - expected)) / expected[1]), "patch at the origin under a blocker at height 3, two lights"
+        expected = (
+            0.9
+            * 0.2
+            * sp.spectral_to_xyz(
+                sp.spectrum("colorchecker:green").on_grid() * sp.spectrum("illuminant:D65").on_grid(),
+                sp.REFERENCE_GRID.wavelengths,
+                white=sp.spectrum("illuminant:D65").on_grid(),
+            )
+        )
+        return float(
+            np.max(np.abs(xyz.reshape(-1, 3) - expected)) / expected[1]
+        ), "patch at the origin under a blocker at height 3, two lights"
 
     return timed_check(NAME, TOLERANCE, REASON, measure)
 

@@ -16,7 +16,11 @@ REASON = "xy of (lit − unlit) against xy of W(θ, λ) I_p: float64 rounding of
 
 
 def run(quick: bool = False, renderer: Renderer = reference_renderer) -> CheckResult:
-    patches = ["colorchecker:red", "colorchecker:cyan"] if quick else ["colorchecker:red", "colorchecker:cyan", "colorchecker:yellow green", "colorchecker:purple"]
+    patches = (
+        ["colorchecker:red", "colorchecker:cyan"]
+        if quick
+        else ["colorchecker:red", "colorchecker:cyan", "colorchecker:yellow green", "colorchecker:purple"]
+    )
     lights = ["illuminant:A"] if quick else ["illuminant:A", "illuminant:FL11", "illuminant:D65"]
     mirror = unit(40.0, 180.0)
 
@@ -34,15 +38,23 @@ def run(quick: bool = False, renderer: Renderer = reference_renderer) -> CheckRe
                 target = xyz_target[:2] / xyz_target.sum()
                 dispersion = max(dispersion, float(np.max(np.abs(target - xyz_light[:2] / xyz_light.sum()))))
                 for patch in patches:
+
                     def luminous(k_s: float) -> np.ndarray:
-                        scene = plane_scene([directional(40.0, 0.0, light)], view_camera(mirror),
-                                            material={"diffuse": patch, "k_a": 0.0, "k_d": 0.5, "k_s": k_s, "n": 30, "specular": specular},
-                                            size=1, white=light)
+                        scene = plane_scene(
+                            [directional(40.0, 0.0, light)],
+                            view_camera(mirror),
+                            material={"diffuse": patch, "k_a": 0.0, "k_d": 0.5, "k_s": k_s, "n": 30, "specular": specular},
+                            size=1,
+                            white=light,
+                        )
                         return renderer(scene)[0, 0]
+
                     part = luminous(0.5) - luminous(0.0)
                     worst = max(worst, float(np.max(np.abs(part[:2] / part.sum() - target))))
-        return worst, (f"max |Δxy| over {len(lights)} lights × {len(patches)} O_d × (constant, BK7); "
-                       f"BK7's dispersion moves the highlight {dispersion:.1e} in xy from the light")
+        return worst, (
+            f"max |Δxy| over {len(lights)} lights × {len(patches)} O_d × (constant, BK7); "
+            f"BK7's dispersion moves the highlight {dispersion:.1e} in xy from the light"
+        )
 
     return timed_check(NAME, TOLERANCE, REASON, measure)
 

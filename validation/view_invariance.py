@@ -8,7 +8,18 @@ renderer evaluates radiance per ray, so both must hold to float rounding.
 
 import numpy as np
 
-from ._common import CheckResult, Renderer, cli, directional, plane_scene, reference_renderer, relative_error, timed_check, unit, view_camera
+from ._common import (
+    CheckResult,
+    Renderer,
+    cli,
+    directional,
+    plane_scene,
+    reference_renderer,
+    relative_error,
+    timed_check,
+    unit,
+    view_camera,
+)
 
 # N·L and the CMF sums do not depend on the view; only the rounding of the ray's
 # hit point does, through N (exact for a plane): float64 rounding.
@@ -17,7 +28,9 @@ REASON = "radiance per ray does not depend on the view: float64 rounding"
 
 
 def _patch(renderer: Renderer, camera: dict) -> np.ndarray:
-    scene = plane_scene([directional(35.0, 20.0, "illuminant:A")], camera, material={"diffuse": "colorchecker:orange", "k_a": 0.0, "k_d": 0.7})
+    scene = plane_scene(
+        [directional(35.0, 20.0, "illuminant:A")], camera, material={"diffuse": "colorchecker:orange", "k_a": 0.0, "k_d": 0.7}
+    )
     return renderer(scene).reshape(-1, 3)
 
 
@@ -26,8 +39,9 @@ def run_orientation(quick: bool = False, renderer: Renderer = reference_renderer
 
     def measure() -> tuple[float, str]:
         facing = _patch(renderer, view_camera(unit(0, 0)))[0]
-        worst = max(relative_error(_patch(renderer, view_camera(unit(t, p), orthographic=o)), facing)
-                    for t, p in views for o in (True, False))
+        worst = max(
+            relative_error(_patch(renderer, view_camera(unit(t, p), orthographic=o)), facing) for t, p in views for o in (True, False)
+        )
         return worst, f"{len(views)} view directions × orthographic and perspective"
 
     return timed_check("view_orientation_invariance", TOLERANCE, REASON, measure)

@@ -1,1 +1,1 @@
-"""numba kernels only: arrays and scalars in, arrays out (see STYLE.md §2)."""
+"""numba kernels only: arrays and scalars in, arrays out (docs/architecture.md)."""

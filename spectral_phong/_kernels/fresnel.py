@@ -11,7 +11,7 @@ from .._jit import jit, prange
 
 @jit
 def fresnel_exact(cos_i, n, k):
-    """Unpolarised reflectance ½(|r_s|² + |r_p|²) of air → n + ik; oracle: tests/reference/fresnel.py.
+    """Unpolarised reflectance ½(|r_s|² + |r_p|²) of air → n + ik; oracle: spectral_phong.validation.numpy_fresnel.
 
     Serves fresnel.fresnel_reflectance. Grazing (cos_i ≤ 0) returns 1, the limit.
     """

@@ -69,9 +69,33 @@ def _shadow_lift(px, py, pz):
 
 
 @jit(inline=True)
-def _shadow_rays(points, n_points, point_pixels, light_vectors, light_directional, light_shadows, spheres,
-                 shadow_candidates, shadow_counts, planes, vertices, triangles, order, node_min, node_max, child, leaf,
-                 has_mesh, stack, rays, reach, lit, to_light, light_distance, visibility):
+def _shadow_rays(
+    points,
+    n_points,
+    point_pixels,
+    light_vectors,
+    light_directional,
+    light_shadows,
+    spheres,
+    shadow_candidates,
+    shadow_counts,
+    planes,
+    vertices,
+    triangles,
+    order,
+    node_min,
+    node_max,
+    child,
+    leaf,
+    has_mesh,
+    stack,
+    rays,
+    reach,
+    lit,
+    to_light,
+    light_distance,
+    visibility,
+):
     """Per light: unit vector to it, distance (inf if directional) and shadow factor S at each of
     points[:, :n_points] (rows: point, then the geometric normal it is lifted along), written at
     entry point_pixels[i] of the buffers. Spheres shadow_candidates[p, :shadow_counts[p]] are the
@@ -96,7 +120,12 @@ def _shadow_rays(points, n_points, point_pixels, light_vectors, light_directiona
             lit[i] = 1.0
         for c in range(shadow_counts[p]):
             s = shadow_candidates[p, c]
-            cx, cy, cz, r = spheres[s, SPHERE_CENTRE], spheres[s, SPHERE_CENTRE + 1], spheres[s, SPHERE_CENTRE + 2], spheres[s, SPHERE_RADIUS]
+            cx, cy, cz, r = (
+                spheres[s, SPHERE_CENTRE],
+                spheres[s, SPHERE_CENTRE + 1],
+                spheres[s, SPHERE_CENTRE + 2],
+                spheres[s, SPHERE_RADIUS],
+            )
             for i in range(n_points):
                 t = _sphere_t(rays[0, i], rays[1, i], rays[2, i], rays[3, i], rays[4, i], rays[5, i], cx, cy, cz, r, 0.0)
                 lit[i] = 0.0 if t < reach[1, i] else lit[i]
@@ -105,9 +134,28 @@ def _shadow_rays(points, n_points, point_pixels, light_vectors, light_directiona
                 t = _plane_t(rays[0, i], rays[1, i], rays[2, i], rays[3, i], rays[4, i], rays[5, i], planes, s, 0.0)
                 lit[i] = 0.0 if t < reach[1, i] else lit[i]
         for i in range(n_points):
-            if has_mesh and lit[i] > 0.0 and reach[1, i] > 0.0 and any_triangle(
-                    rays[0, i], rays[1, i], rays[2, i], rays[3, i], rays[4, i], rays[5, i], reach[1, i],
-                    vertices, triangles, order, node_min, node_max, child, leaf, stack):
+            if (
+                has_mesh
+                and lit[i] > 0.0
+                and reach[1, i] > 0.0
+                and any_triangle(
+                    rays[0, i],
+                    rays[1, i],
+                    rays[2, i],
+                    rays[3, i],
+                    rays[4, i],
+                    rays[5, i],
+                    reach[1, i],
+                    vertices,
+                    triangles,
+                    order,
+                    node_min,
+                    node_max,
+                    child,
+                    leaf,
+                    stack,
+                )
+            ):
                 lit[i] = 0.0
             pixel = point_pixels[i]
             to_light[pixel, p, 0], to_light[pixel, p, 1], to_light[pixel, p, 2] = rays[3, i], rays[4, i], rays[5, i]
@@ -167,8 +215,14 @@ def _ray(camera, x, y):
     tilt = 1.0 - origin_scale
     dx, dy, dz = camera[forward] + tilt * sx, camera[forward + 1] + tilt * sy, camera[forward + 2] + tilt * sz
     inverse = 1.0 / math.sqrt(dx * dx + dy * dy + dz * dz)
-    return (camera[origin] + origin_scale * sx, camera[origin + 1] + origin_scale * sy, camera[origin + 2] + origin_scale * sz,
-            dx * inverse, dy * inverse, dz * inverse)
+    return (
+        camera[origin] + origin_scale * sx,
+        camera[origin + 1] + origin_scale * sy,
+        camera[origin + 2] + origin_scale * sz,
+        dx * inverse,
+        dy * inverse,
+        dz * inverse,
+    )
 
 
 @jit
@@ -257,9 +311,32 @@ def _tile_nearest(rays, n_rays, spheres, candidates, n_candidates, planes, neare
 
 
 @jit(inline=True)
-def _surface(rays, k, t, kind, hit_index, u, v, spheres, sphere_material, planes, plane_material, vertices, triangles,
-             mesh_normals, mesh_material, mesh_shading, index, material_id, normal, to_viewer, triangle, barycentric,
-             hits, column):
+def _surface(
+    rays,
+    k,
+    t,
+    kind,
+    hit_index,
+    u,
+    v,
+    spheres,
+    sphere_material,
+    planes,
+    plane_material,
+    vertices,
+    triangles,
+    mesh_normals,
+    mesh_material,
+    mesh_shading,
+    index,
+    material_id,
+    normal,
+    to_viewer,
+    triangle,
+    barycentric,
+    hits,
+    column,
+):
     """Writes the primary hit of tile ray k at ``index`` of the GeometryBuffer arrays, and its point and
     geometric normal facing the viewer in hits[:, column]; returns whether the ray hit anything."""
     triangle[index] = -1
@@ -323,9 +400,12 @@ def tile_set_up(camera, width, height, row_start, row_stop, tile, spheres, candi
     last_row, last_column = min(first_row + _TILE, row_stop), min(first_column + _TILE, width)
     n_candidates = _tile_candidates(
         camera,
-        (2.0 * first_column / width - 1.0) * half_height * aspect, (2.0 * last_column / width - 1.0) * half_height * aspect,
-        (1.0 - 2.0 * last_row / height) * half_height, (1.0 - 2.0 * first_row / height) * half_height,
-        spheres, candidates,
+        (2.0 * first_column / width - 1.0) * half_height * aspect,
+        (2.0 * last_column / width - 1.0) * half_height * aspect,
+        (1.0 - 2.0 * last_row / height) * half_height,
+        (1.0 - 2.0 * first_row / height) * half_height,
+        spheres,
+        candidates,
     )
     return first_row, last_row, first_column, last_column, n_candidates
 
@@ -354,8 +434,21 @@ def trace_pixels(scene, mesh, row_start, row_stop, out):
     tile's hits are known, those that survive _shadow_candidates. Spheres and planes
     are tested against all of a tile's rays at once (vectorised); the mesh BVH ray by ray.
     """
-    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
-     light_vectors, light_directional, light_shadows) = scene
+    (
+        camera,
+        width,
+        height,
+        spheres,
+        sphere_material,
+        planes,
+        plane_material,
+        mesh_normals,
+        mesh_material,
+        mesh_shading,
+        light_vectors,
+        light_directional,
+        light_shadows,
+    ) = scene
     vertices, triangles, order, node_min, node_max, child, leaf = mesh
     material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = out
     n_spheres, n_lights = spheres.shape[0], light_vectors.shape[0]
@@ -377,7 +470,8 @@ def trace_pixels(scene, mesh, row_start, row_stop, out):
         lit = np.empty(_TILE_PIXELS)
         for tile in range(*_task_tiles(task, tasks, tiles, has_mesh)):
             first_row, last_row, first_column, last_column, n_candidates = tile_set_up(
-                camera, width, height, row_start, row_stop, tile, spheres, candidates)
+                camera, width, height, row_start, row_stop, tile, spheres, candidates
+            )
             if n_candidates == 0 and planes.shape[0] == 0 and not has_mesh:
                 # Nothing for this tile's rays to hit.
                 for row in range(first_row, last_row):
@@ -396,20 +490,81 @@ def trace_pixels(scene, mesh, row_start, row_stop, out):
                     t, kind, hit_index, u, v = nearest_t[k], nearest_kind[k], nearest_index[k], 0.0, 0.0
                     if has_mesh:
                         t_mesh, hit, u_mesh, v_mesh = nearest_triangle(
-                            rays[0, k], rays[1, k], rays[2, k], rays[3, k], rays[4, k], rays[5, k], t,
-                            vertices, triangles, order, node_min, node_max, child, leaf, stack)
+                            rays[0, k],
+                            rays[1, k],
+                            rays[2, k],
+                            rays[3, k],
+                            rays[4, k],
+                            rays[5, k],
+                            t,
+                            vertices,
+                            triangles,
+                            order,
+                            node_min,
+                            node_max,
+                            child,
+                            leaf,
+                            stack,
+                        )
                         if hit >= 0:
                             t, kind, hit_index, u, v = t_mesh, _TRIANGLE, hit, u_mesh, v_mesh
-                    if _surface(rays, k, t, kind, hit_index, u, v, spheres, sphere_material, planes, plane_material,
-                                vertices, triangles, mesh_normals, mesh_material, mesh_shading, index, material_id, normal,
-                                to_viewer, triangle, barycentric, hits, n_hits):
+                    if _surface(
+                        rays,
+                        k,
+                        t,
+                        kind,
+                        hit_index,
+                        u,
+                        v,
+                        spheres,
+                        sphere_material,
+                        planes,
+                        plane_material,
+                        vertices,
+                        triangles,
+                        mesh_normals,
+                        mesh_material,
+                        mesh_shading,
+                        index,
+                        material_id,
+                        normal,
+                        to_viewer,
+                        triangle,
+                        barycentric,
+                        hits,
+                        n_hits,
+                    ):
                         hit_pixels[n_hits] = index
                         n_hits += 1
             if n_hits:
                 _shadow_candidates(hits, n_hits, light_vectors, light_directional, spheres, shadow_candidates, shadow_counts)
-                _shadow_rays(hits, n_hits, hit_pixels, light_vectors, light_directional, light_shadows, spheres,
-                             shadow_candidates, shadow_counts, planes, vertices, triangles, order, node_min, node_max,
-                             child, leaf, has_mesh, stack, rays, reach, lit, to_light, light_distance, visibility)
+                _shadow_rays(
+                    hits,
+                    n_hits,
+                    hit_pixels,
+                    light_vectors,
+                    light_directional,
+                    light_shadows,
+                    spheres,
+                    shadow_candidates,
+                    shadow_counts,
+                    planes,
+                    vertices,
+                    triangles,
+                    order,
+                    node_min,
+                    node_max,
+                    child,
+                    leaf,
+                    has_mesh,
+                    stack,
+                    rays,
+                    reach,
+                    lit,
+                    to_light,
+                    light_distance,
+                    visibility,
+                )
 
 
 @jit(parallel=True)
@@ -453,6 +608,30 @@ def trace_points(scene, mesh, points, point_normals, out):
             surface[0, i], surface[1, i], surface[2, i] = px, py, pz
             surface[3, i], surface[4, i], surface[5, i] = nx, ny, nz
             point_index[i] = point
-        _shadow_rays(surface, count, point_index, light_vectors, light_directional, light_shadows, spheres,
-                     every_sphere, every_count, planes, vertices, triangles, order, node_min, node_max, child, leaf, has_mesh, stack, rays, reach, lit,
-                     to_light, light_distance, visibility)
+        _shadow_rays(
+            surface,
+            count,
+            point_index,
+            light_vectors,
+            light_directional,
+            light_shadows,
+            spheres,
+            every_sphere,
+            every_count,
+            planes,
+            vertices,
+            triangles,
+            order,
+            node_min,
+            node_max,
+            child,
+            leaf,
+            has_mesh,
+            stack,
+            rays,
+            reach,
+            lit,
+            to_light,
+            light_distance,
+            visibility,
+        )

@@ -43,7 +43,7 @@ _TINY_DISTANCE = 1e-12  # keeps 1/U² finite for a light sitting on the surface
 
 @jit
 def attenuation_factor(model, c1, c2, c3, distance):
-    """f_att of one light at distance U (DESIGN.md, "f_att")."""
+    """f_att of one light at distance U (docs/equation.md, "Attenuation")."""
     if model == ATTENUATION_OFFSET:
         return 1.0 / max(c1 + distance, _TINY_DISTANCE)
     if model == ATTENUATION_INVERSE_SQUARE:
@@ -200,7 +200,7 @@ def _uniform(seed, index):
 
 @jit(parallel=True)
 def shade_sampled(geometry, constants, sampling, hero_samples, seed, pixel_offset, xyz_out, spectral_out):
-    """Sampled methods of ``render`` (reference, grid, quadrature, rgb, hero); oracle: tests/reference/phong.py.
+    """Sampled methods of ``render`` (reference, grid, quadrature, rgb, hero); oracle: spectral_phong.validation.numpy_phong.
 
     hero_samples 0: evaluates the Phong equation at each of the L samples of ``sampling``,
     contracts it with its (L, 3) CMF weights into XYZ and, where ``spectral_out`` has

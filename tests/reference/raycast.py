@@ -4,7 +4,7 @@ import numpy as np
 
 
 def camera_rays(position, look_at, up, fov_deg, width, height, orthographic=False, ortho_height=2.0):
-    """Origins and unit directions (H, W, 3) through pixel centres, DESIGN.md's formula."""
+    """Origins and unit directions (H, W, 3) through pixel centres, the formula of docs/scene.md ("Pixels")."""
     forward = np.subtract(look_at, position) / np.linalg.norm(np.subtract(look_at, position))
     right = np.cross(forward, up)
     right /= np.linalg.norm(right)

@@ -1,8 +1,8 @@
-"""Plain-numpy oracle for the reference Phong kernel: the equation of DESIGN.md, vectorised."""
+"""Plain-numpy Phong equation, vectorised: the oracle of the shading kernels and the naive peer the benchmark times."""
 
 import numpy as np
 
-from .fresnel import fresnel_exact, fresnel_schlick
+from .numpy_fresnel import fresnel_exact, fresnel_schlick
 
 
 def attenuation(model, c1, c2, c3, distance):
