@@ -149,7 +149,7 @@ def _peers(size: int, repeats: int) -> list[tuple[str, float, str]]:
                                                buffer.visibility[pixels], np.ones(buffer.visibility[pixels].shape),
                                                material.k_a, material.k_d, material.k_s, material.shininess,
                                                sampling.diffuse[index], sampling.light_spd, sampling.ambient_spd)
-            _ = radiance @ sampling.weights
+            _ = radiance @ sampling.cmf_weights
 
     plain, _ = _timed(numpy_reference, max(1, repeats // 2))
     peers.append((f"plain-numpy equation (validation.numpy_phong) on the same geometry, {size}²", plain, "illumination + CMF only"))

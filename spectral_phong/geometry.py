@@ -376,11 +376,12 @@ def _kernel_scene(
 
 
 def _trace_rows(scene: tuple[TraceScene, MeshArrays], row_start: int, row_stop: int, out: GeometryBuffer) -> GeometryBuffer:
-    """trace_pixels for rows [row_start, row_stop) into the head of ``out`` (the whole of it when it fits exactly)."""
+    """trace_pixels for rows [row_start, row_stop) into the head of ``out`` (the whole of it when it fits exactly).
+    The named tuples go in as plain ones, see ``methods.Illumination``."""
     shapes, mesh = scene
     n_pixels = (row_stop - row_start) * shapes.width
     buffer = out if out.material_id.shape[0] == n_pixels else out.head(n_pixels)
-    _geometry.trace_pixels(shapes, mesh, row_start, row_stop, buffer)
+    _geometry.trace_pixels(tuple(shapes), tuple(mesh), row_start, row_stop, tuple(buffer))
     return buffer
 
 
@@ -415,5 +416,5 @@ def trace_points(
     buffer = GeometryBuffer.empty(count, len(lights))
     buffer.material_id[:], buffer.triangle[:], buffer.barycentric[:] = 0, -1, 0.0
     shapes, mesh = _kernel_scene(camera, objects, lights, 1, 1, soup)
-    _geometry.trace_points(shapes, mesh, np.ascontiguousarray(points), np.ascontiguousarray(normals), buffer)
+    _geometry.trace_points(tuple(shapes), tuple(mesh), np.ascontiguousarray(points), np.ascontiguousarray(normals), tuple(buffer))
     return buffer

@@ -70,7 +70,7 @@ _EXACT_FRESNEL_COST = 12.0  # one complex Fresnel evaluation ≈ this many multi
 class SpectralSampling(NamedTuple):
     """The scene's spectra at S samples, as the ``shade_sampled`` kernel reads them.
 
-    wavelengths (S,) nm; weights (S, 3) XYZ per unit radiance at each sample;
+    wavelengths (S,) nm; cmf_weights (S, 3) XYZ per unit radiance at each sample;
     diffuse O_d, f0, ior_n, ior_k (M, S) per material; light_spd I_p (P, S) times
     intensity; ambient_spd I_a (S,) times intensity; band_centres (B,) nm of the
     spectral output; bands (S,) int64 band of each sample (-1: none) and band_scale
@@ -78,7 +78,7 @@ class SpectralSampling(NamedTuple):
     """
 
     wavelengths: FloatArray
-    weights: FloatArray
+    cmf_weights: FloatArray
     diffuse: FloatArray
     f0: FloatArray
     ior_n: FloatArray
@@ -287,7 +287,7 @@ def factorized_terms(scene: Scene, keep_spectral: bool = True) -> FactorizedTerm
     bands = np.zeros((REFERENCE_GRID.size, base.band_centres.size))
     inside = base.bands >= 0
     bands[np.flatnonzero(inside), base.bands[inside]] = base.band_scale[base.bands[inside]]
-    functionals = np.concatenate([base.weights, bands], axis=1)
+    functionals = np.concatenate([base.cmf_weights, bands], axis=1)
     n_materials, n_lights, n_outputs = base.diffuse.shape[0], base.light_spd.shape[0], functionals.shape[1]
     exact = [m.exact_fresnel for m in scene.materials]
     table_size = FRESNEL_TABLE_SIZE if any(exact) else 2
@@ -328,7 +328,9 @@ class Illumination:
     """One render's set-up of a method: its kernel inputs, and the call that shades a geometry buffer.
 
     band_centres (B,) nm of the spectral image it yields; n_wavelengths the spectral samples
-    it evaluates per pixel.
+    it evaluates per pixel. Kernels get the named tuples as plain tuples (numba types a plain
+    tuple in C, a named one in Python: a microsecond each, per band) and unpack them under the
+    field names, which tests/test_layers.py checks.
     """
 
     constants: ShadingConstants
@@ -350,7 +352,12 @@ class SampledIllumination(Illumination):
     seed: int = field(kw_only=True, default=0)
 
     def illuminate(self, geometry: GeometryBuffer, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray) -> None:
-        _phong.shade_sampled(geometry, self.constants, self.sampling, self.hero_samples, self.seed, pixel_offset, xyz_out, spectral_out)
+        _phong.shade_sampled(
+            tuple(geometry), self._constants, self._sampling, self.hero_samples, self.seed, pixel_offset, xyz_out, spectral_out
+        )
+
+    def __post_init__(self) -> None:
+        self._constants, self._sampling = tuple(self.constants), tuple(self.sampling)
 
 
 @dataclass
@@ -363,13 +370,16 @@ class FactorizedIllumination(Illumination):
     def illuminate(self, geometry: GeometryBuffer, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray) -> None:
         n_points, n_bands = geometry.material_id.shape[0], self.band_centres.size
         if n_bands == 0:
-            _phong.shade_factorized(geometry, self.constants, self.terms, xyz_out)
+            _phong.shade_factorized(tuple(geometry), self._constants, self._terms, xyz_out)
             return
         if self._scratch.shape[0] < n_points:
             self._scratch = np.empty((n_points, 3 + n_bands))
         out = self._scratch[:n_points]
-        _phong.shade_factorized(geometry, self.constants, self.terms, out)
+        _phong.shade_factorized(tuple(geometry), self._constants, self._terms, out)
         xyz_out[:], spectral_out[:] = out[:, :3], out[:, 3:]
+
+    def __post_init__(self) -> None:
+        self._constants, self._terms = tuple(self.constants), tuple(self.terms)
 
 
 # ---------------------------------------------------------------- registry ---
@@ -540,10 +550,10 @@ def _term_xyz(scene: Scene, sampling: SpectralSampling) -> FloatArray:
     """XYZ of each pure term at full weight: ambient, and per light the diffuse and the specular lobe at a few θ."""
     terms = []
     for m, material in enumerate(scene.materials):
-        terms.append(material.k_a * (sampling.ambient_spd * sampling.diffuse[m]) @ sampling.weights)
+        terms.append(material.k_a * (sampling.ambient_spd * sampling.diffuse[m]) @ sampling.cmf_weights)
         for p in range(sampling.light_spd.shape[0]):
             light = sampling.light_spd[p]
-            terms.append(material.k_d * (light * sampling.diffuse[m]) @ sampling.weights)
+            terms.append(material.k_d * (light * sampling.diffuse[m]) @ sampling.cmf_weights)
             for cosine in _PROBE_COSINES:
                 if material.specular == "constant":
                     fresnel = np.ones_like(light)
@@ -551,7 +561,7 @@ def _term_xyz(scene: Scene, sampling: SpectralSampling) -> FloatArray:
                     fresnel = schlick_reflectance(cosine, sampling.ior_n[m], sampling.ior_k[m])
                 else:
                     fresnel = fresnel_reflectance(cosine, sampling.ior_n[m], sampling.ior_k[m])
-                terms.append(material.k_s * (light * fresnel) @ sampling.weights)
+                terms.append(material.k_s * (light * fresnel) @ sampling.cmf_weights)
     return np.array(terms).reshape(-1, 3)
 
 

@@ -73,3 +73,30 @@ def test_a_second_method_list_is_detected(tmp_path):
     planted = tmp_path / "planted.py"
     planted.write_text('SPECTRAL = ("reference", "grid")\nif method in {"hero": 1, "rgb": 2}:\n    pass\n')
     assert method_name_collections(planted) == [1, 2]
+
+
+def kernel_unpackings():
+    """(kernel file, argument, names) of every ``a, b, … = argument`` unpacking of a kernel input."""
+    from spectral_phong.geometry import GeometryBuffer, MeshArrays, TraceScene
+    from spectral_phong.illumination import ShadingConstants
+    from spectral_phong.methods import FactorizedTerms, SpectralSampling
+
+    inputs = {"scene": TraceScene, "mesh": MeshArrays, "out": GeometryBuffer, "geometry": GeometryBuffer,
+              "constants": ShadingConstants, "sampling": SpectralSampling, "terms": FactorizedTerms}
+    found = []
+    for path in sorted((PACKAGE / "_kernels").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if (isinstance(node, ast.Assign) and isinstance(node.value, ast.Name) and node.value.id in inputs
+                    and isinstance(node.targets[0], ast.Tuple)):
+                names = tuple(target.id for target in node.targets[0].elts)
+                found.append((path.name, node.value.id, names, inputs[node.value.id]._fields))
+    return found
+
+
+def test_kernels_unpack_their_inputs_under_the_field_names():
+    # Kernels receive the named tuples as plain ones: the names at the unpacking are the contract.
+    unpackings = kernel_unpackings()
+    assert {argument for _, argument, _, _ in unpackings} == {"scene", "mesh", "out", "geometry", "constants", "sampling",
+                                                               "terms"}
+    for path, argument, names, fields in unpackings:
+        assert names == fields, (path, argument)

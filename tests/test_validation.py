@@ -53,7 +53,7 @@ def _numpy_renderer(scene, drop_cosine=False, ignore_shadows=False):
             n_dot_l = np.clip(np.einsum("ic,ipc->ip", normal, to_light), 1e-12, None)
             lit = (np.einsum("ic,ipc->ip", normal, to_light) > 0) * visibility
             radiance = radiance + ((lit * m.k_d * (1.0 / n_dot_l - 1.0) * n_dot_l) @ s.light_spd) * s.diffuse[index]
-        xyz[pixels] = radiance @ s.weights
+        xyz[pixels] = radiance @ s.cmf_weights
     return xyz.reshape(height, width, 3)
 
 

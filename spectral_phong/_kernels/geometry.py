@@ -572,10 +572,10 @@ def trace_points(scene, mesh, points, point_normals, out):
     """Geometry of given surface points (N, 3) with normals (N, 3), e.g. Gouraud vertices, written into
     ``out`` as trace_pixels writes it for pixels (material id and triangle left alone), in chunks of
     _TILE_PIXELS points with every sphere a shadow candidate."""
-    camera, spheres, planes = scene.camera, scene.spheres, scene.planes
-    light_vectors, light_directional, light_shadows = scene.light_vectors, scene.light_directional, scene.light_shadows
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     light_vectors, light_directional, light_shadows) = scene
     vertices, triangles, order, node_min, node_max, child, leaf = mesh
-    normal, to_viewer, to_light, light_distance, visibility = out.normal, out.to_viewer, out.to_light, out.light_distance, out.visibility
+    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = out
     orthographic = camera[CAMERA_ORTHOGRAPHIC] > 0.5
     n_points, n_lights = points.shape[0], light_vectors.shape[0]
     has_mesh = child.shape[0] > 0

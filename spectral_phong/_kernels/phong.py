@@ -211,12 +211,9 @@ def shade_sampled(geometry, constants, sampling, hero_samples, seed, pixel_offse
     each is marginally uniform, so (L / hero_samples) Σ_j I(λ_ij) c̄(λ_ij) Δλ k is an
     unbiased estimate of the full sum. ``spectral_out`` is then left alone.
     """
-    material_id, normal, to_viewer, to_light = geometry.material_id, geometry.normal, geometry.to_viewer, geometry.to_light
-    light_distance, visibility = geometry.light_distance, geometry.visibility
-    coefficients, attenuation = constants.coefficients, constants.attenuation
-    diffuse, f0, ior_n, ior_k = sampling.diffuse, sampling.f0, sampling.ior_n, sampling.ior_k
-    light_spd, ambient_spd, cmf_weights = sampling.light_spd, sampling.ambient_spd, sampling.weights
-    spectral_bin, spectral_bin_scale = sampling.bands, sampling.band_scale
+    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = geometry
+    coefficients, attenuation = constants
+    wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale = sampling
     n_pixels, n_lights, n_wavelengths = material_id.shape[0], light_spd.shape[0], light_spd.shape[1]
     hero = hero_samples > 0
     keep_spectral = spectral_out.shape[1] > 0 and not hero
@@ -260,8 +257,8 @@ def shade_sampled(geometry, constants, sampling, hero_samples, seed, pixel_offse
                             x += radiance * cmf_weights[wl, 0]
                             y += radiance * cmf_weights[wl, 1]
                             z += radiance * cmf_weights[wl, 2]
-                            if keep_spectral and spectral_bin[wl] >= 0:
-                                spectral_out[pixel, spectral_bin[wl]] += radiance * spectral_bin_scale[spectral_bin[wl]]
+                            if keep_spectral and bands[wl] >= 0:
+                                spectral_out[pixel, bands[wl]] += radiance * band_scale[bands[wl]]
                         xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x, y, z
                 first = last
 
@@ -316,12 +313,10 @@ def shade_factorized(geometry, constants, terms, out):
     parts weighted by (1 − cos θ)^5; terms.*_fresnel_table (M, P, T, C) the same for the
     exact Fresnel F(cos θ, λ), T samples of cos θ in [0, 1]. ``out`` (N, C).
     """
-    material_id, normal, to_viewer, to_light = geometry.material_id, geometry.normal, geometry.to_viewer, geometry.to_light
-    light_distance, visibility = geometry.light_distance, geometry.visibility
-    coefficients, attenuation = constants.coefficients, constants.attenuation
-    ambient_term, diffuse_term, diffuse_schlick_term = terms.ambient, terms.diffuse, terms.diffuse_schlick
-    specular_term, specular_schlick_term = terms.specular, terms.specular_schlick
-    diffuse_fresnel_table, specular_fresnel_table = terms.diffuse_fresnel_table, terms.specular_fresnel_table
+    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = geometry
+    coefficients, attenuation = constants
+    (ambient, diffuse, diffuse_schlick, specular, specular_schlick, diffuse_fresnel_table, specular_fresnel_table,
+     band_centres, table_error) = terms
     n_pixels, n_lights = material_id.shape[0], to_light.shape[1]
     block_size = (n_pixels + PARALLEL_TASKS - 1) // PARALLEL_TASKS  # one contiguous block per task
     blocks, tasks = block_layout(n_pixels, block_size)
@@ -338,7 +333,7 @@ def shade_factorized(geometry, constants, terms, out):
                 else:
                     run_weights(m, first, last - first, coefficients, attenuation, normal, to_viewer, to_light,
                                 light_distance, visibility, weights, scratch)
-                    factorized_run(m, first, last - first, coefficients, weights, ambient_term, diffuse_term,
-                                   diffuse_schlick_term, specular_term, specular_schlick_term, diffuse_fresnel_table,
+                    factorized_run(m, first, last - first, coefficients, weights, ambient, diffuse,
+                                   diffuse_schlick, specular, specular_schlick, diffuse_fresnel_table,
                                    specular_fresnel_table, out)
                 first = last
