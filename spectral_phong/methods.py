@@ -392,7 +392,7 @@ class Method:
     name, summary : its name and one line on what it does.
     spectral_image : whether it can yield a spectral image.
     samples : spectral samples per pixel it evaluates on a scene.
-    label : its name with the settings it runs at on a scene.
+    label_of : its name with the settings it runs at on a scene (None: the name alone).
     cost : estimated operations of its illumination pass (and set-up) on a scene.
     exact_on : why it is exact on a scene, or None where its error must be measured.
     auto_settings : the render settings ``auto`` may try it at; empty: never a candidate.
@@ -405,11 +405,15 @@ class Method:
     summary: str
     spectral_image: bool
     samples: Callable[[Scene], int]
-    label: Callable[[Scene], str]
     auto_settings: tuple[Mapping[str, float], ...]
+    label_of: Callable[[Scene], str] | None = None
     sampling: Callable[[Scene, bool], SpectralSampling] | None = None
     hero: bool = False
     exact_on: Callable[[Scene], str | None] = lambda scene: None
+
+    def label(self, scene: Scene) -> str:
+        """The method and its settings on ``scene``, e.g. "grid (step 10 nm)"."""
+        return self.label_of(scene) if self.label_of is not None else self.name
 
     def cost(self, scene: Scene) -> float:
         """Operations of the illumination pass: pixels × samples × (4 + 2 per light, × the exact-Fresnel
@@ -469,7 +473,6 @@ _METHOD_LIST = (
         "per-pixel, per-λ Phong on the 1 nm grid, then CMF contraction",
         True,
         samples=lambda scene: REFERENCE_GRID.size,
-        label=lambda scene: "reference",
         auto_settings=({},),
         sampling=_reference_sampling,
         exact_on=lambda scene: "exact on the 1 nm grid",
@@ -479,7 +482,7 @@ _METHOD_LIST = (
         "the same on a uniform render.step nm grid from 360 nm (lines kept as hats)",
         True,
         samples=lambda scene: grid_for_step(scene.render.step_nm).size,
-        label=lambda scene: f"grid (step {scene.render.step_nm:g} nm)",
+        label_of=lambda scene: f"grid (step {scene.render.step_nm:g} nm)",
         auto_settings=tuple({"step_nm": step} for step in (40.0, 20.0, 10.0, 5.0, 2.0)),
         sampling=lambda scene, keep: _grid_sampling(scene, grid_for_step(scene.render.step_nm), keep),
     ),
@@ -488,7 +491,7 @@ _METHOD_LIST = (
         "render.samples Gauss nodes against the CMFs, white-balanced per channel, plus every emission line",
         False,
         samples=lambda scene: scene.render.samples,
-        label=lambda scene: f"quadrature ({scene.render.samples} samples)",
+        label_of=lambda scene: f"quadrature ({scene.render.samples} samples)",
         auto_settings=tuple({"samples": count} for count in (3, 4, 6, 8, 12, 16)),
         sampling=_quadrature_sampling,
     ),
@@ -499,7 +502,7 @@ _METHOD_LIST = (
         "render.samples 1 nm-grid wavelengths per pixel: a uniform hero and fixed rotations",
         False,
         samples=lambda scene: scene.render.samples,
-        label=lambda scene: f"hero ({scene.render.samples} samples)",
+        label_of=lambda scene: f"hero ({scene.render.samples} samples)",
         auto_settings=(),
         sampling=lambda scene, keep: _reference_sampling(scene, False),
         hero=True,
@@ -509,7 +512,6 @@ _METHOD_LIST = (
         "every spectrum reduced to linear sRGB first, triplets multiplied",
         False,
         samples=lambda scene: 3,
-        label=lambda scene: "rgb",
         auto_settings=({},),
         sampling=_rgb_sampling,
     ),
@@ -518,7 +520,6 @@ _METHOD_LIST = (
         "XYZ and bands of each spectral product precomputed, combined per pixel with scalar weights",
         True,
         samples=lambda scene: REFERENCE_GRID.size,
-        label=lambda scene: "factorized",
         auto_settings=({},),
         exact_on=_factorized_exactness,
     ),
