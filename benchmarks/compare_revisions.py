@@ -12,6 +12,7 @@ over a plane instead of a render of the default scene.
 
 import argparse
 import importlib
+import importlib.util
 import statistics
 import subprocess
 import sys
@@ -27,11 +28,17 @@ ROOT_OF: dict[str, Path] = {}  # exported package name → its folder
 
 
 def export(revision: str, name: str, folder: Path) -> None:
+    """Export ``revision``'s package into ``folder`` and import it as the package ``name``."""
     archive = subprocess.run(["git", "archive", revision, "spectral_phong"], cwd=ROOT, check=True,
                              capture_output=True).stdout
     subprocess.run(["tar", "-x", "-C", str(folder)], input=archive, check=True)
-    (folder / "spectral_phong").rename(folder / name)
-    ROOT_OF[name] = folder / name
+    package = folder / name
+    (folder / "spectral_phong").rename(package)
+    ROOT_OF[name] = package
+    spec = importlib.util.spec_from_file_location(name, package / "__init__.py", submodule_search_locations=[str(package)])
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
 
 
 def workload(name: str, args: argparse.Namespace, mesh_path: Path):  # type: ignore[no-untyped-def]
@@ -63,7 +70,6 @@ def main() -> None:
             import pyvista
 
             pyvista.Sphere(radius=1.0, theta_resolution=500, phi_resolution=250).save(mesh_path)
-        sys.path.insert(0, folder)
         runs = []
         for index, revision in enumerate(args.revisions):
             name = f"revision_{'ab'[index]}"
