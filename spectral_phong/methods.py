@@ -345,16 +345,18 @@ class Illumination:
 
 @dataclass
 class SampledIllumination(Illumination):
-    """shade_sampled on a SpectralSampling; hero_samples > 0 draws that many hero wavelengths per pixel."""
+    """shade_sampled on a SpectralSampling, or shade_hero where hero_samples > 0 (that many per pixel)."""
 
     sampling: SpectralSampling = field(kw_only=True)
     hero_samples: int = field(kw_only=True, default=0)
     seed: int = field(kw_only=True, default=0)
 
     def illuminate(self, geometry: GeometryBuffer, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray) -> None:
-        _phong.shade_sampled(
-            tuple(geometry), self._constants, self._sampling, self.hero_samples, self.seed, pixel_offset, xyz_out, spectral_out
-        )
+        if self.hero_samples:
+            _phong.shade_hero(tuple(geometry), self._constants, self._sampling, self.hero_samples, self.seed, pixel_offset,
+                              xyz_out)
+        else:
+            _phong.shade_sampled(tuple(geometry), self._constants, self._sampling, xyz_out, spectral_out)
 
     def __post_init__(self) -> None:
         self._constants, self._sampling = tuple(self.constants), tuple(self.sampling)

@@ -4,7 +4,6 @@ import numpy as np
 
 from spectral_phong._kernels import phong
 from spectral_phong.geometry import GeometryBuffer
-from spectral_phong.illumination import ShadingConstants
 from spectral_phong.methods import SpectralSampling
 
 
@@ -19,5 +18,5 @@ def shade_points(normal, to_viewer, to_light, light_distance, visibility, coeffi
     sampling = SpectralSampling(np.arange(n_samples, dtype=float), weights, diffuse, f0, ior_n, ior_k, light_spd,
                                 ambient_spd, np.arange(n_bands, dtype=float), bands, band_scale)
     xyz, spectral = np.empty((n_points, 3)), np.empty((n_points, n_bands), np.float32)
-    phong.shade_sampled(geometry, ShadingConstants(coefficients, attenuation), sampling, 0, 0, 0, xyz, spectral)
+    phong.shade_sampled(tuple(geometry), (coefficients, attenuation), tuple(sampling), xyz, spectral)
     return xyz, spectral

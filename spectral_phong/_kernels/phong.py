@@ -199,23 +199,36 @@ def _uniform(seed, index):
 
 
 @jit(parallel=True)
-def shade_sampled(geometry, constants, sampling, hero_samples, seed, pixel_offset, xyz_out, spectral_out):
-    """Sampled methods of ``render`` (reference, grid, quadrature, rgb, hero); oracle: spectral_phong.validation.numpy_phong.
+def shade_sampled(geometry, constants, sampling, xyz_out, spectral_out):
+    """Sampled methods of ``render`` (reference, grid, quadrature, rgb); oracle: spectral_phong.validation.numpy_phong.
 
-    hero_samples 0: evaluates the Phong equation at each of the L samples of ``sampling``,
-    contracts it with its (L, 3) CMF weights into XYZ and, where ``spectral_out`` has
-    columns, box-averages the radiance into them (band -1: not kept).
-    hero_samples > 0: hero wavelengths [Wilkie2014]; per pixel a hero index i0 uniform on
-    the L samples (hashed from ``seed`` and the pixel's index + ``pixel_offset``) and
-    hero_samples − 1 companions at fixed rotations i_j = (i0 + ⌊j L / hero_samples⌋) mod L:
-    each is marginally uniform, so (L / hero_samples) Σ_j I(λ_ij) c̄(λ_ij) Δλ k is an
-    unbiased estimate of the full sum. ``spectral_out`` is then left alone.
+    Evaluates the Phong equation at each of the L samples of ``sampling``, contracts it
+    with its (L, 3) CMF weights into XYZ and, where ``spectral_out`` has columns,
+    box-averages the radiance into them (band -1: not kept).
     """
+    _shade_runs(geometry, constants, sampling, False, 0, 0, 0, xyz_out, spectral_out)
+
+
+@jit(parallel=True)
+def shade_hero(geometry, constants, sampling, hero_samples, seed, pixel_offset, xyz_out):
+    """Hero-wavelength method of ``render`` [Wilkie2014]; oracle: the mean over seeds → shade_sampled.
+
+    Per pixel a hero index i0 uniform on the L samples (hashed from ``seed`` and the pixel's
+    index + ``pixel_offset``) and hero_samples − 1 companions at fixed rotations
+    i_j = (i0 + ⌊j L / hero_samples⌋) mod L: each is marginally uniform, so
+    (L / hero_samples) Σ_j I(λ_ij) c̄(λ_ij) Δλ k is an unbiased estimate of the full sum.
+    """
+    _shade_runs(geometry, constants, sampling, True, hero_samples, seed, pixel_offset, xyz_out, np.empty((0, 0), np.float32))
+
+
+# One walk over the runs of one material serves both sampled kernels; each is its own entry point
+# so that a render compiles only the one it runs.
+@jit(inline=True)
+def _shade_runs(geometry, constants, sampling, hero, hero_samples, seed, pixel_offset, xyz_out, spectral_out):
     material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = geometry
     coefficients, attenuation = constants
     wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale = sampling
     n_pixels, n_lights, n_wavelengths = material_id.shape[0], light_spd.shape[0], light_spd.shape[1]
-    hero = hero_samples > 0
     keep_spectral = spectral_out.shape[1] > 0 and not hero
     hero_scale = n_wavelengths / hero_samples if hero else 1.0
     blocks, tasks = block_layout(n_pixels, _BLOCK)
