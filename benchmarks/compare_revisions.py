@@ -7,12 +7,15 @@ folder under its own package name, so both load side by side (the package uses
 relative imports only); each compiles its kernels afresh (about 20 s) before timing. Interleaving makes both
 see the same machine load, which on a shared host swings by tens of percent from one
 minute to the next. ``--mesh`` times the geometry pass of a 250 000-triangle sphere
-over a plane instead of a render of the default scene.
+over a plane instead of a render of the default scene. ``--cold`` times instead the whole
+``spectral-phong render`` of the default scene (start-up, compilation into an empty numba
+cache, files written), one fresh process per run.
 """
 
 import argparse
 import importlib
 import importlib.util
+import os
 import statistics
 import subprocess
 import sys
@@ -54,12 +57,33 @@ def workload(name: str, args: argparse.Namespace, mesh_path: Path):  # type: ign
     return lambda: pipeline.render(scene, args.method, spectral=False)
 
 
+# A fresh process that imports an exported revision by its location and runs its CLI render.
+_COLD_RUN = """
+import importlib, importlib.util, sys
+name, package, outdir = sys.argv[1:]
+spec = importlib.util.spec_from_file_location(name, package + "/__init__.py", submodule_search_locations=[package])
+sys.modules[name] = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(sys.modules[name])
+sys.exit(importlib.import_module(name + ".cli").main(["render", "-o", outdir, "--quiet"]))
+"""
+
+
+def cold_run(name: str) -> float:
+    """Seconds of one CLI render of the default scene by revision ``name`` with an empty numba cache."""
+    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as outdir:
+        started = time.perf_counter()
+        subprocess.run([sys.executable, "-c", _COLD_RUN, name, str(ROOT_OF[name]), outdir], check=True,
+                       capture_output=True, env=dict(os.environ, NUMBA_CACHE_DIR=cache))
+        return time.perf_counter() - started
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("revisions", nargs=2)
     parser.add_argument("--method", default="factorized")
     parser.add_argument("--size", type=int, default=1024)
     parser.add_argument("--mesh", action="store_true")
+    parser.add_argument("--cold", action="store_true")
     parser.add_argument("--repeats", type=int, default=12)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
@@ -74,6 +98,9 @@ def main() -> None:
         for index, revision in enumerate(args.revisions):
             name = f"revision_{'ab'[index]}"
             export(revision, name, folder_path)
+            if args.cold:
+                runs.append(lambda name=name: cold_run(name))
+                continue
             run = workload(name, args, mesh_path)
             run()  # JIT and caches
             runs.append(run)
@@ -83,9 +110,10 @@ def main() -> None:
                 started = time.perf_counter()
                 run()
                 column.append(time.perf_counter() - started)
-    what = "mesh geometry pass" if args.mesh else f"{args.method} render"
+    what = "cold CLI render" if args.cold else "mesh geometry pass" if args.mesh else f"{args.method} render"
     for revision, column in zip(args.revisions, times, strict=True):
-        print(f"{revision}: {what} {args.size}², median {statistics.median(column):.4f} s, min {min(column):.4f} s")
+        size = "" if args.cold else f" {args.size}²"
+        print(f"{revision}: {what}{size}, median {statistics.median(column):.4f} s, min {min(column):.4f} s")
     ratios = [b / a for a, b in zip(*times, strict=True)]
     print(f"{args.revisions[1]} / {args.revisions[0]}: median of pairs {statistics.median(ratios):.3f} "
           f"(range {min(ratios):.3f}–{max(ratios):.3f})")
