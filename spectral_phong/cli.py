@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -16,6 +18,25 @@ from .spectra import SpectrumError
 __all__ = ["main"]
 
 _EXIT_BAD_INPUT = 2
+
+
+class _Interrupted(BaseException):
+    """SIGINT or SIGTERM, raised where Python next runs (after the kernel or C call in progress), so that
+    the writers' clean-up removes their temporary file on the way out."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise _Interrupted(signum)
+
+
+class _Activity:
+    """What the command is doing, for the line that reports an interruption."""
+
+    now = "starting"
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -54,6 +75,7 @@ def _render(args: argparse.Namespace) -> int:
         raise SceneError("command line", "", "give either a SCENE file or --scene NAME, not both")
     path = args.scene if args.scene is not None else builtin_scene_path(args.builtin or "default")
     scene = load_scene(path)
+    _Activity.now = f"rendering {path}"
     started = time.perf_counter()
     result = render(scene, method=args.method, progress=not args.quiet and sys.stderr.isatty())
     elapsed = time.perf_counter() - started
@@ -61,7 +83,9 @@ def _render(args: argparse.Namespace) -> int:
     for suffix, writer in WRITERS.values():
         if suffix.endswith("spectral.exr") and result.spectral is None:
             continue
-        written.append(str(writer(args.outdir / f"{path.stem}{suffix}", result)))
+        target = args.outdir / f"{path.stem}{suffix}"
+        _Activity.now = f"writing {target}"
+        written.append(str(writer(target, result)))
     height, width = result.xyz.shape[:2]
     split = ", ".join(f"{stage} {seconds:.2f} s" for stage, seconds in result.seconds.items())
     print(
@@ -95,6 +119,21 @@ def _validate(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    handled = (signal.SIGINT, signal.SIGTERM)
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = {number: signal.signal(number, _interrupt) for number in handled} if in_main_thread else {}
+    try:
+        return _command(args)
+    except _Interrupted as interruption:
+        name = signal.Signals(interruption.signum).name
+        print(f"spectral-phong: interrupted by {name} while {_Activity.now}; no partial file left", file=sys.stderr)
+        return 128 + interruption.signum
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+
+
+def _command(args: argparse.Namespace) -> int:
     try:
         if args.command == "scenes":
             for name in builtin_scene_names():

@@ -5,13 +5,16 @@ Spectral Images", JCGT 10(3), 2021 [Fichet2021], §3: emissive channels named
 ``S0.<wavelength>nm`` with a comma as the decimal separator (``S0.550,000000nm``),
 header attributes ``spectralLayoutVersion`` = "1.0" and ``emissiveUnits``, and
 R, G, B preview channels (linear sRGB). Every file is written to a temporary
-name in the target folder and renamed into place, so a failed write leaves no
-partial file.
+name in the target folder (``.<name>.<pid>-<random><suffix>``) and renamed into
+place, so a failed or interrupted write leaves no partial file and never replaces
+a finished one. Before writing, a writer removes the temporaries of its own output
+left by processes that no longer run (a render killed with SIGKILL).
 """
 
 from __future__ import annotations
 
 import os
+import re
 import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -24,16 +27,44 @@ from PIL import Image
 from .colorimetry import xyz_to_srgb
 from .render import RenderResult
 
-__all__ = ["spectral_channel_name", "write_exr", "write_png", "write_spectral_exr"]
+__all__ = ["remove_stale_temporaries", "spectral_channel_name", "write_exr", "write_png", "write_spectral_exr"]
 
 EMISSIVE_UNITS = "W.m^-2.sr^-1"
 
 
+def _process_runs(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # it runs, as another user
+    return True
+
+
+def remove_stale_temporaries(path: Path) -> list[Path]:
+    """Remove the temporaries of ``path`` whose writing process no longer runs; return them.
+
+    Only names of the form ``.<stem>.<pid>-<32 hex digits><suffix>`` beside ``path`` are
+    candidates, so unrelated files, and the temporaries of a live render, are left alone.
+    """
+    pattern = re.compile(rf"\.{re.escape(path.stem)}\.(\d+)-[0-9a-f]{{32}}{re.escape(path.suffix)}")
+    removed = []
+    for candidate in path.parent.iterdir() if path.parent.is_dir() else ():
+        match = pattern.fullmatch(candidate.name)
+        if match and not _process_runs(int(match[1])):
+            candidate.unlink(missing_ok=True)
+            removed.append(candidate)
+    return removed
+
+
 @contextmanager
 def _atomic(path: Path) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; rename it over ``path`` on success."""
+    """Yield a temporary path beside ``path``; rename it over ``path`` on success, remove it on any failure
+    or interruption (KeyboardInterrupt and the CLI's signal exceptions are BaseExceptions)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.parent / f".{path.stem}.{uuid.uuid4().hex}{path.suffix}"
+    remove_stale_temporaries(path)
+    temporary = path.parent / f".{path.stem}.{os.getpid()}-{uuid.uuid4().hex}{path.suffix}"
     # Not tempfile.mkstemp: its files are 0600, and the output should get the umask's mode.
     os.close(os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
     try:
