@@ -70,31 +70,9 @@ def _shadow_lift(px, py, pz):
 
 @jit(inline=True)
 def _shadow_rays(
-    points,
-    n_points,
-    point_pixels,
-    light_vectors,
-    light_directional,
-    light_shadows,
-    spheres,
-    shadow_candidates,
-    shadow_counts,
-    planes,
-    vertices,
-    triangles,
-    order,
-    node_min,
-    node_max,
-    child,
-    leaf,
-    has_mesh,
-    stack,
-    rays,
-    reach,
-    lit,
-    to_light,
-    light_distance,
-    visibility,
+    points, n_points, point_pixels, light_vectors, light_directional, light_shadows, spheres, shadow_candidates,
+    shadow_counts, planes, vertices, triangles, order, node_min, node_max, child, leaf, has_mesh, stack, rays, reach,
+    lit, to_light, light_distance, visibility,
 ):
     """Per light: unit vector to it, distance (inf if directional) and shadow factor S at each of
     points[:, :n_points] (rows: point, then the geometric normal it is lifted along), written at
@@ -139,21 +117,8 @@ def _shadow_rays(
                 and lit[i] > 0.0
                 and reach[1, i] > 0.0
                 and any_triangle(
-                    rays[0, i],
-                    rays[1, i],
-                    rays[2, i],
-                    rays[3, i],
-                    rays[4, i],
-                    rays[5, i],
-                    reach[1, i],
-                    vertices,
-                    triangles,
-                    order,
-                    node_min,
-                    node_max,
-                    child,
-                    leaf,
-                    stack,
+                    rays[0, i], rays[1, i], rays[2, i], rays[3, i], rays[4, i], rays[5, i], reach[1, i], vertices,
+                    triangles, order, node_min, node_max, child, leaf, stack,
                 )
             ):
                 lit[i] = 0.0
@@ -312,29 +277,8 @@ def _tile_nearest(rays, n_rays, spheres, candidates, n_candidates, planes, neare
 
 @jit(inline=True)
 def _surface(
-    rays,
-    k,
-    t,
-    kind,
-    hit_index,
-    u,
-    v,
-    spheres,
-    sphere_material,
-    planes,
-    plane_material,
-    vertices,
-    triangles,
-    mesh_normals,
-    mesh_material,
-    mesh_shading,
-    index,
-    material_id,
-    normal,
-    to_viewer,
-    triangle,
-    barycentric,
-    hits,
+    rays, k, t, kind, hit_index, u, v, spheres, sphere_material, planes, plane_material, vertices, triangles,
+    mesh_normals, mesh_material, mesh_shading, index, material_id, normal, to_viewer, triangle, barycentric, hits,
     column,
 ):
     """Writes the primary hit of tile ray k at ``index`` of the GeometryBuffer arrays, and its point and
@@ -435,19 +379,8 @@ def trace_pixels(scene, mesh, row_start, row_stop, out):
     are tested against all of a tile's rays at once (vectorised); the mesh BVH ray by ray.
     """
     (
-        camera,
-        width,
-        height,
-        spheres,
-        sphere_material,
-        planes,
-        plane_material,
-        mesh_normals,
-        mesh_material,
-        mesh_shading,
-        light_vectors,
-        light_directional,
-        light_shadows,
+        camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material,
+        mesh_shading, light_vectors, light_directional, light_shadows,
     ) = scene
     vertices, triangles, order, node_min, node_max, child, leaf = mesh
     material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = out
@@ -490,80 +423,24 @@ def trace_pixels(scene, mesh, row_start, row_stop, out):
                     t, kind, hit_index, u, v = nearest_t[k], nearest_kind[k], nearest_index[k], 0.0, 0.0
                     if has_mesh:
                         t_mesh, hit, u_mesh, v_mesh = nearest_triangle(
-                            rays[0, k],
-                            rays[1, k],
-                            rays[2, k],
-                            rays[3, k],
-                            rays[4, k],
-                            rays[5, k],
-                            t,
-                            vertices,
-                            triangles,
-                            order,
-                            node_min,
-                            node_max,
-                            child,
-                            leaf,
-                            stack,
+                            rays[0, k], rays[1, k], rays[2, k], rays[3, k], rays[4, k], rays[5, k], t, vertices,
+                            triangles, order, node_min, node_max, child, leaf, stack,
                         )
                         if hit >= 0:
                             t, kind, hit_index, u, v = t_mesh, _TRIANGLE, hit, u_mesh, v_mesh
                     if _surface(
-                        rays,
-                        k,
-                        t,
-                        kind,
-                        hit_index,
-                        u,
-                        v,
-                        spheres,
-                        sphere_material,
-                        planes,
-                        plane_material,
-                        vertices,
-                        triangles,
-                        mesh_normals,
-                        mesh_material,
-                        mesh_shading,
-                        index,
-                        material_id,
-                        normal,
-                        to_viewer,
-                        triangle,
-                        barycentric,
-                        hits,
-                        n_hits,
+                        rays, k, t, kind, hit_index, u, v, spheres, sphere_material, planes, plane_material, vertices,
+                        triangles, mesh_normals, mesh_material, mesh_shading, index, material_id, normal, to_viewer,
+                        triangle, barycentric, hits, n_hits,
                     ):
                         hit_pixels[n_hits] = index
                         n_hits += 1
             if n_hits:
                 _shadow_candidates(hits, n_hits, light_vectors, light_directional, spheres, shadow_candidates, shadow_counts)
                 _shadow_rays(
-                    hits,
-                    n_hits,
-                    hit_pixels,
-                    light_vectors,
-                    light_directional,
-                    light_shadows,
-                    spheres,
-                    shadow_candidates,
-                    shadow_counts,
-                    planes,
-                    vertices,
-                    triangles,
-                    order,
-                    node_min,
-                    node_max,
-                    child,
-                    leaf,
-                    has_mesh,
-                    stack,
-                    rays,
-                    reach,
-                    lit,
-                    to_light,
-                    light_distance,
-                    visibility,
+                    hits, n_hits, hit_pixels, light_vectors, light_directional, light_shadows, spheres,
+                    shadow_candidates, shadow_counts, planes, vertices, triangles, order, node_min, node_max, child,
+                    leaf, has_mesh, stack, rays, reach, lit, to_light, light_distance, visibility,
                 )
 
 
@@ -609,29 +486,7 @@ def trace_points(scene, mesh, points, point_normals, out):
             surface[3, i], surface[4, i], surface[5, i] = nx, ny, nz
             point_index[i] = point
         _shadow_rays(
-            surface,
-            count,
-            point_index,
-            light_vectors,
-            light_directional,
-            light_shadows,
-            spheres,
-            every_sphere,
-            every_count,
-            planes,
-            vertices,
-            triangles,
-            order,
-            node_min,
-            node_max,
-            child,
-            leaf,
-            has_mesh,
-            stack,
-            rays,
-            reach,
-            lit,
-            to_light,
-            light_distance,
-            visibility,
+            surface, count, point_index, light_vectors, light_directional, light_shadows, spheres, every_sphere,
+            every_count, planes, vertices, triangles, order, node_min, node_max, child, leaf, has_mesh, stack, rays,
+            reach, lit, to_light, light_distance, visibility,
         )
