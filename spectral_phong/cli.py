@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import threading
 import time
 from pathlib import Path
+
+from numba.core import event as numba_event
 
 from .methods import METHOD_NAMES
 from .output import WRITERS
@@ -70,29 +73,55 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _seconds_since_start() -> float:
+    """Wall time since this process started (Linux: its start time in /proc), else since this module loaded."""
+    try:
+        ticks = int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[19])
+        return time.clock_gettime(time.CLOCK_BOOTTIME) - ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError, AttributeError):
+        return time.perf_counter() - _LOADED
+
+
+_LOADED = time.perf_counter()
+
+
 def _render(args: argparse.Namespace) -> int:
     if args.scene is not None and args.builtin is not None:
         raise SceneError("command line", "", "give either a SCENE file or --scene NAME, not both")
     path = args.scene if args.scene is not None else builtin_scene_path(args.builtin or "default")
+    start_up = _seconds_since_start()  # interpreter, imports and argument parsing
     scene = load_scene(path)
     _Activity.now = f"rendering {path}"
+    compiled: list[float] = []
     started = time.perf_counter()
-    result = render(scene, method=args.method, progress=not args.quiet and sys.stderr.isatty())
+    with numba_event.install_timer("numba:compile", compiled.append):
+        result = render(scene, method=args.method, progress=not args.quiet and sys.stderr.isatty())
     elapsed = time.perf_counter() - started
-    written = []
+    files: dict[str, float] = {}
     for suffix, writer in WRITERS.values():
         if suffix.endswith("spectral.exr") and result.spectral is None:
             continue
         target = args.outdir / f"{path.stem}{suffix}"
         _Activity.now = f"writing {target}"
-        written.append(str(writer(target, result)))
-    height, width = result.xyz.shape[:2]
-    split = ", ".join(f"{stage} {seconds:.2f} s" for stage, seconds in result.seconds.items())
-    print(
-        f"{path.stem}: {result.method} ({result.reason}), {width}×{height}, "
-        f"{result.n_wavelengths} wavelengths, {elapsed:.2f} s ({split}) → {', '.join(written)}"
-    )
+        started = time.perf_counter()
+        written = writer(target, result)
+        files[str(written)] = time.perf_counter() - started
+    total = _seconds_since_start()
+    print(f"{path.stem}: {result.method} ({result.reason}), {result.xyz.shape[1]}×{result.xyz.shape[0]}, "
+          f"{result.n_wavelengths} wavelengths; {_summary(total, start_up, elapsed, sum(compiled), result.seconds, files)}")
     return 0
+
+
+def _summary(total: float, start_up: float, rendering: float, compiling: float, stages: dict[str, float],
+             files: dict[str, float]) -> str:
+    """``T s: start-up …, render … (numba compile …; stages …), files … (each, with its colour conversion),
+    other …`` — the parts add up to the wall time T the user waited."""
+    writing = sum(files.values())
+    split = ", ".join(f"{stage} {seconds:.2f} s" for stage, seconds in stages.items())
+    each = ", ".join(f"{Path(name).name} {seconds:.2f} s" for name, seconds in files.items())
+    other = total - start_up - rendering - writing
+    return (f"{total:.2f} s: start-up {start_up:.2f} s, render {rendering:.2f} s (numba compile {compiling:.2f} s; {split}), "
+            f"files {writing:.2f} s ({each}), other {other:.2f} s → {', '.join(files)}")
 
 
 def _validate(args: argparse.Namespace) -> int:

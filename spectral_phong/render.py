@@ -36,7 +36,8 @@ class RenderResult:
         ``wavelengths`` (nm), same scale as the XYZ integrand; None when not kept.
     method, reason : the method used and why it was chosen.
     n_wavelengths : spectral samples per pixel the method evaluated.
-    seconds : wall time of each stage ("setup", "geometry", "illumination").
+    seconds : wall time of each stage ("setup", "geometry", "illumination", "bvh", "auto": the
+        choice of method with its probe renders, and "gouraud vertices" where there are any).
     adapt_from_xy : the white that sRGB is adapted from (Bradford), or None.
     """
 
@@ -74,11 +75,15 @@ def render(scene: Scene, method: str | None = None, spectral: bool = True, progr
     requested = method or scene.render.method
     if requested not in METHOD_NAMES:
         raise SceneError(scene.source, "render.method", f"expected one of {', '.join(METHOD_NAMES)}, got {requested!r}")
+    tick = time.perf_counter()
     if requested == "auto":
         scene, requested, reason = auto_method(scene, spectral)
     else:
         reason = "requested"
-    return _render(scene, requested, reason, spectral, progress, band_pixels)
+    choosing = time.perf_counter() - tick
+    result = _render(scene, requested, reason, spectral, progress, band_pixels)
+    result.seconds["auto"] = choosing
+    return result
 
 
 def auto_method(scene: Scene, spectral: bool = True) -> tuple[Scene, str, str]:

@@ -1,8 +1,10 @@
 """The command line end to end, in a temporary folder, as a user runs it."""
 
 import os
+import re
 import subprocess
 import sys
+import time
 
 import OpenEXR
 import pytest
@@ -111,3 +113,26 @@ def test_cli_renders_the_builtin_mesh_scene(tmp_path):
     assert (tmp_path / "images" / "meshes.png").stat().st_size > 1000
     listing = run_cli("scenes", cwd=tmp_path).stdout
     assert {line.split()[0] for line in listing.splitlines()} == {"default", "materials", "meshes"}
+
+
+def test_cli_summary_accounts_for_the_whole_wall_time(tmp_path):
+    # 256² with 81 bands: files take a measurable time, so that one misattributed part shows.
+    (tmp_path / "ball.toml").write_text(SMALL_SCENE.replace("width = 32\nheight = 24\nspectral_step = 10",
+                                                            "width = 256\nheight = 256\nspectral_step = 5"))
+    started = time.monotonic()
+    completed = run_cli("render", "ball.toml", "-o", "images", "--quiet", cwd=tmp_path)
+    waited = time.monotonic() - started
+    assert completed.returncode == 0, completed.stderr
+    summary = completed.stdout.strip().splitlines()[-1]
+    total = float(re.search(r"; ([\d.]+) s: start-up", summary)[1])
+    parts = [float(re.search(rf"{name} ([\d.]+) s", summary)[1]) for name in ("start-up", "render", "files", "other")]
+    stages = [float(x) for x in re.findall(r"(?:setup|geometry|illumination|bvh|auto) ([\d.]+) s", summary)]
+    files = [float(x) for x in re.findall(r"ball(?:_spectral)?\.(?:exr|png) ([\d.]+) s", summary)]
+    # Each figure is rounded to 0.01 s, so a sum of n of them may be off by n × 0.005.
+    assert abs(sum(parts) - total) <= 4 * 0.005, summary
+    assert sum(stages) <= parts[1] + len(stages) * 0.005 and abs(sum(files) - parts[2]) <= 3 * 0.005, summary
+    # The total runs from the process's own start to the last file written: inside the wait,
+    # short of it by no more than the interpreter's exit.
+    assert waited - 1.0 <= total <= waited, (total, waited)
+    # What no part names (reading a small scene file, printing) is a sliver of the files' time.
+    assert parts[2] >= 0.02 and parts[3] <= 0.1, summary
