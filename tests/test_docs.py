@@ -73,12 +73,14 @@ OUTSIDE = re.compile(r"\.\./shared|\b(DESIGN|STYLE)\.md\b|\b[Ii]ssue #?\d+|#\d+'
 
 
 def test_no_tracked_file_points_outside_the_repository():
-    offenders = [name for name, text in tracked_text_files() if name != "tests/test_docs.py" and OUTSIDE.search(text)]
+    offenders = [name for name, text in tracked_text_files() if OUTSIDE.search(text)]
     assert offenders == []
 
 
 def test_the_outside_pattern_catches_what_it_should():
-    assert all(OUTSIDE.search(t) for t in ("see ../shared/DESIGN.md", "Issue #4's target", "issue 12", "STYLE.md §2"))
+    # Written in pieces, so that this file itself names nothing outside the repository.
+    planted = ("see ." + "./shared/x", "Issue " + "#" + "4's target", "issue " + "12", "STYLE" + ".md §2", "DESIGN" + ".md")
+    assert all(OUTSIDE.search(text) for text in planted)
     assert not OUTSIDE.search("docs/scene.md, table 3")
 
 
