@@ -438,7 +438,7 @@ class Method:
         keep = keep_spectral and self.spectral_image
         if self.sampling is None:
             terms = factorized_terms(scene, keep)
-            return FactorizedIllumination(constants, terms.band_centres, REFERENCE_GRID.size, terms=terms)
+            return FactorizedIllumination(constants, terms.band_centres, self.samples(scene), terms=terms)
         sampling = self.sampling(scene, keep)
         hero_samples = scene.render.samples if self.hero else 0
         return SampledIllumination(

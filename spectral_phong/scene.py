@@ -136,6 +136,13 @@ def _rules(cls: type, *skip: str) -> list[Rule]:
     return [r for r in field_rules(cls).values() if r.key not in skip]
 
 
+# The keys of each object type beside ``type`` and ``material``.
+_SHAPE_KEYS: dict[str, list[Rule]] = {
+    "sphere": _rules(Sphere),
+    "plane": _rules(Plane),
+    "mesh": [EXTRA_KEYS["mesh path"], *_rules(Mesh), EXTRA_KEYS["mesh smooth"], *_rules(Transform)],
+}
+
 # The tables of a scene file and the keys each takes, in the order docs/scene.md lists them.
 SECTIONS: dict[str, list[Rule]] = {
     "render": _rules(RenderSettings),
@@ -146,8 +153,7 @@ SECTIONS: dict[str, list[Rule]] = {
                            *_rules(Attenuation, "model")],
     "materials": _rules(PhongMaterial),
     "materials.specular": [EXTRA_KEYS["fresnel"], EXTRA_KEYS["ior"]],
-    "objects": [EXTRA_KEYS["object type"], EXTRA_KEYS["object material"], *_rules(Sphere), *_rules(Plane),
-                EXTRA_KEYS["mesh path"], *_rules(Mesh), EXTRA_KEYS["mesh smooth"], *_rules(Transform)],
+    "objects": [EXTRA_KEYS["object type"], EXTRA_KEYS["object material"], *(r for keys in _SHAPE_KEYS.values() for r in keys)],
 }
 
 
@@ -394,8 +400,7 @@ class _Parser:
             if not isinstance(item, Mapping):
                 raise self.fail(key, f"expected a table, got {type(item).__name__}")
             kind = self.value(item, EXTRA_KEYS["object type"], key)
-            own = {"sphere": _rules(Sphere), "plane": _rules(Plane),
-                   "mesh": [EXTRA_KEYS["mesh path"], *_rules(Mesh), EXTRA_KEYS["mesh smooth"], *_rules(Transform)]}[kind]
+            own = _SHAPE_KEYS[kind]
             table = self.table(item, key, [EXTRA_KEYS["object type"], EXTRA_KEYS["object material"], *own])
             material = table.get("material")
             if material not in materials:
