@@ -1,30 +1,69 @@
-"""The one numba decorator every kernel uses.
+"""The one numba decorator every kernel uses, and the threads that run the parallel ones.
 
 cache=True so a second process skips compilation; error_model="numpy" so that
-0/0 gives NaN instead of raising inside a parallel loop (kernels guard their
-degenerate cases explicitly); fastmath stays off to keep IEEE NaN/inf semantics.
+0/0 gives NaN instead of raising (kernels guard their degenerate cases explicitly);
+fastmath stays off to keep IEEE NaN/inf semantics; nogil so that threads run kernels
+side by side.
+
+Parallel kernels are serial numba functions that take (worker, workers) last and do
+every workers-th of their tasks; ``in_parallel`` calls one on every worker thread. This
+rather than numba's parallel=True: the parfor lowering doubled each kernel's compile
+time (a cold render of the default scene compiled for 26 s, 15 s without it), and a
+Python thread per core costs tens of microseconds a call.
 """
+
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, Callable
 
 import numba
 
 _OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy", "fastmath": False}
 
 
-def jit(function=None, *, parallel=False, inline=False):  # type: ignore[no-untyped-def]
+def jit(function=None, *, inline=False):  # type: ignore[no-untyped-def]
     """numba.njit with the project-wide options; ``inline`` for small per-pixel helpers whose
     calls (and the reference counting of their array arguments) cost more than their body."""
 
     def decorate(f):  # type: ignore[no-untyped-def]
-        return numba.njit(parallel=parallel, inline="always" if inline else "never", **_OPTIONS)(f)
+        return numba.njit(inline="always" if inline else "never", **_OPTIONS)(f)
 
     return decorate if function is None else decorate(function)
 
 
-prange = numba.prange
+# Threads of in_parallel: NUMBA_NUM_THREADS where set, else one per core this process may use.
+WORKERS = int(os.environ.get("NUMBA_NUM_THREADS") or len(os.sched_getaffinity(0)))
 
 # Parallel kernels split their work into this many tasks: enough to balance a few dozen
 # threads, few enough that each task's scratch arrays (allocated once per task, not per
-# item) cost nothing; per-item allocation made the threads contend on the allocator and
-# reference counts. Heavy per-pixel work is dealt to the tasks in round-robin blocks
+# item) cost nothing. Heavy per-pixel work is dealt to the tasks in round-robin blocks
 # (balance); light work in one contiguous span per task (locality).
 PARALLEL_TASKS = 64
+
+_pool: ThreadPoolExecutor | None = None
+_pool_lock = threading.Lock()
+
+
+def in_parallel(kernel: Callable[..., None], *args: Any) -> None:
+    """kernel(*args, worker, WORKERS) for every worker at once, the first on this thread; returns when
+    all are done and raises the first worker's exception."""
+    global _pool
+    if WORKERS == 1:
+        kernel(*args, 0, 1)
+        return
+    with _pool_lock:
+        if _pool is None:
+            _pool = ThreadPoolExecutor(WORKERS - 1, thread_name_prefix="spectral_phong")
+    others = [_pool.submit(kernel, *args, worker, WORKERS) for worker in range(1, WORKERS)]
+    try:
+        kernel(*args, 0, WORKERS)
+    finally:
+        for other in others:
+            other.result()
+
+
+@jit(inline=True)
+def span(worker, workers, n):  # type: ignore[no-untyped-def]
+    """Worker's contiguous share [first, stop) of n items."""
+    return worker * n // workers, (worker + 1) * n // workers

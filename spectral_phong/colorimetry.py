@@ -14,6 +14,7 @@ from typing import Any
 import colour
 import numpy as np
 
+from ._jit import in_parallel
 from ._kernels import integrate as _integrate
 from ._types import FloatArray
 from .grid import WavelengthGrid
@@ -120,7 +121,7 @@ def spectral_to_xyz(
         raise ValueError(f"values must end in {weights.shape[0]} wavelengths, got shape {samples.shape}")
     flat = np.ascontiguousarray(samples.reshape(-1, weights.shape[0]))
     xyz = np.empty((flat.shape[0], 3))
-    _integrate.contract_spectra(flat, weights, xyz)  # float32 spectral images are read as they are
+    in_parallel(_integrate.contract_spectra, flat, weights, xyz)  # float32 spectral images are read as they are
     return xyz.reshape(samples.shape[:-1] + (3,))
 
 

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ._jit import in_parallel
 from ._kernels import fresnel as _fresnel
 from ._types import FloatArray
 from .grid import REFERENCE_GRID, WavelengthGrid
@@ -162,7 +163,7 @@ def fresnel_reflectance(cos_theta: Any, n: Any, k: Any = 0.0) -> FloatArray:
     """Exact unpolarised Fresnel reflectance from air into n + ik, broadcasting its arguments."""
     cos_theta, n, k = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in (cos_theta, n, k)))
     out = np.empty(cos_theta.shape)
-    _fresnel.fresnel_exact_array(*(np.ascontiguousarray(a).ravel() for a in (cos_theta, n, k)), out.reshape(-1))
+    in_parallel(_fresnel.fresnel_exact_array, *(np.ascontiguousarray(a).ravel() for a in (cos_theta, n, k)), out.reshape(-1))
     return out
 
 

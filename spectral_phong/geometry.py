@@ -17,6 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ._jit import in_parallel
 from ._kernels import bvh as _bvh
 from ._kernels import geometry as _geometry
 from ._types import FloatArray
@@ -381,7 +382,7 @@ def _trace_rows(scene: tuple[TraceScene, MeshArrays], row_start: int, row_stop: 
     shapes, mesh = scene
     n_pixels = (row_stop - row_start) * shapes.width
     buffer = out if out.material_id.shape[0] == n_pixels else out.head(n_pixels)
-    _geometry.trace_pixels(tuple(shapes), tuple(mesh), row_start, row_stop, tuple(buffer))
+    in_parallel(_geometry.trace_pixels, tuple(shapes), tuple(mesh), row_start, row_stop, tuple(buffer))
     return buffer
 
 
@@ -416,5 +417,6 @@ def trace_points(
     buffer = GeometryBuffer.empty(count, len(lights))
     buffer.material_id[:], buffer.triangle[:], buffer.barycentric[:] = 0, -1, 0.0
     shapes, mesh = _kernel_scene(camera, objects, lights, 1, 1, soup)
-    _geometry.trace_points(tuple(shapes), tuple(mesh), np.ascontiguousarray(points), np.ascontiguousarray(normals), tuple(buffer))
+    in_parallel(_geometry.trace_points, tuple(shapes), tuple(mesh), np.ascontiguousarray(points), np.ascontiguousarray(normals),
+                tuple(buffer))
     return buffer

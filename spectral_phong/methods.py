@@ -31,6 +31,7 @@ import colour
 import numpy as np
 from scipy.linalg import eigh_tridiagonal
 
+from ._jit import in_parallel
 from ._kernels import fresnel as _fresnel
 from ._kernels import phong as _phong
 from ._types import FloatArray
@@ -277,7 +278,7 @@ def _fresnel_matrix(cosines: FloatArray, n: FloatArray, k: FloatArray) -> FloatA
     shape = (cosines.size, n.size)
     out = np.empty(shape)
     c, nn, kk = (np.ascontiguousarray(np.broadcast_to(a, shape)).ravel() for a in (cosines[:, None], n, k))
-    _fresnel.fresnel_exact_array(c, nn, kk, out.reshape(-1))
+    in_parallel(_fresnel.fresnel_exact_array, c, nn, kk, out.reshape(-1))
     return out
 
 
@@ -353,10 +354,10 @@ class SampledIllumination(Illumination):
 
     def illuminate(self, geometry: GeometryBuffer, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray) -> None:
         if self.hero_samples:
-            _phong.shade_hero(tuple(geometry), self._constants, self._sampling, self.hero_samples, self.seed, pixel_offset,
-                              xyz_out)
+            in_parallel(_phong.shade_hero, tuple(geometry), self._constants, self._sampling, self.hero_samples, self.seed,
+                        pixel_offset, xyz_out)
         else:
-            _phong.shade_sampled(tuple(geometry), self._constants, self._sampling, xyz_out, spectral_out)
+            in_parallel(_phong.shade_sampled, tuple(geometry), self._constants, self._sampling, xyz_out, spectral_out)
 
     def __post_init__(self) -> None:
         self._constants, self._sampling = tuple(self.constants), tuple(self.sampling)
@@ -372,12 +373,12 @@ class FactorizedIllumination(Illumination):
     def illuminate(self, geometry: GeometryBuffer, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray) -> None:
         n_points, n_bands = geometry.material_id.shape[0], self.band_centres.size
         if n_bands == 0:
-            _phong.shade_factorized(tuple(geometry), self._constants, self._terms, xyz_out)
+            in_parallel(_phong.shade_factorized, tuple(geometry), self._constants, self._terms, xyz_out)
             return
         if self._scratch.shape[0] < n_points:
             self._scratch = np.empty((n_points, 3 + n_bands))
         out = self._scratch[:n_points]
-        _phong.shade_factorized(tuple(geometry), self._constants, self._terms, out)
+        in_parallel(_phong.shade_factorized, tuple(geometry), self._constants, self._terms, out)
         xyz_out[:], spectral_out[:] = out[:, :3], out[:, 3:]
 
     def __post_init__(self) -> None:

@@ -2,6 +2,7 @@
 
 import numpy as np
 
+from spectral_phong._jit import in_parallel
 from spectral_phong._kernels import phong
 from spectral_phong.geometry import GeometryBuffer
 from spectral_phong.methods import SpectralSampling
@@ -18,5 +19,5 @@ def shade_points(normal, to_viewer, to_light, light_distance, visibility, coeffi
     sampling = SpectralSampling(np.arange(n_samples, dtype=float), weights, diffuse, f0, ior_n, ior_k, light_spd,
                                 ambient_spd, np.arange(n_bands, dtype=float), bands, band_scale)
     xyz, spectral = np.empty((n_points, 3)), np.empty((n_points, n_bands), np.float32)
-    phong.shade_sampled(tuple(geometry), (coefficients, attenuation), tuple(sampling), xyz, spectral)
+    in_parallel(phong.shade_sampled, tuple(geometry), (coefficients, attenuation), tuple(sampling), xyz, spectral)
     return xyz, spectral

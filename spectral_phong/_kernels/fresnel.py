@@ -6,7 +6,7 @@ eta = n + ik the material's complex refractive index; f0 the reflectance at 0°.
 
 import cmath
 
-from .._jit import jit, prange
+from .._jit import jit, span
 
 
 @jit
@@ -36,10 +36,10 @@ def fresnel_schlick(cos_i, f0):
     return f0 + (1.0 - f0) * m * m * m * m * m
 
 
-@jit(parallel=True)
-def fresnel_exact_array(cos_i, n, k, out):
-    """Elementwise fresnel_exact over flat arrays; serves fresnel.fresnel_reflectance."""
-    for i in prange(out.size):
+@jit
+def fresnel_exact_array(cos_i, n, k, out, worker, workers):
+    """Elementwise fresnel_exact over the worker's span of flat arrays; serves fresnel.fresnel_reflectance."""
+    for i in range(*span(worker, workers, out.size)):
         out[i] = fresnel_exact(cos_i[i], n[i], k[i])
 
 

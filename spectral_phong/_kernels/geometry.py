@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from .._jit import PARALLEL_TASKS, jit, prange
+from .._jit import PARALLEL_TASKS, jit
 from .bvh import _STACK, any_triangle, nearest_triangle
 
 MISS = -1
@@ -364,8 +364,8 @@ def _task_tiles(task, tasks, tiles, round_robin):
     return task * tiles // tasks, (task + 1) * tiles // tasks, 1
 
 
-@jit(parallel=True)
-def trace_pixels(scene, mesh, row_start, row_stop, out):
+@jit
+def trace_pixels(scene, mesh, row_start, row_stop, out, worker, workers):
     """Geometry pass of ``render`` for rows [row_start, row_stop) into ``out``; oracle: tests/reference/raycast.py.
 
     Writes per pixel (see GeometryBuffer): the material id (MISS where the ray escapes),
@@ -388,7 +388,7 @@ def trace_pixels(scene, mesh, row_start, row_stop, out):
     has_mesh = child.shape[0] > 0  # skip the BVH calls (and their array reference counting) when empty
     tiles = ((row_stop - row_start + _TILE - 1) // _TILE) * ((width + _TILE - 1) // _TILE)
     tasks = min(tiles, PARALLEL_TASKS)
-    for task in prange(tasks):
+    for task in range(worker, tasks, workers):
         candidates = np.empty(n_spheres, dtype=np.int64)
         shadow_candidates = np.empty((n_lights, n_spheres), dtype=np.int64)
         shadow_counts = np.empty(n_lights, dtype=np.int64)
@@ -444,8 +444,8 @@ def trace_pixels(scene, mesh, row_start, row_stop, out):
                 )
 
 
-@jit(parallel=True)
-def trace_points(scene, mesh, points, point_normals, out):
+@jit
+def trace_points(scene, mesh, points, point_normals, out, worker, workers):
     """Geometry of given surface points (N, 3) with normals (N, 3), e.g. Gouraud vertices, written into
     ``out`` as trace_pixels writes it for pixels (material id and triangle left alone), in chunks of
     _TILE_PIXELS points with every sphere a shadow candidate."""
@@ -459,7 +459,7 @@ def trace_points(scene, mesh, points, point_normals, out):
     every_sphere = np.empty((n_lights, spheres.shape[0]), dtype=np.int64)
     every_sphere[:] = np.arange(spheres.shape[0])
     every_count = np.full(n_lights, spheres.shape[0], dtype=np.int64)
-    for chunk in prange((n_points + _TILE_PIXELS - 1) // _TILE_PIXELS):
+    for chunk in range(worker, (n_points + _TILE_PIXELS - 1) // _TILE_PIXELS, workers):
         stack = np.empty(_STACK, dtype=np.int64)
         rays = np.empty((6, _TILE_PIXELS))
         reach = np.empty((2, _TILE_PIXELS))

@@ -2,21 +2,21 @@
 
 import numpy as np
 
-from .._jit import jit, prange
+from .._jit import jit, span
 
 
-@jit(parallel=True)
-def contract_spectra(values, weights, out):
+@jit
+def contract_spectra(values, weights, out, worker, workers):
     """out[i] = Σ_l values[i, l] weights[l, :3] in float64, whatever the input precision.
 
     Serves colorimetry.spectral_to_xyz; oracle: colour.sd_to_XYZ / msds_to_XYZ
-    ("Integration") in tests. One pass over the spectra, parallel over pixels; twelve
+    ("Integration") in tests. One pass over the spectra, the worker's span of pixels; twelve
     independent partial sums (X, Y, Z × l mod 4) keep the FPU busy without fastmath
     (measured 1.3× faster than two-way on the 2-core machine).
     """
     n = values.shape[1]
     stop = n - n % 4
-    for i in prange(values.shape[0]):
+    for i in range(*span(worker, workers, values.shape[0])):
         x0 = y0 = z0 = x1 = y1 = z1 = x2 = y2 = z2 = x3 = y3 = z3 = 0.0
         for l in range(0, stop, 4):
             a, b = np.float64(values[i, l]), np.float64(values[i, l + 1])

@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from .._jit import PARALLEL_TASKS, jit, prange
+from .._jit import PARALLEL_TASKS, jit
 from .fresnel import fresnel_exact, fresnel_schlick
 
 ATTENUATION_NONE, ATTENUATION_OFFSET, ATTENUATION_INVERSE_SQUARE, ATTENUATION_FOLEY = 0, 1, 2, 3
@@ -198,19 +198,19 @@ def _uniform(seed, index):
     return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@jit(parallel=True)
-def shade_sampled(geometry, constants, sampling, xyz_out, spectral_out):
+@jit
+def shade_sampled(geometry, constants, sampling, xyz_out, spectral_out, worker, workers):
     """Sampled methods of ``render`` (reference, grid, quadrature, rgb); oracle: spectral_phong.validation.numpy_phong.
 
     Evaluates the Phong equation at each of the L samples of ``sampling``, contracts it
     with its (L, 3) CMF weights into XYZ and, where ``spectral_out`` has columns,
     box-averages the radiance into them (band -1: not kept).
     """
-    _shade_runs(geometry, constants, sampling, False, 0, 0, 0, xyz_out, spectral_out)
+    _shade_runs(geometry, constants, sampling, False, 0, 0, 0, xyz_out, spectral_out, worker, workers)
 
 
-@jit(parallel=True)
-def shade_hero(geometry, constants, sampling, hero_samples, seed, pixel_offset, xyz_out):
+@jit
+def shade_hero(geometry, constants, sampling, hero_samples, seed, pixel_offset, xyz_out, worker, workers):
     """Hero-wavelength method of ``render`` [Wilkie2014]; oracle: the mean over seeds → shade_sampled.
 
     Per pixel a hero index i0 uniform on the L samples (hashed from ``seed`` and the pixel's
@@ -218,13 +218,14 @@ def shade_hero(geometry, constants, sampling, hero_samples, seed, pixel_offset, 
     i_j = (i0 + ⌊j L / hero_samples⌋) mod L: each is marginally uniform, so
     (L / hero_samples) Σ_j I(λ_ij) c̄(λ_ij) Δλ k is an unbiased estimate of the full sum.
     """
-    _shade_runs(geometry, constants, sampling, True, hero_samples, seed, pixel_offset, xyz_out, np.empty((0, 0), np.float32))
+    _shade_runs(geometry, constants, sampling, True, hero_samples, seed, pixel_offset, xyz_out, np.empty((0, 0), np.float32),
+                worker, workers)
 
 
 # One walk over the runs of one material serves both sampled kernels; each is its own entry point
 # so that a render compiles only the one it runs.
 @jit(inline=True)
-def _shade_runs(geometry, constants, sampling, hero, hero_samples, seed, pixel_offset, xyz_out, spectral_out):
+def _shade_runs(geometry, constants, sampling, hero, hero_samples, seed, pixel_offset, xyz_out, spectral_out, worker, workers):
     material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = geometry
     coefficients, attenuation = constants
     wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale = sampling
@@ -232,7 +233,7 @@ def _shade_runs(geometry, constants, sampling, hero, hero_samples, seed, pixel_o
     keep_spectral = spectral_out.shape[1] > 0 and not hero
     hero_scale = n_wavelengths / hero_samples if hero else 1.0
     blocks, tasks = block_layout(n_pixels, _BLOCK)
-    for task in prange(tasks):
+    for task in range(worker, tasks, workers):
         weights = np.empty((3, n_lights, _BLOCK))
         scratch = np.empty((2, _BLOCK))
         for block in range(task, blocks, tasks):
@@ -314,8 +315,8 @@ def factorized_run(m, first, count, coefficients, weights, ambient_term, diffuse
                     out[np.uint64(first + i), c] += weights[0, p, i] * diffuse + weights[1, p, i] * specular
 
 
-@jit(parallel=True)
-def shade_factorized(geometry, constants, terms, out):
+@jit
+def shade_factorized(geometry, constants, terms, out, worker, workers):
     """Factorized method of ``render``; oracle: shade_sampled on the 1 nm grid.
 
     The equation is linear in the spectra, so each output functional c (XYZ, then
@@ -333,7 +334,7 @@ def shade_factorized(geometry, constants, terms, out):
     n_pixels, n_lights = material_id.shape[0], to_light.shape[1]
     block_size = (n_pixels + PARALLEL_TASKS - 1) // PARALLEL_TASKS  # one contiguous block per task
     blocks, tasks = block_layout(n_pixels, block_size)
-    for task in prange(tasks):
+    for task in range(worker, tasks, workers):
         weights = np.empty((3, n_lights, block_size))
         scratch = np.empty((2, block_size))
         for block in range(task, blocks, tasks):
