@@ -18,6 +18,8 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Callable
 
 import numba
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 _OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy", "fastmath": False}
 
@@ -30,6 +32,28 @@ def jit(function=None, *, inline=False):  # type: ignore[no-untyped-def]
         return numba.njit(inline="always" if inline else "never", **_OPTIONS)(f)
 
     return decorate if function is None else decorate(function)
+
+
+@intrinsic
+def borrowed(typingctx, arrays):  # type: ignore[no-untyped-def]
+    """The tuple ``arrays`` with each array's reference count detached (null meminfo), for a kernel's
+    own use while its caller holds the arrays. Every array passed to a helper is otherwise
+    incref'd and decref'd around the call, atomically: per pixel that cost 5× the tracing on
+    one thread, and more with threads sharing the counts (numba's parallel loops do the same
+    to the arrays they are given)."""
+    if not isinstance(arrays, types.BaseTuple):
+        return None
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        (value,) = args
+        for index, member in enumerate(arrays.types):
+            if isinstance(member, types.Array):
+                array = cgutils.create_struct_proxy(member)(context, builder, value=builder.extract_value(value, index))
+                array.meminfo = cgutils.get_null_value(array.meminfo.type)
+                value = builder.insert_value(value, array._getvalue(), index)
+        return value
+
+    return arrays(arrays), codegen
 
 
 # Threads of in_parallel: NUMBA_NUM_THREADS where set, else one per core this process may use.

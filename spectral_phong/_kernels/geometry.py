@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from .._jit import PARALLEL_TASKS, jit
+from .._jit import PARALLEL_TASKS, borrowed, jit
 from .bvh import _STACK, any_triangle, nearest_triangle
 
 MISS = -1
@@ -381,9 +381,9 @@ def trace_pixels(scene, mesh, row_start, row_stop, out, worker, workers):
     (
         camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material,
         mesh_shading, light_vectors, light_directional, light_shadows,
-    ) = scene
-    vertices, triangles, order, node_min, node_max, child, leaf = mesh
-    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = out
+    ) = borrowed(scene)
+    vertices, triangles, order, node_min, node_max, child, leaf = borrowed(mesh)
+    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = borrowed(out)
     n_spheres, n_lights = spheres.shape[0], light_vectors.shape[0]
     has_mesh = child.shape[0] > 0  # skip the BVH calls (and their array reference counting) when empty
     tiles = ((row_stop - row_start + _TILE - 1) // _TILE) * ((width + _TILE - 1) // _TILE)
@@ -450,9 +450,10 @@ def trace_points(scene, mesh, points, point_normals, out, worker, workers):
     ``out`` as trace_pixels writes it for pixels (material id and triangle left alone), in chunks of
     _TILE_PIXELS points with every sphere a shadow candidate."""
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
-     light_vectors, light_directional, light_shadows) = scene
-    vertices, triangles, order, node_min, node_max, child, leaf = mesh
-    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = out
+     light_vectors, light_directional, light_shadows) = borrowed(scene)
+    vertices, triangles, order, node_min, node_max, child, leaf = borrowed(mesh)
+    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = borrowed(out)
+    points, point_normals = borrowed((points, point_normals))
     orthographic = camera[CAMERA_ORTHOGRAPHIC] > 0.5
     n_points, n_lights = points.shape[0], light_vectors.shape[0]
     has_mesh = child.shape[0] > 0

@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from .._jit import PARALLEL_TASKS, jit
+from .._jit import PARALLEL_TASKS, borrowed, jit
 from .fresnel import fresnel_exact, fresnel_schlick
 
 ATTENUATION_NONE, ATTENUATION_OFFSET, ATTENUATION_INVERSE_SQUARE, ATTENUATION_FOLEY = 0, 1, 2, 3
@@ -226,9 +226,10 @@ def shade_hero(geometry, constants, sampling, hero_samples, seed, pixel_offset, 
 # so that a render compiles only the one it runs.
 @jit(inline=True)
 def _shade_runs(geometry, constants, sampling, hero, hero_samples, seed, pixel_offset, xyz_out, spectral_out, worker, workers):
-    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = geometry
-    coefficients, attenuation = constants
-    wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale = sampling
+    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = borrowed(geometry)
+    coefficients, attenuation = borrowed(constants)
+    wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale = borrowed(sampling)
+    xyz_out, spectral_out = borrowed((xyz_out, spectral_out))
     n_pixels, n_lights, n_wavelengths = material_id.shape[0], light_spd.shape[0], light_spd.shape[1]
     keep_spectral = spectral_out.shape[1] > 0 and not hero
     hero_scale = n_wavelengths / hero_samples if hero else 1.0
@@ -327,10 +328,11 @@ def shade_factorized(geometry, constants, terms, out, worker, workers):
     parts weighted by (1 − cos θ)^5; terms.*_fresnel_table (M, P, T, C) the same for the
     exact Fresnel F(cos θ, λ), T samples of cos θ in [0, 1]. ``out`` (N, C).
     """
-    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = geometry
-    coefficients, attenuation = constants
+    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = borrowed(geometry)
+    coefficients, attenuation = borrowed(constants)
     (ambient, diffuse, diffuse_schlick, specular, specular_schlick, diffuse_fresnel_table, specular_fresnel_table,
-     band_centres, table_error) = terms
+     band_centres, table_error) = borrowed(terms)
+    (out,) = borrowed((out,))
     n_pixels, n_lights = material_id.shape[0], to_light.shape[1]
     block_size = (n_pixels + PARALLEL_TASKS - 1) // PARALLEL_TASKS  # one contiguous block per task
     blocks, tasks = block_layout(n_pixels, block_size)
