@@ -69,22 +69,32 @@ _pool: ThreadPoolExecutor | None = None
 _pool_lock = threading.Lock()
 
 
-def in_parallel(kernel: Callable[..., None], *args: Any) -> None:
-    """kernel(*args, worker, WORKERS) for every worker at once, the first on this thread; returns when
-    all are done and raises the first worker's exception."""
+def in_threads(work: Callable[[int], None]) -> None:
+    """work(worker) for worker 0 … WORKERS − 1 at once, worker 0 on this thread; returns when all are
+    done and raises the first worker's exception (a worker that fails should tell the others to stop)."""
     global _pool
     if WORKERS == 1:
-        kernel(*args, 0, 1)
+        work(0)
         return
     with _pool_lock:
         if _pool is None:
             _pool = ThreadPoolExecutor(WORKERS - 1, thread_name_prefix="spectral_phong")
-    others = [_pool.submit(kernel, *args, worker, WORKERS) for worker in range(1, WORKERS)]
+    others = [_pool.submit(work, worker) for worker in range(1, WORKERS)]
     try:
-        kernel(*args, 0, WORKERS)
+        work(0)
     finally:
         for other in others:
             other.result()
+
+
+def in_parallel(kernel: Callable[..., None], *args: Any) -> None:
+    """kernel(*args, worker, WORKERS) on every worker thread at once."""
+    in_threads(lambda worker: kernel(*args, worker, WORKERS))
+
+
+def serially(kernel: Callable[..., None], *args: Any) -> None:
+    """kernel(*args, 0, 1) on this thread: for callers that are themselves one of several threads."""
+    kernel(*args, 0, 1)
 
 
 @jit(inline=True)

@@ -10,14 +10,14 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
 
-from ._jit import in_parallel
+from ._jit import in_parallel, serially
 from ._kernels import bvh as _bvh
 from ._kernels import geometry as _geometry
 from ._types import FloatArray
@@ -376,13 +376,15 @@ def _kernel_scene(
     )
 
 
-def _trace_rows(scene: tuple[TraceScene, MeshArrays], row_start: int, row_stop: int, out: GeometryBuffer) -> GeometryBuffer:
-    """trace_pixels for rows [row_start, row_stop) into the head of ``out`` (the whole of it when it fits exactly).
-    The named tuples go in as plain ones, see ``methods.Illumination``."""
+def _trace_rows(scene: tuple[TraceScene, MeshArrays], row_start: int, row_stop: int, out: GeometryBuffer,
+                parallel: bool = True) -> GeometryBuffer:
+    """trace_pixels for rows [row_start, row_stop) into the head of ``out`` (the whole of it when it fits exactly),
+    on every worker thread or on this one. The named tuples go in as plain ones, see ``methods.Illumination``."""
     shapes, mesh = scene
     n_pixels = (row_stop - row_start) * shapes.width
     buffer = out if out.material_id.shape[0] == n_pixels else out.head(n_pixels)
-    in_parallel(_geometry.trace_pixels, tuple(shapes), tuple(mesh), row_start, row_stop, tuple(buffer))
+    (in_parallel if parallel else serially)(_geometry.trace_pixels, tuple(shapes), tuple(mesh), row_start, row_stop,
+                                            tuple(buffer))
     return buffer
 
 
@@ -394,14 +396,19 @@ def trace_bands(
     height: int,
     band_rows: int,
     soup: TriangleSoup | None = None,
+    starts: Iterable[int] | None = None,
 ) -> Iterator[tuple[int, int, GeometryBuffer]]:
     """``trace`` band by band of ``band_rows`` rows into one reused buffer (fresh pages would cost
-    more than the tracing): yields (row_start, row_stop, geometry), each overwritten by the next band."""
+    more than the tracing): yields (row_start, row_stop, geometry), each overwritten by the next band.
+
+    By default every band, each traced on all worker threads; given ``starts`` (first rows of
+    bands, e.g. an iterator that several threads share), those bands, each on this thread alone.
+    """
     scene = _kernel_scene(camera, objects, lights, width, height, soup)
     buffer = GeometryBuffer.empty(min(band_rows, height) * width, len(lights))
-    for row_start in range(0, height, band_rows):
+    for row_start in range(0, height, band_rows) if starts is None else starts:
         row_stop = min(row_start + band_rows, height)
-        yield row_start, row_stop, _trace_rows(scene, row_start, row_stop, buffer)
+        yield row_start, row_stop, _trace_rows(scene, row_start, row_stop, buffer, parallel=starts is None)
 
 
 def trace_points(

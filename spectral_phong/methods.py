@@ -21,6 +21,7 @@ every spectrum at S samples and an (S, 3) matrix with XYZ = Σ_s I_s M_s.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
@@ -31,7 +32,7 @@ import colour
 import numpy as np
 from scipy.linalg import eigh_tridiagonal
 
-from ._jit import in_parallel
+from ._jit import in_parallel, serially
 from ._kernels import fresnel as _fresnel
 from ._kernels import phong as _phong
 from ._types import FloatArray
@@ -338,9 +339,11 @@ class Illumination:
     band_centres: FloatArray
     n_wavelengths: int
 
-    def illuminate(self, geometry: GeometryBuffer, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray) -> None:
+    def illuminate(self, geometry: GeometryBuffer, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray,
+                   parallel: bool = True) -> None:
         """XYZ (N, 3) and float32 spectral bands (N, B) of the N points of ``geometry``; ``pixel_offset``
-        is the index of its first point in the image (it seeds per-pixel random numbers)."""
+        is the index of its first point in the image (it seeds per-pixel random numbers). On every worker
+        thread, or (``parallel`` False) on this one: safe to call from several threads at once."""
         raise NotImplementedError
 
 
@@ -352,12 +355,14 @@ class SampledIllumination(Illumination):
     hero_samples: int = field(kw_only=True, default=0)
     seed: int = field(kw_only=True, default=0)
 
-    def illuminate(self, geometry: GeometryBuffer, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray) -> None:
+    def illuminate(self, geometry: GeometryBuffer, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray,
+                   parallel: bool = True) -> None:
+        run = in_parallel if parallel else serially
         if self.hero_samples:
-            in_parallel(_phong.shade_hero, tuple(geometry), self._constants, self._sampling, self.hero_samples, self.seed,
-                        pixel_offset, xyz_out)
+            run(_phong.shade_hero, tuple(geometry), self._constants, self._sampling, self.hero_samples, self.seed,
+                pixel_offset, xyz_out)
         else:
-            in_parallel(_phong.shade_sampled, tuple(geometry), self._constants, self._sampling, xyz_out, spectral_out)
+            run(_phong.shade_sampled, tuple(geometry), self._constants, self._sampling, xyz_out, spectral_out)
 
     def __post_init__(self) -> None:
         self._constants, self._sampling = tuple(self.constants), tuple(self.sampling)
@@ -368,21 +373,24 @@ class FactorizedIllumination(Illumination):
     """shade_factorized on FactorizedTerms: one output row of C = 3 + B functionals per point."""
 
     terms: FactorizedTerms = field(kw_only=True)
-    _scratch: FloatArray = field(default_factory=lambda: np.empty((0, 0)), init=False)
 
-    def illuminate(self, geometry: GeometryBuffer, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray) -> None:
+    def illuminate(self, geometry: GeometryBuffer, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray,
+                   parallel: bool = True) -> None:
         n_points, n_bands = geometry.material_id.shape[0], self.band_centres.size
+        run = in_parallel if parallel else serially
         if n_bands == 0:
-            in_parallel(_phong.shade_factorized, tuple(geometry), self._constants, self._terms, xyz_out)
+            run(_phong.shade_factorized, tuple(geometry), self._constants, self._terms, xyz_out)
             return
-        if self._scratch.shape[0] < n_points:
-            self._scratch = np.empty((n_points, 3 + n_bands))
-        out = self._scratch[:n_points]
-        in_parallel(_phong.shade_factorized, tuple(geometry), self._constants, self._terms, out)
+        scratch = getattr(self._scratch, "rows", np.empty((0, 0)))  # reused per thread: fresh pages cost more than shading
+        if scratch.shape[0] < n_points:
+            scratch = self._scratch.rows = np.empty((n_points, 3 + n_bands))
+        out = scratch[:n_points]
+        run(_phong.shade_factorized, tuple(geometry), self._constants, self._terms, out)
         xyz_out[:], spectral_out[:] = out[:, :3], out[:, 3:]
 
     def __post_init__(self) -> None:
         self._constants, self._terms = tuple(self.constants), tuple(self.terms)
+        self._scratch = threading.local()
 
 
 # ---------------------------------------------------------------- registry ---

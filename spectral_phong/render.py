@@ -1,23 +1,27 @@
 """render(scene): the geometry pass, then the illumination pass of the chosen method, then colour.
 
 The image is rendered in bands of rows so that memory stays bounded and
-progress can be shown; every band is independent. The methods, their set-up and
+progress can be shown; every band is independent, and each worker thread traces and
+shades whole bands, taking the next one left. The methods, their set-up and
 ``auto``'s choice live in ``spectral_phong.methods``.
 """
 
 from __future__ import annotations
 
 import math
+import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 from tqdm import tqdm
 
+from ._jit import WORKERS, in_threads
 from ._types import FloatArray
 from .colorimetry import xyz_to_srgb
-from .geometry import TILE, trace_bands, trace_points
+from .geometry import TILE, GeometryBuffer, TriangleSoup, trace_bands, trace_points
 from .methods import METHOD_NAMES, METHODS, choose_method
 from .scene import Scene, SceneError
 
@@ -128,24 +132,48 @@ def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bo
     xyz = np.empty((height, width, 3))
     spectral_image = np.empty((height, width, centres.size), dtype=np.float32)
     rows_per_band = band_rows(width, supersample, band_pixels)
-    bands = trace_bands(scene.camera, scene.objects, scene.lights, width, height, rows_per_band, soup)
-    tick = time.perf_counter()
-    for row_start, row_stop, g in tqdm(bands, total=-(-height // rows_per_band), desc="render", unit="band",
-                                       disable=not progress, delay=1.0, leave=False):
-        seconds["geometry"] += time.perf_counter() - tick  # the band was traced inside the iterator
+    starts = iter(range(0, height, rows_per_band))
+    next_lock, failed = threading.Lock(), threading.Event()
+    stage_seconds = np.zeros((WORKERS, 2))  # per worker: geometry, illumination
+
+    def claimed() -> Iterator[int]:
+        """The bands this worker takes, one at a time from those left, until none are or a worker failed."""
+        while not failed.is_set():
+            with next_lock:
+                row_start = next(starts, None)
+            if row_start is None:
+                return
+            yield row_start
+
+    def work(worker: int) -> None:
+        """Trace and shade whole bands on this thread (its own geometry buffer), beside the other workers."""
+        bands = trace_bands(scene.camera, scene.objects, scene.lights, width, height, rows_per_band, soup, claimed())
         tick = time.perf_counter()
-        n_band = (row_stop - row_start) * width
-        xyz_band = xyz[row_start:row_stop].reshape(n_band, 3)
-        spectral_band = spectral_image[row_start:row_stop].reshape(n_band, centres.size)
-        illumination.illuminate(g, row_start * width, xyz_band, spectral_band)
-        if gouraud_vertices.size:
-            gouraud = np.flatnonzero(g.triangle >= 0)
-            u, v = g.barycentric[gouraud, 0:1], g.barycentric[gouraud, 1:2]
-            corners = soup.triangles[g.triangle[gouraud]]
-            for image, at_corner in ((xyz_band, vertex_xyz), (spectral_band, vertex_spectral)):
-                image[gouraud] = (1.0 - u - v) * at_corner[corners[:, 0]] + u * at_corner[corners[:, 1]] + v * at_corner[corners[:, 2]]
-        seconds["illumination"] += time.perf_counter() - tick
+        try:
+            for row_start, row_stop, g in bands:
+                stage_seconds[worker, 0] += time.perf_counter() - tick  # the band was traced inside the iterator
+                tick = time.perf_counter()
+                n_band = (row_stop - row_start) * width
+                xyz_band = xyz[row_start:row_stop].reshape(n_band, 3)
+                spectral_band = spectral_image[row_start:row_stop].reshape(n_band, centres.size)
+                illumination.illuminate(g, row_start * width, xyz_band, spectral_band, parallel=False)
+                if gouraud_vertices.size:
+                    _interpolate_gouraud(g, soup, vertex_xyz, vertex_spectral, xyz_band, spectral_band)
+                stage_seconds[worker, 1] += time.perf_counter() - tick
+                bar.update()
+                tick = time.perf_counter()
+        except BaseException:
+            failed.set()
+            raise
+
+    with tqdm(total=-(-height // rows_per_band), desc="render", unit="band", disable=not progress, delay=1.0,
+              leave=False) as bar:
         tick = time.perf_counter()
+        in_threads(work)
+        wall = time.perf_counter() - tick
+    # The workers' stage times, scaled to the wall time of the loop they shared.
+    busy = stage_seconds.sum(axis=0)
+    seconds["geometry"], seconds["illumination"] = (float(s) for s in busy * (wall / max(busy.sum(), 1e-12)))
 
     if supersample > 1:
         xyz = _box_downsample(xyz, supersample)
@@ -160,6 +188,16 @@ def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bo
         seconds=seconds,
         adapt_from_xy=_chromaticity(scene.white_xyz()) if settings.adapt else None,
     )
+
+
+def _interpolate_gouraud(g: GeometryBuffer, soup: TriangleSoup, vertex_xyz: FloatArray, vertex_spectral: np.ndarray,
+                         xyz_band: FloatArray, spectral_band: np.ndarray) -> None:
+    """Gouraud shading: each Gouraud pixel of the band gets its triangle's vertex values, blended barycentrically."""
+    gouraud = np.flatnonzero(g.triangle >= 0)
+    u, v = g.barycentric[gouraud, 0:1], g.barycentric[gouraud, 1:2]
+    corners = soup.triangles[g.triangle[gouraud]]
+    for image, at_corner in ((xyz_band, vertex_xyz), (spectral_band, vertex_spectral)):
+        image[gouraud] = (1.0 - u - v) * at_corner[corners[:, 0]] + u * at_corner[corners[:, 1]] + v * at_corner[corners[:, 2]]
 
 
 def band_rows(width: int, supersample: int = 1, band_pixels: int = _BAND_PIXELS) -> int:
