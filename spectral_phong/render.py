@@ -28,6 +28,7 @@ from .scene import Scene, SceneError
 __all__ = ["RenderResult", "auto_method", "band_rows", "render"]
 
 _BAND_PIXELS = 1 << 15  # pixels per band: 3.7 MB of geometry buffers (fastest of 2^13–2^17 at 1024², 2 cores)
+_BANDS_PER_WORKER = 4
 
 
 @dataclass(frozen=True)
@@ -131,7 +132,8 @@ def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bo
 
     xyz = np.empty((height, width, 3))
     spectral_image = np.empty((height, width, centres.size), dtype=np.float32)
-    rows_per_band = band_rows(width, supersample, band_pixels)
+    # At least _BANDS_PER_WORKER bands a worker where the image allows, so that uneven bands balance.
+    rows_per_band = band_rows(width, supersample, min(band_pixels, width * height // (_BANDS_PER_WORKER * WORKERS)))
     starts = iter(range(0, height, rows_per_band))
     next_lock, failed = threading.Lock(), threading.Event()
     stage_seconds = np.zeros((WORKERS, 2))  # per worker: geometry, illumination
