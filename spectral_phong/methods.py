@@ -283,10 +283,12 @@ def _fresnel_matrix(cosines: FloatArray, n: FloatArray, k: FloatArray) -> FloatA
     return out
 
 
-def factorized_terms(scene: Scene, keep_spectral: bool = True) -> FactorizedTerms:
-    """Every spectral product's XYZ and band values on the 1 nm grid (the equation is linear in the spectra)."""
-    base = _grid_sampling(scene, REFERENCE_GRID, keep_spectral)
-    bands = np.zeros((REFERENCE_GRID.size, base.band_centres.size))
+def factorized_terms(scene: Scene, keep_spectral: bool = True, base: SpectralSampling | None = None) -> FactorizedTerms:
+    """Every spectral product's XYZ and band values on the 1 nm grid, or summed over the samples of
+    ``base`` with its weights (the equation is linear in the spectra)."""
+    if base is None:
+        base = _grid_sampling(scene, REFERENCE_GRID, keep_spectral)
+    bands = np.zeros((base.wavelengths.size, base.band_centres.size))
     inside = base.bands >= 0
     bands[np.flatnonzero(inside), base.bands[inside]] = base.band_scale[base.bands[inside]]
     functionals = np.concatenate([base.cmf_weights, bands], axis=1)
@@ -440,6 +442,18 @@ class Method:
             return pixels * outputs * (1 + 2 * lights) + setup
         fresnel = _EXACT_FRESNEL_COST if exact else 1.0
         return pixels * self.samples(scene) * (4 + 2 * lights * fresnel)
+
+    def prepare_probe(self, scene: Scene) -> Illumination:
+        """The set-up of one of auto's probe renders, to XYZ. Where factorized is exact on ``scene``, a
+        sampled method's sum is evaluated through the factorized terms of its own sampling: the same
+        sum in another order (equal to float rounding), and no sampled kernel is compiled just to be
+        ruled out."""
+        if self.sampling is None or self.hero or _factorized_exactness(scene) is None:
+            return self.prepare(scene, False)
+        sampling = self.sampling(scene, False)
+        terms = factorized_terms(scene, False, sampling)
+        return FactorizedIllumination(ShadingConstants.of(scene.materials, scene.lights), terms.band_centres,
+                                      sampling.wavelengths.size, terms=terms)
 
     def prepare(self, scene: Scene, keep_spectral: bool) -> Illumination:
         """The set-up of one render of ``scene`` (keep_spectral: with its spectral image, where it has one)."""

@@ -99,14 +99,14 @@ def auto_method(scene: Scene, spectral: bool = True) -> tuple[Scene, str, str]:
 
 def _probe(scene: Scene, method: str) -> FloatArray:
     """XYZ of a small render, for auto's measured error bounds."""
-    return _render(scene, method, "probe", False, False).xyz
+    return _render(scene, method, "probe", False, False, probe=True).xyz
 
 
 def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bool,
-            band_pixels: int = _BAND_PIXELS) -> RenderResult:
+            band_pixels: int = _BAND_PIXELS, probe: bool = False) -> RenderResult:
     settings = scene.render
     tick = time.perf_counter()
-    illumination = METHODS[method].prepare(scene, spectral)
+    illumination = METHODS[method].prepare_probe(scene) if probe else METHODS[method].prepare(scene, spectral)
     centres = illumination.band_centres
     seconds = {"setup": time.perf_counter() - tick, "geometry": 0.0, "illumination": 0.0}
 

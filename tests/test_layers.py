@@ -76,7 +76,8 @@ def test_a_second_method_list_is_detected(tmp_path):
 
 
 def kernel_unpackings():
-    """(kernel file, argument, names) of every ``a, b, … = argument`` unpacking of a kernel input."""
+    """(kernel file, argument, names) of every ``a, b, … = argument`` (or ``= borrowed(argument)``) unpacking
+    of a kernel input."""
     from spectral_phong.geometry import GeometryBuffer, MeshArrays, TraceScene
     from spectral_phong.illumination import ShadingConstants
     from spectral_phong.methods import FactorizedTerms, SpectralSampling
@@ -86,10 +87,14 @@ def kernel_unpackings():
     found = []
     for path in sorted((PACKAGE / "_kernels").glob("*.py")):
         for node in ast.walk(ast.parse(path.read_text())):
-            if (isinstance(node, ast.Assign) and isinstance(node.value, ast.Name) and node.value.id in inputs
-                    and isinstance(node.targets[0], ast.Tuple)):
+            if not (isinstance(node, ast.Assign) and isinstance(node.targets[0], ast.Tuple)):
+                continue
+            value = node.value
+            if isinstance(value, ast.Call) and isinstance(value.func, ast.Name) and value.func.id == "borrowed":
+                value = value.args[0]
+            if isinstance(value, ast.Name) and value.id in inputs:
                 names = tuple(target.id for target in node.targets[0].elts)
-                found.append((path.name, node.value.id, names, inputs[node.value.id]._fields))
+                found.append((path.name, value.id, names, inputs[value.id]._fields))
     return found
 
 

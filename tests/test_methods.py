@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 
 import spectral_phong as sp
 from spectral_phong.colorimetry import delta_e_2000
-from spectral_phong.methods import factorized_terms, gauss_nodes, grid_for_step
-from spectral_phong.render import auto_method
+from spectral_phong.methods import factorized_terms, gauss_nodes, grid_for_step, sampling_for
+from spectral_phong.render import _render, auto_method
 from spectral_phong.scene import builtin_scene_path
 
 from .tolerances import (
@@ -86,6 +86,20 @@ def test_factorized_equals_reference_to_table_error_for_exact_fresnel(scene):
     assert table_error < FRESNEL_TABLE_REL
     # F is tabulated to table_error absolute; XYZ of the lobe scales with F ≤ 1.
     np.testing.assert_allclose(factorized.xyz, reference.xyz, atol=table_error * max(reference.xyz.max(), 1.0) * 2)
+
+
+@settings(max_examples=10)
+@given(scene=random_scenes(), candidate=st.sampled_from([("reference", {}), ("grid", {"step_nm": 40.0}), ("rgb", {}),
+                                                         ("quadrature", {"samples": 6})]))
+def test_auto_probe_through_factorized_terms_equals_the_sampled_kernel(scene, candidate):
+    # auto's probe sums a sampled method's samples in the factorized kernel: the same sum, reordered.
+    method, settings_ = candidate
+    scene = with_render(scene, **settings_)
+    probe = _render(scene, method, "probe", False, False, probe=True)
+    assert probe.n_wavelengths == sampling_for(scene, method).wavelengths.size
+    own = sp.render(scene, method, spectral=False)
+    scale = max(own.xyz.max(), ZERO_ABS)
+    np.testing.assert_allclose(probe.xyz, own.xyz, rtol=FACTORIZED_REL, atol=FACTORIZED_REL * scale)
 
 
 @pytest.mark.parametrize("name", ["default", "materials"])
