@@ -19,7 +19,7 @@ import numpy as np
 from spectral_phong.bench import _lean_geometry, _sized
 from spectral_phong.geometry import trace_bands
 from spectral_phong.methods import METHODS, factorized_terms
-from spectral_phong.render import band_rows, render
+from spectral_phong.pipeline import band_rows, render
 from spectral_phong.scene import builtin_scene_path, load_scene
 
 DEFAULT_BAND_PIXELS = inspect.signature(render).parameters["band_pixels"].default

@@ -1,23 +1,36 @@
-"""spectral_phong: per-wavelength Phong illumination, CIE colorimetry and spectral images."""
+"""spectral_phong: per-wavelength Phong illumination, CIE colorimetry and spectral images.
 
-from .colorimetry import spectral_to_xyz, xyz_to_srgb
-from .grid import REFERENCE_GRID, WavelengthGrid
-from .render import RenderResult, render
-from .scene import Scene, SceneError, load_scene
-from .spectra import Spectrum, SpectrumError, load_spectrum, spectrum
+The names below load their modules on first use, so that ``import spectral_phong`` (and the
+command line's help and listings) do not pay for colour-science, numba and the kernels.
+"""
 
-__all__ = [
-    "REFERENCE_GRID",
-    "RenderResult",
-    "Scene",
-    "SceneError",
-    "Spectrum",
-    "SpectrumError",
-    "WavelengthGrid",
-    "load_scene",
-    "load_spectrum",
-    "render",
-    "spectral_to_xyz",
-    "spectrum",
-    "xyz_to_srgb",
-]
+from importlib import import_module
+from typing import Any
+
+_HOMES = {
+    "REFERENCE_GRID": "grid",
+    "RenderResult": "pipeline",
+    "Scene": "scene",
+    "SceneError": "scene",
+    "Spectrum": "spectra",
+    "SpectrumError": "spectra",
+    "WavelengthGrid": "grid",
+    "load_scene": "scene",
+    "load_spectrum": "spectra",
+    "render": "pipeline",
+    "spectral_to_xyz": "colorimetry",
+    "spectrum": "spectra",
+    "xyz_to_srgb": "colorimetry",
+}
+__all__ = sorted(_HOMES)
+
+def __getattr__(name: str) -> Any:
+    if name not in _HOMES:
+        raise AttributeError(f"module 'spectral_phong' has no attribute {name!r}")
+    value = getattr(import_module(f".{_HOMES[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_HOMES))

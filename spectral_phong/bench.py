@@ -32,7 +32,7 @@ from .colorimetry import delta_e_2000, spectral_to_xyz
 from .geometry import TriangleSoup, trace, trace_bands
 from .grid import REFERENCE_GRID
 from .methods import sampling_for
-from .render import band_rows, render
+from .pipeline import band_rows, render
 from .scene import Scene, builtin_scene_path, load_scene
 from .validation.numpy_phong import phong_spectral_radiance
 

@@ -1,4 +1,8 @@
-"""The ``spectral-phong`` command line (docs/cli.md)."""
+"""The ``spectral-phong`` command line (docs/cli.md).
+
+Each command imports what it needs when it runs: ``--help``, ``scenes`` and errors in the
+arguments answer without loading colour-science, numba or the kernels.
+"""
 
 from __future__ import annotations
 
@@ -8,15 +12,11 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
-from numba.core import event as numba_event
-
-from .methods import METHOD_NAMES
-from .output import WRITERS
-from .render import render
-from .scene import SceneError, builtin_scene_names, builtin_scene_path, load_scene
-from .spectra import SpectrumError
+from .scenes import builtin_scene_names, builtin_scene_path
+from .schema import InputError, SceneError
 
 __all__ = ["main"]
 
@@ -36,6 +36,18 @@ def _interrupt(signum: int, frame: object) -> None:
     raise _Interrupted(signum)
 
 
+class _MethodNames:
+    """``--method``'s choices, read from the method registry only when argparse checks or lists them."""
+
+    def __iter__(self) -> Iterator[str]:
+        from .methods import METHOD_NAMES
+
+        return iter(METHOD_NAMES)
+
+    def __contains__(self, name: object) -> bool:
+        return name in list(self)
+
+
 class _Activity:
     """What the command is doing, for the line that reports an interruption."""
 
@@ -49,7 +61,8 @@ def _parser() -> argparse.ArgumentParser:
     draw.add_argument("scene", nargs="?", type=Path, help="scene file (.toml or .json)")
     draw.add_argument("-o", "--outdir", type=Path, default=Path("out"), help="output folder (default: out)")
     draw.add_argument("--scene", dest="builtin", metavar="NAME", help="render a built-in scene (see 'scenes')")
-    draw.add_argument("--method", choices=METHOD_NAMES, help="evaluation method (default: the scene's)")
+    draw.add_argument("--method", choices=_MethodNames(), metavar="METHOD",
+                      help="auto or an evaluation method of docs/methods.md (default: the scene's)")
     draw.add_argument("--quiet", action="store_true", help="no progress bar")
     commands.add_parser("scenes", help="list the built-in scenes")
     validate = commands.add_parser("validate", help="run the invariance validation suite, write reports/validation.md")
@@ -89,6 +102,15 @@ def _render(args: argparse.Namespace) -> int:
     if args.scene is not None and args.builtin is not None:
         raise SceneError("command line", "", "give either a SCENE file or --scene NAME, not both")
     path = args.scene if args.scene is not None else builtin_scene_path(args.builtin or "default")
+    if not path.is_file():
+        raise SceneError(str(path), "", "file not found")  # before the imports a render needs
+
+    from numba.core import event as numba_event
+
+    from .output import WRITERS
+    from .pipeline import render
+    from .scene import load_scene
+
     start_up = _seconds_since_start()  # interpreter, imports and argument parsing
     scene = load_scene(path)
     _Activity.now = f"rendering {path}"
@@ -169,6 +191,7 @@ def _command(args: argparse.Namespace) -> int:
                 print(f"{name}\t{builtin_scene_path(name)}")
             return 0
         if args.command == "view":
+            from .scene import load_scene
             from .view import view_scene
 
             written = view_scene(load_scene(args.scene), args.screenshot)
@@ -199,7 +222,7 @@ def _command(args: argparse.Namespace) -> int:
             print(f"wrote {report} and {report.with_name('benchmark_pareto.png')}")
             return 0
         return _render(args)
-    except (SceneError, SpectrumError) as error:
+    except InputError as error:
         print(f"spectral-phong: error: {error}", file=sys.stderr)
         return _EXIT_BAD_INPUT
     except OSError as error:

@@ -25,7 +25,7 @@ import OpenEXR
 from PIL import Image
 
 from .colorimetry import xyz_to_srgb
-from .render import RenderResult
+from .pipeline import RenderResult
 
 __all__ = ["remove_stale_temporaries", "spectral_channel_name", "write_exr", "write_png", "write_spectral_exr"]
 

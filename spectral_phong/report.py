@@ -25,7 +25,7 @@ from ._provenance import commit, versions
 from .colorimetry import delta_e_2000, xyz_to_srgb
 from .fresnel import METALS
 from .grid import REFERENCE_GRID
-from .render import render
+from .pipeline import render
 from .scene import Scene
 from .spectra import data_files
 

@@ -26,7 +26,8 @@ from .grid import REFERENCE_GRID
 from .illumination import AmbientLight, Attenuation, DirectionalLight, PhongMaterial, PointLight
 from .mesh import MeshError, Transform, load_mesh
 from .methods import METHOD_NAMES
-from .schema import REQUIRED, Rule, RuleError, check_fields, field_rules, rule
+from .scenes import builtin_scene_names, builtin_scene_path
+from .schema import REQUIRED, Rule, RuleError, SceneError, check_fields, field_rules, rule
 from .spectra import Spectrum, SpectrumError, spectrum, srgb_to_reflectance
 
 __all__ = [
@@ -41,15 +42,6 @@ __all__ = [
 ]
 
 _MAX_PIXELS_PER_SIDE = 16384
-_BUILTIN_DIR = Path(__file__).resolve().parent / "scenes"
-
-
-class SceneError(ValueError):
-    """A scene that cannot be rendered: ``source: key.path: what was expected``."""
-
-    def __init__(self, source: str, key: str, message: str) -> None:
-        self.source, self.key, self.message = source, key, message
-        super().__init__(f"{source}: {key}: {message}" if key else f"{source}: {message}")
 
 
 def _perfect_square(count: int) -> bool:
@@ -182,19 +174,6 @@ def load_scene(path: str | Path) -> Scene:
     if not isinstance(data, dict):
         raise SceneError(source, "", "the top level must be a table of [render], [camera], … sections")
     return Scene.from_dict(data, source, path.parent)
-
-
-def builtin_scene_names() -> list[str]:
-    return sorted(p.stem for p in _BUILTIN_DIR.glob("*.toml"))
-
-
-def builtin_scene_path(name: str) -> Path:
-    path = _BUILTIN_DIR / f"{name}.toml"
-    if not path.is_file():
-        close = difflib.get_close_matches(name, builtin_scene_names(), n=3)
-        hint = f"; closest: {', '.join(close)}" if close else f"; built-in scenes: {', '.join(builtin_scene_names())}"
-        raise SceneError("--scene", "", f"no built-in scene '{name}'{hint}")
-    return path
 
 
 class _Parser:

@@ -14,7 +14,20 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["REQUIRED", "Rule", "RuleError", "check_fields", "field_rules", "rule"]
+__all__ = ["REQUIRED", "InputError", "Rule", "RuleError", "SceneError", "check_fields", "field_rules", "rule"]
+
+
+
+class InputError(ValueError):
+    """Input the user can fix (a scene, spectrum or mesh file, a command-line value): reported in one line."""
+
+
+class SceneError(InputError):
+    """A scene that cannot be rendered: ``source: key.path: what was expected``."""
+
+    def __init__(self, source: str, key: str, message: str) -> None:
+        self.source, self.key, self.message = source, key, message
+        super().__init__(f"{source}: {key}: {message}" if key else f"{source}: {message}")
 
 
 class _Required:

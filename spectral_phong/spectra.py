@@ -39,6 +39,7 @@ import numpy as np
 
 from ._types import FloatArray
 from .grid import REFERENCE_GRID, WavelengthGrid
+from .schema import InputError
 
 __all__ = [
     "PROVENANCE_KEYS",
@@ -67,7 +68,7 @@ _COLORCHECKER = "ColorChecker N Ohta"
 _LUMINANCE_OBSERVER = "CIE 1931 2 Degree Standard Observer"
 
 
-class SpectrumError(ValueError):
+class SpectrumError(InputError):
     """A spectrum name, file or array that cannot be used, with the reason."""
 
 

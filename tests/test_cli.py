@@ -1,5 +1,6 @@
 """The command line end to end, in a temporary folder, as a user runs it."""
 
+import json
 import os
 import re
 import subprocess
@@ -136,3 +137,36 @@ def test_cli_summary_accounts_for_the_whole_wall_time(tmp_path):
     assert waited - 1.0 <= total <= waited, (total, waited)
     # What no part names (reading a small scene file, printing) is a sliver of the files' time.
     assert parts[2] >= 0.02 and parts[3] <= 0.1, summary
+
+
+_HEAVY = ("matplotlib", "pyvista", "colour", "numba", "scipy", "spectral_phong._kernels")
+_MODULES_AFTER = """
+import contextlib, io, json, sys
+from spectral_phong.cli import main
+with contextlib.redirect_stdout(io.StringIO()):
+    try:
+        main(sys.argv[1:])
+    except SystemExit:
+        pass
+print(json.dumps(sorted(sys.modules)))
+"""
+
+
+@pytest.mark.parametrize("args", [["--help"], ["scenes"], ["render", "--scene", "nope"], ["render", "nope.toml"]])
+def test_help_listing_and_argument_errors_load_no_heavy_module(tmp_path, args):
+    # What a command imported shows in sys.modules of its own process.
+    completed = subprocess.run([sys.executable, "-c", _MODULES_AFTER, *args], cwd=tmp_path, capture_output=True, text=True)
+    assert completed.returncode == 0, completed.stderr
+    loaded = json.loads(completed.stdout.splitlines()[-1])
+    assert [name for name in loaded if name.split(".")[0] in _HEAVY or name.startswith(_HEAVY)] == []
+    assert "spectral_phong.cli" in loaded
+
+
+def test_import_spectral_phong_loads_nothing_heavy_until_a_name_is_used(tmp_path):
+    code = ("import json, sys; import spectral_phong as sp; before = sorted(sys.modules); sp.REFERENCE_GRID; "
+            "print(json.dumps([before, 'colour' in sys.modules, callable(sp.render)]))")
+    completed = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
+    before, colour_after_grid, render_callable = json.loads(completed.stdout)
+    assert [name for name in before if name.split(".")[0] in _HEAVY] == []
+    assert not colour_after_grid  # the wavelength grid needs numpy alone
+    assert render_callable

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 import spectral_phong as sp
 from spectral_phong.colorimetry import delta_e_2000
 from spectral_phong.methods import factorized_terms, gauss_nodes, grid_for_step, sampling_for
-from spectral_phong.render import _render, auto_method
+from spectral_phong.pipeline import _render, auto_method
 from spectral_phong.scene import builtin_scene_path
 
 from .tolerances import (

@@ -9,7 +9,7 @@ from spectral_phong.validation.numpy_phong import attenuation as attenuation_for
 
 import spectral_phong as sp
 from spectral_phong.geometry import TILE
-from spectral_phong.render import _BAND_PIXELS, band_rows
+from spectral_phong.pipeline import _BAND_PIXELS, band_rows
 
 from .tolerances import INTEGRATION_REL, INVARIANCE_REL, PEAK_PIXELS, ZERO_ABS
 
