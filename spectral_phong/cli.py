@@ -107,7 +107,7 @@ def _render(args: argparse.Namespace) -> int:
 
     from numba.core import event as numba_event
 
-    from .output import WRITERS
+    from .output import write_outputs
     from .pipeline import render
     from .scene import load_scene
 
@@ -119,15 +119,12 @@ def _render(args: argparse.Namespace) -> int:
     with numba_event.install_timer("numba:compile", compiled.append):
         result = render(scene, method=args.method, progress=not args.quiet and sys.stderr.isatty())
     elapsed = time.perf_counter() - started
-    files: dict[str, float] = {}
-    for suffix, writer in WRITERS.values():
-        if suffix.endswith("spectral.exr") and result.spectral is None:
-            continue
-        target = args.outdir / f"{path.stem}{suffix}"
+
+    def writing(target: Path) -> None:
         _Activity.now = f"writing {target}"
-        started = time.perf_counter()
-        written = writer(target, result)
-        files[str(written)] = time.perf_counter() - started
+
+    files = {str(target): seconds for target, seconds in write_outputs(args.outdir, path.stem, result, scene.render,
+                                                                       writing).items()}
     total = _seconds_since_start()
     print(f"{path.stem}: {result.method} ({result.reason}), {result.xyz.shape[1]}×{result.xyz.shape[0]}, "
           f"{result.n_wavelengths} wavelengths; {_summary(total, start_up, elapsed, sum(compiled), result.seconds, files)}")

@@ -16,6 +16,7 @@ import numpy as np
 
 from ._jit import in_parallel
 from ._kernels import integrate as _integrate
+from ._kernels import srgb as _srgb
 from ._types import FloatArray
 from .grid import WavelengthGrid
 
@@ -125,8 +126,17 @@ def spectral_to_xyz(
     return xyz.reshape(samples.shape[:-1] + (3,))
 
 
+@lru_cache(maxsize=16)
+def _xyz_to_linear_srgb_matrix(adapt_from_xy: tuple[float, float] | None) -> FloatArray:
+    """colour.XYZ_to_RGB's linear map to sRGB (with its Bradford adaptation), read off the unit vectors."""
+    columns = colour.XYZ_to_RGB(np.eye(3), "sRGB", illuminant=None if adapt_from_xy is None else np.array(adapt_from_xy),
+                                chromatic_adaptation_transform="Bradford" if adapt_from_xy is not None else None,
+                                apply_cctf_encoding=False)
+    return np.ascontiguousarray(np.asarray(columns, dtype=np.float64).T)
+
+
 def xyz_to_srgb(xyz: Any, encode: bool = True, adapt_from_xy: Any = None) -> FloatArray:
-    """sRGB (IEC 61966-2-1, D65) of XYZ in 0–1, through ``colour.XYZ_to_RGB``.
+    """sRGB (IEC 61966-2-1, D65) of XYZ in 0–1: colour.XYZ_to_RGB's matrix and encoding, in one pass.
 
     Parameters
     ----------
@@ -139,16 +149,14 @@ def xyz_to_srgb(xyz: Any, encode: bool = True, adapt_from_xy: Any = None) -> Flo
     -------
     (..., 3) sRGB, unclipped (out-of-gamut values stay outside 0–1).
     """
-    return np.asarray(
-        colour.XYZ_to_RGB(
-            np.asarray(xyz, dtype=np.float64),
-            "sRGB",
-            illuminant=adapt_from_xy,
-            chromatic_adaptation_transform="Bradford" if adapt_from_xy is not None else None,
-            apply_cctf_encoding=encode,
-        ),
-        dtype=np.float64,
-    )
+    values = np.asarray(xyz, dtype=np.float64)
+    if values.shape[-1:] != (3,):
+        raise ValueError(f"xyz must end in 3 components, got shape {values.shape}")
+    white = None if adapt_from_xy is None else tuple(float(v) for v in np.asarray(adapt_from_xy).ravel())
+    flat = np.ascontiguousarray(values.reshape(-1, 3))
+    out = np.empty(flat.shape)
+    in_parallel(_srgb.xyz_to_srgb, flat, _xyz_to_linear_srgb_matrix(white), encode, out)
+    return out.reshape(values.shape)
 
 
 def delta_e_2000(xyz_a: Any, xyz_b: Any, white_xyz: Any) -> FloatArray:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import re
+import time
 import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -24,12 +25,16 @@ import numpy as np
 import OpenEXR
 from PIL import Image
 
-from .colorimetry import xyz_to_srgb
+from ._jit import WORKERS, in_parallel
+from ._kernels import layout as _layout
 from .pipeline import RenderResult
+from .scene import DEFAULT_EXR_COMPRESSION, EXR_COMPRESSIONS, SPECTRAL_DTYPES, RenderSettings
+from .schema import InputError
 
-__all__ = ["remove_stale_temporaries", "spectral_channel_name", "write_exr", "write_png", "write_spectral_exr"]
+__all__ = ["remove_stale_temporaries", "spectral_channel_name", "write_exr", "write_outputs", "write_png", "write_spectral_exr"]
 
 EMISSIVE_UNITS = "W.m^-2.sr^-1"
+_HALF_MAX = float(np.finfo(np.float16).max)
 
 
 def _process_runs(pid: int) -> bool:
@@ -80,36 +85,64 @@ def spectral_channel_name(wavelength_nm: float) -> str:
     return "S0." + f"{wavelength_nm:f}".replace(".", ",") + "nm"
 
 
-def _write(path: Path, header: dict[str, object], channels: dict[str, np.ndarray]) -> None:
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, **header}
-    planes = {name: np.ascontiguousarray(values, dtype=np.float32) for name, values in channels.items()}
+def _compression(name: str) -> object:
+    """OpenEXR's constant for a ``render.exr_compression`` name."""
+    if name not in EXR_COMPRESSIONS:
+        raise ValueError(f"compression must be one of {', '.join(EXR_COMPRESSIONS)}, got {name!r}")
+    return OpenEXR.NO_COMPRESSION if name == "none" else getattr(OpenEXR, f"{name.upper()}_COMPRESSION")
+
+
+def _write(path: Path, header: dict[str, object], channels: dict[str, np.ndarray], compression: str) -> None:
+    if OpenEXR.global_thread_count() == 0:
+        OpenEXR.set_global_thread_count(WORKERS)  # compress on every core (its default is on the caller's thread)
+    header = {"compression": _compression(compression), "type": OpenEXR.scanlineimage, **header}
+    planes = {name: np.ascontiguousarray(values) for name, values in channels.items()}
     with _atomic(path) as temporary:
         with OpenEXR.File(header, planes) as exr:
             exr.write(str(temporary))
 
 
-def _linear_srgb(result: RenderResult) -> np.ndarray:
-    return xyz_to_srgb(result.xyz, encode=False)
+def _planes(image: np.ndarray, dtype: type) -> list[np.ndarray]:
+    """The channels of an (H, W, C) image as contiguous (H, W) planes of float32 or float16, in one pass."""
+    height, width, channels = image.shape
+    pixels = np.ascontiguousarray(image).reshape(-1, channels)
+    if dtype is np.float16:
+        bits = np.empty((channels, height * width), np.uint16)
+        in_parallel(_layout.half_planes, np.ascontiguousarray(pixels, dtype=np.float32).view(np.uint32), bits)
+        out = bits.view(np.float16)
+    else:
+        out = np.empty((channels, height * width), dtype)
+        in_parallel(_layout.planes, pixels, out)
+    return list(out.reshape(channels, height, width))
 
 
-def write_exr(path: str | Path, result: RenderResult) -> Path:
+def write_exr(path: str | Path, result: RenderResult, compression: str = DEFAULT_EXR_COMPRESSION) -> Path:
     """Float32 EXR with channels XYZ.X/Y/Z (CIE XYZ, Y = 1 white) and R, G, B (linear sRGB)."""
-    rgb = _linear_srgb(result)
-    channels = {f"XYZ.{c}": result.xyz[..., i] for i, c in enumerate("XYZ")}
-    channels |= {c: rgb[..., i] for i, c in enumerate("RGB")}
-    _write(Path(path), {"renderMethod": result.method}, channels)
+    xyz, rgb = _planes(result.xyz, np.float32), _planes(result.linear_srgb, np.float32)
+    channels = {f"XYZ.{c}": xyz[i] for i, c in enumerate("XYZ")} | {c: rgb[i] for i, c in enumerate("RGB")}
+    _write(Path(path), {"renderMethod": result.method}, channels, compression)
     return Path(path)
 
 
-def write_spectral_exr(path: str | Path, result: RenderResult) -> Path:
-    """Spectral EXR of ``result.spectral`` (see the module docstring)."""
+def write_spectral_exr(path: str | Path, result: RenderResult, compression: str = DEFAULT_EXR_COMPRESSION,
+                       dtype: str = "float32") -> Path:
+    """Spectral EXR of ``result.spectral`` (see the module docstring), its spectral channels in ``dtype``
+    ("float32", or "half": half the size, 11 significant bits, values up to 65504)."""
     if result.spectral is None:
         raise ValueError("the render kept no spectral image (render.spectral_step = 0)")
-    rgb = _linear_srgb(result)
-    channels = {c: rgb[..., i] for i, c in enumerate("RGB")}
-    channels |= {spectral_channel_name(w): result.spectral[..., i] for i, w in enumerate(result.wavelengths)}
+    if dtype not in SPECTRAL_DTYPES:
+        raise ValueError(f"dtype must be one of {', '.join(SPECTRAL_DTYPES)}, got {dtype!r}")
+    if dtype == "half":
+        largest = float(np.max(np.abs(result.spectral), initial=0.0))
+        if largest > _HALF_MAX:
+            raise InputError(f'render.spectral_dtype = "half": the spectral image reaches {largest:.4g}, beyond '
+                             f'half\'s largest value {_HALF_MAX:g}; use "float32"')
+    rgb = _planes(result.linear_srgb, np.float32)
+    bands = _planes(result.spectral, np.float16 if dtype == "half" else np.float32)
+    channels = {c: rgb[i] for i, c in enumerate("RGB")}
+    channels |= {spectral_channel_name(w): bands[i] for i, w in enumerate(result.wavelengths)}
     header = {"spectralLayoutVersion": "1.0", "emissiveUnits": EMISSIVE_UNITS, "renderMethod": result.method}
-    _write(Path(path), header, channels)
+    _write(Path(path), header, channels, compression)
     return Path(path)
 
 
@@ -122,8 +155,23 @@ def write_png(path: str | Path, result: RenderResult) -> Path:
     return path
 
 
-WRITERS: dict[str, tuple[str, Callable[[str | Path, RenderResult], Path]]] = {
-    "exr": (".exr", write_exr),
-    "spectral_exr": ("_spectral.exr", write_spectral_exr),
-    "png": (".png", write_png),
-}
+def write_outputs(folder: Path, stem: str, result: RenderResult, settings: RenderSettings,
+                  started: Callable[[Path], None] = lambda path: None) -> dict[Path, float]:
+    """The render's EXR, spectral EXR (where it kept a spectral image) and PNG as ``folder/stem*``, with
+    ``render.exr_compression`` and ``render.spectral_dtype``; ``started`` is told each file before it
+    is written. Returns the seconds each file took, its colour conversion included."""
+    writers: dict[Path, Callable[[Path], Path]] = {
+        folder / f"{stem}.exr": lambda path: write_exr(path, result, settings.exr_compression),
+        folder / f"{stem}_spectral.exr": lambda path: write_spectral_exr(path, result, settings.exr_compression,
+                                                                         settings.spectral_dtype),
+        folder / f"{stem}.png": lambda path: write_png(path, result),
+    }
+    if result.spectral is None:
+        del writers[folder / f"{stem}_spectral.exr"]
+    seconds = {}
+    for path, write in writers.items():
+        started(path)
+        tick = time.perf_counter()
+        write(path)
+        seconds[path] = time.perf_counter() - tick
+    return seconds

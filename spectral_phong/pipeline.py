@@ -36,7 +36,8 @@ class RenderResult:
     """What ``render`` returns.
 
     xyz : (H, W, 3) CIE XYZ, 0–1 scale (Y = 1 for the white diffuser); row 0 on top.
-    srgb : (H, W, 3) encoded sRGB clipped to [0, 1] (computed on first access).
+    srgb : (H, W, 3) encoded sRGB clipped to [0, 1] (computed on first access; adapted where
+        ``adapt_from_xy`` is set); linear_srgb the same unencoded, unadapted and unclipped.
     spectral : (H, W, B) float32 radiance box-averaged into bands centred on
         ``wavelengths`` (nm), same scale as the XYZ integrand; None when not kept.
     method, reason : the method used and why it was chosen.
@@ -58,6 +59,11 @@ class RenderResult:
     @cached_property
     def srgb(self) -> FloatArray:
         return np.clip(xyz_to_srgb(self.xyz, encode=True, adapt_from_xy=self.adapt_from_xy), 0.0, 1.0)
+
+    @cached_property
+    def linear_srgb(self) -> FloatArray:
+        """(H, W, 3) linear sRGB of ``xyz``, unadapted and unclipped: the EXR files' R, G, B."""
+        return xyz_to_srgb(self.xyz, encode=False)
 
 
 def render(scene: Scene, method: str | None = None, spectral: bool = True, progress: bool = False, *,

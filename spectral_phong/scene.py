@@ -48,6 +48,12 @@ def _perfect_square(count: int) -> bool:
     return math.isqrt(count) ** 2 == count
 
 
+# OpenEXR's lossless compressions (the lossy ones would change the radiance the file records).
+EXR_COMPRESSIONS = ("none", "rle", "zips", "zip", "piz", "zstd", "htj2k256", "htj2k32")
+DEFAULT_EXR_COMPRESSION = "zip"
+SPECTRAL_DTYPES = ("float32", "half")
+
+
 @dataclass(frozen=True)
 class RenderSettings:
     """The ``[render]`` table; spectral output is box-averaged on ``spectral_range_nm`` every ``spectral_step_nm``."""
@@ -70,6 +76,12 @@ class RenderSettings:
     step_nm: float = rule("step", "number", 5.0, "grid method: sample step in nm", low=1.0, high=100.0)
     samples: int = rule("samples", "integer", 8, "quadrature nodes, or hero wavelengths per pixel", low=1, high=471)
     seed: int = rule("seed", "integer", 0, "hero: seed of the per-pixel random numbers", low=0, high=2**63 - 1)
+    exr_compression: str = rule("exr_compression", "choice", DEFAULT_EXR_COMPRESSION,
+                                "lossless compression of the EXR files (docs/cli.md: size and time of each)",
+                                choices=EXR_COMPRESSIONS)
+    spectral_dtype: str = rule("spectral_dtype", "choice", "float32",
+                               "spectral EXR's bands: float32, or half (half the size, 11 bits, at most 65504)",
+                               choices=SPECTRAL_DTYPES)
 
     def __post_init__(self) -> None:
         check_fields(self)

@@ -56,11 +56,28 @@ def test_spectral_to_xyz_rejects_bad_input(values, wavelengths, kwargs):
         sp.spectral_to_xyz(values, wavelengths, **kwargs)
 
 
+@pytest.mark.parametrize("adapt_from_xy", [None, (0.44757, 0.40745)])
 @pytest.mark.parametrize("encode", [True, False])
-def test_xyz_to_srgb_equals_colour_science(encode):
-    xyz = np.random.default_rng(2).random((10, 3))
-    expected = colour.XYZ_to_RGB(xyz, "sRGB", apply_cctf_encoding=encode)
-    np.testing.assert_allclose(sp.xyz_to_srgb(xyz, encode=encode), expected, rtol=1e-12, atol=1e-15)
+def test_xyz_to_srgb_equals_colour_science(encode, adapt_from_xy):
+    # Negatives and values above 1 included: both leave sRGB's gamut and the encoding's 0–1 domain.
+    xyz = np.random.default_rng(2).uniform(-0.5, 3.0, (4000, 3))
+    xyz[:4] = [[0.0, 0.0, 0.0], [0.0031308, 0.0031308, 0.0031308], [-1e-9, 0.0, 1e-9], [1e6, 1e6, 1e6]]
+    if adapt_from_xy is None:
+        expected = colour.XYZ_to_sRGB(xyz, apply_cctf_encoding=encode)
+    else:
+        expected = colour.XYZ_to_sRGB(xyz, illuminant=np.array(adapt_from_xy), chromatic_adaptation_transform="Bradford",
+                                      apply_cctf_encoding=encode)
+    # 1e-12 relative: the matrix product summed in another order, and libm's pow against numpy's.
+    np.testing.assert_allclose(sp.xyz_to_srgb(xyz, encode=encode, adapt_from_xy=adapt_from_xy), expected, rtol=1e-12,
+                               atol=1e-15)
+
+
+def test_xyz_to_srgb_keeps_the_leading_shape():
+    xyz = np.random.default_rng(3).random((5, 7, 3))
+    assert sp.xyz_to_srgb(xyz).shape == (5, 7, 3)
+    np.testing.assert_allclose(sp.xyz_to_srgb(xyz)[2, 3], sp.xyz_to_srgb(xyz[2, 3]))
+    with pytest.raises(ValueError, match="3 components"):
+        sp.xyz_to_srgb(np.ones((4, 2)))
 
 
 def test_xyz_to_srgb_maps_d65_white_to_one():

@@ -1,5 +1,6 @@
 """EXR and PNG files read back: channel names, header attributes, values."""
 
+import dataclasses
 import os
 import stat
 
@@ -9,7 +10,9 @@ import pytest
 from PIL import Image
 
 import spectral_phong as sp
-from spectral_phong.output import spectral_channel_name, write_exr, write_png, write_spectral_exr
+from spectral_phong.output import _planes, spectral_channel_name, write_exr, write_png, write_spectral_exr
+from spectral_phong.scene import EXR_COMPRESSIONS
+from spectral_phong.schema import InputError
 
 from .tolerances import FLOAT32_REL
 
@@ -53,6 +56,45 @@ def test_spectral_exr_has_fichet_channels_and_header(tmp_path, result):
         expected = {f"S0.{w},000000nm" for w in (400, 450, 500, 550, 600, 650, 700)}
         assert expected | {"R", "G", "B"} == set(channels)
         np.testing.assert_array_equal(channels["S0.550,000000nm"].pixels, result.spectral[..., 3])
+
+
+@pytest.mark.parametrize("compression", EXR_COMPRESSIONS)
+def test_every_exr_compression_is_lossless(tmp_path, result, compression):
+    path = write_spectral_exr(tmp_path / "spectral.exr", result, compression=compression)
+    with OpenEXR.File(str(path), separate_channels=True) as exr:
+        assert exr.header()["compression"] == getattr(OpenEXR, "NO_COMPRESSION" if compression == "none"
+                                                      else f"{compression.upper()}_COMPRESSION")
+        for i, w in enumerate(result.wavelengths):
+            np.testing.assert_array_equal(exr.channels()[spectral_channel_name(w)].pixels, result.spectral[..., i])
+
+
+def test_half_spectral_exr_rounds_each_band_to_nearest_half(tmp_path, result):
+    path = write_spectral_exr(tmp_path / "spectral.exr", result, dtype="half")
+    with OpenEXR.File(str(path), separate_channels=True) as exr:
+        channels = exr.channels()
+        for i, w in enumerate(result.wavelengths):
+            pixels = channels[spectral_channel_name(w)].pixels
+            assert pixels.dtype == np.float16
+            # numpy's float32 → float16 cast rounds to nearest, ties to even: bit for bit the same.
+            np.testing.assert_array_equal(pixels.view(np.uint16), result.spectral[..., i].astype(np.float16).view(np.uint16))
+        assert channels["R"].pixels.dtype == np.float32  # the preview stays float32
+
+
+def test_half_spectral_exr_refuses_values_beyond_half_range(tmp_path, result):
+    bright = dataclasses.replace(result, spectral=result.spectral * 1e6)
+    with pytest.raises(InputError, match="65504"):
+        write_spectral_exr(tmp_path / "spectral.exr", bright, dtype="half")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_channel_planes_equal_numpys_transpose_for_every_dtype():
+    image = np.random.default_rng(5).normal(size=(37, 29, 11)).astype(np.float32)
+    image[0, 0, :4] = [np.inf, -np.inf, 1e-8, -6e-5]  # overflow-free specials and half subnormals
+    for dtype in (np.float32, np.float16):
+        planes = _planes(image, dtype)
+        assert len(planes) == 11 and all(p.flags.c_contiguous and p.dtype == dtype for p in planes)
+        np.testing.assert_array_equal(np.stack(planes), np.moveaxis(image, -1, 0).astype(dtype))
+    np.testing.assert_array_equal(np.stack(_planes(image.astype(np.float64), np.float32)), np.moveaxis(image, -1, 0))
 
 
 def test_png_is_8_bit_srgb_of_the_render(tmp_path, result):
