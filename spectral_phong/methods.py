@@ -21,6 +21,7 @@ every spectrum at S samples and an (S, 3) matrix with XYZ = Σ_s I_s M_s.
 
 from __future__ import annotations
 
+import math
 import threading
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
@@ -46,7 +47,7 @@ if TYPE_CHECKING:  # the scene is passed in; scene.py validates method names aga
     from .scene import Scene
 
 __all__ = [
-    "FRESNEL_TABLE_SIZE",
+    "FRESNEL_TABLE_ERROR",
     "METHODS",
     "METHOD_NAMES",
     "RGB_WAVELENGTHS_NM",
@@ -61,12 +62,16 @@ __all__ = [
     "sampling_for",
 ]
 
-FRESNEL_TABLE_SIZE = 1025  # cos θ samples of the exact-Fresnel tables: step 1/1024
+# Largest interpolation error in F of the exact-Fresnel tables: a highlight of Y ≈ 1 moves by at
+# most 1e-4, ΔE2000 ≈ 0.005, a twentieth of auto's default tolerance.
+FRESNEL_TABLE_ERROR = 1e-4
+_COARSE_TABLE_INTERVALS = 64  # the table whose error sets the interval count of the final one
 RGB_WAVELENGTHS_NM = (612.0, 549.0, 465.0)  # where the rgb method reads an IOR (sRGB primaries' dominant λ)
 _SRGB = colour.RGB_COLOURSPACES["sRGB"]
 _PROBE_SIZE = 24  # pixels per side of the scene probe that auto measures errors on
 _PROBE_COSINES = (1.0, 0.5, 0.05)  # angles of incidence at which auto checks Fresnel terms
 _EXACT_FRESNEL_COST = 12.0  # one complex Fresnel evaluation ≈ this many multiply-adds (measured)
+_TYPICAL_TABLE_SIZE = 250  # cos θ samples of a table to FRESNEL_TABLE_ERROR (65 for metal:Ag to 281 for metal:Al)
 
 
 class SpectralSampling(NamedTuple):
@@ -274,13 +279,37 @@ def _rgb_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
     )
 
 
-def _fresnel_matrix(cosines: FloatArray, n: FloatArray, k: FloatArray) -> FloatArray:
-    """(T, L) exact Fresnel reflectance for every cos θ sample and wavelength."""
-    shape = (cosines.size, n.size)
-    out = np.empty(shape)
-    c, nn, kk = (np.ascontiguousarray(np.broadcast_to(a, shape)).ravel() for a in (cosines[:, None], n, k))
-    in_parallel(_fresnel.fresnel_exact_array, c, nn, kk, out.reshape(-1))
-    return out
+@lru_cache(maxsize=64)
+def _fresnel_table(n_bytes: bytes, k_bytes: bytes, intervals: int) -> tuple[FloatArray, float]:
+    """(T, L) exact Fresnel reflectance at T = intervals + 1 uniform cos θ in [0, 1] for the IOR n + ik
+    given by its bytes (cached: auto's probes and the render share it), and the table's error bound.
+
+    Linear interpolation errs by h² F''/8 between samples, which the second differences give:
+    max |Δ²F| / 8 undershoots the error at the midpoints (measured densely on every library IOR)
+    by at most 6% at 64 intervals and 2% from 256, hence the margin of 1.1.
+    """
+    n, k = np.frombuffer(n_bytes), np.frombuffer(k_bytes)
+    shape = (intervals + 1, n.size)
+    table = np.empty(shape)
+    cosines = np.linspace(0.0, 1.0, intervals + 1)[:, None]
+    c, nn, kk = (np.ascontiguousarray(np.broadcast_to(a, shape)).ravel() for a in (cosines, n, k))
+    in_parallel(_fresnel.fresnel_exact_array, c, nn, kk, table.reshape(-1))
+    error = 1.1 * float(np.max(np.abs(table[2:] - 2.0 * table[1:-1] + table[:-2]))) / 8.0
+    table.setflags(write=False)
+    return table, error
+
+
+def fresnel_table_intervals(ior_n: FloatArray, ior_k: FloatArray) -> int:
+    """Uniform cos θ intervals for an exact-Fresnel table of every (n, k) row to FRESNEL_TABLE_ERROR:
+    the error falls as 1/intervals², from that of a coarse table, checked on the table chosen."""
+    intervals, worst = _COARSE_TABLE_INTERVALS, 0
+    while True:
+        errors = [_fresnel_table(n.tobytes(), k.tobytes(), intervals)[1] for n, k in zip(ior_n, ior_k, strict=True)]
+        worst = int(np.argmax(errors))
+        if errors[worst] <= FRESNEL_TABLE_ERROR:
+            return intervals
+        intervals = math.ceil(intervals * 1.02 * math.sqrt(errors[worst] / FRESNEL_TABLE_ERROR))
+        ior_n, ior_k = ior_n[worst:worst + 1], ior_k[worst:worst + 1]  # the others' errors only fall
 
 
 def factorized_terms(scene: Scene, keep_spectral: bool = True, base: SpectralSampling | None = None) -> FactorizedTerms:
@@ -294,16 +323,14 @@ def factorized_terms(scene: Scene, keep_spectral: bool = True, base: SpectralSam
     functionals = np.concatenate([base.cmf_weights, bands], axis=1)
     n_materials, n_lights, n_outputs = base.diffuse.shape[0], base.light_spd.shape[0], functionals.shape[1]
     exact = [m.exact_fresnel for m in scene.materials]
-    table_size = FRESNEL_TABLE_SIZE if any(exact) else 2
-    cosines = np.linspace(0.0, 1.0, table_size)
-    tables = np.zeros((2, n_materials, n_lights, table_size, n_outputs))
+    intervals = fresnel_table_intervals(base.ior_n[exact], base.ior_k[exact]) if any(exact) else 1
+    tables = np.zeros((2, n_materials, n_lights, intervals + 1, n_outputs))
     table_error = 0.0
     for m, is_exact in enumerate(exact):
         if not is_exact:
             continue
-        fresnel = _fresnel_matrix(cosines, base.ior_n[m], base.ior_k[m])
-        midpoints = _fresnel_matrix(0.5 * (cosines[1:] + cosines[:-1]), base.ior_n[m], base.ior_k[m])
-        table_error = max(table_error, float(np.max(np.abs(0.5 * (fresnel[1:] + fresnel[:-1]) - midpoints))))
+        fresnel, error = _fresnel_table(base.ior_n[m].tobytes(), base.ior_k[m].tobytes(), intervals)
+        table_error = max(table_error, error)
         for p in range(n_lights):
             light = base.light_spd[p]
             tables[1, m, p] = (fresnel * light) @ functionals
@@ -437,7 +464,7 @@ class Method:
         exact = _has_exact_fresnel(scene)
         if self.sampling is None:
             outputs = 3 + _band_count(scene)
-            table = FRESNEL_TABLE_SIZE * (_EXACT_FRESNEL_COST + outputs) if exact else 0
+            table = _TYPICAL_TABLE_SIZE * (_EXACT_FRESNEL_COST + outputs) if exact else 0
             setup = max(1, len(scene.materials)) * max(1, lights) * REFERENCE_GRID.size * (5 * outputs + table)
             return pixels * outputs * (1 + 2 * lights) + setup
         fresnel = _EXACT_FRESNEL_COST if exact else 1.0

@@ -9,7 +9,16 @@ from hypothesis import strategies as st
 
 import spectral_phong as sp
 from spectral_phong.colorimetry import delta_e_2000
-from spectral_phong.methods import factorized_terms, gauss_nodes, grid_for_step, sampling_for
+from spectral_phong.fresnel import RefractiveIndex, fresnel_reflectance, refractive_index
+from spectral_phong.methods import (
+    FRESNEL_TABLE_ERROR,
+    _fresnel_table,
+    factorized_terms,
+    fresnel_table_intervals,
+    gauss_nodes,
+    grid_for_step,
+    sampling_for,
+)
 from spectral_phong.pipeline import _render, auto_method
 from spectral_phong.scene import builtin_scene_path
 
@@ -100,6 +109,21 @@ def test_auto_probe_through_factorized_terms_equals_the_sampled_kernel(scene, ca
     own = sp.render(scene, method, spectral=False)
     scale = max(own.xyz.max(), ZERO_ABS)
     np.testing.assert_allclose(probe.xyz, own.xyz, rtol=FACTORIZED_REL, atol=FACTORIZED_REL * scale)
+
+
+@pytest.mark.parametrize("ior", ["metal:Au", "metal:Ag", "metal:Cu", "metal:Al", "glass:BK7", "glass:fused-silica",
+                                 (1.0001, 0.0), (4.0, 0.0), (0.2, 3.5)])
+def test_fresnel_tables_are_within_their_stated_error(ior):
+    index = refractive_index(ior) if isinstance(ior, str) else RefractiveIndex.constant(*ior)
+    n, k = index.on_grid(GRID)
+    intervals = fresnel_table_intervals(n[None], k[None])
+    table, stated = _fresnel_table(n.tobytes(), k.tobytes(), intervals)
+    assert table.shape == (intervals + 1, GRID.size) and stated <= FRESNEL_TABLE_ERROR
+    # Against the exact F at 16 points per interval, the interpolant's error is what the table states, or less.
+    dense = np.linspace(0.0, 1.0, 16 * intervals + 1)
+    exact = fresnel_reflectance(dense[:, None], n[None, :], k[None, :])
+    interpolated = np.stack([np.interp(dense, np.linspace(0.0, 1.0, intervals + 1), table[:, i]) for i in range(GRID.size)], 1)
+    assert np.max(np.abs(interpolated - exact)) <= stated
 
 
 @pytest.mark.parametrize("name", ["default", "materials"])

@@ -48,9 +48,9 @@ ALBEDO_QUADRATURE_REL = 1e-3
 # product, then a handful of weighted sums), float64: ≈ 1e-13 relative; the bound the method's exactness is held to.
 FACTORIZED_REL = 1e-9
 
-# The exact-Fresnel table (1025 cos θ samples, linear) is good to this absolute error in F;
-# measured 7e-6 for the library metals near grazing incidence.
-FRESNEL_TABLE_REL = 2e-5
+# The exact-Fresnel tables are built to this absolute error in F (methods.FRESNEL_TABLE_ERROR,
+# linear interpolation in cos θ, its interval count chosen per scene); XYZ of a lobe scales with F ≤ 1.
+FRESNEL_TABLE_REL = 1e-4
 
 # Gauss rules integrate degree ≤ 2n − 1 exactly: what remains is float64 rounding of the
 # recurrence and eigen-decomposition, ≈ 1e-12 relative.
