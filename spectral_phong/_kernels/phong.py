@@ -282,29 +282,41 @@ def _shade_runs(geometry, constants, sampling, hero, hero_samples, seed, pixel_o
 def factorized_run(m, first, count, coefficients, weights, ambient_term, diffuse_term, diffuse_schlick_term,
                    specular_term, specular_schlick_term, diffuse_fresnel_table, specular_fresnel_table, out):
     """Every output functional of pixels first + i, i < count, of material m, from their weights
-    (see shade_factorized). The branches on the W mode sit outside the loops over the run."""
+    (see shade_factorized). The branches on the W mode sit outside the loops over the run; a
+    scalar W or Schlick's sums output by output over the run's pixels (the loop vectorises),
+    the exact tables pixel by pixel, each light's position in them found once and its C outputs
+    summed along the contiguous rows of ``out`` and the tables (2× faster at 44 outputs)."""
     k_a, mode, diffuse_fresnel, _ = material_constants(coefficients, m)
-    last_cosine = specular_fresnel_table.shape[2] - 1
-    for c in range(out.shape[1]):
+    n_outputs = out.shape[1]
+    for c in range(n_outputs):
         ambient = k_a * ambient_term[m, c]
         for i in range(count):
             out[np.uint64(first + i), c] = ambient
+    if mode == SPECULAR_EXACT:
+        last_cosine = specular_fresnel_table.shape[2] - 1
+        for i in range(count):
+            row = np.uint64(first + i)
+            for p in range(weights.shape[1]):
+                body_weight, lobe_weight = weights[0, p, i], weights[1, p, i]
+                # Linear interpolation in the cos θ tables, sampled uniformly on [0, 1].
+                position = min(max(weights[2, p, i], 0.0), 1.0) * last_cosine
+                index = min(int(position), last_cosine - 1)
+                t = position - index
+                if diffuse_fresnel:
+                    for c in range(n_outputs):
+                        body = diffuse_fresnel_table[m, p, index, c] * (1.0 - t) + diffuse_fresnel_table[m, p, index + 1, c] * t
+                        lobe = specular_fresnel_table[m, p, index, c] * (1.0 - t) + specular_fresnel_table[m, p, index + 1, c] * t
+                        out[row, c] += body_weight * body + lobe_weight * lobe
+                else:
+                    for c in range(n_outputs):
+                        lobe = specular_fresnel_table[m, p, index, c] * (1.0 - t) + specular_fresnel_table[m, p, index + 1, c] * t
+                        out[row, c] += body_weight * diffuse_term[m, p, c] + lobe_weight * lobe
+        return
     for p in range(weights.shape[1]):
-        for c in range(out.shape[1]):
+        for c in range(n_outputs):
             diffuse, specular = diffuse_term[m, p, c], specular_term[m, p, c]
             diffuse_schlick, specular_schlick = diffuse_schlick_term[m, p, c], specular_schlick_term[m, p, c]
-            if mode == SPECULAR_EXACT:
-                for i in range(count):
-                    # Linear interpolation in the cos θ tables, sampled uniformly on [0, 1].
-                    position = min(max(weights[2, p, i], 0.0), 1.0) * last_cosine
-                    index = min(int(position), last_cosine - 1)
-                    t = position - index
-                    body = diffuse
-                    if diffuse_fresnel:
-                        body = diffuse_fresnel_table[m, p, index, c] * (1.0 - t) + diffuse_fresnel_table[m, p, index + 1, c] * t
-                    lobe = specular_fresnel_table[m, p, index, c] * (1.0 - t) + specular_fresnel_table[m, p, index + 1, c] * t
-                    out[np.uint64(first + i), c] += weights[0, p, i] * body + weights[1, p, i] * lobe
-            elif mode == SPECULAR_SCHLICK:
+            if mode == SPECULAR_SCHLICK:
                 for i in range(count):
                     q = 1.0 - min(max(weights[2, p, i], 0.0), 1.0)
                     q5 = q * q * q * q * q
