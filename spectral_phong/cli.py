@@ -123,24 +123,27 @@ def _render(args: argparse.Namespace) -> int:
     def writing(target: Path) -> None:
         _Activity.now = f"writing {target}"
 
-    files = {str(target): seconds for target, seconds in write_outputs(args.outdir, path.stem, result, scene.render,
-                                                                       writing).items()}
+    compiled_for_files: list[float] = []
+    with numba_event.install_timer("numba:compile", compiled_for_files.append):
+        written = write_outputs(args.outdir, path.stem, result, scene.render, writing)
+    files = {str(target): seconds for target, seconds in written.items()}
     total = _seconds_since_start()
     print(f"{path.stem}: {result.method} ({result.reason}), {result.xyz.shape[1]}×{result.xyz.shape[0]}, "
-          f"{result.n_wavelengths} wavelengths; {_summary(total, start_up, elapsed, sum(compiled), result.seconds, files)}")
+          f"{result.n_wavelengths} wavelengths; "
+          f"{_summary(total, start_up, elapsed, sum(compiled), result.seconds, files, sum(compiled_for_files))}")
     return 0
 
 
 def _summary(total: float, start_up: float, rendering: float, compiling: float, stages: dict[str, float],
-             files: dict[str, float]) -> str:
-    """``T s: start-up …, render … (numba compile …; stages …), files … (each, with its colour conversion),
-    other …`` — the parts add up to the wall time T the user waited."""
+             files: dict[str, float], compiling_for_files: float = 0.0) -> str:
+    """``T s: start-up …, render … (numba compile …; stages …), files … (numba compile …; each, with its
+    colour conversion), other …`` — the parts add up to the wall time T the user waited."""
     writing = sum(files.values())
     split = ", ".join(f"{stage} {seconds:.2f} s" for stage, seconds in stages.items())
     each = ", ".join(f"{Path(name).name} {seconds:.2f} s" for name, seconds in files.items())
     other = total - start_up - rendering - writing
     return (f"{total:.2f} s: start-up {start_up:.2f} s, render {rendering:.2f} s (numba compile {compiling:.2f} s; {split}), "
-            f"files {writing:.2f} s ({each}), other {other:.2f} s → {', '.join(files)}")
+            f"files {writing:.2f} s (numba compile {compiling_for_files:.2f} s; {each}), other {other:.2f} s → {', '.join(files)}")
 
 
 def _validate(args: argparse.Namespace) -> int:

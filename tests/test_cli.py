@@ -132,6 +132,8 @@ def test_cli_summary_accounts_for_the_whole_wall_time(tmp_path):
     # Each figure is rounded to 0.01 s, so a sum of n of them may be off by n × 0.005.
     assert abs(sum(parts) - total) <= 4 * 0.005, summary
     assert sum(stages) <= parts[1] + len(stages) * 0.005 and abs(sum(files) - parts[2]) <= 3 * 0.005, summary
+    compiles = [float(x) for x in re.findall(r"\(numba compile ([\d.]+) s", summary)]
+    assert len(compiles) == 2 and compiles[0] <= parts[1] + 0.005 and compiles[1] <= parts[2] + 0.005, summary
     # The total runs from the process's own start to the last file written: inside the wait,
     # short of it by no more than the interpreter's exit.
     assert waited - 1.0 <= total <= waited, (total, waited)
