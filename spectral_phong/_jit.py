@@ -56,6 +56,24 @@ def borrowed(typingctx, arrays):  # type: ignore[no-untyped-def]
     return arrays(arrays), codegen
 
 
+@intrinsic
+def float_bits(typingctx, value):  # type: ignore[no-untyped-def]
+    """The IEEE 754 bits of a float64 as a uint64: a reinterpretation, not a conversion."""
+    if value != types.float64:
+        return None
+    return types.uint64(types.float64), lambda context, builder, signature, args: builder.bitcast(
+        args[0], context.get_value_type(types.uint64))
+
+
+@intrinsic
+def bits_float(typingctx, bits):  # type: ignore[no-untyped-def]
+    """The float64 whose IEEE 754 bits are the uint64 ``bits``."""
+    if bits != types.uint64:
+        return None
+    return types.float64(types.uint64), lambda context, builder, signature, args: builder.bitcast(
+        args[0], context.get_value_type(types.float64))
+
+
 # Threads of in_parallel: NUMBA_NUM_THREADS where set, else one per core this process may use.
 WORKERS = int(os.environ.get("NUMBA_NUM_THREADS") or len(os.sched_getaffinity(0)))
 

@@ -135,7 +135,7 @@ def _xyz_to_linear_srgb_matrix(adapt_from_xy: tuple[float, float] | None) -> Flo
     return np.ascontiguousarray(np.asarray(columns, dtype=np.float64).T)
 
 
-def xyz_to_srgb(xyz: Any, encode: bool = True, adapt_from_xy: Any = None) -> FloatArray:
+def xyz_to_srgb(xyz: Any, encode: bool = True, adapt_from_xy: Any = None, clip: bool = False) -> FloatArray:
     """sRGB (IEC 61966-2-1, D65) of XYZ in 0–1: colour.XYZ_to_RGB's matrix and encoding, in one pass.
 
     Parameters
@@ -144,10 +144,11 @@ def xyz_to_srgb(xyz: Any, encode: bool = True, adapt_from_xy: Any = None) -> Flo
     encode : apply the sRGB transfer function; False returns linear sRGB.
     adapt_from_xy : (2,) chromaticity of the scene white to adapt from (Bradford CAT);
         None performs no adaptation.
+    clip : clip to [0, 1] (in the same pass).
 
     Returns
     -------
-    (..., 3) sRGB, unclipped (out-of-gamut values stay outside 0–1).
+    (..., 3) sRGB, unclipped unless ``clip`` (out-of-gamut values stay outside 0–1).
     """
     values = np.asarray(xyz, dtype=np.float64)
     if values.shape[-1:] != (3,):
@@ -155,7 +156,7 @@ def xyz_to_srgb(xyz: Any, encode: bool = True, adapt_from_xy: Any = None) -> Flo
     white = None if adapt_from_xy is None else tuple(float(v) for v in np.asarray(adapt_from_xy).ravel())
     flat = np.ascontiguousarray(values.reshape(-1, 3))
     out = np.empty(flat.shape)
-    in_parallel(_srgb.xyz_to_srgb, flat, _xyz_to_linear_srgb_matrix(white), encode, out)
+    in_parallel(_srgb.xyz_to_srgb, flat, _xyz_to_linear_srgb_matrix(white), encode, clip, out)
     return out.reshape(values.shape)
 
 

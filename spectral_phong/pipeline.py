@@ -58,7 +58,7 @@ class RenderResult:
 
     @cached_property
     def srgb(self) -> FloatArray:
-        return np.clip(xyz_to_srgb(self.xyz, encode=True, adapt_from_xy=self.adapt_from_xy), 0.0, 1.0)
+        return xyz_to_srgb(self.xyz, encode=True, adapt_from_xy=self.adapt_from_xy, clip=True)
 
     @cached_property
     def linear_srgb(self) -> FloatArray:

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 import spectral_phong as sp
+from spectral_phong._kernels.srgb import _power_5_12
 from spectral_phong.colorimetry import OBSERVERS
 
 from .tolerances import INTEGRATION_REL
@@ -70,6 +71,23 @@ def test_xyz_to_srgb_equals_colour_science(encode, adapt_from_xy):
     # 1e-12 relative: the matrix product summed in another order, and libm's pow against numpy's.
     np.testing.assert_allclose(sp.xyz_to_srgb(xyz, encode=encode, adapt_from_xy=adapt_from_xy), expected, rtol=1e-12,
                                atol=1e-15)
+
+
+def test_srgb_power_is_within_a_few_ulp_of_pow_over_the_whole_float_range():
+    # L^(1/2.4) by tables and a series (see _kernels/srgb.py) against libm's pow, from 2^-1022 to 1e300.
+    rng = np.random.default_rng(4)
+    values = np.concatenate([np.geomspace(2.0**-1022, 1e300, 3001), rng.uniform(0.0031308, 4.0, 2000),
+                             1.0 + np.arange(257) / 256.0, np.nextafter(1.0 + np.arange(257) / 256.0, 0.0)])
+    power = np.array([_power_5_12(v) for v in values])
+    # pow raises to the double nearest 1/2.4, 5/12 + ε with |ε| < 3e-17; the series' 2^(5q) to 5/12 itself,
+    # which differs by a factor 2^(12 q ε): |log2 L| × 3e-17 relative, beside a few ulp of rounding.
+    allowed = 8 * np.finfo(float).eps + np.abs(np.log2(values)) * 3e-17
+    assert np.all(np.abs(power / values ** (1.0 / 2.4) - 1.0) <= allowed)
+
+
+def test_xyz_to_srgb_clips_in_the_same_pass():
+    xyz = np.random.default_rng(6).uniform(-1.0, 4.0, (500, 3))
+    np.testing.assert_array_equal(sp.xyz_to_srgb(xyz, clip=True), np.clip(sp.xyz_to_srgb(xyz), 0.0, 1.0))
 
 
 def test_xyz_to_srgb_keeps_the_leading_shape():
