@@ -28,7 +28,7 @@ from tqdm import tqdm
 
 from ._jit import WORKERS
 from ._provenance import commit
-from .colorimetry import delta_e_2000, spectral_to_xyz
+from .colorimetry import delta_e_2000, spectral_to_xyz, xyz_to_srgb
 from .geometry import TriangleSoup, trace, trace_bands
 from .grid import REFERENCE_GRID
 from .methods import sampling_for
@@ -189,13 +189,15 @@ def _targets(repeats: int) -> list[tuple[str, float, str]]:
                                                  lambda: render(scene, "factorized", spectral=False), repeats)
     reference, _ = _timed(lambda: render(scene, "reference", spectral=False), repeats)
     result = render(scene, "factorized", spectral=False)
-    srgb, _ = _timed(lambda: np.clip(colour.XYZ_to_RGB(result.xyz, "sRGB", apply_cctf_encoding=True), 0, 1), repeats)
+    srgb, _ = _timed(lambda: xyz_to_srgb(result.xyz, clip=True), repeats)
+    colour_srgb, _ = _timed(lambda: np.clip(colour.XYZ_to_sRGB(result.xyz), 0, 1), repeats)
     return [
         ("geometry-only pass, default scene 1024² (bands into one buffer, as render)", lean, "the lean pass factorized is compared with"),
         ("factorized, default scene 1024² (to XYZ)", factorized,
          f"{ratio:.2f}× the geometry pass (median of interleaved pairs, range {low:.2f}–{high:.2f}); target ≤ 0.15 s, ≤ 2×"),
         ("reference, default scene 1024² (to XYZ)", reference, "target ≤ 1.5 s; ratio to factorized below"),
-        ("XYZ → encoded sRGB of that image (colour-science)", srgb, "RenderResult.srgb, computed on first access"),
+        ("XYZ → encoded sRGB of that image (xyz_to_srgb, clipped)", srgb, "RenderResult.srgb; target ≤ 0.010 s"),
+        ("the same by colour.XYZ_to_sRGB and np.clip", colour_srgb, f"{colour_srgb / srgb:.0f}× ours"),
     ]
 
 
@@ -332,8 +334,9 @@ def run_benchmark(outdir: Path, quick: bool = False, progress: bool = True) -> P
         *[f"| {name} | {seconds:.4f} | {note} |" for name, seconds, note in peers + targets],
     ]
     if not quick:
-        lines += [f"| CLI render of the default scene, empty numba cache (JIT included) | {cold:.2f} | target ≤ 30 s |",
-                  f"| the same, numba cache warm | {warm:.2f} | target ≤ 5 s |", "", *_ratio_lines(repeats)]
+        lines += [f"| CLI render of the default scene, empty numba cache (JIT included) | {cold:.2f} | target ≤ 15 s |",
+                  f"| the same, numba cache warm | {warm:.2f} | target ≤ 1.5 s (colour-science's import: 0.9 s) |", "",
+                  *_ratio_lines(repeats)]
     report = outdir / "benchmark.md"
     report.write_text("\n".join(lines) + "\n")
     return report

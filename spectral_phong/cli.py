@@ -230,5 +230,17 @@ def _command(args: argparse.Namespace) -> int:
         return 1
 
 
+def run() -> None:
+    """The ``spectral-phong`` program: main(), then exit without the interpreter's teardown.
+
+    Every file is written and renamed and the output flushed by then; tearing down the modules
+    of colour-science, matplotlib and numba took another 0.3 s, after the summary line's total.
+    """
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

@@ -116,6 +116,13 @@ def _planes(image: np.ndarray, dtype: type) -> list[np.ndarray]:
     return list(out.reshape(channels, height, width))
 
 
+def _check_half_range(spectral: np.ndarray) -> None:
+    largest = float(np.max(np.abs(spectral), initial=0.0))
+    if largest > _HALF_MAX:
+        raise InputError(f'render.spectral_dtype = "half": the spectral image reaches {largest:.4g}, beyond '
+                         f'half\'s largest value {_HALF_MAX:g}; use "float32"')
+
+
 def write_exr(path: str | Path, result: RenderResult, compression: str = DEFAULT_EXR_COMPRESSION) -> Path:
     """Float32 EXR with channels XYZ.X/Y/Z (CIE XYZ, Y = 1 white) and R, G, B (linear sRGB)."""
     xyz, rgb = _planes(result.xyz, np.float32), _planes(result.linear_srgb, np.float32)
@@ -133,10 +140,7 @@ def write_spectral_exr(path: str | Path, result: RenderResult, compression: str 
     if dtype not in SPECTRAL_DTYPES:
         raise ValueError(f"dtype must be one of {', '.join(SPECTRAL_DTYPES)}, got {dtype!r}")
     if dtype == "half":
-        largest = float(np.max(np.abs(result.spectral), initial=0.0))
-        if largest > _HALF_MAX:
-            raise InputError(f'render.spectral_dtype = "half": the spectral image reaches {largest:.4g}, beyond '
-                             f'half\'s largest value {_HALF_MAX:g}; use "float32"')
+        _check_half_range(result.spectral)
     rgb = _planes(result.linear_srgb, np.float32)
     bands = _planes(result.spectral, np.float16 if dtype == "half" else np.float32)
     channels = {c: rgb[i] for i, c in enumerate("RGB")}
@@ -168,6 +172,8 @@ def write_outputs(folder: Path, stem: str, result: RenderResult, settings: Rende
     }
     if result.spectral is None:
         del writers[folder / f"{stem}_spectral.exr"]
+    elif settings.spectral_dtype == "half":
+        _check_half_range(result.spectral)  # before any file: all of them, or none
     seconds = {}
     for path, write in writers.items():
         started(path)

@@ -10,7 +10,7 @@ import pytest
 from PIL import Image
 
 import spectral_phong as sp
-from spectral_phong.output import _planes, spectral_channel_name, write_exr, write_png, write_spectral_exr
+from spectral_phong.output import _planes, spectral_channel_name, write_exr, write_outputs, write_png, write_spectral_exr
 from spectral_phong.scene import EXR_COMPRESSIONS
 from spectral_phong.schema import InputError
 
@@ -123,3 +123,14 @@ def test_written_files_get_the_umask_mode(tmp_path, result, umask):
     finally:
         os.umask(previous)
     assert [stat.S_IMODE(p.stat().st_mode) for p in paths] == [0o666 & ~umask] * 3
+
+
+def test_outputs_are_all_written_or_none_when_half_cannot_hold_the_image(tmp_path, result):
+    settings = dataclasses.replace(sp.Scene.from_dict(SCENE).render, spectral_dtype="half")
+    bright = dataclasses.replace(result, spectral=result.spectral * 1e6)
+    with pytest.raises(InputError, match="render.spectral_dtype"):
+        write_outputs(tmp_path, "image", bright, settings)
+    assert list(tmp_path.iterdir()) == []
+    written = write_outputs(tmp_path, "image", result, settings)
+    assert sorted(p.name for p in written) == ["image.exr", "image.png", "image_spectral.exr"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in written)
