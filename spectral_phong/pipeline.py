@@ -177,7 +177,11 @@ def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bo
     with tqdm(total=-(-height // rows_per_band), desc="render", unit="band", disable=not progress, delay=1.0,
               leave=False) as bar:
         tick = time.perf_counter()
-        in_threads(work)
+        try:
+            in_threads(work)
+        except BaseException:
+            failed.set()  # an interruption while waiting for the others: they stop after their band
+            raise
         wall = time.perf_counter() - tick
     # The workers' stage times, scaled to the wall time of the loop they shared.
     busy = stage_seconds.sum(axis=0)

@@ -8,7 +8,9 @@ import pytest
 from spectral_phong.validation.numpy_phong import attenuation as attenuation_formula
 
 import spectral_phong as sp
+from spectral_phong._jit import WORKERS
 from spectral_phong.geometry import TILE
+from spectral_phong.methods import SampledIllumination
 from spectral_phong.pipeline import _BAND_PIXELS, band_rows
 
 from .tolerances import INTEGRATION_REL, INVARIANCE_REL, PEAK_PIXELS, ZERO_ABS
@@ -243,3 +245,29 @@ def test_band_rows_are_whole_supersample_blocks_and_tiles_within_budget(width, s
         assert rows % TILE == 0 and rows * width <= _BAND_PIXELS < (rows + unit) * width
     else:
         assert rows == max(supersample, _BAND_PIXELS // width // supersample * supersample)
+
+
+def test_banded_render_equals_one_band_and_an_interrupted_one_stops_every_worker(monkeypatch):
+    scene = sp.Scene.from_dict({"render": {"width": 96, "height": 96, "spectral_step": 20},
+                                "lights": [{"type": "point", "position": [2, 3, 5]}],
+                                "materials": [{"name": "m", "diffuse": "colorchecker:red", "k_s": 0.3}],
+                                "objects": [{"type": "sphere", "center": [0, 0, 0], "radius": 1.5, "material": "m"}]})
+    whole = sp.render(scene, "reference", band_pixels=96 * 96)
+    banded = sp.render(scene, "reference", band_pixels=96 * TILE)  # six bands, dealt to the workers as they free up
+    np.testing.assert_array_equal(banded.xyz, whole.xyz)
+    np.testing.assert_array_equal(banded.spectral, whole.spectral)
+
+    calls = []
+    original = SampledIllumination.illuminate
+
+    def interrupted_on_the_second_band(self, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        original(self, *args, **kwargs)
+
+    monkeypatch.setattr(SampledIllumination, "illuminate", interrupted_on_the_second_band)
+    with pytest.raises(KeyboardInterrupt):
+        sp.render(scene, "reference", band_pixels=96 * 2)
+    # 48 bands of 2 rows: after the interruption each other worker finishes at most the band it holds.
+    assert len(calls) <= 2 + WORKERS
