@@ -383,8 +383,8 @@ def _trace_rows(scene: tuple[TraceScene, MeshArrays], row_start: int, row_stop: 
     shapes, mesh = scene
     n_pixels = (row_stop - row_start) * shapes.width
     buffer = out if out.material_id.shape[0] == n_pixels else out.head(n_pixels)
-    (in_parallel if parallel else serially)(_geometry.trace_pixels, tuple(shapes), tuple(mesh), row_start, row_stop,
-                                            tuple(buffer))
+    kernel = _geometry.trace_mesh_pixels if mesh.child.shape[0] else _geometry.trace_pixels
+    (in_parallel if parallel else serially)(kernel, tuple(shapes), tuple(mesh), row_start, row_stop, tuple(buffer))
     return buffer
 
 

@@ -366,7 +366,22 @@ def _task_tiles(task, tasks, tiles, round_robin):
 
 @jit
 def trace_pixels(scene, mesh, row_start, row_stop, out, worker, workers):
-    """Geometry pass of ``render`` for rows [row_start, row_stop) into ``out``; oracle: tests/reference/raycast.py.
+    """Geometry pass of ``render`` for rows [row_start, row_stop) into ``out``, for a scene without
+    a mesh (``mesh`` empty): _trace_tiles with the BVH calls pruned at compile time, so that
+    they are not compiled at all (1.6 s of a first render)."""
+    _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, False)
+
+
+@jit
+def trace_mesh_pixels(scene, mesh, row_start, row_stop, out, worker, workers):
+    """trace_pixels for a scene with a mesh."""
+    _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, True)
+
+
+@jit(inline=True)
+def _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, has_mesh):
+    """The geometry pass of rows [row_start, row_stop) into ``out``; oracle: tests/reference/raycast.py.
+    ``has_mesh`` is a constant of each caller, so the BVH code compiles only where it runs.
 
     Writes per pixel (see GeometryBuffer): the material id (MISS where the ray escapes),
     the unit shading normal facing the viewer, the unit vector to the viewer, per light the
@@ -385,7 +400,6 @@ def trace_pixels(scene, mesh, row_start, row_stop, out, worker, workers):
     vertices, triangles, order, node_min, node_max, child, leaf = borrowed(mesh)
     material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = borrowed(out)
     n_spheres, n_lights = spheres.shape[0], light_vectors.shape[0]
-    has_mesh = child.shape[0] > 0  # skip the BVH calls (and their array reference counting) when empty
     tiles = ((row_stop - row_start + _TILE - 1) // _TILE) * ((width + _TILE - 1) // _TILE)
     tasks = min(tiles, PARALLEL_TASKS)
     for task in range(worker, tasks, workers):
