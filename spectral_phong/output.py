@@ -112,7 +112,8 @@ def _planes(image: np.ndarray, dtype: type) -> list[np.ndarray]:
         out = bits.view(np.float16)
     else:
         out = np.empty((channels, height * width), dtype)
-        in_parallel(_layout.planes, pixels, out)
+        # float32 in as well: one specialisation of the kernel to compile, and the contiguous cast is cheap.
+        in_parallel(_layout.planes, np.ascontiguousarray(pixels, dtype=np.float32), out)
     return list(out.reshape(channels, height, width))
 
 

@@ -134,9 +134,11 @@ def test_cli_summary_accounts_for_the_whole_wall_time(tmp_path):
     assert sum(stages) <= parts[1] + len(stages) * 0.005 and abs(sum(files) - parts[2]) <= 3 * 0.005, summary
     compiles = [float(x) for x in re.findall(r"\(numba compile ([\d.]+) s", summary)]
     assert len(compiles) == 2 and compiles[0] <= parts[1] + 0.005 and compiles[1] <= parts[2] + 0.005, summary
-    # The total runs from the process's own start to the last file written: inside the wait,
-    # short of it by no more than the interpreter's exit.
-    assert waited - 1.0 <= total <= waited, (total, waited)
+    # The total runs from the process's own start (/proc: in clock ticks, 10 ms) to the last file
+    # written: inside the wait give or take a tick and the rounding, short of it by no more than
+    # the interpreter's start and exit.
+    tick = 1.0 / os.sysconf("SC_CLK_TCK")
+    assert waited - 1.0 <= total <= waited + tick + 0.005, (total, waited)
     # What no part names (reading a small scene file, printing) is a sliver of the files' time.
     assert parts[2] >= 0.02 and parts[3] <= 0.1, summary
 

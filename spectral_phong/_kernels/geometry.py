@@ -429,7 +429,7 @@ def _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, has_mes
             n_rays = (last_row - first_row) << _TILE_SHIFT
             _tile_rays(camera, width, height, first_row, first_column, n_rays, rays)
             _tile_nearest(rays, n_rays, spheres, candidates, n_candidates, planes, nearest_t, nearest_kind, nearest_index)
-            n_hits = 0
+            n_hits = np.int64(0)  # not the literal 0: that would compile _shadow_candidates a second time
             for row in range(first_row, last_row):
                 for column in range(first_column, last_column):
                     k = ((row - first_row) << _TILE_SHIFT) + column - first_column
