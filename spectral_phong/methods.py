@@ -10,7 +10,7 @@ is under ``render.tolerance``.
 | --- | --- | --- |
 | reference | the 1 nm grid, 360–830 nm | ground truth |
 | grid | a uniform grid of ``render.step`` nm (spectra hat/point-sampled onto it) | approximate |
-| quadrature | ``render.samples`` Gauss nodes against each CMF [Meyer1988], white-balanced, plus each emission line | approximate |
+| quadrature | per emitter ``render.samples`` nodes for X, Y, Z: Gauss for S·(x̄+ȳ+z̄), moments per channel | approximate |
 | hero | ``render.samples`` 1 nm-grid wavelengths per pixel, hero + rotations [Wilkie2014] | unbiased, noisy |
 | rgb | the three linear-sRGB channels: every spectrum reduced to a triplet first | biased |
 | factorized | XYZ (and spectral bands) of each spectral product precomputed on the 1 nm grid | exact (Fresnel: table error) |
@@ -27,7 +27,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from types import MappingProxyType
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import colour
 import numpy as np
@@ -57,7 +57,8 @@ __all__ = [
     "SpectralSampling",
     "choose_method",
     "factorized_terms",
-    "gauss_nodes",
+    "emitter_rule",
+    "gauss_rule",
     "grid_for_step",
     "sampling_for",
 ]
@@ -161,10 +162,15 @@ def _material_tables(scene: Scene, grid: WavelengthGrid) -> tuple[FloatArray, ..
 
 
 def _grid_sampling(scene: Scene, grid: WavelengthGrid, keep_spectral: bool) -> SpectralSampling:
-    """Every spectrum on a uniform grid; XYZ weights k c̄ Δλ normalised by the scene white on that grid."""
+    """Every spectrum on a uniform grid; XYZ weights k c̄ Δλ, each channel balanced so that the scene
+    white integrates to its 1 nm XYZ on every grid (on a coarse grid the white's own sampling error,
+    not the reflectance's, dominated: FL11 at 10 nm, mean ΔE2000 5.0 against 1.3 balanced)."""
     diffuse, f0, n, k = _material_tables(scene, grid)
     light_spd = np.array([light.spectrum.on_grid(grid) * light.intensity for light in scene.lights]).reshape(-1, grid.size)
-    weights = integration_weights(grid, scene.render.observer, scene.white().on_grid(grid))
+    white = scene.white().on_grid(grid)
+    weights = integration_weights(grid, scene.render.observer, white)
+    if grid != REFERENCE_GRID:
+        weights = weights * (scene.white_xyz() / (white @ weights))
     centres, bands, scale = _bands(scene, grid.wavelengths, keep_spectral)
     return SpectralSampling(
         grid.wavelengths,
@@ -181,76 +187,112 @@ def _grid_sampling(scene: Scene, grid: WavelengthGrid, keep_spectral: bool) -> S
     )
 
 
-@lru_cache(maxsize=64)
-def gauss_nodes(observer: str, channel: int, count: int) -> tuple[FloatArray, FloatArray]:
-    """Gauss nodes (nm) and weights for the discrete measure Σ_j c̄(λ_j) Δλ δ(λ − λ_j) on the 1 nm grid.
+_CENTRE_NM, _HALF_SPAN_NM = 595.0, 235.0  # the 1 nm grid mapped onto t in [-1, 1] for the recurrences
 
-    Golub–Welsch [GolubWelsch1969] on the Stieltjes recurrence of the measure; the
-    rule integrates (polynomial of degree ≤ 2·count − 1) × c̄ exactly, after [Meyer1988].
+
+def _orthonormal_polynomials(measure: FloatArray, count: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The recurrence √β_(k+1) q_(k+1) = (t − α_k) q_k − √β_k q_(k−1) of the polynomials orthonormal
+    under the discrete measure μ on the 1 nm grid (discretised Stieltjes procedure, [Gautschi2004]
+    §2.2.3): (α (count,), √β (count,), q_k at the grid points (L, count))."""
+    t = (REFERENCE_GRID.wavelengths - _CENTRE_NM) / _HALF_SPAN_NM
+    alphas, roots = np.empty(count), np.empty(count)
+    polynomials = np.empty((t.size, count))
+    previous, current = np.zeros_like(t), np.full_like(t, 1.0 / np.sqrt(float(measure.sum())))
+    for k in range(count):
+        polynomials[:, k] = current
+        alphas[k] = float(measure @ (t * current**2))
+        following = (t - alphas[k]) * current - (roots[k - 1] if k else 0.0) * previous
+        roots[k] = np.sqrt(float(measure @ following**2))
+        previous, current = current, following / roots[k]
+    return alphas, roots, polynomials
+
+
+def gauss_rule(measure: FloatArray, count: int) -> tuple[FloatArray, FloatArray]:
+    """Gauss nodes (nm) and weights of the discrete measure Σ_j μ_j δ(λ − λ_j) on the 1 nm grid:
+    Golub–Welsch [GolubWelsch1969], the eigenvalues of the Jacobi matrix of μ's recurrence and
+    their eigenvectors' first components. Exact for polynomials of degree ≤ 2 count − 1 against μ;
+    ``count`` at most the number of points where μ > 0."""
+    alphas, roots, _ = _orthonormal_polynomials(measure, count)
+    nodes, vectors = eigh_tridiagonal(alphas, roots[:-1])
+    return _CENTRE_NM + _HALF_SPAN_NM * nodes, float(measure.sum()) * vectors[0] ** 2
+
+
+def emitter_rule(emitter: FloatArray, channel_weights: FloatArray, count: int) -> tuple[FloatArray, FloatArray]:
+    """One emitter's quadrature: up to ``count`` nodes (nm) shared by X, Y and Z, and their (n, 3) weights.
+
+    The nodes are the Gauss rule of the measure S(λ) (x̄ + ȳ + z̄)(λ) (``emitter``: S on the 1 nm
+    grid; ``channel_weights``: its (L, 3) k c̄ Δλ). Each channel's weights solve the moment
+    conditions Σ_i w_ci q_k(λ_i) = Σ_j S(λ_j) k c̄_c(λ_j) Δλ q_k(λ_j), k < n, so that every
+    channel integrates S c̄_c R exactly for each R of degree < n — a constant R, the white's,
+    among them. The Gauss rule's discrete orthogonality Σ_i w_i q_k(λ_i) q_l(λ_i) = δ_kl
+    makes the solution w_c = w ⊙ (Q m_c), Q[i, k] = q_k(λ_i) [Gautschi2004, §1.4].
     """
-    wavelengths = REFERENCE_GRID.wavelengths
-    measure = cmfs_at(wavelengths, observer)[:, channel] * REFERENCE_GRID.step_nm
-    centre, half = 595.0, 235.0
-    t = (wavelengths - centre) / half
-    alphas, betas = [], []
-    previous, current = np.zeros_like(t), np.ones_like(t)
-    norm = float(measure @ current**2)
-    total = norm
-    for _ in range(count):
-        alpha = float(measure @ (t * current**2)) / norm
-        alphas.append(alpha)
-        following = (t - alpha) * current - (betas[-1] if betas else 0.0) * previous
-        following_norm = float(measure @ following**2)
-        betas.append(following_norm / norm)
-        previous, current, norm = current, following, following_norm
-    nodes, vectors = eigh_tridiagonal(np.array(alphas), np.sqrt(np.array(betas[:-1])))
-    return centre + half * nodes, total * vectors[0] ** 2
+    channel_measures = emitter[:, None] * channel_weights
+    measure = channel_measures.sum(axis=1)
+    count = min(count, int(np.count_nonzero(measure > 0.0)))
+    if count == 0:
+        return np.empty(0), np.empty((0, 3))
+    alphas, roots, polynomials = _orthonormal_polynomials(measure, count)
+    t_nodes, vectors = eigh_tridiagonal(alphas, roots[:-1])
+    gauss_weights = float(measure.sum()) * vectors[0] ** 2
+    at_nodes = np.empty((count, count))  # the same recurrence, evaluated at the nodes
+    previous, current = np.zeros(count), np.full(count, 1.0 / np.sqrt(float(measure.sum())))
+    for k in range(count):
+        at_nodes[:, k] = current
+        following = (t_nodes - alphas[k]) * current - (roots[k - 1] if k else 0.0) * previous
+        previous, current = current, following / roots[k]
+    moments = polynomials.T @ channel_measures  # (n, 3): Σ_j μ_c(λ_j) q_k(λ_j)
+    return _CENTRE_NM + _HALF_SPAN_NM * t_nodes, gauss_weights[:, None] * (at_nodes @ moments)
 
 
 def _quadrature_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
-    """Gauss nodes for x̄, ȳ, z̄ (render.samples split as evenly as possible), plus one node per emission line."""
-    observer, samples = scene.render.observer, scene.render.samples
-    per_channel = [samples // 3 + (1 if c < samples % 3 else 0) for c in (1, 0, 2)]  # ȳ first
-    nodes, rows = [], []
-    for channel, count in zip((1, 0, 2), per_channel, strict=True):
-        if count == 0:
-            continue
-        wavelengths, weights = gauss_nodes(observer, channel, count)
-        nodes.append(wavelengths)
-        block = np.zeros((count, 3))
-        block[:, channel] = weights
-        rows.append(block)
-    gauss_wavelengths, gauss_weights = np.concatenate(nodes), np.concatenate(rows)
+    """Per emitter (each light, the ambient) its ``render.samples`` nodes of emitter_rule, plus a node
+    at every emission line; white-balanced so that the scene white is exact in X, Y and Z."""
+    grid, observer, count = REFERENCE_GRID, scene.render.observer, scene.render.samples
+    channel_weights = integration_weights(grid, observer, scene.white().on_grid(grid))
     emitters = [(light.spectrum, light.intensity) for light in scene.lights] + [(scene.ambient.spectrum, scene.ambient.intensity)]
+    blocks = [emitter_rule(spd.at(grid.wavelengths) * (intensity > 0.0), channel_weights, count) for spd, intensity in emitters]
     line_nm = np.unique(np.concatenate([spd.lines_nm for spd, _ in emitters] + [np.empty(0)]))
-    wavelengths = np.concatenate([gauss_wavelengths, line_nm])
-    cmf_at_lines = cmfs_at(line_nm, observer)
-    weights = np.concatenate([gauss_weights, cmf_at_lines])
+    # A line of power P at λ: P k c̄(λ), k the weights' normalisation (their ȳ over the CMF's ȳ Δλ).
+    k = channel_weights[:, 1].sum() / (cmfs_at(grid.wavelengths, observer)[:, 1] * grid.step_nm).sum()
+    wavelengths = np.concatenate([nodes for nodes, _ in blocks] + [line_nm])
+    weights = np.concatenate([block for _, block in blocks] + [k * cmfs_at(line_nm, observer)])
+    first = np.cumsum([0] + [nodes.size for nodes, _ in blocks])
 
-    def emitter_values(spd, intensity):  # type: ignore[no-untyped-def]
-        dense = np.concatenate([spd.at(gauss_wavelengths), np.zeros(line_nm.size)])
-        for position, power in zip(spd.lines_nm, spd.line_powers, strict=True):
-            dense[gauss_wavelengths.size + int(np.searchsorted(line_nm, position))] += power
-        return dense * intensity
+    def emitter_values(index: int, spd: Any = None, intensity: float = 1.0) -> FloatArray:
+        """The emitter's row: its intensity on its own nodes (S is in their weights), its lines' powers."""
+        values = np.zeros(wavelengths.size)
+        if index >= 0:
+            values[first[index]:first[index + 1]] = intensity
+        for position, power in zip(spd.lines_nm, spd.line_powers, strict=True) if spd is not None else ():
+            values[first[-1] + int(np.searchsorted(line_nm, position))] += power * intensity
+        return values
 
-    light_spd = np.array([emitter_values(s, i) for s, i in emitters[:-1]]).reshape(-1, wavelengths.size)
-    ambient_spd = emitter_values(*emitters[-1])
-    # Normalise each channel so that the scene white integrates to its exact XYZ: the
-    # white diffuser is then exact and near-neutral colours err least.
+    light_spd = np.array([emitter_values(p, s, i) for p, (s, i) in enumerate(emitters[:-1])]).reshape(-1, wavelengths.size)
+    ambient_spd = emitter_values(len(emitters) - 1, *emitters[-1])
+    # The white's own nodes integrate it exactly; balancing X, Y, Z removes what lines and a white
+    # that is not an emitter (render.white) leave.
     white = scene.white()
-    normaliser = (emitter_values(white, 1.0) @ weights) / scene.white_xyz()
+    white_rule = emitter_rule(white.at(grid.wavelengths), channel_weights, count)
+    white_lines = k * cmfs_at(white.lines_nm, observer).T @ white.line_powers
+    weights = weights * (scene.white_xyz() / (white_rule[1].sum(axis=0) + white_lines))
     diffuse = np.array([m.diffuse.at(wavelengths) for m in scene.materials]).reshape(-1, wavelengths.size)
     iors = [m.ior for m in scene.materials]
     n = np.array([np.interp(wavelengths, i.wavelengths, i.n) if i else np.zeros(wavelengths.size) for i in iors]).reshape(
         -1, wavelengths.size
     )
-    k = np.array([np.interp(wavelengths, i.wavelengths, i.k) if i else np.zeros(wavelengths.size) for i in iors]).reshape(
+    k_ext = np.array([np.interp(wavelengths, i.wavelengths, i.k) if i else np.zeros(wavelengths.size) for i in iors]).reshape(
         -1, wavelengths.size
     )
     centres, bands, scale = _bands(scene, wavelengths, False)
     return SpectralSampling(
-        wavelengths, weights / normaliser, diffuse, normal_incidence_reflectance(n, k), n, k, light_spd, ambient_spd, centres, bands, scale
+        wavelengths, weights, diffuse, normal_incidence_reflectance(n, k_ext), n, k_ext, light_spd, ambient_spd, centres, bands, scale
     )
+
+
+def quadrature_samples(scene: Scene) -> int:
+    """Spectral samples of the quadrature method on ``scene``: its nodes of every emitter and its lines."""
+    return sampling_for(scene, "quadrature").wavelengths.size
 
 
 def _rgb_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
@@ -540,11 +582,11 @@ _METHOD_LIST = (
     ),
     Method(
         "quadrature",
-        "render.samples Gauss nodes against the CMFs, white-balanced per channel, plus every emission line",
+        "per emitter render.samples nodes shared by X, Y, Z (Gauss for S·(x̄+ȳ+z̄), moments per channel), plus every line",
         False,
-        samples=lambda scene: scene.render.samples,
-        label_of=lambda scene: f"quadrature ({scene.render.samples} samples)",
-        auto_settings=tuple({"samples": count} for count in (3, 4, 6, 8, 12, 16)),
+        samples=quadrature_samples,
+        label_of=lambda scene: f"quadrature ({scene.render.samples} nodes per emitter)",
+        auto_settings=tuple({"samples": count} for count in (2, 3, 4, 6, 8, 12, 16, 24, 32)),
         sampling=_quadrature_sampling,
     ),
     # hero is never a candidate of auto: its per-pixel error is random, and its maximum over

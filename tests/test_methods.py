@@ -13,9 +13,10 @@ from spectral_phong.fresnel import RefractiveIndex, fresnel_reflectance, refract
 from spectral_phong.methods import (
     FRESNEL_TABLE_ERROR,
     _fresnel_table,
+    emitter_rule,
     factorized_terms,
     fresnel_table_intervals,
-    gauss_nodes,
+    gauss_rule,
     grid_for_step,
     sampling_for,
 )
@@ -164,16 +165,44 @@ def test_quadrature_converges_to_reference_as_nodes_rise(light):
     assert fine < medium < coarse and fine < 0.3
 
 
-@pytest.mark.parametrize("channel", [0, 1, 2])
-@pytest.mark.parametrize("count", [1, 3, 5])
-def test_gauss_nodes_integrate_polynomials_of_degree_2n_minus_1_exactly(channel, count):
-    nodes, weights = gauss_nodes("CIE 1931 2 Degree Standard Observer", channel, count)
-    measure = sp.colorimetry.cmfs_at(GRID.wavelengths)[:, channel]
+@pytest.mark.parametrize("count", [1, 3, 5, 12])
+def test_gauss_rule_integrates_polynomials_of_degree_2n_minus_1_exactly(count):
+    measure = sp.colorimetry.cmfs_at(GRID.wavelengths).sum(axis=1) * sp.spectrum("illuminant:FL11").at(GRID.wavelengths)
+    nodes, weights = gauss_rule(measure, count)
     t = (GRID.wavelengths - 600.0) / 200.0
     for degree in range(2 * count):
         exact = float(measure @ t**degree)
         assert float(weights @ ((nodes - 600.0) / 200.0) ** degree) == pytest.approx(exact, rel=QUADRATURE_EXACT_REL, abs=1e-9)
     assert np.all((nodes > 360.0) & (nodes < 830.0)) and np.all(weights > 0)
+
+
+@pytest.mark.parametrize("light", ["illuminant:D65", "illuminant:A", "illuminant:FL11"])
+@pytest.mark.parametrize("count", [1, 2, 5, 12, 24])
+def test_emitter_rule_is_exact_per_channel_for_polynomial_reflectances(light, count):
+    # Every channel sees all nodes: Σ_i w_ci R(λ_i) = Σ_j S k c̄_c R on the 1 nm grid for R of degree < n.
+    emitter = sp.spectrum(light).at(GRID.wavelengths)
+    channel_weights = sp.colorimetry.integration_weights(GRID, white=emitter)
+    nodes, weights = emitter_rule(emitter, channel_weights, count)
+    assert nodes.size == count and weights.shape == (count, 3)
+    t_grid, t_nodes = (GRID.wavelengths - 595.0) / 235.0, (nodes - 595.0) / 235.0
+    for degree in range(count):
+        exact = (emitter * t_grid**degree) @ channel_weights
+        np.testing.assert_allclose(t_nodes**degree @ weights, exact, rtol=1e-12, atol=1e-12 * np.abs(exact).max())
+
+
+@pytest.mark.parametrize("count", [1, 2, 3, 8, 32])
+def test_quadrature_white_is_exact_for_every_node_count(count):
+    scene = colorchecker_plane("illuminant:FL11")
+    scene = with_render(scene, samples=count)
+    sampling = sampling_for(scene, "quadrature")
+    # The white diffuser (R = 1) under the light that is the scene white: light 0's row against the weights.
+    np.testing.assert_allclose(sampling.light_spd[0] @ sampling.cmf_weights, scene.white_xyz(), rtol=1e-12)
+
+
+@pytest.mark.parametrize("light", ["illuminant:D65", "illuminant:A", "illuminant:FL11"])
+def test_quadrature_errors_fall_as_nodes_rise_on_the_colorchecker(light):
+    errors = [colorchecker_errors(light, count).max() for count in (4, 8, 16, 32)]
+    assert errors[0] > errors[1] > errors[2] > errors[3], errors
 
 
 def test_quadrature_sees_monochromatic_lines_exactly():
@@ -225,6 +254,14 @@ def colorchecker_plane(light):
     })
 
 
+def colorchecker_errors(light, count, method="quadrature"):
+    """ΔE2000 of each ColorChecker patch (Lambertian, head-on) by ``method``'s sampling against the 1 nm reference."""
+    scene = with_render(colorchecker_plane(light), samples=count, step_nm=float(count))
+    xyz = {name: (s.diffuse * s.light_spd[0]) @ s.cmf_weights
+           for name, s in ((name, sampling_for(scene, name)) for name in (method, "reference"))}
+    return delta_e_2000(xyz[method], xyz["reference"], scene.white_xyz())
+
+
 def test_rgb_fails_under_fl11_where_spectral_methods_do_not():
     scene = colorchecker_plane("illuminant:FL11")
     rgb, factorized, grid = (max_delta_e(scene if m != "grid" else with_render(scene, step_nm=5.0), m)
@@ -258,3 +295,33 @@ def test_auto_does_not_hand_a_monochromatic_light_to_a_method_that_misses_it(spe
     assert method in ("factorized", "reference", "quadrature"), reason
     error = float(np.max(delta_e_2000(sp.render(chosen, method).xyz, sp.render(scene, "reference").xyz, scene.white_xyz())))
     assert error <= 0.1
+
+
+@pytest.mark.parametrize("light", ["illuminant:D65", "illuminant:FL11", "illuminant:LED-B1", "blackbody:3200"])
+@pytest.mark.parametrize("step", [1.0, 2.0, 5.0, 10.0, 20.0, 40.0, 100.0])
+def test_grid_white_is_exact_in_x_y_and_z_on_every_step(light, step):
+    scene = with_render(colorchecker_plane(light), step_nm=step)
+    sampling = sampling_for(scene, "grid")
+    np.testing.assert_allclose(sampling.light_spd[0] @ sampling.cmf_weights, scene.white_xyz(), rtol=1e-12)
+
+
+def test_grid_balance_brings_fl11_at_10_nm_under_a_mean_of_1_5():
+    errors = colorchecker_errors("illuminant:FL11", 10, method="grid")
+    assert errors.mean() <= 1.5  # 5.0 with Y alone balanced
+
+
+@pytest.mark.parametrize("method", ["quadrature", "hero", "grid", "reference", "rgb", "factorized"])
+@pytest.mark.parametrize("samples", [1, 2])
+def test_every_method_renders_finite_images_at_one_or_two_samples(method, samples):
+    scene = with_render(smooth_scene("illuminant:FL11", size=12), samples=samples)
+    scene = replace(scene, ambient=replace(scene.ambient, intensity=0.2))
+    result = sp.render(scene, method)
+    assert np.all(np.isfinite(result.xyz)) and result.xyz[6, 6, 1] > 0.0
+
+
+@pytest.mark.parametrize("samples", [0, -3, 2.5, "8"])
+def test_sample_counts_that_no_method_can_honour_are_refused_with_the_key(samples):
+    with pytest.raises(sp.SceneError, match="render.samples"):
+        sp.Scene.from_dict({"render": {"samples": samples}, "lights": [{"type": "point", "position": [0, 0, 5]}],
+                            "materials": [{"name": "m"}],
+                            "objects": [{"type": "sphere", "center": [0, 0, 0], "radius": 1, "material": "m"}]})
