@@ -206,33 +206,36 @@ def shade_sampled(geometry, constants, sampling, xyz_out, spectral_out, worker, 
     with its (L, 3) CMF weights into XYZ and, where ``spectral_out`` has columns,
     box-averages the radiance into them (band -1: not kept).
     """
-    _shade_runs(geometry, constants, sampling, False, 0, 0, 0, xyz_out, spectral_out, worker, workers)
+    _shade_runs(geometry, constants, sampling, False, 0, np.empty(0), 0, 0, xyz_out, spectral_out, worker, workers)
 
 
 @jit
-def shade_hero(geometry, constants, sampling, hero_samples, seed, pixel_offset, xyz_out, worker, workers):
-    """Hero-wavelength method of ``render`` [Wilkie2014]; oracle: the mean over seeds → shade_sampled.
+def shade_hero(geometry, constants, sampling, hero_samples, cdf, seed, pixel_offset, xyz_out, worker, workers):
+    """Hero-wavelength method of ``render`` [Wilkie2014], importance-sampled; oracle: the mean over
+    seeds → shade_sampled.
 
-    Per pixel a hero index i0 uniform on the L samples (hashed from ``seed`` and the pixel's
-    index + ``pixel_offset``) and hero_samples − 1 companions at fixed rotations
-    i_j = (i0 + ⌊j L / hero_samples⌋) mod L: each is marginally uniform, so
-    (L / hero_samples) Σ_j I(λ_ij) c̄(λ_ij) Δλ k is an unbiased estimate of the full sum.
+    Per pixel a hero u_0 uniform on [0, 1) (hashed from ``seed`` and the pixel's index +
+    ``pixel_offset``) and hero_samples − 1 companions at fixed rotations u_j = u_0 + j / H mod 1,
+    each mapped to a sample i_j by the inverse of ``cdf`` (that of the pdf p over the L samples):
+    each i_j is marginally distributed as p, so with ``sampling.cmf_weights`` already divided by
+    p, (1 / H) Σ_j I(λ_ij) M_ij is an unbiased estimate of the full sum.
     """
-    _shade_runs(geometry, constants, sampling, True, hero_samples, seed, pixel_offset, xyz_out, np.empty((0, 0), np.float32),
-                worker, workers)
+    _shade_runs(geometry, constants, sampling, True, hero_samples, cdf, seed, pixel_offset, xyz_out,
+                np.empty((0, 0), np.float32), worker, workers)
 
 
 # One walk over the runs of one material serves both sampled kernels; each is its own entry point
 # so that a render compiles only the one it runs.
 @jit(inline=True)
-def _shade_runs(geometry, constants, sampling, hero, hero_samples, seed, pixel_offset, xyz_out, spectral_out, worker, workers):
+def _shade_runs(geometry, constants, sampling, hero, hero_samples, cdf, seed, pixel_offset, xyz_out, spectral_out, worker,
+                workers):
     material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = borrowed(geometry)
     coefficients, attenuation = borrowed(constants)
     wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale = borrowed(sampling)
     xyz_out, spectral_out = borrowed((xyz_out, spectral_out))
     n_pixels, n_lights, n_wavelengths = material_id.shape[0], light_spd.shape[0], light_spd.shape[1]
     keep_spectral = spectral_out.shape[1] > 0 and not hero
-    hero_scale = n_wavelengths / hero_samples if hero else 1.0
+    hero_scale = 1.0 / hero_samples if hero else 1.0
     blocks, tasks = block_layout(n_pixels, _BLOCK)
     for task in range(worker, tasks, workers):
         weights = np.empty((3, n_lights, _BLOCK))
@@ -253,10 +256,11 @@ def _shade_runs(geometry, constants, sampling, hero, hero_samples, seed, pixel_o
                 k_a, mode, diffuse_fresnel, plain = material_constants(coefficients, m)
                 if hero:
                     for pixel in range(first, last):
-                        i0 = int(_uniform(seed, pixel_offset + pixel) * n_wavelengths)
+                        hero_u = _uniform(seed, pixel_offset + pixel)
                         x = y = z = 0.0
                         for j in range(hero_samples):
-                            wl = (i0 + (j * n_wavelengths) // hero_samples) % n_wavelengths
+                            u = hero_u + j * hero_scale
+                            wl = min(np.searchsorted(cdf, u - 1.0 if u >= 1.0 else u, side="right"), n_wavelengths - 1)
                             radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
                                                    diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
                             x += radiance * cmf_weights[wl, 0]
