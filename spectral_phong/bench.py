@@ -32,7 +32,7 @@ from .colorimetry import delta_e_2000, spectral_to_xyz, xyz_to_srgb
 from .geometry import TriangleSoup, trace, trace_bands
 from .grid import REFERENCE_GRID
 from .methods import sampling_for
-from .pipeline import band_rows, render
+from .pipeline import auto_method, band_rows, render
 from .scene import Scene, builtin_scene_path, load_scene
 from .validation.numpy_phong import phong_spectral_radiance
 
@@ -41,7 +41,7 @@ __all__ = ["SETTINGS", "benchmark_scenes", "colorchecker_scene", "mesh_scene_des
 SETTINGS: list[tuple[str, dict[str, float]]] = (
     [("reference", {}), ("factorized", {}), ("rgb", {})]
     + [("grid", {"step_nm": s}) for s in (1.0, 2.0, 5.0, 10.0, 20.0, 40.0)]
-    + [("quadrature", {"samples": s}) for s in (3, 4, 6, 8, 12, 16)]
+    + [("quadrature", {"samples": s}) for s in (2, 4, 8, 16, 24, 32)]
     + [("hero", {"samples": s}) for s in (1, 2, 4, 8, 16, 32)]
 )
 LAMPS = ("D65", "A", "FL2", "FL11", "LED-B1")
@@ -105,7 +105,7 @@ def _method_rows(scenes: dict[str, Scene], repeats: int, progress: bool) -> list
         covered = np.any(reference > 0, axis=-1)
         errors = delta_e_2000(result.xyz[covered], reference[covered], scene.white_xyz())
         megapixels = scene.render.width * scene.render.height / 1e6
-        label = method + "".join(f" {k.removesuffix('_nm')}={v:g}" for k, v in changes.items())
+        label = _row_label(method, changes)
         rows.append(Row(name, label, seconds / megapixels, float(errors.mean()), float(np.percentile(errors, 95)), float(errors.max())))
     return rows
 
@@ -273,27 +273,87 @@ def _cold_cli_seconds() -> tuple[float, float]:
     return times[0], times[1]
 
 
-def _pareto_chart(rows: list[Row], path: Path) -> None:
+TOLERANCES = (0.1, 1.0, 5.0)  # the ΔE2000 tolerances the chart marks, with auto's pick at each
+
+
+def _row_label(method: str, changes: dict[str, float]) -> str:
+    return method + "".join(f" {k.removesuffix('_nm')}={v:g}" for k, v in changes.items())
+
+
+def auto_picks(scenes: dict[str, Scene]) -> dict[str, dict[float, str]]:
+    """What ``auto`` picks for each scene (to XYZ) at each of TOLERANCES, labelled as the benchmark rows are."""
+    picks: dict[str, dict[float, str]] = {}
+    for name, scene in scenes.items():
+        picks[name] = {}
+        for tolerance in TOLERANCES:
+            chosen, method, _ = auto_method(replace(scene, render=replace(scene.render, tolerance=tolerance)), spectral=False)
+            setting = {"grid": {"step_nm": chosen.render.step_nm}, "quadrature": {"samples": chosen.render.samples}}
+            picks[name][tolerance] = _row_label(method, setting.get(method, {}))
+    return picks
+
+
+def _fastest_within(rows: list[Row], scene: str, tolerance: float) -> str:
+    within = [row for row in rows if row.scene == scene and row.max <= tolerance]
+    return min(within, key=lambda row: row.seconds_per_megapixel).method if within else "—"
+
+
+def pareto_front(rows: list[Row]) -> list[Row]:
+    """The rows no other row beats in both time and largest error, by rising error."""
+    front: list[Row] = []
+    for row in sorted(rows, key=lambda r: (r.max, r.seconds_per_megapixel)):
+        if not front or row.seconds_per_megapixel < front[-1].seconds_per_megapixel:
+            front.append(row)
+    return front
+
+
+def _pareto_chart(rows: list[Row], picks: dict[str, dict[float, str]], path: Path) -> None:
+    """Small multiples, one panel per scene: each method's settings joined by a line and labelled, the
+    Pareto front, the tolerance lines and auto's pick at each tolerance."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     floor = 1e-6  # exact methods (ΔE at float rounding) are drawn on this line
-    figure, axis = plt.subplots(figsize=(8, 5.5), dpi=120)
-    families = sorted({row.method.split(" ")[0] for row in rows})
-    markers = dict(zip(families, "osD^vP*X"))
-    for family in families:
-        chosen = [row for row in rows if row.method.split(" ")[0] == family]
-        axis.scatter([max(r.p95, floor) for r in chosen], [r.seconds_per_megapixel for r in chosen],
-                     label=family, marker=markers[family], alpha=0.75)
-    axis.set_xscale("log")
-    axis.set_yscale("log")
-    axis.axvline(1.0, color="grey", lw=0.8, ls=":")
-    axis.set_xlabel("ΔE2000 against reference, 95th percentile (exact methods drawn at 1e-6)")
-    axis.set_ylabel("warm seconds per megapixel")
-    axis.set_title("spectral_phong: speed against colour error, all benchmark scenes")
-    axis.legend()
+    scenes = list(dict.fromkeys(row.scene for row in rows))
+    columns = 4
+    figure, axes = plt.subplots(-(-len(scenes) // columns), columns, figsize=(4.2 * columns, 3.6 * -(-len(scenes) // columns)),
+                                dpi=110, squeeze=False)
+    families = list(dict.fromkeys(row.method.split(" ")[0] for row in rows))
+    styles = dict(zip(families, zip("osD^vP*X", plt.rcParams["axes.prop_cycle"].by_key()["color"], strict=False), strict=False))
+    for axis, scene in zip(axes.flat, scenes, strict=False):
+        mine = [row for row in rows if row.scene == scene]
+        for family in families:
+            chosen = [row for row in mine if row.method.split(" ")[0] == family]
+            marker, colour_ = styles[family]
+            axis.plot([max(r.max, floor) for r in chosen], [r.seconds_per_megapixel for r in chosen], marker=marker,
+                      color=colour_, lw=1, ms=4, label=family)
+            for row in chosen:
+                setting = row.method.partition(" ")[2].partition("=")[2]
+                if setting:
+                    axis.annotate(setting, (max(row.max, floor), row.seconds_per_megapixel), fontsize=6, color=colour_,
+                                  xytext=(2, 2), textcoords="offset points")
+        front = pareto_front(mine)
+        axis.step([max(r.max, floor) for r in front], [r.seconds_per_megapixel for r in front], where="post", color="black",
+                  lw=0.8, ls="--", label="Pareto front")
+        for tolerance in TOLERANCES:
+            axis.axvline(tolerance, color="grey", lw=0.6, ls=":")
+            pick = next((row for row in mine if row.method == picks.get(scene, {}).get(tolerance)), None)
+            if pick is not None:
+                axis.scatter([max(pick.max, floor)], [pick.seconds_per_megapixel], s=140, facecolors="none",
+                             edgecolors="red", lw=1.2, zorder=5)
+                axis.annotate(f"auto ≤ {tolerance:g}", (max(pick.max, floor), pick.seconds_per_megapixel), fontsize=6,
+                              color="red", xytext=(4, -9), textcoords="offset points")
+        axis.set_xscale("log")
+        axis.set_yscale("log")
+        axis.set_title(scene, fontsize=9)
+        axis.set_xlabel("largest ΔE2000 (exact at 1e-6)", fontsize=7)
+        axis.set_ylabel("warm s per megapixel", fontsize=7)
+        axis.tick_params(labelsize=6)
+    for axis in list(axes.flat)[len(scenes):]:
+        axis.set_visible(False)
+    axes.flat[0].legend(fontsize=6, loc="lower left")
+    figure.suptitle("spectral_phong: speed against colour error per scene; red rings: auto's pick at ΔE2000 0.1, 1, 5")
     figure.tight_layout()
     figure.savefig(path)
     plt.close(figure)
@@ -302,13 +362,15 @@ def _pareto_chart(rows: list[Row], path: Path) -> None:
 def run_benchmark(outdir: Path, quick: bool = False, progress: bool = True) -> Path:
     """Run everything and write ``benchmark.md`` and ``benchmark_pareto.png`` into ``outdir``."""
     size, repeats = (48, 3) if quick else (256, 5)
-    rows = _method_rows(benchmark_scenes(size), repeats, progress)
+    scenes = benchmark_scenes(size)
+    rows = _method_rows(scenes, repeats, progress)
     peers = _peers(size, repeats)
     targets = [] if quick else _targets(repeats) + _mesh_targets(repeats)
     cold, warm = (float("nan"), float("nan")) if quick else _cold_cli_seconds()
     outdir.mkdir(parents=True, exist_ok=True)
     chart = outdir / "benchmark_pareto.png"
-    _pareto_chart(rows, chart)
+    picks = auto_picks(scenes)
+    _pareto_chart(rows, picks, chart)
     lines = [
         "# Speed against accuracy",
         "",
@@ -322,6 +384,14 @@ def run_benchmark(outdir: Path, quick: bool = False, progress: bool = True) -> P
         "in CIELAB of the scene white.",
         "",
         f"![Pareto chart]({chart.name})",
+        "",
+        "At each tolerance, the fastest setting measured whose largest ΔE2000 is within it, and auto's pick "
+        "(from its cost model and its probe's error bounds):",
+        "",
+        "| scene | " + " | ".join(f"fastest ≤ {t:g} | auto ≤ {t:g}" for t in TOLERANCES) + " |",
+        "| --- | " + " | ".join("--- | ---" for _ in TOLERANCES) + " |",
+        *[f"| {name} | " + " | ".join(f"{_fastest_within(rows, name, t)} | {picks[name][t]}" for t in TOLERANCES) + " |"
+          for name in scenes],
         "",
         "| scene | method | s / MP | ΔE mean | ΔE p95 | ΔE max |",
         "| --- | --- | ---: | ---: | ---: | ---: |",

@@ -35,9 +35,17 @@ ACCURACY_LAMPS = ("D65", "A", "FL2", "FL7", "FL11", "LED-B1", "LED-RGB1", "HP1")
 ACCURACY_METHODS: list[tuple[str, dict[str, float]]] = (
     [("rgb", {})]
     + [("grid", {"step_nm": s}) for s in (5.0, 10.0, 20.0, 40.0)]
-    + [("quadrature", {"samples": s}) for s in (4, 8, 16)]
+    + [("quadrature", {"samples": s}) for s in (4, 8, 16, 32)]
     + [("hero", {"samples": s}) for s in (4, 16)]
 )
+CONVERGENCE_LAMPS = ("D65", "A", "FL2", "FL11", "LED-B1")
+# Each approximate method at rising sample counts: grid steps (as samples: the grid's size),
+# quadrature nodes per emitter, hero wavelengths per pixel.
+CONVERGENCE: dict[str, list[tuple[dict[str, float], int]]] = {
+    "grid": [({"step_nm": step}, int((830 - 360) // step) + 1) for step in (40.0, 20.0, 10.0, 5.0, 2.0)],
+    "quadrature": [({"samples": count}, count) for count in (2, 4, 8, 16, 24, 32)],
+    "hero": [({"samples": count}, count) for count in (1, 2, 4, 8, 16, 32)],
+}
 ADAPTATIONS = ("Bradford", "CAT02", "CAT16", "Von Kries")
 PATCHES = tuple(colour.SDS_COLOURCHECKERS["ColorChecker N Ohta"])
 _PLANE_PIXELS = 8  # a hero estimate per pixel: ΔE is averaged over the 64 pixels of a patch
@@ -100,6 +108,57 @@ def _accuracy(quick: bool, progress: bool) -> dict[str, dict[str, np.ndarray]]:
                 adapted = delta_e_2000(_adapt(xyz, white, transform), np.broadcast_to(_adapt(reference, white, transform), xyz.shape), d65)
                 results[lamp][f"rgb, adapted ({transform})"] = adapted.mean(axis=1)
     return results
+
+
+def _convergence(quick: bool, progress: bool) -> dict[str, dict[str, list[tuple[int, float, float]]]]:
+    """lamp → method → [(samples, mean, max ΔE2000 over the patches)] at each of CONVERGENCE's settings."""
+    lamps = CONVERGENCE_LAMPS[:2] if quick else CONVERGENCE_LAMPS
+    out: dict[str, dict[str, list[tuple[int, float, float]]]] = {}
+    jobs = [(lamp, method, changes, samples) for lamp in lamps for method, settings in CONVERGENCE.items()
+            for changes, samples in (settings[:3] if quick else settings)]
+    references = {lamp: patch_xyz(lamp, "reference") for lamp in lamps}
+    for lamp, method, changes, samples in tqdm(jobs, desc="convergence", disable=not progress, leave=False):
+        xyz = patch_xyz(lamp, method, changes)
+        errors = delta_e_2000(xyz, np.broadcast_to(references[lamp], xyz.shape), _white(lamp)).mean(axis=1)
+        out.setdefault(lamp, {}).setdefault(method, []).append((samples, float(errors.mean()), float(errors.max())))
+    return out
+
+
+def _convergence_chart(convergence: dict[str, dict[str, list[tuple[int, float, float]]]]) -> bytes:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(1, len(convergence), figsize=(3.4 * len(convergence), 3.4), dpi=110, squeeze=False,
+                                sharey=True)
+    for axis, (lamp, by_method) in zip(axes[0], convergence.items(), strict=True):
+        for method, points in by_method.items():
+            samples, means, _ = zip(*points, strict=True)
+            axis.plot(samples, [max(m, 1e-4) for m in means], marker="o", ms=3, label=method)
+        axis.axhline(0.1, color="grey", lw=0.6, ls=":")
+        axis.axhline(1.0, color="grey", lw=0.6, ls=":")
+        axis.set_xscale("log")
+        axis.set_yscale("log")
+        axis.set_title(lamp, fontsize=9)
+        axis.set_xlabel("spectral samples per pixel", fontsize=7)
+        axis.tick_params(labelsize=6)
+    axes[0][0].set_ylabel("mean ΔE2000, 24 patches", fontsize=7)
+    axes[0][0].legend(fontsize=6)
+    figure.suptitle("Convergence: error against sample count (grid: its size; quadrature: nodes per emitter)", fontsize=9)
+    figure.tight_layout()
+    data = _png(figure)
+    plt.close(figure)
+    return data
+
+
+def _convergence_markdown(convergence: dict[str, dict[str, list[tuple[int, float, float]]]]) -> list[str]:
+    lines = ["## Convergence", "", "![error against sample count](convergence.png)", "",
+             "| lamp | method | samples: mean / max ΔE2000 |", "| --- | --- | --- |"]
+    for lamp, by_method in convergence.items():
+        for method, points in by_method.items():
+            lines.append(f"| {lamp} | {method} | " + ", ".join(f"{n}: {m:.3g} / {x:.3g}" for n, m, x in points) + " |")
+    return [*lines, ""]
 
 
 def _png(figure) -> bytes:  # type: ignore[no-untyped-def]
@@ -476,9 +535,11 @@ def run_report(outdir: Path, quick: bool = False, progress: bool = True) -> list
     outdir.mkdir(parents=True, exist_ok=True)
     benchmark = run_benchmark(outdir, quick=quick, progress=progress)
     results = _accuracy(quick, progress)
-    images = {"colour_accuracy.png": _accuracy_chart(results)}
+    convergence = _convergence(quick, progress)
+    images = {"colour_accuracy.png": _accuracy_chart(results), "convergence.png": _convergence_chart(convergence)}
     images |= {f"patches_{lamp}.png": _patches_picture(lamp) for lamp in results}
-    markdown = {"colour_accuracy.md": _accuracy_markdown(results, quick), "stability.md": _stability_markdown(quick)}
+    markdown = {"colour_accuracy.md": _accuracy_markdown(results, quick) + _convergence_markdown(convergence),
+                "stability.md": _stability_markdown(quick)}
     html_sections = markdown | {"benchmark.md": benchmark.read_text().splitlines()}
     images["benchmark_pareto.png"] = (outdir / "benchmark_pareto.png").read_bytes()
     written = []
