@@ -336,23 +336,28 @@ def _pareto_chart(rows: list[Row], picks: dict[str, dict[float, str]], path: Pat
         front = pareto_front(mine)
         axis.step([max(r.max, floor) for r in front], [r.seconds_per_megapixel for r in front], where="post", color="black",
                   lw=0.8, ls="--", label="Pareto front")
+        picked: dict[str, list[float]] = {}
         for tolerance in TOLERANCES:
             axis.axvline(tolerance, color="grey", lw=0.6, ls=":")
-            pick = next((row for row in mine if row.method == picks.get(scene, {}).get(tolerance)), None)
+            picked.setdefault(picks.get(scene, {}).get(tolerance, ""), []).append(tolerance)
+        for label, tolerances in picked.items():
+            pick = next((row for row in mine if row.method == label), None)
             if pick is not None:
                 axis.scatter([max(pick.max, floor)], [pick.seconds_per_megapixel], s=140, facecolors="none",
                              edgecolors="red", lw=1.2, zorder=5)
-                axis.annotate(f"auto ≤ {tolerance:g}", (max(pick.max, floor), pick.seconds_per_megapixel), fontsize=6,
-                              color="red", xytext=(4, -9), textcoords="offset points")
+                axis.annotate("auto ≤ " + ", ".join(f"{t:g}" for t in tolerances), (max(pick.max, floor),
+                              pick.seconds_per_megapixel), fontsize=6, color="red", xytext=(4, -9), textcoords="offset points")
         axis.set_xscale("log")
         axis.set_yscale("log")
         axis.set_title(scene, fontsize=9)
         axis.set_xlabel("largest ΔE2000 (exact at 1e-6)", fontsize=7)
         axis.set_ylabel("warm s per megapixel", fontsize=7)
         axis.tick_params(labelsize=6)
-    for axis in list(axes.flat)[len(scenes):]:
-        axis.set_visible(False)
-    axes.flat[0].legend(fontsize=6, loc="lower left")
+    spare = list(axes.flat)[len(scenes):]
+    for axis in spare:
+        axis.set_axis_off()
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    (spare[0] if spare else axes.flat[0]).legend(handles, labels, fontsize=8, loc="center")
     figure.suptitle("spectral_phong: speed against colour error per scene; red rings: auto's pick at ΔE2000 0.1, 1, 5")
     figure.tight_layout()
     figure.savefig(path)
