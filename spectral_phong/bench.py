@@ -31,7 +31,7 @@ from ._provenance import commit
 from .colorimetry import delta_e_2000, spectral_to_xyz, xyz_to_srgb
 from .geometry import TriangleSoup, trace, trace_bands
 from .grid import REFERENCE_GRID
-from .methods import sampling_for
+from .methods import METHODS, sampling_for
 from .pipeline import auto_method, band_rows, render
 from .scene import Scene, builtin_scene_path, load_scene
 from .validation.numpy_phong import phong_spectral_radiance
@@ -287,8 +287,8 @@ def auto_picks(scenes: dict[str, Scene]) -> dict[str, dict[float, str]]:
         picks[name] = {}
         for tolerance in TOLERANCES:
             chosen, method, _ = auto_method(replace(scene, render=replace(scene.render, tolerance=tolerance)), spectral=False)
-            setting = {"grid": {"step_nm": chosen.render.step_nm}, "quadrature": {"samples": chosen.render.samples}}
-            picks[name][tolerance] = _row_label(method, setting.get(method, {}))
+            keys = sorted({key for settings in METHODS[method].auto_settings for key in settings})  # what auto varies
+            picks[name][tolerance] = _row_label(method, {key: getattr(chosen.render, key) for key in keys})
     return picks
 
 

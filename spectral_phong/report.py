@@ -25,6 +25,7 @@ from ._provenance import commit, versions
 from .colorimetry import delta_e_2000, xyz_to_srgb
 from .fresnel import METALS
 from .grid import REFERENCE_GRID
+from .methods import grid_for_step
 from .pipeline import render
 from .scene import Scene
 from .spectra import data_files
@@ -41,11 +42,11 @@ ACCURACY_METHODS: list[tuple[str, dict[str, float]]] = (
 CONVERGENCE_LAMPS = ("D65", "A", "FL2", "FL11", "LED-B1")
 # Each approximate method at rising sample counts: grid steps (as samples: the grid's size),
 # quadrature nodes per emitter, hero wavelengths per pixel.
-CONVERGENCE: dict[str, list[tuple[dict[str, float], int]]] = {
-    "grid": [({"step_nm": step}, int((830 - 360) // step) + 1) for step in (40.0, 20.0, 10.0, 5.0, 2.0)],
-    "quadrature": [({"samples": count}, count) for count in (2, 4, 8, 16, 24, 32)],
-    "hero": [({"samples": count}, count) for count in (1, 2, 4, 8, 16, 32)],
-}
+CONVERGENCE: list[tuple[str, list[tuple[dict[str, float], int]]]] = [
+    ("grid", [({"step_nm": step}, grid_for_step(step).size) for step in (40.0, 20.0, 10.0, 5.0, 2.0)]),
+    ("quadrature", [({"samples": count}, count) for count in (2, 4, 8, 16, 24, 32)]),
+    ("hero", [({"samples": count}, count) for count in (1, 2, 4, 8, 16, 32)]),
+]
 ADAPTATIONS = ("Bradford", "CAT02", "CAT16", "Von Kries")
 PATCHES = tuple(colour.SDS_COLOURCHECKERS["ColorChecker N Ohta"])
 _PLANE_PIXELS = 8  # a hero estimate per pixel: ΔE is averaged over the 64 pixels of a patch
@@ -114,7 +115,7 @@ def _convergence(quick: bool, progress: bool) -> dict[str, dict[str, list[tuple[
     """lamp → method → [(samples, mean, max ΔE2000 over the patches)] at each of CONVERGENCE's settings."""
     lamps = CONVERGENCE_LAMPS[:2] if quick else CONVERGENCE_LAMPS
     out: dict[str, dict[str, list[tuple[int, float, float]]]] = {}
-    jobs = [(lamp, method, changes, samples) for lamp in lamps for method, settings in CONVERGENCE.items()
+    jobs = [(lamp, method, changes, samples) for lamp in lamps for method, settings in CONVERGENCE
             for changes, samples in (settings[:3] if quick else settings)]
     references = {lamp: patch_xyz(lamp, "reference") for lamp in lamps}
     for lamp, method, changes, samples in tqdm(jobs, desc="convergence", disable=not progress, leave=False):
