@@ -292,9 +292,17 @@ def auto_picks(scenes: dict[str, Scene]) -> dict[str, dict[float, str]]:
     return picks
 
 
-def _fastest_within(rows: list[Row], scene: str, tolerance: float) -> str:
+def fastest_within(rows: list[Row], scene: str, tolerance: float) -> Row | None:
+    """The scene's fastest row whose largest ΔE2000 is within ``tolerance``."""
     within = [row for row in rows if row.scene == scene and row.max <= tolerance]
-    return min(within, key=lambda row: row.seconds_per_megapixel).method if within else "—"
+    return min(within, key=lambda row: row.seconds_per_megapixel) if within else None
+
+
+def _fastest_and_pick(rows: list[Row], scene: str, tolerance: float, pick: str) -> str:
+    fastest = fastest_within(rows, scene, tolerance)
+    picked = next((row for row in rows if row.scene == scene and row.method == pick), None)
+    ratio = f" ({picked.seconds_per_megapixel / fastest.seconds_per_megapixel:.2f}×)" if fastest and picked else ""
+    return f"{fastest.method if fastest else '—'} | {pick}{ratio}"
 
 
 def pareto_front(rows: list[Row]) -> list[Row]:
@@ -391,11 +399,11 @@ def run_benchmark(outdir: Path, quick: bool = False, progress: bool = True) -> P
         f"![Pareto chart]({chart.name})",
         "",
         "At each tolerance, the fastest setting measured whose largest ΔE2000 is within it, and auto's pick "
-        "(from its cost model and its probe's error bounds):",
+        "(from its cost model and its probe's error bounds) with its time over the fastest's:",
         "",
         "| scene | " + " | ".join(f"fastest ≤ {t:g} | auto ≤ {t:g}" for t in TOLERANCES) + " |",
         "| --- | " + " | ".join("--- | ---" for _ in TOLERANCES) + " |",
-        *[f"| {name} | " + " | ".join(f"{_fastest_within(rows, name, t)} | {picks[name][t]}" for t in TOLERANCES) + " |"
+        *[f"| {name} | " + " | ".join(_fastest_and_pick(rows, name, t, picks[name][t]) for t in TOLERANCES) + " |"
           for name in scenes],
         "",
         "| scene | method | s / MP | ΔE mean | ΔE p95 | ΔE max |",

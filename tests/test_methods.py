@@ -341,3 +341,10 @@ def test_sample_counts_that_no_method_can_honour_are_refused_with_the_key(sample
         sp.Scene.from_dict({"render": {"samples": samples}, "lights": [{"type": "point", "position": [0, 0, 5]}],
                             "materials": [{"name": "m"}],
                             "objects": [{"type": "sphere", "center": [0, 0, 0], "radius": 1, "material": "m"}]})
+
+
+@pytest.mark.parametrize("light, count", [("illuminant:D65", 28), ("illuminant:A", 28), ("illuminant:FL2", 24),
+                                          ("illuminant:FL11", 24), ("illuminant:LED-B1", 24)])
+def test_quadrature_reaches_a_largest_delta_e_of_0_1_on_the_colorchecker_within_32_nodes(light, count):
+    # The node count each lamp needs (measured; reports/colour_accuracy.md, "Convergence").
+    assert colorchecker_errors(light, count).max() <= 0.1

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from spectral_phong import report
+from spectral_phong.bench import Row, _method_rows, auto_picks, benchmark_scenes, fastest_within, pareto_front
 from spectral_phong.colorimetry import delta_e_2000
 
 
@@ -56,3 +57,25 @@ def test_accuracy_table_changes_when_the_lamps_change(monkeypatch):
     assert list(first) == ["D65", "A", "FL2"] and list(second) == ["D65", "A", "FL11"]
     np.testing.assert_array_equal(first["A"]["rgb"], second["A"]["rgb"])
     assert not np.allclose(first["FL2"]["rgb"], second["FL11"]["rgb"])
+
+
+def test_pareto_front_keeps_exactly_the_rows_no_other_beats():
+    rows = [Row("s", name, seconds, 0.0, 0.0, error) for name, seconds, error in
+            [("a", 1.0, 0.0), ("b", 0.5, 0.2), ("c", 0.7, 0.1), ("d", 0.6, 0.3), ("e", 0.1, 5.0), ("f", 0.2, 6.0)]]
+    assert [row.method for row in pareto_front(rows)] == ["a", "c", "b", "e"]
+    assert fastest_within(rows, "s", 0.25).method == "b" and fastest_within(rows, "s", 1e-3).method == "a"
+    assert fastest_within(rows, "other", 1.0) is None
+
+
+def test_autos_picks_on_the_benchmark_scenes_keep_their_tolerance():
+    # The chart rings auto's pick at each tolerance: on every benchmark scene its measured largest
+    # ΔE2000 (over the whole image, not auto's 24×24 probe) stays within that tolerance.
+    scenes = benchmark_scenes(48)
+    rows = {(row.scene, row.method): row for row in _method_rows(scenes, 1, False)}
+    checked = 0
+    for name, picks in auto_picks(scenes).items():
+        for tolerance, pick in picks.items():
+            if (name, pick) in rows:  # a pick at a setting the benchmark does not time has no row
+                assert rows[name, pick].max <= tolerance, (name, tolerance, pick, rows[name, pick].max)
+                checked += 1
+    assert checked >= 2 * len(scenes)
