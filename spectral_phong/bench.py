@@ -105,7 +105,7 @@ def _method_rows(scenes: dict[str, Scene], repeats: int, progress: bool) -> list
         covered = np.any(reference > 0, axis=-1)
         errors = delta_e_2000(result.xyz[covered], reference[covered], scene.white_xyz())
         megapixels = scene.render.width * scene.render.height / 1e6
-        label = _row_label(method, changes)
+        label = setting_label(method, changes)
         rows.append(Row(name, label, seconds / megapixels, float(errors.mean()), float(np.percentile(errors, 95)), float(errors.max())))
     return rows
 
@@ -276,7 +276,8 @@ def _cold_cli_seconds() -> tuple[float, float]:
 TOLERANCES = (0.1, 1.0, 5.0)  # the ΔE2000 tolerances the chart marks, with auto's pick at each
 
 
-def _row_label(method: str, changes: dict[str, float]) -> str:
+def setting_label(method: str, changes: dict[str, float]) -> str:
+    """``grid step=10``: a method and the render settings it runs at, as the reports label them."""
     return method + "".join(f" {k.removesuffix('_nm')}={v:g}" for k, v in changes.items())
 
 
@@ -288,7 +289,7 @@ def auto_picks(scenes: dict[str, Scene]) -> dict[str, dict[float, str]]:
         for tolerance in TOLERANCES:
             chosen, method, _ = auto_method(replace(scene, render=replace(scene.render, tolerance=tolerance)), spectral=False)
             keys = sorted({key for settings in METHODS[method].auto_settings for key in settings})  # what auto varies
-            picks[name][tolerance] = _row_label(method, {key: getattr(chosen.render, key) for key in keys})
+            picks[name][tolerance] = setting_label(method, {key: getattr(chosen.render, key) for key in keys})
     return picks
 
 

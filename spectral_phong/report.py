@@ -22,6 +22,7 @@ import numpy as np
 from tqdm import tqdm
 
 from ._provenance import commit, versions
+from .bench import run_benchmark, setting_label
 from .colorimetry import delta_e_2000, xyz_to_srgb
 from .fresnel import METALS
 from .grid import REFERENCE_GRID
@@ -50,10 +51,6 @@ CONVERGENCE: list[tuple[str, list[tuple[dict[str, float], int]]]] = [
 ADAPTATIONS = ("Bradford", "CAT02", "CAT16", "Von Kries")
 PATCHES = tuple(colour.SDS_COLOURCHECKERS["ColorChecker N Ohta"])
 _PLANE_PIXELS = 8  # a hero estimate per pixel: ΔE is averaged over the 64 pixels of a patch
-
-
-def _label(method: str, changes: dict[str, float]) -> str:
-    return method + "".join(f" {k.removesuffix('_nm')}={v:g}" for k, v in changes.items())
 
 
 def _patch_scene(lamp: str, patch: str, size: int, seed: int) -> Scene:
@@ -102,7 +99,7 @@ def _accuracy(quick: bool, progress: bool) -> dict[str, dict[str, np.ndarray]]:
         reference, white = references[lamp], _white(lamp)
         xyz = patch_xyz(lamp, method, changes)
         errors = delta_e_2000(xyz, np.broadcast_to(reference, xyz.shape), white).mean(axis=1)
-        results.setdefault(lamp, {})[_label(method, changes)] = errors
+        results.setdefault(lamp, {})[setting_label(method, changes)] = errors
         if method == "rgb":
             d65 = _white("D65")
             for transform in ADAPTATIONS[:1] if quick else ADAPTATIONS:
@@ -292,7 +289,7 @@ def _lines_between_samples() -> list[str]:
             ("quadrature", {"samples": 8}),
         ]:
             xyz = render(replace(scene, render=replace(scene.render, **changes)), method).xyz
-            rows.append(f"| {light} | {_label(method, changes)} | {float(delta_e_2000(xyz, reference, white).max()):.3g} |")
+            rows.append(f"| {light} | {setting_label(method, changes)} | {float(delta_e_2000(xyz, reference, white).max()):.3g} |")
     return rows
 
 
@@ -531,8 +528,6 @@ def _html(markdown: dict[str, list[str]], images: dict[str, bytes]) -> str:
 
 def run_report(outdir: Path, quick: bool = False, progress: bool = True) -> list[Path]:
     """Write colour_accuracy.md, stability.md, benchmark.md, report.html and their PNG charts into ``outdir``."""
-    from .bench import run_benchmark
-
     outdir.mkdir(parents=True, exist_ok=True)
     benchmark = run_benchmark(outdir, quick=quick, progress=progress)
     results = _accuracy(quick, progress)
