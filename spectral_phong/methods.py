@@ -203,7 +203,8 @@ def _orthonormal_polynomials(measure: FloatArray, count: int) -> tuple[FloatArra
         alphas[k] = float(measure @ (t * current**2))
         following = (t - alphas[k]) * current - (roots[k - 1] if k else 0.0) * previous
         roots[k] = np.sqrt(float(measure @ following**2))
-        previous, current = current, following / roots[k]
+        if k + 1 < count:  # the last root is 0 where count is the support's size; its quotient is unused
+            previous, current = current, following / roots[k]
     return alphas, roots, polynomials
 
 
@@ -239,19 +240,48 @@ def emitter_rule(emitter: FloatArray, channel_weights: FloatArray, count: int) -
     previous, current = np.zeros(count), np.full(count, 1.0 / np.sqrt(float(measure.sum())))
     for k in range(count):
         at_nodes[:, k] = current
-        following = (t_nodes - alphas[k]) * current - (roots[k - 1] if k else 0.0) * previous
-        previous, current = current, following / roots[k]
+        if k + 1 < count:
+            following = (t_nodes - alphas[k]) * current - (roots[k - 1] if k else 0.0) * previous
+            previous, current = current, following / roots[k]
     moments = polynomials.T @ channel_measures  # (n, 3): Σ_j μ_c(λ_j) q_k(λ_j)
     return _CENTRE_NM + _HALF_SPAN_NM * t_nodes, gauss_weights[:, None] * (at_nodes @ moments)
 
 
+def composite_rule(emitter: FloatArray, channel_weights: FloatArray, count: int,
+                   breakpoints: tuple[float, ...] = ()) -> tuple[FloatArray, FloatArray]:
+    """emitter_rule on each interval between ``breakpoints`` (nm, where a reflectance's data ends and
+    it drops to 0), ``count`` nodes dealt by each interval's share of the measure, at least one to
+    each interval it reaches: a polynomial rule across such a jump errs at every node count (D65
+    on the ColorChecker, which ends at 380 and 780 nm: largest ΔE2000 0.19 at 32 nodes, 0.10 split)."""
+    wavelengths = REFERENCE_GRID.wavelengths
+    edges = [wavelengths[0] - 1.0, *sorted(breakpoints), wavelengths[-1] + 1.0]  # intervals [low, high)
+    intervals = [(wavelengths >= low) & (wavelengths < high) for low, high in zip(edges, edges[1:], strict=False)]
+    masses = np.array([float((emitter * channel_weights.sum(axis=1))[inside].sum()) for inside in intervals])
+    if not masses.sum() > 0.0:
+        return np.empty(0), np.empty((0, 3))
+    counts = np.where(masses > 0.0, np.maximum(1, np.round(count * masses / masses.sum())), 0).astype(int)
+    rules = [emitter_rule(emitter * inside, channel_weights, int(n)) for inside, n in zip(intervals, counts, strict=True) if n]
+    return np.concatenate([nodes for nodes, _ in rules]), np.concatenate([weights for _, weights in rules])
+
+
+def _reflectance_breakpoints(scene: Scene) -> tuple[float, ...]:
+    """Where a material's tabulated reflectance ends inside the 1 nm grid (beyond it, it is 0): half
+    a step outside its first and last samples, so that each interval holds whole data."""
+    half = REFERENCE_GRID.step_nm / 2.0
+    inner = {float(end) for m in scene.materials if m.diffuse.wavelengths.size
+             for end in (m.diffuse.wavelengths[0] - half, m.diffuse.wavelengths[-1] + half)}
+    return tuple(sorted(end for end in inner if REFERENCE_GRID.start_nm < end < REFERENCE_GRID.stop_nm))
+
+
 def _quadrature_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
-    """Per emitter (each light, the ambient) its ``render.samples`` nodes of emitter_rule, plus a node
-    at every emission line; white-balanced so that the scene white is exact in X, Y and Z."""
+    """Per emitter (each light, the ambient) about ``render.samples`` nodes of composite_rule, plus a
+    node at every emission line; white-balanced so that the scene white is exact in X, Y and Z."""
     grid, observer, count = REFERENCE_GRID, scene.render.observer, scene.render.samples
     channel_weights = integration_weights(grid, observer, scene.white().on_grid(grid))
     emitters = [(light.spectrum, light.intensity) for light in scene.lights] + [(scene.ambient.spectrum, scene.ambient.intensity)]
-    blocks = [emitter_rule(spd.at(grid.wavelengths) * (intensity > 0.0), channel_weights, count) for spd, intensity in emitters]
+    breakpoints = _reflectance_breakpoints(scene)
+    blocks = [composite_rule(spd.at(grid.wavelengths) * (intensity > 0.0), channel_weights, count, breakpoints)
+              for spd, intensity in emitters]
     line_nm = np.unique(np.concatenate([spd.lines_nm for spd, _ in emitters] + [np.empty(0)]))
     # A line of power P at λ: P k c̄(λ), k the weights' normalisation (their ȳ over the CMF's ȳ Δλ).
     k = channel_weights[:, 1].sum() / (cmfs_at(grid.wavelengths, observer)[:, 1] * grid.step_nm).sum()
@@ -273,7 +303,7 @@ def _quadrature_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
     # The white's own nodes integrate it exactly; balancing X, Y, Z removes what lines and a white
     # that is not an emitter (render.white) leave.
     white = scene.white()
-    white_rule = emitter_rule(white.at(grid.wavelengths), channel_weights, count)
+    white_rule = composite_rule(white.at(grid.wavelengths), channel_weights, count, breakpoints)
     white_lines = k * cmfs_at(white.lines_nm, observer).T @ white.line_powers
     weights = weights * (scene.white_xyz() / (white_rule[1].sum(axis=0) + white_lines))
     diffuse = np.array([m.diffuse.at(wavelengths) for m in scene.materials]).reshape(-1, wavelengths.size)

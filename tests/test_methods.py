@@ -346,5 +346,7 @@ def test_sample_counts_that_no_method_can_honour_are_refused_with_the_key(sample
 @pytest.mark.parametrize("light, count", [("illuminant:D65", 28), ("illuminant:A", 28), ("illuminant:FL2", 24),
                                           ("illuminant:FL11", 24), ("illuminant:LED-B1", 24)])
 def test_quadrature_reaches_a_largest_delta_e_of_0_1_on_the_colorchecker_within_32_nodes(light, count):
-    # The node count each lamp needs (measured; reports/colour_accuracy.md, "Convergence").
+    # The node count each lamp needs (measured; reports/colour_accuracy.md, "Convergence"), and 32.
+    # The patches' data end at 380 and 780 nm: one rule across those jumps reached 0.19 at 32 under D65.
     assert colorchecker_errors(light, count).max() <= 0.1
+    assert colorchecker_errors(light, 32).max() <= 0.1
