@@ -27,7 +27,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import colour
 import numpy as np
@@ -45,6 +45,7 @@ from .illumination import ShadingConstants
 
 if TYPE_CHECKING:  # the scene is passed in; scene.py validates method names against METHOD_NAMES
     from .scene import Scene
+    from .spectra import Spectrum
 
 __all__ = [
     "FRESNEL_TABLE_ERROR",
@@ -289,12 +290,11 @@ def _quadrature_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
     weights = np.concatenate([block for _, block in blocks] + [k * cmfs_at(line_nm, observer)])
     first = np.cumsum([0] + [nodes.size for nodes, _ in blocks])
 
-    def emitter_values(index: int, spd: Any = None, intensity: float = 1.0) -> FloatArray:
+    def emitter_values(index: int, spd: Spectrum, intensity: float) -> FloatArray:
         """The emitter's row: its intensity on its own nodes (S is in their weights), its lines' powers."""
         values = np.zeros(wavelengths.size)
-        if index >= 0:
-            values[first[index]:first[index + 1]] = intensity
-        for position, power in zip(spd.lines_nm, spd.line_powers, strict=True) if spd is not None else ():
+        values[first[index]:first[index + 1]] = intensity
+        for position, power in zip(spd.lines_nm, spd.line_powers, strict=True):
             values[first[-1] + int(np.searchsorted(line_nm, position))] += power * intensity
         return values
 
