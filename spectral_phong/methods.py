@@ -11,7 +11,7 @@ is under ``render.tolerance``.
 | reference | the 1 nm grid, 360–830 nm | ground truth |
 | grid | a uniform grid of ``render.step`` nm (spectra hat/point-sampled onto it) | approximate |
 | quadrature | per emitter ``render.samples`` nodes for X, Y, Z: Gauss for S·(x̄+ȳ+z̄), moments per channel | approximate |
-| hero | ``render.samples`` 1 nm-grid wavelengths per pixel, hero + rotations [Wilkie2014] | unbiased, noisy |
+| hero | ``render.samples`` points per pixel by the visible response, hero + rotations [Wilkie2014] | unbiased, noisy |
 | rgb | the three linear-sRGB channels: every spectrum reduced to a triplet first | biased |
 | factorized | XYZ (and spectral bands) of each spectral product precomputed on the 1 nm grid | exact (Fresnel: table error) |
 
@@ -566,14 +566,12 @@ class Method:
         hero_samples, cdf = 0, np.empty(0)
         if self.hero:
             hero_samples = scene.render.samples
-            pdf = hero_pdf(sampling.wavelengths)
-            cdf = np.cumsum(pdf)
+            cdf = np.cumsum(hero_pdf(sampling.wavelengths))
             cdf /= cdf[-1]
-            sampling = sampling._replace(cmf_weights=sampling.cmf_weights / pdf[:, None])
         return SampledIllumination(
             constants,
             sampling.band_centres,
-            hero_samples or sampling.wavelengths.size,
+            2 * hero_samples or sampling.wavelengths.size,  # hero blends two neighbouring samples per point
             sampling=sampling,
             hero_samples=hero_samples,
             hero_cdf=cdf,
@@ -586,9 +584,10 @@ def hero_pdf(wavelengths: FloatArray) -> FloatArray:
     density ∝ 1 / cosh²(0.0072 (λ − 538 nm)) [Pharr2023] §4.6.4, normalised on the samples.
 
     Smooth and broad, it keeps the stratified rotation's advantage on smooth spectra: mean
-    ΔE2000 of the ColorChecker at 16 samples 0.42 → 0.29 under D65, 0.47 → 0.29 under A,
-    21.7 → 9.5 under FL11 (whose lines call for a grid or quadrature). Densities weighted by
-    the lamps did better under FL11 and worse under every smooth lamp, so are not used.
+    ΔE2000 of the ColorChecker at 16 samples, uniform → this density (→ with shade_hero's
+    interpolation between samples): D65 0.42 → 0.29 (→ 0.16), FL11 21.7 → 9.5 (→ 8.4; its
+    lines call for a grid or quadrature). Densities weighted by the lamps did better under FL11
+    and worse under every smooth lamp, so are not used.
     """
     density = 1.0 / np.cosh(0.0072 * (wavelengths - 538.0)) ** 2
     return density / density.sum()
@@ -644,9 +643,9 @@ _METHOD_LIST = (
     # an image grows with the pixel count, so no bound measured on a probe holds.
     Method(
         "hero",
-        "render.samples 1 nm-grid wavelengths per pixel, drawn by the visible response: a hero and fixed rotations",
+        "render.samples points per pixel by the visible response (hero and rotations), each blending two 1 nm samples",
         False,
-        samples=lambda scene: scene.render.samples,
+        samples=lambda scene: 2 * scene.render.samples,
         label_of=lambda scene: f"hero ({scene.render.samples} samples)",
         auto_settings=(),
         sampling=lambda scene, keep: _reference_sampling(scene, False),

@@ -42,11 +42,11 @@ ACCURACY_METHODS: list[tuple[str, dict[str, float]]] = (
 )
 CONVERGENCE_LAMPS = ("D65", "A", "FL2", "FL11", "LED-B1")
 # Each approximate method at rising sample counts: grid steps (as samples: the grid's size),
-# quadrature nodes per emitter, hero wavelengths per pixel.
+# quadrature nodes per emitter, hero evaluations per pixel (two per point).
 CONVERGENCE: list[tuple[str, list[tuple[dict[str, float], int]]]] = [
     ("grid", [({"step_nm": step}, grid_for_step(step).size) for step in (40.0, 20.0, 10.0, 5.0, 2.0)]),
     ("quadrature", [({"samples": count}, count) for count in (2, 4, 8, 16, 24, 32)]),
-    ("hero", [({"samples": count}, count) for count in (1, 2, 4, 8, 16, 32)]),
+    ("hero", [({"samples": count}, 2 * count) for count in (1, 2, 4, 8, 16, 32)]),  # two samples blended per point
 ]
 ADAPTATIONS = ("Bradford", "CAT02", "CAT16", "Von Kries")
 PATCHES = tuple(colour.SDS_COLOURCHECKERS["ColorChecker N Ohta"])

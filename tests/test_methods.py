@@ -244,7 +244,8 @@ def test_hero_by_the_visible_response_errs_less_than_uniform_hero_at_equal_sampl
     u = (np.random.default_rng(3).random(400)[:, None] + np.arange(16) / 16) % 1.0
     uniform = values[:, (u * GRID.size).astype(int)].sum(axis=2) * GRID.size / 16  # (24, 400, 3)
     theirs = float(delta_e_2000(uniform, values.sum(axis=1)[:, None, :], scene.white_xyz()).mean())
-    assert ours < 0.8 * theirs, (ours, theirs)  # measured 0.26 against 0.42
+    assert ours < 0.8 * theirs, (ours, theirs)  # measured 0.16 against 0.42
+    assert ours <= 0.21  # at most half the uniform hero's 0.42
 
 
 def test_hero_is_reproducible_with_its_seed():

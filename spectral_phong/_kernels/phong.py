@@ -216,9 +216,11 @@ def shade_hero(geometry, constants, sampling, hero_samples, cdf, seed, pixel_off
 
     Per pixel a hero u_0 uniform on [0, 1) (hashed from ``seed`` and the pixel's index +
     ``pixel_offset``) and hero_samples − 1 companions at fixed rotations u_j = u_0 + j / H mod 1,
-    each mapped to a sample i_j by the inverse of ``cdf`` (that of the pdf p over the L samples):
-    each i_j is marginally distributed as p, so with ``sampling.cmf_weights`` already divided by
-    p, (1 / H) Σ_j I(λ_ij) M_ij is an unbiased estimate of the full sum.
+    each mapped by the inverse of ``cdf`` (of a pdf p constant over each of the L samples' unit
+    cells) to a point x_j on [0, L). The integrand there is the linear interpolation f̃ between
+    the two nearest samples' I M (clamped at the ends), whose integral over [0, L) is exactly
+    the full sum Σ I M; so (1 / H) Σ_j f̃(x_j) / p(x_j) is an unbiased estimate of it. The
+    interpolation keeps the estimate continuous in u, which the stratified rotation rewards.
     """
     _shade_runs(geometry, constants, sampling, True, hero_samples, cdf, seed, pixel_offset, xyz_out,
                 np.empty((0, 0), np.float32), worker, workers)
@@ -260,12 +262,20 @@ def _shade_runs(geometry, constants, sampling, hero, hero_samples, cdf, seed, pi
                         x = y = z = 0.0
                         for j in range(hero_samples):
                             u = hero_u + j * hero_scale
-                            wl = min(np.searchsorted(cdf, u - 1.0 if u >= 1.0 else u, side="right"), n_wavelengths - 1)
-                            radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
-                                                   diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
-                            x += radiance * cmf_weights[wl, 0]
-                            y += radiance * cmf_weights[wl, 1]
-                            z += radiance * cmf_weights[wl, 2]
+                            u = u - 1.0 if u >= 1.0 else u
+                            sample = min(np.searchsorted(cdf, u, side="right"), n_wavelengths - 1)
+                            below = cdf[sample - 1] if sample > 0 else 0.0
+                            pdf = cdf[sample] - below
+                            # The point's place between the two nearest sample centres, clamped at the ends.
+                            between = min(max(sample + (u - below) / pdf - 0.5, 0.0), n_wavelengths - 1.0)
+                            lower = min(int(between), n_wavelengths - 2)
+                            t = between - lower
+                            for wl, share in ((lower, 1.0 - t), (lower + 1, t)):
+                                radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
+                                                       diffuse, f0, ior_n, ior_k, light_spd, ambient_spd) * share / pdf
+                                x += radiance * cmf_weights[wl, 0]
+                                y += radiance * cmf_weights[wl, 1]
+                                z += radiance * cmf_weights[wl, 2]
                         xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x * hero_scale, y * hero_scale, z * hero_scale
                 else:
                     for pixel in range(first, last):
