@@ -241,10 +241,15 @@ def test_hero_by_the_visible_response_errs_less_than_uniform_hero_at_equal_sampl
     ours = float(delta_e_2000(sp.render(scene, "hero").xyz[covered], reference[covered], scene.white_xyz()).mean())
     sampling = sampling_for(scene, "reference")
     values = (sampling.diffuse * sampling.light_spd[0])[:, :, None] * sampling.cmf_weights[None]  # (24, L, 3)
-    u = (np.random.default_rng(3).random(400)[:, None] + np.arange(16) / 16) % 1.0
-    uniform = values[:, (u * GRID.size).astype(int)].sum(axis=2) * GRID.size / 16  # (24, 400, 3)
-    theirs = float(delta_e_2000(uniform, values.sum(axis=1)[:, None, :], scene.white_xyz()).mean())
-    assert ours < 0.8 * theirs, (ours, theirs)  # measured 0.16 against 0.42
+
+    def uniform_hero(samples):  # mean ΔE2000 of the uniform hero with ``samples`` wavelengths
+        u = (np.random.default_rng(3).random(400)[:, None] + np.arange(samples) / samples) % 1.0
+        estimates = values[:, (u * GRID.size).astype(int)].sum(axis=2) * GRID.size / samples  # (24, 400, 3)
+        return float(delta_e_2000(estimates, values.sum(axis=1)[:, None, :], scene.white_xyz()).mean())
+
+    # At equal points (16: measured 0.16 against 0.42) and at equal spectral evaluations (ours
+    # blends two samples per point: against 32 uniform wavelengths).
+    assert ours < 0.8 * uniform_hero(16) and ours < uniform_hero(32), (ours, uniform_hero(16), uniform_hero(32))
     assert ours <= 0.21  # at most half the uniform hero's 0.42
 
 
