@@ -209,14 +209,18 @@ def _orthonormal_polynomials(measure: FloatArray, count: int) -> tuple[FloatArra
     return alphas, roots, polynomials
 
 
-def gauss_rule(measure: FloatArray, count: int) -> tuple[FloatArray, FloatArray]:
-    """Gauss nodes (nm) and weights of the discrete measure Σ_j μ_j δ(λ − λ_j) on the 1 nm grid:
-    Golub–Welsch [GolubWelsch1969], the eigenvalues of the Jacobi matrix of μ's recurrence and
-    their eigenvectors' first components. Exact for polynomials of degree ≤ 2 count − 1 against μ;
-    ``count`` at most the number of points where μ > 0."""
-    alphas, roots, _ = _orthonormal_polynomials(measure, count)
+def gauss_rule(measure: FloatArray, count: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Gauss rule of the discrete measure Σ_j μ_j δ(λ − λ_j) on the 1 nm grid: (nodes nm, weights w,
+    V with V[k, i] = q_k(λ_i) √w_i, q_k at the grid points (L, count)).
+
+    Golub–Welsch [GolubWelsch1969]: the nodes are the eigenvalues of the Jacobi matrix of μ's
+    recurrence, V its eigenvectors (signed so that q_0 > 0), w = μ(total) V[0]². Exact for
+    polynomials of degree ≤ 2 count − 1 against μ; ``count`` at most the points where μ > 0.
+    """
+    alphas, roots, polynomials = _orthonormal_polynomials(measure, count)
     nodes, vectors = eigh_tridiagonal(alphas, roots[:-1])
-    return _CENTRE_NM + _HALF_SPAN_NM * nodes, float(measure.sum()) * vectors[0] ** 2
+    vectors = vectors * np.sign(vectors[0])
+    return _CENTRE_NM + _HALF_SPAN_NM * nodes, float(measure.sum()) * vectors[0] ** 2, vectors, polynomials
 
 
 def emitter_rule(emitter: FloatArray, channel_weights: FloatArray, count: int) -> tuple[FloatArray, FloatArray]:
@@ -227,25 +231,17 @@ def emitter_rule(emitter: FloatArray, channel_weights: FloatArray, count: int) -
     conditions Σ_i w_ci q_k(λ_i) = Σ_j S(λ_j) k c̄_c(λ_j) Δλ q_k(λ_j), k < n, so that every
     channel integrates S c̄_c R exactly for each R of degree < n — a constant R, the white's,
     among them. The Gauss rule's discrete orthogonality Σ_i w_i q_k(λ_i) q_l(λ_i) = δ_kl
-    makes the solution w_c = w ⊙ (Q m_c), Q[i, k] = q_k(λ_i) [Gautschi2004, §1.4].
+    makes the solution w_c = w ⊙ (Q m_c), Q[i, k] = q_k(λ_i) [Gautschi2004, §1.4]: with
+    gauss_rule's V, w_c = √w ⊙ (Vᵀ m_c).
     """
     channel_measures = emitter[:, None] * channel_weights
     measure = channel_measures.sum(axis=1)
     count = min(count, int(np.count_nonzero(measure > 0.0)))
     if count == 0:
         return np.empty(0), np.empty((0, 3))
-    alphas, roots, polynomials = _orthonormal_polynomials(measure, count)
-    t_nodes, vectors = eigh_tridiagonal(alphas, roots[:-1])
-    gauss_weights = float(measure.sum()) * vectors[0] ** 2
-    at_nodes = np.empty((count, count))  # the same recurrence, evaluated at the nodes
-    previous, current = np.zeros(count), np.full(count, 1.0 / np.sqrt(float(measure.sum())))
-    for k in range(count):
-        at_nodes[:, k] = current
-        if k + 1 < count:
-            following = (t_nodes - alphas[k]) * current - (roots[k - 1] if k else 0.0) * previous
-            previous, current = current, following / roots[k]
+    nodes, weights, vectors, polynomials = gauss_rule(measure, count)
     moments = polynomials.T @ channel_measures  # (n, 3): Σ_j μ_c(λ_j) q_k(λ_j)
-    return _CENTRE_NM + _HALF_SPAN_NM * t_nodes, gauss_weights[:, None] * (at_nodes @ moments)
+    return nodes, np.sqrt(weights)[:, None] * (vectors.T @ moments)
 
 
 def composite_rule(emitter: FloatArray, channel_weights: FloatArray, count: int,

@@ -168,7 +168,7 @@ def test_quadrature_converges_to_reference_as_nodes_rise(light):
 @pytest.mark.parametrize("count", [1, 3, 5, 12])
 def test_gauss_rule_integrates_polynomials_of_degree_2n_minus_1_exactly(count):
     measure = sp.colorimetry.cmfs_at(GRID.wavelengths).sum(axis=1) * sp.spectrum("illuminant:FL11").at(GRID.wavelengths)
-    nodes, weights = gauss_rule(measure, count)
+    nodes, weights, _, _ = gauss_rule(measure, count)
     t = (GRID.wavelengths - 600.0) / 200.0
     for degree in range(2 * count):
         exact = float(measure @ t**degree)
