@@ -1,7 +1,7 @@
 """Speed against accuracy for every evaluation method (``spectral-phong bench``).
 
 For each benchmark scene and each method setting: the warm render time per
-megapixel (median of ``repeats`` runs after one warm-up) and ΔE2000 against the
+megapixel (median of interleaved rounds after one warm-up) and ΔE2000 against the
 reference render (mean, 95th percentile, max over covered pixels). Beside them,
 in the same run: the integration step against colour-science's ``msds_to_XYZ``,
 the plain-numpy equation (spectral_phong.validation.numpy_phong), a lean
@@ -18,6 +18,7 @@ import subprocess
 import sys
 import time
 from dataclasses import dataclass, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -92,21 +93,35 @@ class Row:
     max: float
 
 
-def _method_rows(scenes: dict[str, Scene], repeats: int, progress: bool) -> list[Row]:
+def _interleaved(functions: list[Any], rounds: int, progress: Any) -> list[tuple[float, Any]]:
+    """The median time and last value of each function over ``rounds`` rounds that run every function
+    once in turn, after a warm-up of each: drift in the host's load falls on all alike, so their ratios
+    hold (timed one after the other, 2 ms renders swung by ±30% between settings)."""
+    values = [function() for function in functions]  # warm-up: JIT, caches
+    times: list[list[float]] = [[] for _ in functions]
+    for _ in range(rounds):
+        for index, function in enumerate(functions):
+            started = time.perf_counter()
+            values[index] = function()
+            times[index].append(time.perf_counter() - started)
+        progress.update()
+    return [(statistics.median(spent), value) for spent, value in zip(times, values)]
+
+
+def _method_rows(scenes: dict[str, Scene], rounds: int, progress: bool) -> list[Row]:
     rows = []
-    jobs = [(name, scene, method, changes) for name, scene in scenes.items() for method, changes in SETTINGS]
-    references: dict[str, np.ndarray] = {}
-    for name, scene, method, changes in tqdm(jobs, desc="bench", disable=not progress, leave=False):
-        configured = replace(scene, render=replace(scene.render, **changes))
-        seconds, result = _timed(lambda: render(configured, method, spectral=False), repeats)
-        if method == "reference":
-            references[name] = result.xyz
-        reference = references[name]
-        covered = np.any(reference > 0, axis=-1)
-        errors = delta_e_2000(result.xyz[covered], reference[covered], scene.white_xyz())
-        megapixels = scene.render.width * scene.render.height / 1e6
-        label = setting_label(method, changes)
-        rows.append(Row(name, label, seconds / megapixels, float(errors.mean()), float(np.percentile(errors, 95)), float(errors.max())))
+    with tqdm(total=len(scenes) * rounds, desc="bench", disable=not progress, leave=False) as bar:
+        for name, scene in scenes.items():
+            configured = [replace(scene, render=replace(scene.render, **changes)) for _, changes in SETTINGS]
+            timed = _interleaved([partial(render, each, method, spectral=False)
+                                  for each, (method, _) in zip(configured, SETTINGS)], rounds, bar)
+            reference = next(result.xyz for (method, _), (_, result) in zip(SETTINGS, timed) if method == "reference")
+            covered = np.any(reference > 0, axis=-1)
+            megapixels = scene.render.width * scene.render.height / 1e6
+            for (method, changes), (seconds, result) in zip(SETTINGS, timed):
+                errors = delta_e_2000(result.xyz[covered], reference[covered], scene.white_xyz())
+                rows.append(Row(name, setting_label(method, changes), seconds / megapixels, float(errors.mean()),
+                                float(np.percentile(errors, 95)), float(errors.max())))
     return rows
 
 
@@ -377,7 +392,7 @@ def run_benchmark(outdir: Path, quick: bool = False, progress: bool = True) -> P
     """Run everything and write ``benchmark.md`` and ``benchmark_pareto.png`` into ``outdir``."""
     size, repeats = (48, 3) if quick else (256, 5)
     scenes = benchmark_scenes(size)
-    rows = _method_rows(scenes, repeats, progress)
+    rows = _method_rows(scenes, 3 * repeats, progress)
     peers = _peers(size, repeats)
     targets = [] if quick else _targets(repeats) + _mesh_targets(repeats)
     cold, warm = (float("nan"), float("nan")) if quick else _cold_cli_seconds()
@@ -393,7 +408,8 @@ def run_benchmark(outdir: Path, quick: bool = False, progress: bool = True) -> P
         f"Python {platform.python_version()}, numpy {np.__version__}, numba {numba.__version__}, "
         f"colour-science {colour.__version__}.",
         "",
-        f"Images {size} px wide; warm time is the median of {repeats} runs after a warm-up, to XYZ "
+        f"Images {size} px wide; warm time is the median of {3 * repeats} rounds after a warm-up, each round "
+        "running every setting of a scene once in turn, to XYZ "
         "(geometry + illumination, no file output). ΔE2000 is over the pixels the reference covers, "
         "in CIELAB of the scene white.",
         "",
