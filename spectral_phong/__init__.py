@@ -15,11 +15,13 @@ _HOMES = {
     "Spectrum": "spectra",
     "SpectrumError": "spectra",
     "WavelengthGrid": "grid",
+    "Override": "scene",
     "load_scene": "scene",
     "load_spectrum": "spectra",
     "render": "pipeline",
     "spectral_to_xyz": "colorimetry",
     "spectrum": "spectra",
+    "with_lamp": "scene",
     "xyz_to_srgb": "colorimetry",
 }
 __all__ = sorted(_HOMES)

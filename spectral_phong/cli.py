@@ -64,6 +64,7 @@ def _parser() -> argparse.ArgumentParser:
     draw.add_argument("--method", choices=_MethodNames(), metavar="METHOD",
                       help="auto or an evaluation method of docs/methods.md (default: the scene's)")
     draw.add_argument("--quiet", action="store_true", help="no progress bar")
+    _scene_changes(draw)
     commands.add_parser("scenes", help="list the built-in scenes")
     validate = commands.add_parser("validate", help="run the invariance validation suite, write reports/validation.md")
     validate.add_argument("--quick", action="store_true", help="small cases only (CI)")
@@ -72,14 +73,24 @@ def _parser() -> argparse.ArgumentParser:
     look = commands.add_parser("view", help="3D view of a scene coloured by its spectral render (pyvista)")
     look.add_argument("scene", type=Path, help="scene file (.toml or .json)")
     look.add_argument("--screenshot", type=Path, metavar="PNG", help="render off screen into PNG instead of a window")
+    _scene_changes(look)
     lobe = commands.add_parser("lobe", help="draw the Phong lobe and its Fresnel-weighted variant (pyvista)")
     lobe.add_argument("--n", type=float, default=20.0, help="specular exponent (default 20)")
     lobe.add_argument("--theta", type=float, default=30.0, help="angle of incidence in degrees, 0–90 (default 30)")
     lobe.add_argument("--ior", default="metal:Au", help="IOR of the Fresnel variant (default metal:Au)")
     lobe.add_argument("--screenshot", type=Path, metavar="PNG", help="render off screen into PNG instead of a window")
-    report = commands.add_parser("report", help="colour-accuracy and stability reports into reports/")
-    report.add_argument("--quick", action="store_true", help="three lamps and three methods (CI)")
-    report.add_argument("-o", "--outdir", type=Path, default=Path("reports"), help="output folder (default: reports)")
+    report = commands.add_parser("report", help="colour-accuracy reports: the project's (no arguments), a scene's, a lamp's")
+    report.add_argument("scene", nargs="?", type=Path, help="scene file to report on (.toml or .json)")
+    report.add_argument("--scene", dest="builtin", metavar="NAME", help="report on a built-in scene (see 'scenes')")
+    report.add_argument("--lamp", action="append", default=[], metavar="SPEC",
+                        help="a spectrum name (illuminant:FL11, blackbody:2700, csv:my_led.csv) that replaces the scene's "
+                             "lights; without a scene, the lamp's ColorChecker errors, CRI, TM-30, CCT; repeatable")
+    report.add_argument("--methods", default=None, metavar="LIST",
+                        help="approximate methods to compare with reference, e.g. rgb,grid:10,quadrature:16,hero:16 (the default)")
+    report.add_argument("--quick", action="store_true", help="the project's report: three lamps and three methods (CI)")
+    report.add_argument("-o", "--outdir", type=Path, default=Path("reports"),
+                        help="output folder (default: reports; a scene's or lamp's report goes into a folder named after it)")
+    _scene_changes(report)
     bench = commands.add_parser("bench", help="chart speed against accuracy for every method into reports/")
     bench.add_argument("--quick", action="store_true", help="small images and few repeats (CI)")
     bench.add_argument("-o", "--outdir", type=Path, default=Path("reports"), help="output folder (default: reports)")
@@ -98,12 +109,70 @@ def _seconds_since_start() -> float:
 _LOADED = time.perf_counter()
 
 
-def _render(args: argparse.Namespace) -> int:
+def _scene_changes(command: argparse.ArgumentParser) -> None:
+    command.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                         help="change a scene value by its dotted path, e.g. materials.red.n=80 or lights.0.spectrum=illuminant:A; "
+                              "repeatable")
+    command.add_argument("--size", metavar="WxH", help="image size, e.g. 640x360 (render.width and render.height)")
+    command.add_argument("--spp", metavar="N", help="samples per pixel, a perfect square (render.samples_per_pixel)")
+
+
+def _overrides(args: argparse.Namespace) -> list:  # type: ignore[type-arg]
+    """The scene changes of --set, --size and --spp, each naming its flag in errors."""
+    from .scene import Override
+
+    changes = [Override(text) for text in args.overrides]
+    if args.size is not None:
+        width, times, height = args.size.lower().replace("×", "x").partition("x")
+        if not (times and width.strip().isdigit() and height.strip().isdigit()):
+            raise SceneError(f"--size {args.size}", "", "expected WIDTHxHEIGHT in pixels, e.g. 640x360")
+        changes += [Override(f"render.width={width}", f"--size {args.size}"), Override(f"render.height={height}", f"--size {args.size}")]
+    if args.spp is not None:
+        changes.append(Override(f"render.samples_per_pixel={args.spp}", f"--spp {args.spp}"))
+    return changes
+
+
+def _scene_path(args: argparse.Namespace, default: str | None) -> Path | None:
+    """The scene file of SCENE or --scene NAME (else the built-in ``default``, or None)."""
     if args.scene is not None and args.builtin is not None:
         raise SceneError("command line", "", "give either a SCENE file or --scene NAME, not both")
-    path = args.scene if args.scene is not None else builtin_scene_path(args.builtin or "default")
-    if not path.is_file():
+    name = args.builtin or default
+    path = args.scene if args.scene is not None else (builtin_scene_path(name) if name else None)
+    if path is not None and not path.is_file():
         raise SceneError(str(path), "", "file not found")  # before the imports a render needs
+    return path
+
+
+def _report(args: argparse.Namespace) -> int:
+    path = _scene_path(args, None)
+    asked = path is not None or args.lamp or args.methods or args.overrides or args.size or args.spp
+    if not asked:
+        from .report import run_report
+
+        written = run_report(args.outdir, quick=args.quick, progress=sys.stderr.isatty())
+        print(f"wrote {len(written)} files into {args.outdir}: " + ", ".join(p.name for p in written if p.suffix != ".png"))
+        return 0
+    if path is None and not args.lamp:
+        raise SceneError("command line", "", "--methods, --set, --size and --spp need a scene (SCENE or --scene NAME)")
+    if path is None and (args.methods or args.overrides or args.size or args.spp):
+        raise SceneError("command line", "", "a lamp's report takes no --methods, --set, --size or --spp: give a scene too")
+    from .scene import load_scene
+    from .scene_report import DEFAULT_METHODS, parse_lamps, parse_methods, run_scene_report
+
+    methods = parse_methods(args.methods or DEFAULT_METHODS)
+    parse_lamps(args.lamp)  # every bad input fails before any render
+    scene = load_scene(path, _overrides(args)) if path is not None else None
+    subject = path.stem if path is not None else "lamps"
+    outdir = args.outdir / subject
+    _Activity.now = f"reporting on {subject}"
+    written = run_scene_report(outdir, scene, subject, args.lamp, methods, progress=sys.stderr.isatty())
+    print(f"wrote {len(written)} files into {outdir}: report.md, report.html")
+    return 0
+
+
+def _render(args: argparse.Namespace) -> int:
+    path = _scene_path(args, "default")
+    assert path is not None
 
     from numba.core import event as numba_event
 
@@ -112,7 +181,7 @@ def _render(args: argparse.Namespace) -> int:
     from .scene import load_scene
 
     start_up = _seconds_since_start()  # interpreter, imports and argument parsing
-    scene = load_scene(path)
+    scene = load_scene(path, _overrides(args))
     _Activity.now = f"rendering {path}"
     compiled: list[float] = []
     started = time.perf_counter()
@@ -194,7 +263,7 @@ def _command(args: argparse.Namespace) -> int:
             from .scene import load_scene
             from .view import view_scene
 
-            written = view_scene(load_scene(args.scene), args.screenshot)
+            written = view_scene(load_scene(args.scene, _overrides(args)), args.screenshot)
             if written:
                 print(f"wrote {written}")
             return 0
@@ -210,11 +279,7 @@ def _command(args: argparse.Namespace) -> int:
         if args.command == "validate":
             return _validate(args)
         if args.command == "report":
-            from .report import run_report
-
-            written = run_report(args.outdir, quick=args.quick, progress=sys.stderr.isatty())
-            print(f"wrote {len(written)} files into {args.outdir}: " + ", ".join(p.name for p in written if p.suffix != ".png"))
-            return 0
+            return _report(args)
         if args.command == "bench":
             from .bench import run_benchmark
 

@@ -31,7 +31,8 @@ from .pipeline import RenderResult
 from .scene import DEFAULT_EXR_COMPRESSION, EXR_COMPRESSIONS, SPECTRAL_DTYPES, RenderSettings
 from .schema import InputError
 
-__all__ = ["remove_stale_temporaries", "spectral_channel_name", "write_exr", "write_outputs", "write_png", "write_spectral_exr"]
+__all__ = ["atomic_path", "remove_stale_temporaries", "spectral_channel_name", "write_exr", "write_outputs", "write_png",
+           "write_spectral_exr"]
 
 EMISSIVE_UNITS = "W.m^-2.sr^-1"
 _HALF_MAX = float(np.finfo(np.float16).max)
@@ -64,7 +65,7 @@ def remove_stale_temporaries(path: Path) -> list[Path]:
 
 
 @contextmanager
-def _atomic(path: Path) -> Iterator[Path]:
+def atomic_path(path: Path) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it over ``path`` on success, remove it on any failure
     or interruption (KeyboardInterrupt and the CLI's signal exceptions are BaseExceptions)."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -97,7 +98,7 @@ def _write(path: Path, header: dict[str, object], channels: dict[str, np.ndarray
         OpenEXR.set_global_thread_count(WORKERS)  # compress on every core (its default is on the caller's thread)
     header = {"compression": _compression(compression), "type": OpenEXR.scanlineimage, **header}
     planes = {name: np.ascontiguousarray(values) for name, values in channels.items()}
-    with _atomic(path) as temporary:
+    with atomic_path(path) as temporary:
         with OpenEXR.File(header, planes) as exr:
             exr.write(str(temporary))
 
@@ -155,7 +156,7 @@ def write_png(path: str | Path, result: RenderResult) -> Path:
     """8-bit sRGB PNG of ``result.srgb`` (already encoded and clipped)."""
     pixels = np.round(result.srgb * 255.0).astype(np.uint8)
     path = Path(path)
-    with _atomic(path) as temporary:
+    with atomic_path(path) as temporary:
         Image.fromarray(pixels).save(temporary, format="PNG")
     return path
 

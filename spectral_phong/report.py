@@ -16,6 +16,7 @@ import hashlib
 import io
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import colour
 import numpy as np
@@ -31,7 +32,8 @@ from .pipeline import render
 from .scene import Scene
 from .spectra import data_files
 
-__all__ = ["ACCURACY_LAMPS", "ACCURACY_METHODS", "patch_xyz", "run_report"]
+__all__ = ["ACCURACY_LAMPS", "ACCURACY_METHODS", "html_page", "lamp_accuracy", "lamp_accuracy_table", "lamp_spectrum_name",
+           "patch_xyz", "patches_picture", "png_bytes", "provenance", "run_report"]
 
 ACCURACY_LAMPS = ("D65", "A", "FL2", "FL7", "FL11", "LED-B1", "LED-RGB1", "HP1")
 ACCURACY_METHODS: list[tuple[str, dict[str, float]]] = (
@@ -53,12 +55,17 @@ PATCHES = tuple(colour.SDS_COLOURCHECKERS["ColorChecker N Ohta"])
 _PLANE_PIXELS = 8  # a hero estimate per pixel: ΔE is averaged over the 64 pixels of a patch
 
 
+def lamp_spectrum_name(lamp: str) -> str:
+    """A lamp's spectrum name: a library illuminant's key ("FL11"), or any spectrum name as it is."""
+    return lamp if ":" in lamp else f"illuminant:{lamp}"
+
+
 def _patch_scene(lamp: str, patch: str, size: int, seed: int) -> Scene:
     return Scene.from_dict(
         {
             "render": {"width": size, "height": size, "spectral_step": 0, "seed": seed},
             "camera": {"type": "orthographic", "position": [0, 0, 5], "height": 1.0},
-            "lights": [{"type": "directional", "direction": [0, 0, 1], "spectrum": f"illuminant:{lamp}"}],
+            "lights": [{"type": "directional", "direction": [0, 0, 1], "spectrum": lamp_spectrum_name(lamp)}],
             "materials": [{"name": "patch", "diffuse": f"colorchecker:{patch}", "k_a": 0.0, "k_d": 1.0, "k_s": 0.0}],
             "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "patch"}],
         },
@@ -92,19 +99,26 @@ def _accuracy(quick: bool, progress: bool) -> dict[str, dict[str, np.ndarray]]:
     """lamp → {method label → (24,) mean ΔE2000 per patch}, plus "adapted <CAT>" entries for rgb."""
     lamps = ACCURACY_LAMPS[:3] if quick else ACCURACY_LAMPS
     methods = ACCURACY_METHODS[:2] + ACCURACY_METHODS[5:6] if quick else ACCURACY_METHODS
-    results: dict[str, dict[str, np.ndarray]] = {}
-    jobs = [(lamp, method, changes) for lamp in lamps for method, changes in methods]
-    references = {lamp: patch_xyz(lamp, "reference") for lamp in lamps}
-    for lamp, method, changes in tqdm(jobs, desc="colour accuracy", disable=not progress, leave=False):
-        reference, white = references[lamp], _white(lamp)
+    adaptations = ADAPTATIONS[:1] if quick else ADAPTATIONS
+    with tqdm(total=len(lamps) * len(methods), desc="colour accuracy", disable=not progress, leave=False) as bar:
+        return {lamp: lamp_accuracy(lamp, methods, adaptations, bar.update) for lamp in lamps}
+
+
+def lamp_accuracy(lamp: str, methods: list[tuple[str, dict[str, float]]] = ACCURACY_METHODS,
+                  adaptations: tuple[str, ...] = ADAPTATIONS, done: Any = lambda: None) -> dict[str, np.ndarray]:
+    """{method label → (24,) mean ΔE2000 per patch} under ``lamp`` (an illuminant key or a spectrum name),
+    plus "rgb, adapted (<CAT>)" entries; ``done`` is called after each method."""
+    reference, white = patch_xyz(lamp, "reference"), _white(lamp)
+    results: dict[str, np.ndarray] = {}
+    for method, changes in methods:
         xyz = patch_xyz(lamp, method, changes)
-        errors = delta_e_2000(xyz, np.broadcast_to(reference, xyz.shape), white).mean(axis=1)
-        results.setdefault(lamp, {})[setting_label(method, changes)] = errors
+        results[setting_label(method, changes)] = delta_e_2000(xyz, np.broadcast_to(reference, xyz.shape), white).mean(axis=1)
         if method == "rgb":
             d65 = _white("D65")
-            for transform in ADAPTATIONS[:1] if quick else ADAPTATIONS:
+            for transform in adaptations:
                 adapted = delta_e_2000(_adapt(xyz, white, transform), np.broadcast_to(_adapt(reference, white, transform), xyz.shape), d65)
-                results[lamp][f"rgb, adapted ({transform})"] = adapted.mean(axis=1)
+                results[f"rgb, adapted ({transform})"] = adapted.mean(axis=1)
+        done()
     return results
 
 
@@ -145,7 +159,7 @@ def _convergence_chart(convergence: dict[str, dict[str, list[tuple[int, float, f
     axes[0][0].legend(fontsize=6)
     figure.suptitle("Convergence: error against sample count (grid: its size; quadrature: nodes per emitter)", fontsize=9)
     figure.tight_layout()
-    data = _png(figure)
+    data = png_bytes(figure)
     plt.close(figure)
     return data
 
@@ -159,7 +173,7 @@ def _convergence_markdown(convergence: dict[str, dict[str, list[tuple[int, float
     return [*lines, ""]
 
 
-def _png(figure) -> bytes:  # type: ignore[no-untyped-def]
+def png_bytes(figure) -> bytes:  # type: ignore[no-untyped-def]
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png")
     return buffer.getvalue()
@@ -185,12 +199,12 @@ def _accuracy_chart(results: dict[str, dict[str, np.ndarray]]) -> bytes:
     axis.set_title("ColorChecker under each lamp: approximate methods against reference")
     axis.legend(fontsize=7, ncol=3)
     figure.tight_layout()
-    data = _png(figure)
+    data = png_bytes(figure)
     plt.close(figure)
     return data
 
 
-def _patches_picture(lamp: str) -> bytes:
+def patches_picture(lamp: str) -> bytes:
     """Each patch as a square: left half reference, right half the rgb method (both adapted to D65, Bradford)."""
     import matplotlib
 
@@ -213,7 +227,7 @@ def _patches_picture(lamp: str) -> bytes:
     axis.set_axis_off()
     axis.set_title(f"ColorChecker under {lamp}: reference (left half) vs rgb (right half)", fontsize=9)
     figure.tight_layout()
-    data = _png(figure)
+    data = png_bytes(figure)
     plt.close(figure)
     return data
 
@@ -361,7 +375,7 @@ def _out_of_gamut() -> list[str]:
     return rows
 
 
-def _provenance() -> list[str]:
+def provenance() -> list[str]:
     hashes = ", ".join(f"{p.name} ({hashlib.sha256(p.read_bytes()).hexdigest()[:12]})" for p in data_files())
     return [
         f"Commit {commit()}; {versions()}; reference grid {REFERENCE_GRID.start_nm:g}–{REFERENCE_GRID.stop_nm:g} nm "
@@ -374,7 +388,7 @@ def _accuracy_markdown(results: dict[str, dict[str, np.ndarray]], quick: bool) -
     lines = [
         "# Colour accuracy",
         "",
-        *_provenance(),
+        *provenance(),
         "",
         f"Generated by `spectral-phong report{' --quick' if quick else ''}`. Each patch is a Lambertian plane "
         "(k_d = 1) lit head-on by the lamp, normalised so the lamp's perfect white diffuser has Y = 1. ΔE2000 "
@@ -385,17 +399,15 @@ def _accuracy_markdown(results: dict[str, dict[str, np.ndarray]], quick: bool) -
         "",
     ]
     for lamp, by_method in results.items():
-        lines += [
-            f"## {lamp}",
-            "",
-            f"![patches under {lamp}](patches_{lamp}.png)",
-            "",
-            "| method | mean | max | worst patch |",
-            "| --- | ---: | ---: | --- |",
-        ]
-        for label, errors in by_method.items():
-            lines.append(f"| {label} | {errors.mean():.3g} | {errors.max():.3g} | {PATCHES[int(np.argmax(errors))]} |")
-        lines.append("")
+        lines += [f"## {lamp}", "", f"![patches under {lamp}](patches_{lamp}.png)", "", *lamp_accuracy_table(by_method), ""]
+    return lines
+
+
+def lamp_accuracy_table(by_method: dict[str, np.ndarray]) -> list[str]:
+    """The Markdown table of ``lamp_accuracy``: mean and max ΔE2000 over the patches, and the worst patch."""
+    lines = ["| method | mean | max | worst patch |", "| --- | ---: | ---: | --- |"]
+    for label, errors in by_method.items():
+        lines.append(f"| {label} | {errors.mean():.3g} | {errors.max():.3g} | {PATCHES[int(np.argmax(errors))]} |")
     return lines
 
 
@@ -436,7 +448,7 @@ def _stability_markdown(quick: bool) -> list[str]:
             _out_of_gamut,
         ),
     ]
-    lines = ["# Stability where methods fail", "", *_provenance(), ""]
+    lines = ["# Stability where methods fail", "", *provenance(), ""]
     for title, safeguard, compute in sections:
         lines += [f"## {title}", "", f"Safeguard: {safeguard}", "", *compute(), ""]
     lines += [
@@ -496,7 +508,7 @@ def _gouraud_phong(quick: bool) -> list[str]:
     return rows
 
 
-def _html(markdown: dict[str, list[str]], images: dict[str, bytes]) -> str:
+def html_page(markdown: dict[str, list[str]], images: dict[str, bytes]) -> str:
     import html
 
     parts = [
@@ -533,7 +545,7 @@ def run_report(outdir: Path, quick: bool = False, progress: bool = True) -> list
     results = _accuracy(quick, progress)
     convergence = _convergence(quick, progress)
     images = {"colour_accuracy.png": _accuracy_chart(results), "convergence.png": _convergence_chart(convergence)}
-    images |= {f"patches_{lamp}.png": _patches_picture(lamp) for lamp in results}
+    images |= {f"patches_{lamp}.png": patches_picture(lamp) for lamp in results}
     markdown = {"colour_accuracy.md": _accuracy_markdown(results, quick) + _convergence_markdown(convergence),
                 "stability.md": _stability_markdown(quick)}
     html_sections = markdown | {"benchmark.md": benchmark.read_text().splitlines()}
@@ -546,5 +558,5 @@ def run_report(outdir: Path, quick: bool = False, progress: bool = True) -> list
     for name, lines in markdown.items():
         (outdir / name).write_text("\n".join(lines) + "\n")
         written.append(outdir / name)
-    (outdir / "report.html").write_text(_html(html_sections, images))
+    (outdir / "report.html").write_text(html_page(html_sections, images))
     return [*written, benchmark, outdir / "benchmark_pareto.png", outdir / "report.html"]

@@ -9,12 +9,13 @@ and what was expected. Unknown keys are errors too, with the closest name as a h
 
 from __future__ import annotations
 
+import copy
 import difflib
 import json
 import math
 import tomllib
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -33,12 +34,14 @@ from .spectra import Spectrum, SpectrumError, spectrum, srgb_to_reflectance
 __all__ = [
     "EXTRA_KEYS",
     "SECTIONS",
+    "Override",
     "RenderSettings",
     "Scene",
     "SceneError",
     "builtin_scene_names",
     "builtin_scene_path",
     "load_scene",
+    "with_lamp",
 ]
 
 _MAX_PIXELS_PER_SIDE = 16384
@@ -161,8 +164,83 @@ SECTIONS: dict[str, list[Rule]] = {
 }
 
 
-def load_scene(path: str | Path) -> Scene:
-    """Read a scene from a .toml or .json file."""
+class Override:
+    """One ``KEY=VALUE`` change to a scene before it is validated (``--set``, ``--size``, ``--spp``).
+
+    KEY is a dotted path: ``render.width``, ``camera.fov``, ``lights.0.spectrum``,
+    ``materials.red_plastic.n`` (a list item by index, a material also by name),
+    ``lights.0.attenuation.model``. VALUE is read as a TOML value (``64``, ``true``,
+    ``[0, 1, 0]``, ``{ cauchy = [1.5, 0.004] }``), else taken as a string
+    (``illuminant:FL11``). ``origin`` names the override in errors.
+    """
+
+    def __init__(self, setting: str, origin: str | None = None) -> None:
+        self.origin = origin or f"--set {setting}"
+        key, sep, raw = setting.partition("=")
+        self.key = key.strip()
+        if not sep or not self.key or not raw.strip():
+            raise SceneError(self.origin, "", "expected KEY=VALUE with KEY a dotted scene path such as render.width")
+        self.path = self.key.split(".")
+        try:
+            self.value: Any = tomllib.loads(f"value = {raw.strip()}")["value"]
+        except tomllib.TOMLDecodeError:
+            self.value = raw.strip()
+
+    def apply(self, data: dict[str, Any]) -> str:
+        """Set the value in the raw scene ``data``; returns the key path the parser reports it under."""
+        section, *rest = self.path
+        tables = ("render", "camera", "ambient")
+        if section not in (*tables, *_LIST_SECTIONS):
+            raise self._unknown(section, [*tables, *_LIST_SECTIONS], "section", "")
+        if section in tables:
+            table, where = data.setdefault(section, {}), section
+        else:
+            if len(rest) < 2:
+                raise SceneError(self.origin, self.key, f"expected {section}.<index{' or name' if section == 'materials' else ''}>.<key>")
+            items = data.get(section, [])
+            index = self._item(section, items, rest.pop(0))
+            table, where = items[index], f"{section}[{index}]"
+        if not isinstance(table, dict):
+            raise SceneError(self.origin, self.key, f"{where} is not a table in the scene")
+        rules, name = section, rest[0]
+        if len(rest) == 2 and f"{section}.{rest[0]}" in SECTIONS:
+            inner = table.setdefault(rest[0], {})
+            if isinstance(inner, str) and section == "lights":
+                inner = table[rest[0]] = {"model": inner}
+            if not isinstance(inner, dict):
+                raise SceneError(self.origin, self.key, f"{where}.{rest[0]} is {inner!r}, not a table: set it whole, e.g. "
+                                                         f"{section}.….{rest[0]}={{ … }}")
+            table, where, rules, name = inner, f"{where}.{rest[0]}", f"{section}.{rest[0]}", rest[1]
+        elif len(rest) != 1:
+            raise SceneError(self.origin, self.key, f"{'.'.join(rest)} is not a key of {where}")
+        allowed = list(dict.fromkeys(r.key for r in SECTIONS[rules]))
+        if name not in allowed:
+            raise self._unknown(name, allowed, "key", f" of {where}")
+        table[name] = self.value
+        return f"{where}.{name}"
+
+    def _item(self, section: str, items: Any, token: str) -> int:
+        count = len(items) if isinstance(items, list) else 0
+        if token.isdigit() and int(token) < count:
+            return int(token)
+        names = [item.get("name") for item in items if isinstance(item, dict)] if section == "materials" and count else []
+        if token in names:
+            return names.index(token)
+        known = f"indices 0–{count - 1}" if count else "none"
+        known += f" or names {', '.join(map(str, names))}" if names else ""
+        raise SceneError(self.origin, self.key, f"the scene has no {section} item '{token}' ({known})")
+
+    def _unknown(self, name: str, allowed: list[str], what: str, where: str) -> SceneError:
+        close = difflib.get_close_matches(name, allowed, n=1)
+        hint = f"did you mean '{close[0]}'?" if close else f"allowed: {', '.join(allowed)}"
+        return SceneError(self.origin, self.key, f"unknown {what} '{name}'{where}; {hint}")
+
+
+_LIST_SECTIONS = ("lights", "materials", "objects")
+
+
+def load_scene(path: str | Path, overrides: Sequence[str | Override] = ()) -> Scene:
+    """Read a scene from a .toml or .json file, with ``overrides`` (``Override`` or ``KEY=VALUE``) applied."""
     path = Path(path)
     source = str(path)
     try:
@@ -185,7 +263,26 @@ def load_scene(path: str | Path) -> Scene:
         raise SceneError(source, "", f"malformed JSON: {error.msg} at line {error.lineno}, column {error.colno}") from None
     if not isinstance(data, dict):
         raise SceneError(source, "", "the top level must be a table of [render], [camera], … sections")
-    return Scene.from_dict(data, source, path.parent)
+    if not overrides:
+        return Scene.from_dict(data, source, path.parent)
+    data = copy.deepcopy(data)
+    changed = {}
+    for override in (o if isinstance(o, Override) else Override(o) for o in overrides):
+        changed[override.apply(data)] = override.origin
+    try:
+        return Scene.from_dict(data, source, path.parent)
+    except SceneError as error:
+        origin = next((o for key, o in changed.items() if error.key == key or error.key.startswith((f"{key}.", f"{key}["))), None)
+        if origin is None:
+            raise
+        raise SceneError(origin, error.key, error.message) from None
+
+
+def with_lamp(scene: Scene, lamp: Spectrum) -> Scene:
+    """``scene`` with every light's and the ambient's spectrum replaced by ``lamp``, which becomes the white."""
+    lights = tuple(replace(light, spectrum=lamp) for light in scene.lights)
+    return replace(scene, lights=lights, ambient=replace(scene.ambient, spectrum=lamp),
+                   render=replace(scene.render, white=None), source=f"{scene.source} under {lamp.name}")
 
 
 class _Parser:

@@ -11,7 +11,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "spectral_phong"
 VALIDATION = Path(__file__).resolve().parents[1] / "validation"
 LAYERS = ["_types", "_jit", "_kernels", "_provenance", "schema", "scenes", "grid", "spectra", "colorimetry", "fresnel",
           "illumination", "geometry", "mesh", "methods", "scene", "pipeline", "output", "validation", "bench", "report",
-          "view", "cli", "__init__"]
+          "scene_report", "view", "cli", "__init__"]
 KERNEL_IMPORTS = {"numpy", "math", "cmath", "numba"}
 
 
