@@ -27,7 +27,7 @@ from .geometry import MISS, trace
 from .grid import REFERENCE_GRID
 from .methods import METHOD_NAMES
 from .output import atomic_path
-from .pipeline import render
+from .pipeline import RenderResult, render
 from .report import (
     ACCURACY_METHODS,
     html_page,
@@ -42,8 +42,8 @@ from .scene import RenderSettings, Scene, with_lamp
 from .schema import RuleError, SceneError
 from .spectra import Spectrum, SpectrumError, spectrum
 
-__all__ = ["DEFAULT_METHODS", "MAP_RANGE", "LampQuality", "MethodError", "delta_e_map", "lamp_quality", "parse_lamps",
-           "parse_methods", "run_scene_report"]
+__all__ = ["DEFAULT_METHODS", "MAP_RANGE", "LampQuality", "MethodError", "delta_e_map", "lamp_quality", "method_errors",
+           "parse_lamps", "parse_methods", "run_scene_report"]
 
 DEFAULT_METHODS = "rgb,grid:10,quadrature:16,hero:16"
 # The ΔE maps' fixed, logarithmic colour scale: 0.01 (invisible) to 10 (another colour); 1 is about
@@ -118,8 +118,9 @@ def delta_e_map(xyz: FloatArray, reference: FloatArray, covered: np.ndarray, whi
     return out
 
 
-def _method_errors(scene: Scene, methods: list[tuple[str, dict[str, float]]], progress: Callable[[], None]
-                   ) -> tuple[FloatArray, list[MethodError]]:
+def method_errors(scene: Scene, methods: list[tuple[str, dict[str, float]]], progress: Callable[[], None] = lambda: None
+                  ) -> tuple[RenderResult, list[MethodError]]:
+    """The reference render, and each method's MethodError against it (progress: after each render)."""
     settings = scene.render
     reference = render(scene, "reference", spectral=False)
     progress()
@@ -137,7 +138,7 @@ def _method_errors(scene: Scene, methods: list[tuple[str, dict[str, float]]], pr
         worst = scene.materials[seen[y, x]].name if covered.any() else "—"
         errors.append(MethodError(setting_label(method, changes), delta_e, result.srgb, sum(result.seconds.values()), worst,
                                   (int(x), int(y))))
-    return reference.srgb, errors
+    return reference, errors
 
 
 def _map_figure(title: str, reference_srgb: FloatArray, other_srgb: FloatArray, delta_e: FloatArray,
@@ -156,8 +157,7 @@ def _map_figure(title: str, reference_srgb: FloatArray, other_srgb: FloatArray, 
         axis.imshow(image, interpolation="nearest")
         axis.set_title(name, fontsize=9)
         axis.set_axis_off()
-    palette = plt.get_cmap(_MAP_COLOURS).copy()
-    palette.set_bad("#bbbbbb")
+    palette = plt.get_cmap(_MAP_COLOURS).with_extremes(bad="#bbbbbb")
     shown = np.ma.masked_invalid(np.clip(delta_e, low, high))
     picture = axes[2].imshow(shown, cmap=palette, norm=LogNorm(low, high), interpolation="nearest")
     axes[2].set_title("ΔE2000 (grey: background)", fontsize=9)
@@ -179,7 +179,7 @@ def _map_figure(title: str, reference_srgb: FloatArray, other_srgb: FloatArray, 
 
 
 def _slug(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9.-]+", "-", text).strip("-")
+    return re.sub(r"[^A-Za-z0-9._-]+", "-", text).strip("-")
 
 
 def _table(errors: list[MethodError]) -> list[str]:
@@ -195,10 +195,10 @@ def _table(errors: list[MethodError]) -> list[str]:
 
 def _scene_section(name: str, scene: Scene, lamp: str, methods: list[tuple[str, dict[str, float]]],
                    progress: Callable[[], None]) -> tuple[list[str], dict[str, bytes]]:
-    reference_srgb, errors = _method_errors(scene, methods, progress)
+    reference, errors = method_errors(scene, methods, progress)
     settings = scene.render
     stem = _slug(f"{name}_{lamp}")
-    images = {f"{stem}_{_slug(e.label)}.png": _map_figure(f"{name} under {lamp}: {e.label} against reference", reference_srgb,
+    images = {f"{stem}_{_slug(e.label)}.png": _map_figure(f"{name} under {lamp}: {e.label} against reference", reference.srgb,
                                                           e.srgb, e.delta_e, ("reference", e.label)) for e in errors}
     lines = [f"## {name} under {lamp}", "", f"{settings.width}×{settings.height}, {settings.samples_per_pixel} sample(s) "
              f"per pixel; ΔE2000 in CIELAB of the scene white over the {int(np.isfinite(errors[0].delta_e).sum()) if errors else 0} "
@@ -206,15 +206,14 @@ def _scene_section(name: str, scene: Scene, lamp: str, methods: list[tuple[str, 
              f"{MAP_RANGE[0]:g}–{MAP_RANGE[1]:g}, logarithmic.", ""]
     lines += [f"![{image}]({image})" for image in images] + [""]
     if settings.adapt:
-        reference = render(scene, "reference", spectral=False).xyz
         white = scene.white_xyz()
         d65 = colour.xy_to_XYZ(colour.CCS_ILLUMINANTS[settings.observer]["D65"])
-        adapted = colour.chromatic_adaptation(reference, white, d65, method="Von Kries", transform="Bradford")
-        covered = np.isfinite(errors[0].delta_e) if errors else np.ones(reference.shape[:2], bool)
-        shift = delta_e_map(adapted, reference, covered, d65)
+        adapted = colour.chromatic_adaptation(reference.xyz, white, d65, method="Von Kries", transform="Bradford")
+        covered = np.isfinite(errors[0].delta_e) if errors else np.ones(adapted.shape[:2], bool)
+        shift = delta_e_map(adapted, reference.xyz, covered, d65)
         image = f"{stem}_adaptation.png"
-        images[image] = _map_figure(f"{name} under {lamp}: adapted to D65 (Bradford) against unadapted", xyz_to_srgb(reference, clip=True),
-                                    xyz_to_srgb(adapted, clip=True), shift, ("unadapted", "adapted to D65"))
+        images[image] = _map_figure(f"{name} under {lamp}: adapted to D65 (Bradford) against unadapted",
+                                    xyz_to_srgb(reference.xyz, clip=True), reference.srgb, shift, ("unadapted", "adapted to D65"))
         values = shift[covered]
         lines += [f"![{image}]({image})", "", "render.adapt is set: what the Bradford adaptation from the scene white to D65 "
                   f"changes, ΔE2000 in CIELAB of D65: mean {values.mean():.3g}, max {values.max():.3g}.", ""]

@@ -155,3 +155,26 @@ def test_dataclass_and_parser_apply_one_rule(cls, field, value, key):
     with pytest.raises(sp.schema.RuleError) as declared:
         rule.check(value)
     assert direct.value.key == key and str(direct.value) == str(declared.value)
+
+
+def test_overrides_change_the_scene_before_it_is_validated():
+    from spectral_phong.scene import Override, SceneError, load_scene
+
+    path = builtin_scene_path("materials")
+    scene = load_scene(path, ["render.width=64", "materials.gold.n=80", "materials.1.k_s=0.5",
+                              "lights.1.spectrum=illuminant:FL11", "lights.0.attenuation.model=inverse_square",
+                              'materials.gold.specular={ fresnel = "conductor", ior = "metal:Ag" }', "camera.position=[0, 1, 12]"])
+    untouched = load_scene(path)
+    assert (scene.render.width, scene.render.height) == (64, untouched.render.height)
+    assert scene.materials[0].shininess == 80.0 and scene.materials[1].k_s == 0.5
+    assert scene.lights[1].spectrum.name == "illuminant:FL11" and scene.lights[0].attenuation.model == "inverse_square"
+    assert scene.materials[0].ior.name == "metal:Ag" and scene.camera.position == (0.0, 1.0, 12.0)
+    assert untouched.materials[0].shininess == 12.0  # the file is not changed
+    with pytest.raises(SceneError) as caught:
+        load_scene(path, [Override("render.height=0", "--size 64x0")])
+    assert str(caught.value).startswith("--size 64x0: render.height: expected an integer in [1, 16384]")
+    for bad, message in [("render", "expected KEY=VALUE"), ("objects.0.radius=-1", "objects[0].radius: expected a number"),
+                         ("objects.0.color=1", "unknown key 'color'"),
+                         ("lights.x.intensity=1", "no lights item 'x'"), ("shadows.on=1", "unknown section 'shadows'")]:
+        with pytest.raises(SceneError, match=message.replace("[", r"\[")):
+            load_scene(path, [bad])
