@@ -508,6 +508,8 @@ class Method:
     sampling : its SpectralSampling of a scene (keep_spectral: with spectral bands), for
         the sampled methods; None for factorized.
     hero : whether the sampling is drawn per pixel, ``render.samples`` hero wavelengths.
+    tuned_by : the RenderSettings field that sets its accuracy (grid: step_nm; quadrature, hero:
+        samples), or "" where none does.
     """
 
     name: str
@@ -519,6 +521,7 @@ class Method:
     sampling: Callable[[Scene, bool], SpectralSampling] | None = None
     hero: bool = False
     exact_on: Callable[[Scene], str | None] = lambda scene: None
+    tuned_by: str = ""
 
     def label(self, scene: Scene) -> str:
         """The method and its settings on ``scene``, e.g. "grid (step 10 nm)"."""
@@ -625,6 +628,7 @@ _METHOD_LIST = (
         label_of=lambda scene: f"grid (step {scene.render.step_nm:g} nm)",
         auto_settings=tuple({"step_nm": step} for step in (40.0, 20.0, 10.0, 5.0, 2.0)),
         sampling=lambda scene, keep: _grid_sampling(scene, grid_for_step(scene.render.step_nm), keep),
+        tuned_by="step_nm",
     ),
     Method(
         "quadrature",
@@ -634,6 +638,7 @@ _METHOD_LIST = (
         label_of=lambda scene: f"quadrature ({scene.render.samples} nodes per emitter)",
         auto_settings=tuple({"samples": count} for count in (2, 3, 4, 6, 8, 12, 16, 24, 32)),
         sampling=_quadrature_sampling,
+        tuned_by="samples",
     ),
     # hero is never a candidate of auto: its per-pixel error is random, and its maximum over
     # an image grows with the pixel count, so no bound measured on a probe holds.
@@ -646,6 +651,7 @@ _METHOD_LIST = (
         auto_settings=(),
         sampling=lambda scene, keep: _reference_sampling(scene, False),
         hero=True,
+        tuned_by="samples",
     ),
     Method(
         "rgb",

@@ -25,7 +25,7 @@ from .bench import setting_label
 from .colorimetry import delta_e_2000, xyz_to_srgb
 from .geometry import MISS, trace
 from .grid import REFERENCE_GRID
-from .methods import METHOD_NAMES
+from .methods import METHODS
 from .output import atomic_path
 from .pipeline import RenderResult, render
 from .report import (
@@ -50,24 +50,24 @@ DEFAULT_METHODS = "rgb,grid:10,quadrature:16,hero:16"
 # a just-noticeable difference. Fixed so that maps of methods, lamps and scenes compare.
 MAP_RANGE = (0.01, 10.0)
 _MAP_COLOURS = "magma"  # perceptually ordered, and readable in greyscale
-_SETTING_OF = {"grid": "step_nm", "quadrature": "samples", "hero": "samples"}  # what "METHOD:N" sets
 
 
 def parse_methods(text: str) -> list[tuple[str, dict[str, float]]]:
-    """``"rgb,grid:10,quadrature:16,hero:16"`` → [(method, render settings)]: N is the grid step in nm,
-    or the quadrature nodes per emitter, or the hero wavelengths per pixel."""
+    """``"rgb,grid:10,quadrature:16,hero:16"`` → [(method, render settings)]: N sets the method's
+    ``tuned_by`` setting (the grid step in nm, quadrature nodes per emitter, hero wavelengths per pixel)."""
     methods = []
+    approximate = [name for name in METHODS if name != "reference"]
     for token in (t.strip() for t in text.split(",")):
         name, sep, number = token.partition(":")
-        if name not in METHOD_NAMES or name in ("reference", "auto"):
-            allowed = ", ".join(m for m in METHOD_NAMES if m not in ("reference", "auto"))
-            raise SceneError("--methods", token or "(empty)", f"expected one of {allowed}, with :N for grid, quadrature, hero")
+        if name not in approximate:
+            tuned = ", ".join(n for n in approximate if METHODS[n].tuned_by)
+            raise SceneError("--methods", token or "(empty)", f"expected one of {', '.join(approximate)}, with :N for {tuned}")
+        key = METHODS[name].tuned_by
         if not sep:
             methods.append((name, {}))
             continue
-        if name not in _SETTING_OF:
+        if not key:
             raise SceneError("--methods", token, f"{name} takes no :N setting")
-        key = _SETTING_OF[name]
         try:
             value = float(number) if key == "step_nm" else int(number)
         except ValueError:
