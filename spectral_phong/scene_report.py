@@ -143,7 +143,7 @@ def method_errors(scene: Scene, methods: list[tuple[str, dict[str, float]]], pro
 
 def _map_figure(title: str, reference_srgb: FloatArray, other_srgb: FloatArray, delta_e: FloatArray,
                 names: tuple[str, str]) -> bytes:
-    """Reference | method | ΔE2000 map with its colour bar | histogram over the covered pixels."""
+    """Reference | method above, the ΔE2000 map with its colour bar | its histogram over the covered pixels below."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -152,27 +152,26 @@ def _map_figure(title: str, reference_srgb: FloatArray, other_srgb: FloatArray, 
 
     low, high = MAP_RANGE
     height, width = delta_e.shape
-    figure, axes = plt.subplots(1, 4, figsize=(15, 3.6), dpi=100, gridspec_kw={"width_ratios": [1, 1, 1.2, 0.9]})
-    for axis, image, name in zip(axes[:2], (reference_srgb, other_srgb), names):
+    panel = 5.0 * min(1.0, width / height)  # inches of an image panel's width; tall images narrower
+    figure, axes = plt.subplots(2, 2, figsize=(2 * panel + 1.2, 2 * panel * height / width + 1.6), dpi=100,
+                                layout="constrained")
+    for axis, image, name in zip(axes[0], (reference_srgb, other_srgb), names):
         axis.imshow(image, interpolation="nearest")
         axis.set_title(name, fontsize=9)
         axis.set_axis_off()
     palette = plt.get_cmap(_MAP_COLOURS).with_extremes(bad="#bbbbbb")
     shown = np.ma.masked_invalid(np.clip(delta_e, low, high))
-    picture = axes[2].imshow(shown, cmap=palette, norm=LogNorm(low, high), interpolation="nearest")
-    axes[2].set_title("ΔE2000 (grey: background)", fontsize=9)
-    axes[2].set_axis_off()
-    bar = figure.colorbar(picture, ax=axes[2], extend="both", fraction=0.046 * height / max(width, 1) + 0.02)
-    bar.set_label("ΔE2000")
+    picture = axes[1, 0].imshow(shown, cmap=palette, norm=LogNorm(low, high), interpolation="nearest")
+    axes[1, 0].set_title("ΔE2000 (grey: no surface)", fontsize=9)
+    axes[1, 0].set_axis_off()
+    figure.colorbar(picture, ax=axes[1, 0], extend="both", label="ΔE2000", shrink=0.9)
     covered = delta_e[np.isfinite(delta_e)]
-    axes[3].hist(np.clip(covered, low, high), bins=np.geomspace(low, high, 41), color="#5a3d8a")
-    axes[3].set_xscale("log")
-    axes[3].set_xlabel("ΔE2000 (clipped to the map's scale)")
-    axes[3].set_ylabel("pixels")
-    for value, style in ((1.0, ":"),):
-        axes[3].axvline(value, color="grey", lw=0.8, ls=style)
+    axes[1, 1].hist(np.clip(covered, low, high), bins=np.geomspace(low, high, 41), color="#5a3d8a")
+    axes[1, 1].set_xscale("log")
+    axes[1, 1].set_xlabel("ΔE2000 (clipped to the map's scale)", fontsize=9)
+    axes[1, 1].set_ylabel("pixels", fontsize=9)
+    axes[1, 1].axvline(1.0, color="grey", lw=0.8, ls=":")
     figure.suptitle(title, fontsize=10)
-    figure.tight_layout()
     data = png_bytes(figure)
     plt.close(figure)
     return data
