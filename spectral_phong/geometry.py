@@ -397,17 +397,19 @@ def trace_bands(
     band_rows: int,
     soup: TriangleSoup | None = None,
     starts: Iterable[int] | None = None,
+    stop: int | None = None,
 ) -> Iterator[tuple[int, int, GeometryBuffer]]:
     """``trace`` band by band of ``band_rows`` rows into one reused buffer (fresh pages would cost
     more than the tracing): yields (row_start, row_stop, geometry), each overwritten by the next band.
 
     By default every band, each traced on all worker threads; given ``starts`` (first rows of
-    bands, e.g. an iterator that several threads share), those bands, each on this thread alone.
+    bands, e.g. an iterator that several threads share), those bands, each on this thread alone,
+    ending at row ``stop`` at the latest (default: the image's last).
     """
     scene = _kernel_scene(camera, objects, lights, width, height, soup)
     buffer = GeometryBuffer.empty(min(band_rows, height) * width, len(lights))
     for row_start in range(0, height, band_rows) if starts is None else starts:
-        row_stop = min(row_start + band_rows, height)
+        row_stop = min(row_start + band_rows, height if stop is None else stop)
         yield row_start, row_stop, _trace_rows(scene, row_start, row_stop, buffer, parallel=starts is None)
 
 

@@ -490,6 +490,13 @@ class FactorizedIllumination(Illumination):
         self._constants, self._terms = tuple(self.constants), tuple(self.terms)
         self._scratch = threading.local()
 
+    def __getstate__(self) -> dict[str, object]:  # sent to a cluster's workers: the per-thread scratch stays
+        return {name: value for name, value in self.__dict__.items() if name != "_scratch"}
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self._scratch = threading.local()
+
 
 # ---------------------------------------------------------------- registry ---
 

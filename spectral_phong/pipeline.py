@@ -22,10 +22,10 @@ from ._jit import WORKERS, in_threads
 from ._types import FloatArray
 from .colorimetry import xyz_to_srgb
 from .geometry import TILE, GeometryBuffer, TriangleSoup, trace_bands, trace_points
-from .methods import METHOD_NAMES, METHODS, choose_method
+from .methods import METHOD_NAMES, METHODS, Illumination, choose_method
 from .scene import Scene, SceneError
 
-__all__ = ["RenderResult", "auto_method", "band_rows", "render"]
+__all__ = ["PreparedRender", "RenderResult", "auto_method", "band_rows", "prepare_render", "render", "render_rows", "result_of"]
 
 _BAND_PIXELS = 1 << 15  # pixels per band: 3.7 MB of geometry buffers (fastest of 2^13–2^17 at 1024², 2 cores)
 _BANDS_PER_WORKER = 4
@@ -108,39 +108,95 @@ def _probe(scene: Scene, method: str) -> FloatArray:
     return _render(scene, method, "probe", False, False, probe=True).xyz
 
 
-def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bool,
-            band_pixels: int = _BAND_PIXELS, probe: bool = False) -> RenderResult:
+@dataclass
+class PreparedRender:
+    """What every band of rows of one render needs, computed once (and sent once to a cluster's workers).
+
+    illumination : the method's set-up; supersample : k of the k×k samples per pixel; vertex_xyz,
+    vertex_spectral : the Gouraud vertices' shading (empty without Gouraud meshes); seconds : the
+    set-up's stages.
+    """
+
+    scene: Scene
+    method: str
+    reason: str
+    illumination: Illumination
+    supersample: int
+    vertex_xyz: FloatArray
+    vertex_spectral: np.ndarray
+    seconds: dict[str, float]
+
+    @property
+    def band_centres(self) -> FloatArray:
+        return self.illumination.band_centres
+
+
+def prepare_render(scene: Scene, method: str, reason: str, spectral: bool, probe: bool = False) -> PreparedRender:
+    """The set-up of a render with ``method`` (not auto): the method's, then the Gouraud vertices'."""
     settings = scene.render
     tick = time.perf_counter()
     illumination = METHODS[method].prepare_probe(scene) if probe else METHODS[method].prepare(scene, spectral)
     centres = illumination.band_centres
-    seconds = {"setup": time.perf_counter() - tick, "geometry": 0.0, "illumination": 0.0}
-
+    seconds = {"setup": time.perf_counter() - tick}
     supersample = int(round(np.sqrt(settings.samples_per_pixel)))
-    width, height = settings.width * supersample, settings.height * supersample
-
     soup = scene.triangle_soup
     seconds["bvh"] = soup.build_seconds
     gouraud_vertices = soup.gouraud_vertices
+    vertex_xyz = np.zeros((soup.vertices.shape[0] if gouraud_vertices.size else 0, 3))
+    vertex_spectral = np.zeros((vertex_xyz.shape[0], centres.size), dtype=np.float32)
     if gouraud_vertices.size:
         # Gouraud shading: the illumination model at the vertices, interpolated across each face.
         tick = time.perf_counter()
-        vertex_xyz = np.zeros((soup.vertices.shape[0], 3))
-        vertex_spectral = np.zeros((soup.vertices.shape[0], centres.size), dtype=np.float32)
         at_vertices = trace_points(scene.camera, scene.objects, scene.lights, soup.vertices[gouraud_vertices],
                                    soup.normals[gouraud_vertices], soup)
         at_vertices = at_vertices._replace(material_id=soup.vertex_material[gouraud_vertices])
         xyz_part = np.empty((gouraud_vertices.size, 3))
         spectral_part = np.empty((gouraud_vertices.size, centres.size), dtype=np.float32)
-        illumination.illuminate(at_vertices, width * height, xyz_part, spectral_part)
+        pixels = settings.width * settings.height * supersample**2
+        illumination.illuminate(at_vertices, pixels, xyz_part, spectral_part)
         vertex_xyz[gouraud_vertices], vertex_spectral[gouraud_vertices] = xyz_part, spectral_part
         seconds["gouraud vertices"] = time.perf_counter() - tick
+    return PreparedRender(scene, method, reason, illumination, supersample, vertex_xyz, vertex_spectral, seconds)
 
-    xyz = np.empty((height, width, 3))
-    spectral_image = np.empty((height, width, centres.size), dtype=np.float32)
+
+def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bool,
+            band_pixels: int = _BAND_PIXELS, probe: bool = False) -> RenderResult:
+    prepared = prepare_render(scene, method, reason, spectral, probe)
+    xyz, spectral_image, seconds = render_rows(prepared, 0, scene.render.height, progress, band_pixels)
+    return result_of(prepared, xyz, spectral_image, prepared.seconds | seconds)
+
+
+def result_of(prepared: PreparedRender, xyz: FloatArray, spectral_image: np.ndarray, seconds: dict[str, float]) -> RenderResult:
+    """The RenderResult of a whole image rendered from ``prepared``."""
+    scene, centres = prepared.scene, prepared.band_centres
+    return RenderResult(
+        xyz=xyz,
+        spectral=spectral_image if centres.size else None,
+        wavelengths=centres,
+        method=prepared.method,
+        reason=prepared.reason,
+        n_wavelengths=prepared.illumination.n_wavelengths,
+        seconds=seconds,
+        adapt_from_xy=_chromaticity(scene.white_xyz()) if scene.render.adapt else None,
+    )
+
+
+def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progress: bool = False,
+                band_pixels: int = _BAND_PIXELS) -> tuple[FloatArray, np.ndarray, dict[str, float]]:
+    """Image rows [row_start, row_stop) of the render: XYZ (R, W, 3), float32 spectral bands (R, W, B)
+    and the geometry and illumination seconds. Any split of the image into row ranges renders each
+    pixel with the same arithmetic, so the ranges put together equal the whole render bit for bit."""
+    scene, illumination, supersample = prepared.scene, prepared.illumination, prepared.supersample
+    centres = illumination.band_centres
+    width, height = scene.render.width * supersample, scene.render.height * supersample
+    first, last = row_start * supersample, row_stop * supersample
+    soup = scene.triangle_soup
+    gouraud = soup.gouraud_vertices.size > 0
+    xyz = np.empty((last - first, width, 3))
+    spectral_image = np.empty((last - first, width, centres.size), dtype=np.float32)
     # At least _BANDS_PER_WORKER bands a worker where the image allows, so that uneven bands balance.
-    rows_per_band = band_rows(width, supersample, min(band_pixels, width * height // (_BANDS_PER_WORKER * WORKERS)))
-    starts = iter(range(0, height, rows_per_band))
+    rows_per_band = band_rows(width, supersample, min(band_pixels, width * (last - first) // (_BANDS_PER_WORKER * WORKERS)))
+    starts = iter(range(first, last, rows_per_band))
     next_lock, failed = threading.Lock(), threading.Event()
     stage_seconds = np.zeros((WORKERS, 2))  # per worker: geometry, illumination
 
@@ -155,18 +211,18 @@ def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bo
 
     def work(worker: int) -> None:
         """Trace and shade whole bands on this thread (its own geometry buffer), beside the other workers."""
-        bands = trace_bands(scene.camera, scene.objects, scene.lights, width, height, rows_per_band, soup, claimed())
+        bands = trace_bands(scene.camera, scene.objects, scene.lights, width, height, rows_per_band, soup, claimed(), last)
         tick = time.perf_counter()
         try:
             for row_start, row_stop, g in bands:
                 stage_seconds[worker, 0] += time.perf_counter() - tick  # the band was traced inside the iterator
                 tick = time.perf_counter()
                 n_band = (row_stop - row_start) * width
-                xyz_band = xyz[row_start:row_stop].reshape(n_band, 3)
-                spectral_band = spectral_image[row_start:row_stop].reshape(n_band, centres.size)
+                xyz_band = xyz[row_start - first:row_stop - first].reshape(n_band, 3)
+                spectral_band = spectral_image[row_start - first:row_stop - first].reshape(n_band, centres.size)
                 illumination.illuminate(g, row_start * width, xyz_band, spectral_band, parallel=False)
-                if gouraud_vertices.size:
-                    _interpolate_gouraud(g, soup, vertex_xyz, vertex_spectral, xyz_band, spectral_band)
+                if gouraud:
+                    _interpolate_gouraud(g, soup, prepared.vertex_xyz, prepared.vertex_spectral, xyz_band, spectral_band)
                 stage_seconds[worker, 1] += time.perf_counter() - tick
                 bar.update()
                 tick = time.perf_counter()
@@ -174,7 +230,7 @@ def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bo
             failed.set()
             raise
 
-    with tqdm(total=-(-height // rows_per_band), desc="render", unit="band", disable=not progress, delay=1.0,
+    with tqdm(total=-(-(last - first) // rows_per_band), desc="render", unit="band", disable=not progress, delay=1.0,
               leave=False) as bar:
         tick = time.perf_counter()
         try:
@@ -185,21 +241,11 @@ def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bo
         wall = time.perf_counter() - tick
     # The workers' stage times, scaled to the wall time of the loop they shared.
     busy = stage_seconds.sum(axis=0)
-    seconds["geometry"], seconds["illumination"] = (float(s) for s in busy * (wall / max(busy.sum(), 1e-12)))
-
+    geometry, shading = (float(s) for s in busy * (wall / max(busy.sum(), 1e-12)))
     if supersample > 1:
         xyz = _box_downsample(xyz, supersample)
         spectral_image = _box_downsample(spectral_image, supersample).astype(np.float32)
-    return RenderResult(
-        xyz=xyz,
-        spectral=spectral_image if centres.size else None,
-        wavelengths=centres,
-        method=method,
-        reason=reason,
-        n_wavelengths=illumination.n_wavelengths,
-        seconds=seconds,
-        adapt_from_xy=_chromaticity(scene.white_xyz()) if settings.adapt else None,
-    )
+    return xyz, spectral_image, {"geometry": geometry, "illumination": shading}
 
 
 def _interpolate_gouraud(g: GeometryBuffer, soup: TriangleSoup, vertex_xyz: FloatArray, vertex_spectral: np.ndarray,

@@ -22,6 +22,7 @@ Library names: ``illuminant:<colour-science key>``, ``colorchecker:<patch>``
 
 from __future__ import annotations
 
+import copyreg
 import difflib
 import hashlib
 import math
@@ -52,6 +53,14 @@ __all__ = [
     "spectrum",
     "srgb_to_reflectance",
 ]
+
+# Spectra and IORs keep their provenance read-only (a MappingProxyType), which pickle cannot
+# send: a scene goes to a cluster's workers with its provenance as a plain dict, read-only again there.
+def _read_only(items: dict[str, Any]) -> Mapping[str, Any]:
+    return MappingProxyType(items)
+
+
+copyreg.pickle(MappingProxyType, lambda proxy: (_read_only, (dict(proxy),)))
 
 PROVENANCE_KEYS = (
     "name",
