@@ -7,6 +7,7 @@ arguments answer without loading colour-science, numba or the kernels.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import signal
 import sys
@@ -14,6 +15,7 @@ import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 from .scenes import builtin_scene_names, builtin_scene_path
 from .schema import InputError, SceneError
@@ -64,6 +66,9 @@ def _parser() -> argparse.ArgumentParser:
     draw.add_argument("--method", choices=_MethodNames(), metavar="METHOD",
                       help="auto or an evaluation method of docs/methods.md (default: the scene's)")
     draw.add_argument("--quiet", action="store_true", help="no progress bar")
+    draw.add_argument("-f", "--formats", metavar="LIST", help="outputs: exr,spectral_exr,png,zarr (render.outputs; default the first "
+                                                             "three; zarr alone streams the cube)")
+    _cluster_options(draw)
     _scene_changes(draw)
     commands.add_parser("scenes", help="list the built-in scenes")
     validate = commands.add_parser("validate", help="run the invariance validation suite, write reports/validation.md")
@@ -109,6 +114,11 @@ def _seconds_since_start() -> float:
 _LOADED = time.perf_counter()
 
 
+def _cluster_options(command: argparse.ArgumentParser) -> None:
+    command.add_argument("--workers", type=int, metavar="N", help="run on a Dask LocalCluster of N worker processes")
+    command.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster at ADDRESS (tcp://host:8786)")
+
+
 def _scene_changes(command: argparse.ArgumentParser) -> None:
     command.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
                          help="change a scene value by its dotted path, e.g. materials.red.n=80 or lights.0.spectrum=illuminant:A; "
@@ -129,6 +139,10 @@ def _overrides(args: argparse.Namespace) -> list:  # type: ignore[type-arg]
         changes += [Override(f"render.width={width}", f"--size {args.size}"), Override(f"render.height={height}", f"--size {args.size}")]
     if args.spp is not None:
         changes.append(Override(f"render.samples_per_pixel={args.spp}", f"--spp {args.spp}"))
+    formats = getattr(args, "formats", None)
+    if formats is not None:
+        names = [name.strip() for name in formats.split(",")]
+        changes.append(Override("render.outputs=[" + ", ".join(f'"{name}"' for name in names) + "]", f"-f {formats}"))
     return changes
 
 
@@ -173,33 +187,104 @@ def _report(args: argparse.Namespace) -> int:
 def _render(args: argparse.Namespace) -> int:
     path = _scene_path(args, "default")
     assert path is not None
+    if args.workers is not None and args.scheduler is not None:
+        raise SceneError("command line", "", "give either --workers N or --scheduler ADDRESS, not both")
 
     from numba.core import event as numba_event
 
-    from .output import write_outputs
-    from .pipeline import render
     from .scene import load_scene
 
     start_up = _seconds_since_start()  # interpreter, imports and argument parsing
-    scene = load_scene(path, _overrides(args))
+    changes = _overrides(args)
+    scene = load_scene(path, changes)
+    settings = scene.render
+    if "zarr" in settings.outputs and not settings.spectral_step_nm:
+        raise SceneError(scene.source, "render.outputs", "zarr holds the spectral cube: it needs render.spectral_step > 0")
+    if args.workers is not None or args.scheduler is not None:
+        from .distributed import cluster
+
+        client_context: Any = cluster(args.workers, args.scheduler, announce=lambda line: print(line, file=sys.stderr))
+    else:
+        client_context = contextlib.nullcontext()
     _Activity.now = f"rendering {path}"
+    progress = not args.quiet and sys.stderr.isatty()
     compiled: list[float] = []
     started = time.perf_counter()
-    with numba_event.install_timer("numba:compile", compiled.append):
-        result = render(scene, method=args.method, progress=not args.quiet and sys.stderr.isatty())
+    with contextlib.ExitStack() as stack:
+        client = stack.enter_context(client_context)
+        cluster_start = {"cluster start": time.perf_counter() - started} if client is not None else {}
+        stack.enter_context(numba_event.install_timer("numba:compile", compiled.append))
+        if settings.outputs == ("zarr",):
+            return _stream_to_zarr(args, path, scene, changes, client, progress, start_up, started, compiled, cluster_start)
+        if client is not None:
+            from .distributed import render_distributed
+
+            result = render_distributed(scene, client, method=args.method, progress=progress)
+        else:
+            from .pipeline import render
+
+            result = render(scene, method=args.method, progress=progress)
+        result.seconds.update(cluster_start)
     elapsed = time.perf_counter() - started
 
     def writing(target: Path) -> None:
         _Activity.now = f"writing {target}"
 
+    from .output import write_outputs
+
     compiled_for_files: list[float] = []
     with numba_event.install_timer("numba:compile", compiled_for_files.append):
-        written = write_outputs(args.outdir, path.stem, result, scene.render, writing)
+        written = write_outputs(args.outdir, path.stem, result, settings, writing)
+        if "zarr" in settings.outputs:
+            from .cube import write_zarr
+
+            target = args.outdir / f"{path.stem}.zarr"
+            writing(target)
+            tick = time.perf_counter()
+            write_zarr(target, result, scene, [c.key + "=" + str(c.value) for c in changes])
+            written[target] = time.perf_counter() - tick
     files = {str(target): seconds for target, seconds in written.items()}
     total = _seconds_since_start()
     print(f"{path.stem}: {result.method} ({result.reason}), {result.xyz.shape[1]}×{result.xyz.shape[0]}, "
           f"{result.n_wavelengths} wavelengths; "
           f"{_summary(total, start_up, elapsed, sum(compiled), result.seconds, files, sum(compiled_for_files))}")
+    return 0
+
+
+def _stream_to_zarr(args: argparse.Namespace, path: Path, scene: Any, changes: list, client: Any, progress: bool,  # type: ignore[type-arg]
+                    start_up: float, started: float, compiled: list[float], cluster_start: dict[str, float]) -> int:
+    """``-f zarr`` alone: the cube is written band by band as it is rendered, never whole in memory."""
+    tick = time.perf_counter()
+    from .cube import chunk_rows, prepared_cube
+    from .distributed import rendered_bands
+    from .pipeline import chosen_method, prepare_render
+
+    cluster_start["imports"] = time.perf_counter() - tick  # dask, xarray, zarr
+
+    scene, method, reason, choosing = chosen_method(scene, args.method, True)
+    prepared = prepare_render(scene, method, reason, True)
+    rows = chunk_rows(scene, prepared.band_centres.size)
+    target = args.outdir / f"{path.stem}.zarr"
+    _Activity.now = f"rendering {path} into {target}"
+    where = " on workers" if client is not None else ""
+    stages = cluster_start | {"auto": choosing} | prepared.seconds | {"bands": 0.0, f"geometry{where}": 0.0,
+                                                                      f"illumination{where}": 0.0, "zarr": 0.0}
+    with prepared_cube(target, prepared, rows, [c.key + "=" + str(c.value) for c in changes]) as cube:
+        tick = time.perf_counter()
+        for start, xyz, spectral, seconds in rendered_bands(prepared, rows, client, progress):
+            writing = time.perf_counter()
+            cube.write(start, xyz, spectral)
+            stages["zarr"] += time.perf_counter() - writing
+            stages[f"geometry{where}"] += seconds["geometry"]
+            stages[f"illumination{where}"] += seconds["illumination"]
+        stages["bands"] = time.perf_counter() - tick  # wall time of rendering and writing them
+    elapsed = time.perf_counter() - started
+    total = _seconds_since_start()
+    split = ", ".join(f"{stage} {seconds:.2f} s" for stage, seconds in stages.items())
+    settings = scene.render
+    print(f"{path.stem}: {method} ({reason}), {settings.width}×{settings.height}, {prepared.illumination.n_wavelengths} "
+          f"wavelengths, streamed in bands of {rows} rows; {total:.2f} s: start-up {start_up:.2f} s, render and zarr "
+          f"{elapsed:.2f} s (numba compile {sum(compiled):.2f} s; {split}), other {total - start_up - elapsed:.2f} s → {target}")
     return 0
 
 

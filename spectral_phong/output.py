@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 import time
 import uuid
 from collections.abc import Callable, Iterator
@@ -28,7 +29,7 @@ from PIL import Image
 from ._jit import WORKERS, in_parallel
 from ._kernels import layout as _layout
 from .pipeline import RenderResult
-from .scene import DEFAULT_EXR_COMPRESSION, EXR_COMPRESSIONS, SPECTRAL_DTYPES, RenderSettings
+from .scene import DEFAULT_EXR_COMPRESSION, EXR_COMPRESSIONS, OUTPUTS, SPECTRAL_DTYPES, RenderSettings
 from .schema import InputError
 
 __all__ = ["atomic_path", "remove_stale_temporaries", "spectral_channel_name", "write_exr", "write_outputs", "write_png",
@@ -59,7 +60,10 @@ def remove_stale_temporaries(path: Path) -> list[Path]:
     for candidate in path.parent.iterdir() if path.parent.is_dir() else ():
         match = pattern.fullmatch(candidate.name)
         if match and not _process_runs(int(match[1])):
-            candidate.unlink(missing_ok=True)
+            if candidate.is_dir():  # a Zarr store
+                shutil.rmtree(candidate, ignore_errors=True)
+            else:
+                candidate.unlink(missing_ok=True)
             removed.append(candidate)
     return removed
 
@@ -163,17 +167,19 @@ def write_png(path: str | Path, result: RenderResult) -> Path:
 
 def write_outputs(folder: Path, stem: str, result: RenderResult, settings: RenderSettings,
                   started: Callable[[Path], None] = lambda path: None) -> dict[Path, float]:
-    """The render's EXR, spectral EXR (where it kept a spectral image) and PNG as ``folder/stem*``, with
-    ``render.exr_compression`` and ``render.spectral_dtype``; ``started`` is told each file before it
-    is written. Returns the seconds each file took, its colour conversion included."""
+    """The files of ``render.outputs`` but zarr (docs/cli.md): the EXR, the spectral EXR (where the render
+    kept a spectral image) and the PNG as ``folder/stem*``, with ``render.exr_compression`` and
+    ``render.spectral_dtype``; ``started`` is told each file before it is written. Returns the seconds
+    each file took, its colour conversion included."""
     writers: dict[Path, Callable[[Path], Path]] = {
         folder / f"{stem}.exr": lambda path: write_exr(path, result, settings.exr_compression),
         folder / f"{stem}_spectral.exr": lambda path: write_spectral_exr(path, result, settings.exr_compression,
                                                                          settings.spectral_dtype),
         folder / f"{stem}.png": lambda path: write_png(path, result),
     }
+    writers = {path: write for (path, write), output in zip(writers.items(), OUTPUTS) if output in settings.outputs}
     if result.spectral is None:
-        del writers[folder / f"{stem}_spectral.exr"]
+        writers.pop(folder / f"{stem}_spectral.exr", None)
     elif settings.spectral_dtype == "half":
         _check_half_range(result.spectral)  # before any file: all of them, or none
     seconds = {}

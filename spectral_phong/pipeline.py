@@ -25,7 +25,8 @@ from .geometry import TILE, GeometryBuffer, TriangleSoup, trace_bands, trace_poi
 from .methods import METHOD_NAMES, METHODS, Illumination, choose_method
 from .scene import Scene, SceneError
 
-__all__ = ["PreparedRender", "RenderResult", "auto_method", "band_rows", "prepare_render", "render", "render_rows", "result_of"]
+__all__ = ["PreparedRender", "RenderResult", "auto_method", "band_rows", "chosen_method", "prepare_render", "render", "render_rows",
+           "result_of"]
 
 _BAND_PIXELS = 1 << 15  # pixels per band: 3.7 MB of geometry buffers (fastest of 2^13–2^17 at 1024², 2 cores)
 _BANDS_PER_WORKER = 4
@@ -83,6 +84,15 @@ def render(scene: Scene, method: str | None = None, spectral: bool = True, progr
     -------
     RenderResult.
     """
+    scene, chosen, reason, choosing = chosen_method(scene, method, spectral)
+    result = _render(scene, chosen, reason, spectral, progress, band_pixels)
+    result.seconds["auto"] = choosing
+    return result
+
+
+def chosen_method(scene: Scene, method: str | None, spectral: bool) -> tuple[Scene, str, str, float]:
+    """The scene at the settings of the method that renders it, the method (``method``, else the
+    scene's; auto's pick where that is auto), why, and the seconds auto took to choose."""
     requested = method or scene.render.method
     if requested not in METHOD_NAMES:
         raise SceneError(scene.source, "render.method", f"expected one of {', '.join(METHOD_NAMES)}, got {requested!r}")
@@ -91,10 +101,7 @@ def render(scene: Scene, method: str | None = None, spectral: bool = True, progr
         scene, requested, reason = auto_method(scene, spectral)
     else:
         reason = "requested"
-    choosing = time.perf_counter() - tick
-    result = _render(scene, requested, reason, spectral, progress, band_pixels)
-    result.seconds["auto"] = choosing
-    return result
+    return scene, requested, reason, time.perf_counter() - tick
 
 
 def auto_method(scene: Scene, spectral: bool = True) -> tuple[Scene, str, str]:

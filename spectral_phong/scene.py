@@ -55,6 +55,8 @@ def _perfect_square(count: int) -> bool:
 EXR_COMPRESSIONS = ("none", "rle", "zips", "zip", "piz", "zstd", "htj2k256", "htj2k32")
 DEFAULT_EXR_COMPRESSION = "zip"
 SPECTRAL_DTYPES = ("float32", "half")
+OUTPUTS = ("exr", "spectral_exr", "png", "zarr")
+DEFAULT_OUTPUTS = OUTPUTS[:3]
 
 
 @dataclass(frozen=True)
@@ -85,6 +87,9 @@ class RenderSettings:
     spectral_dtype: str = rule("spectral_dtype", "choice", "float32",
                                "spectral EXR's bands: float32, or half (half the size, 11 bits, at most 65504)",
                                choices=SPECTRAL_DTYPES)
+    outputs: tuple[str, ...] = rule("outputs", "choices", DEFAULT_OUTPUTS,
+                                    "files a render writes: exr, spectral_exr, png, zarr (the cube in Zarr, streamed)",
+                                    choices=OUTPUTS)
 
     def __post_init__(self) -> None:
         check_fields(self)

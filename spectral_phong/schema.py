@@ -38,7 +38,7 @@ class _Required:
 REQUIRED: Any = _Required()
 # Kinds whose values a rule checks itself; the others (spectrum, ior, range, attenuation,
 # specular, material) are parsed by the scene parser into objects first.
-_SCALAR_KINDS = ("integer", "number", "boolean", "choice", "vector", "string")
+_SCALAR_KINDS = ("integer", "number", "boolean", "choice", "choices", "vector", "string")
 
 
 class RuleError(ValueError):
@@ -55,7 +55,8 @@ class Rule:
 
     key : its name in the scene file; kind : its type (``_SCALAR_KINDS`` or a parsed kind);
     default : the value when absent (REQUIRED: none; None: absent means "not given");
-    low, high, low_open, high_open : bounds of a number or integer; choices : of a choice;
+    low, high, low_open, high_open : bounds of a number or integer; choices : of a choice (one name)
+    or of choices (a list of distinct names);
     nonzero : a vector that must not be [0, 0, 0]; condition : (test, expectation) for a
     rule no bound expresses; help : one line for the docs.
     """
@@ -93,6 +94,12 @@ class Rule:
         elif self.kind == "choice":
             if value not in self.choices:
                 raise RuleError(self.key, f"expected one of {', '.join(repr(c) for c in self.choices)}, got {value!r}")
+        elif self.kind == "choices":
+            if (isinstance(value, str) or not isinstance(value, Sequence) or not value or len(set(value)) != len(value)
+                    or any(v not in self.choices for v in value)):
+                raise RuleError(self.key, f"expected a non-empty list of distinct names from "
+                                          f"{', '.join(repr(c) for c in self.choices)}, got {value!r}")
+            value = tuple(value)
         elif self.kind == "string":
             if not isinstance(value, str) or not value:
                 raise RuleError(self.key, f"expected a non-empty string, got {value!r}")

@@ -44,7 +44,7 @@ def written(default):
     if isinstance(default, str):
         return f'"{default}"'
     if isinstance(default, tuple):
-        return "[" + ", ".join(f"{x:g}" for x in default) + "]"
+        return "[" + ", ".join(f'"{x}"' if isinstance(x, str) else f"{x:g}" for x in default) + "]"
     return f"{default:g}" if isinstance(default, float) else str(default)
 
 

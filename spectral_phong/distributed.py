@@ -1,0 +1,149 @@
+"""Renders on a Dask cluster (dask.distributed): bands of rows as tasks, the set-up sent once.
+
+The client chooses the method and prepares the render (``pipeline.prepare_render``: the
+method's tables, the Gouraud vertices), scatters it to every worker once, and submits one
+task per band of rows (``pipeline.render_rows``). A bounded number of tasks is in flight, so
+the client holds a few bands at a time; results are placed in order, or streamed to a Zarr
+store as they arrive. Any split into bands renders each pixel with the same arithmetic, so
+the image equals the single-process render bit for bit. A worker that dies mid-task has its
+task run again on another (Dask's own retry); the scheduler's count of those is reported.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from ._jit import WORKERS
+from ._types import FloatArray
+from .pipeline import PreparedRender, RenderResult, chosen_method, prepare_render, render_rows, result_of
+from .scene import Scene
+from .schema import InputError
+
+__all__ = ["ClusterError", "cluster", "render_distributed", "rendered_bands", "retries", "task_rows"]
+
+_CONNECT_SECONDS = 10  # how long to wait for a --scheduler before saying it cannot be reached
+_IN_FLIGHT_PER_WORKER = 2  # tasks queued per worker: it never waits for work, the client holds few bands
+
+
+class ClusterError(InputError):
+    """A cluster that cannot be reached or was lost: reported in one line."""
+
+
+@contextmanager
+def cluster(workers: int | None = None, scheduler: str | None = None,
+            announce: Callable[[str], None] = print) -> Iterator[Any]:
+    """A ``dask.distributed.Client``: of a LocalCluster of ``workers`` processes on this machine (each
+    with cores / workers kernel threads, so that they do not oversubscribe the cores), or of the
+    existing cluster at ``scheduler``. ``announce`` is told the dashboard's address."""
+    from dask.distributed import Client, LocalCluster
+
+    if (workers is None) == (scheduler is None):
+        raise ValueError("give workers or scheduler")
+    local = None
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout=_CONNECT_SECONDS)
+        except (OSError, TimeoutError, ValueError) as error:
+            raise ClusterError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({error})") from None
+    else:
+        assert workers is not None
+        if workers < 1:
+            raise ClusterError(f"--workers {workers}: expected at least 1 worker process")
+        local = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                             dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+                             env={"NUMBA_NUM_THREADS": str(max(1, WORKERS // workers))})
+        client = Client(local)
+        announce(f"Dask LocalCluster of {workers} worker processes; dashboard {client.dashboard_link}")
+    try:
+        yield client
+    finally:
+        client.close()
+        if local is not None:
+            local.close()
+
+
+def task_rows(scene: Scene, client: Any, most_rows: int) -> int:
+    """Rows per task: at least four tasks per worker (so that uneven bands balance), at most ``most_rows``."""
+    workers = max(1, len(client.scheduler_info(n_workers=-1)["workers"]))
+    return max(1, min(most_rows, math.ceil(scene.render.height / (4 * workers))))
+
+
+def rendered_bands(prepared: PreparedRender, rows_per_band: int, client: Any = None, progress: bool = False
+                   ) -> Iterator[tuple[int, FloatArray, np.ndarray, dict[str, float]]]:
+    """(first row, XYZ, spectral bands, seconds) of each band of ``rows_per_band`` rows of the render: in
+    order in this process (``client`` None), else as the cluster's tasks finish, a bounded number in flight."""
+    height = prepared.scene.render.height
+    starts = list(range(0, height, rows_per_band))
+    with tqdm(total=len(starts), desc="render", unit="band", disable=not progress, leave=False) as bar:
+        if client is None:
+            for start in starts:
+                yield (start, *render_rows(prepared, start, min(start + rows_per_band, height)))
+                bar.update()
+            return
+        from dask.distributed import as_completed
+
+        shared = client.scatter(prepared, broadcast=True, hash=False)
+        workers = max(1, len(client.scheduler_info(n_workers=-1)["workers"]))
+        queue = iter(starts)
+
+        def submit(start: int) -> Any:
+            return client.submit(render_rows, shared, start, min(start + rows_per_band, height), pure=False,
+                                 key=f"rows-{start}-{id(prepared)}")
+
+        futures = {submit(start): start for start in _take(queue, _IN_FLIGHT_PER_WORKER * workers)}
+        running = as_completed(list(futures))
+        try:
+            for future in running:
+                xyz, spectral, seconds = future.result()
+                yield futures.pop(future), xyz, spectral, seconds
+                bar.update()
+                for start in _take(queue, 1):
+                    added = submit(start)
+                    futures[added] = start
+                    running.add(added)
+        finally:
+            client.cancel(list(futures))
+
+
+def _take(queue: Iterator[int], count: int) -> list[int]:
+    return [start for _, start in zip(range(count), queue)]
+
+
+def render_distributed(scene: Scene, client: Any, method: str | None = None, spectral: bool = True,
+                       progress: bool = False) -> RenderResult:
+    """``pipeline.render`` on the cluster of ``client``: the same image, bit for bit."""
+    from .cube import CHUNK_BYTES
+
+    scene, chosen, reason, choosing = chosen_method(scene, method, spectral)
+    prepared = prepare_render(scene, chosen, reason, spectral)
+    settings = scene.render
+    bands = prepared.band_centres.size
+    xyz = np.empty((settings.height, settings.width, 3))
+    spectral_image = np.empty((settings.height, settings.width, bands), dtype=np.float32)
+    row_bytes = settings.width * settings.samples_per_pixel * (4 * bands + 8 * 3)
+    rows = task_rows(scene, client, max(1, CHUNK_BYTES // row_bytes))
+    seconds = {"tasks": 0.0, "geometry on workers": 0.0, "illumination on workers": 0.0}
+    tick = time.perf_counter()
+    for start, band_xyz, band_spectral, spent in rendered_bands(prepared, rows, client, progress):
+        xyz[start:start + band_xyz.shape[0]] = band_xyz
+        spectral_image[start:start + band_xyz.shape[0]] = band_spectral
+        seconds["geometry on workers"] += spent["geometry"]  # summed over the workers
+        seconds["illumination on workers"] += spent["illumination"]
+    seconds["tasks"] = time.perf_counter() - tick  # wall time: the workers' start-up, transfers and work
+    return result_of(prepared, xyz, spectral_image, {"auto": choosing} | prepared.seconds | seconds)
+
+
+def retries(client: Any) -> int:
+    """Tasks the scheduler ran again because a worker died while running them (its "suspicious" count)."""
+    def count(dask_scheduler: Any) -> int:
+        return sum(task.suspicious for task in dask_scheduler.tasks.values())
+
+    return int(client.run_on_scheduler(count))
