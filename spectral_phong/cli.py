@@ -70,6 +70,15 @@ def _parser() -> argparse.ArgumentParser:
                                                              "three; zarr alone streams the cube)")
     _cluster_options(draw)
     _scene_changes(draw)
+    sweep = commands.add_parser("sweep", help="render every combination of --set values (default scene: 'default')")
+    sweep.add_argument("scene", nargs="?", type=Path, help="scene file (.toml or .json)")
+    sweep.add_argument("--scene", dest="builtin", metavar="NAME", help="sweep a built-in scene (see 'scenes')")
+    sweep.add_argument("-o", "--outdir", type=Path, default=None, help="output folder (default: sweep/<scene>)")
+    sweep.add_argument("--method", choices=_MethodNames(), metavar="METHOD", help="evaluation method (default: the scene's)")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+    sweep.add_argument("-f", "--formats", metavar="LIST", help="each variant's outputs (render.outputs): exr,spectral_exr,png,zarr")
+    _cluster_options(sweep)
+    _scene_changes(sweep, sweep=True)
     commands.add_parser("scenes", help="list the built-in scenes")
     validate = commands.add_parser("validate", help="run the invariance validation suite, write reports/validation.md")
     validate.add_argument("--quick", action="store_true", help="small cases only (CI)")
@@ -119,10 +128,15 @@ def _cluster_options(command: argparse.ArgumentParser) -> None:
     command.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster at ADDRESS (tcp://host:8786)")
 
 
-def _scene_changes(command: argparse.ArgumentParser) -> None:
-    command.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
-                         help="change a scene value by its dotted path, e.g. materials.red.n=80 or lights.0.spectrum=illuminant:A; "
-                              "repeatable")
+def _scene_changes(command: argparse.ArgumentParser, sweep: bool = False) -> None:
+    if sweep:
+        command.add_argument("--set", action="append", default=[], metavar="KEY=V1,V2,...", dest="overrides",
+                             help="a swept scene value by its dotted path, e.g. materials.red.n=10,40,160; repeatable: "
+                                  "every combination is rendered")
+    else:
+        command.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                             help="change a scene value by its dotted path, e.g. materials.red.n=80 or "
+                                  "lights.0.spectrum=illuminant:A; repeatable")
     command.add_argument("--size", metavar="WxH", help="image size, e.g. 640x360 (render.width and render.height)")
     command.add_argument("--spp", metavar="N", help="samples per pixel, a perfect square (render.samples_per_pixel)")
 
@@ -131,7 +145,7 @@ def _overrides(args: argparse.Namespace) -> list:  # type: ignore[type-arg]
     """The scene changes of --set, --size and --spp, each naming its flag in errors."""
     from .scene import Override
 
-    changes = [Override(text) for text in args.overrides]
+    changes = [] if args.command == "sweep" else [Override(text) for text in args.overrides]
     if args.size is not None:
         width, times, height = args.size.lower().replace("×", "x").partition("x")
         if not (times and width.strip().isdigit() and height.strip().isdigit()):
@@ -182,6 +196,36 @@ def _report(args: argparse.Namespace) -> int:
     written = run_scene_report(outdir, scene, subject, args.lamp, methods, progress=sys.stderr.isatty())
     print(f"wrote {len(written)} files into {outdir}: report.md, report.html")
     return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    path = _scene_path(args, "default")
+    assert path is not None
+    if args.workers is not None and args.scheduler is not None:
+        raise SceneError("command line", "", "give either --workers N or --scheduler ADDRESS, not both")
+    from .sweep import parse_axes, run_sweep
+
+    axes = parse_axes(args.overrides)
+    common = _overrides(args)
+    outdir = args.outdir if args.outdir is not None else Path("sweep") / path.stem
+    from .scene import load_scene
+    from .sweep import variants
+
+    for variant in variants(axes):  # every variant is checked before a cluster starts or a file is written
+        load_scene(path, [*common, *variant.overrides])
+    if args.workers is not None or args.scheduler is not None:
+        from .distributed import cluster
+
+        client_context: Any = cluster(args.workers, args.scheduler, announce=lambda line: print(line, file=sys.stderr))
+    else:
+        client_context = contextlib.nullcontext()
+    _Activity.now = f"sweeping {path} into {outdir}"
+    with client_context as client:
+        summary = run_sweep(path, axes, outdir, common, args.method, client, progress=not args.quiet and sys.stderr.isatty())
+    print(f"sweep of {path.stem}: {len(summary.rows)} variants — {summary.rendered} rendered, {summary.skipped} already "
+          f"complete, {summary.failed} failed, {summary.retries} retried after a lost worker; {summary.seconds:.2f} s → "
+          f"{summary.csv}, {summary.contact_sheet}")
+    return 1 if summary.failed else 0
 
 
 def _render(args: argparse.Namespace) -> int:
@@ -365,6 +409,8 @@ def _command(args: argparse.Namespace) -> int:
             return _validate(args)
         if args.command == "report":
             return _report(args)
+        if args.command == "sweep":
+            return _sweep(args)
         if args.command == "bench":
             from .bench import run_benchmark
 
@@ -375,6 +421,13 @@ def _command(args: argparse.Namespace) -> int:
     except InputError as error:
         print(f"spectral-phong: error: {error}", file=sys.stderr)
         return _EXIT_BAD_INPUT
+    except RuntimeError as error:
+        from .sweep import SweepLost
+
+        if not isinstance(error, SweepLost):
+            raise
+        print(f"spectral-phong: error: {error}", file=sys.stderr)
+        return 1
     except OSError as error:
         print(f"spectral-phong: error: cannot write output: {error}", file=sys.stderr)
         return 1
