@@ -181,6 +181,10 @@ def run_sweep(path: Path, axes: list[tuple[str, list[str]]], outdir: Path, commo
             else:
                 lost, retried = _on_cluster(client, todo, scenes, points, records, outdir, path.stem, method, rows, bar.update)
     finally:
+        for index in set(todo) - set(rows):  # finished on a worker whose result never came back (interrupted, lost)
+            done = _complete(outdir / points[index].name, records[index])
+            if done is not None:
+                rows[index] = done
         failed = sum(row["status"] == "failed" for row in rows.values())
         table = _write_csv(outdir / "sweep.csv", records, rows, [key for key, _ in axes])
         sheet = _contact_sheet(outdir / "contact_sheet.png", outdir, points, rows)
@@ -195,6 +199,8 @@ def _on_cluster(client: Any, todo: list[int], scenes: list[Scene], points: list[
                 outdir: Path, stem: str, method: str | None, rows: dict[int, dict[str, Any]],
                 done: Callable[[], None]) -> tuple[str | None, int]:
     """Run the variants' tasks on the cluster; returns (why the cluster was lost, or None; retries)."""
+    from concurrent.futures import CancelledError
+
     from distributed import as_completed
     from distributed.comm.core import CommClosedError
 
@@ -209,7 +215,7 @@ def _on_cluster(client: Any, todo: list[int], scenes: list[Scene], points: list[
             rows[index] = _failed(records[index], error) if error is not None else future.result()
             done()
         return None, retries(client)
-    except (OSError, CommClosedError, TimeoutError) as error:
+    except (OSError, CommClosedError, TimeoutError, CancelledError) as error:  # cancelled: the scheduler connection was lost
         return f"{type(error).__name__}: {error}", 0
     finally:
         try:
