@@ -123,6 +123,28 @@ def _seconds_since_start() -> float:
 _LOADED = time.perf_counter()
 
 
+@contextlib.contextmanager
+def _cluster_meanwhile(args: argparse.Namespace) -> Iterator[Any]:
+    """Start the Dask cluster of --workers or --scheduler on another thread now, so that it starts while
+    this process imports the renderer and reads the scene; yields the call that waits for its client
+    (None without a cluster). The cluster is closed on the way out."""
+    if args.workers is None and args.scheduler is None:
+        yield lambda: None
+        return
+    import concurrent.futures
+
+    from .distributed import start_cluster
+
+    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="cluster start")
+    starting = pool.submit(start_cluster, args.workers, args.scheduler, lambda line: print(line, file=sys.stderr))
+    try:
+        yield lambda: starting.result()[0]
+    finally:
+        pool.shutdown(wait=True)
+        if starting.exception() is None:
+            starting.result()[1]()
+
+
 def _cluster_options(command: argparse.ArgumentParser) -> None:
     command.add_argument("--workers", type=int, metavar="N", help="run on a Dask LocalCluster of N worker processes")
     command.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster at ADDRESS (tcp://host:8786)")
@@ -203,25 +225,17 @@ def _sweep(args: argparse.Namespace) -> int:
     assert path is not None
     if args.workers is not None and args.scheduler is not None:
         raise SceneError("command line", "", "give either --workers N or --scheduler ADDRESS, not both")
-    from .sweep import parse_axes, run_sweep
+    with _cluster_meanwhile(args) as starting:
+        from .scene import load_scene
+        from .sweep import parse_axes, run_sweep, variants
 
-    axes = parse_axes(args.overrides)
-    common = _overrides(args)
-    outdir = args.outdir if args.outdir is not None else Path("sweep") / path.stem
-    from .scene import load_scene
-    from .sweep import variants
-
-    for variant in variants(axes):  # every variant is checked before a cluster starts or a file is written
-        load_scene(path, [*common, *variant.overrides])
-    if args.workers is not None or args.scheduler is not None:
-        from .distributed import cluster
-
-        client_context: Any = cluster(args.workers, args.scheduler, announce=lambda line: print(line, file=sys.stderr))
-    else:
-        client_context = contextlib.nullcontext()
-    _Activity.now = f"sweeping {path} into {outdir}"
-    with client_context as client:
-        summary = run_sweep(path, axes, outdir, common, args.method, client, progress=not args.quiet and sys.stderr.isatty())
+        axes = parse_axes(args.overrides)
+        common = _overrides(args)
+        outdir = args.outdir if args.outdir is not None else Path("sweep") / path.stem
+        for variant in variants(axes):  # every variant is checked before a file is written
+            load_scene(path, [*common, *variant.overrides])
+        _Activity.now = f"sweeping {path} into {outdir}"
+        summary = run_sweep(path, axes, outdir, common, args.method, starting(), progress=not args.quiet and sys.stderr.isatty())
     print(f"sweep of {path.stem}: {len(summary.rows)} variants — {summary.rendered} rendered, {summary.skipped} already "
           f"complete, {summary.failed} failed, {summary.retries} retried after a lost worker; {summary.seconds:.2f} s → "
           f"{summary.csv}, {summary.contact_sheet}")
@@ -233,7 +247,11 @@ def _render(args: argparse.Namespace) -> int:
     assert path is not None
     if args.workers is not None and args.scheduler is not None:
         raise SceneError("command line", "", "give either --workers N or --scheduler ADDRESS, not both")
+    with _cluster_meanwhile(args) as starting:
+        return _render_scene(args, path, starting)
 
+
+def _render_scene(args: argparse.Namespace, path: Path, starting: Any) -> int:
     from numba.core import event as numba_event
 
     from .scene import load_scene
@@ -244,19 +262,13 @@ def _render(args: argparse.Namespace) -> int:
     settings = scene.render
     if "zarr" in settings.outputs and not settings.spectral_step_nm:
         raise SceneError(scene.source, "render.outputs", "zarr holds the spectral cube: it needs render.spectral_step > 0")
-    if args.workers is not None or args.scheduler is not None:
-        from .distributed import cluster
-
-        client_context: Any = cluster(args.workers, args.scheduler, announce=lambda line: print(line, file=sys.stderr))
-    else:
-        client_context = contextlib.nullcontext()
     _Activity.now = f"rendering {path}"
     progress = not args.quiet and sys.stderr.isatty()
     compiled: list[float] = []
     started = time.perf_counter()
     with contextlib.ExitStack() as stack:
-        client = stack.enter_context(client_context)
-        cluster_start = {"cluster start": time.perf_counter() - started} if client is not None else {}
+        client = starting()
+        cluster_start = {"waiting for the cluster": time.perf_counter() - started} if client is not None else {}
         stack.enter_context(numba_event.install_timer("numba:compile", compiled.append))
         if settings.outputs == ("zarr",):
             return _stream_to_zarr(args, path, scene, changes, client, progress, start_up, started, compiled, cluster_start)
@@ -312,15 +324,27 @@ def _stream_to_zarr(args: argparse.Namespace, path: Path, scene: Any, changes: l
     _Activity.now = f"rendering {path} into {target}"
     where = " on workers" if client is not None else ""
     stages = cluster_start | {"auto": choosing} | prepared.seconds | {"bands": 0.0, f"geometry{where}": 0.0,
-                                                                      f"illumination{where}": 0.0, "zarr": 0.0}
-    with prepared_cube(target, prepared, rows, [c.key + "=" + str(c.value) for c in changes]) as cube:
+                                                                      f"illumination{where}": 0.0, "zarr writer (overlapped)": 0.0}
+    def write(start: int, xyz: Any, spectral: Any) -> None:
         tick = time.perf_counter()
+        cube.write(start, xyz, spectral)
+        stages["zarr writer (overlapped)"] += time.perf_counter() - tick
+
+    import concurrent.futures
+
+    # One band is written (compressed: Blosc releases the GIL) while the next renders: two in memory.
+    with prepared_cube(target, prepared, rows, [c.key + "=" + str(c.value) for c in changes]) as cube, \
+            concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="zarr writer") as writer:
+        tick = time.perf_counter()
+        pending = None
         for start, xyz, spectral, seconds in rendered_bands(prepared, rows, client, progress):
-            writing = time.perf_counter()
-            cube.write(start, xyz, spectral)
-            stages["zarr"] += time.perf_counter() - writing
+            if pending is not None:
+                pending.result()
+            pending = writer.submit(write, start, xyz, spectral)
             stages[f"geometry{where}"] += seconds["geometry"]
             stages[f"illumination{where}"] += seconds["illumination"]
+        if pending is not None:
+            pending.result()
         stages["bands"] = time.perf_counter() - tick  # wall time of rendering and writing them
     elapsed = time.perf_counter() - started
     total = _seconds_since_start()

@@ -27,7 +27,7 @@ from .pipeline import PreparedRender, RenderResult, chosen_method, prepare_rende
 from .scene import Scene
 from .schema import InputError
 
-__all__ = ["ClusterError", "cluster", "render_distributed", "rendered_bands", "retries", "task_rows"]
+__all__ = ["ClusterError", "cluster", "render_distributed", "rendered_bands", "retries", "start_cluster", "task_rows"]
 
 _CONNECT_SECONDS = 10  # how long to wait for a --scheduler before saying it cannot be reached
 _IN_FLIGHT_PER_WORKER = 2  # tasks queued per worker: it never waits for work, the client holds few bands
@@ -43,31 +43,42 @@ def cluster(workers: int | None = None, scheduler: str | None = None,
     """A ``dask.distributed.Client``: of a LocalCluster of ``workers`` processes on this machine (each
     with cores / workers kernel threads, so that they do not oversubscribe the cores), or of the
     existing cluster at ``scheduler``. ``announce`` is told the dashboard's address."""
+    client, close = start_cluster(workers, scheduler, announce)
+    try:
+        yield client
+    finally:
+        close()
+
+
+def start_cluster(workers: int | None = None, scheduler: str | None = None,
+                  announce: Callable[[str], None] = print) -> tuple[Any, Callable[[], None]]:
+    """``cluster``'s client and the call that closes it, for a caller that starts it on another thread
+    (the command line does, while it reads the scene: the workers start and import the renderer meanwhile)."""
     from dask.distributed import Client, LocalCluster
 
     if (workers is None) == (scheduler is None):
         raise ValueError("give workers or scheduler")
-    local = None
     if scheduler is not None:
         try:
             client = Client(scheduler, timeout=_CONNECT_SECONDS)
         except (OSError, TimeoutError, ValueError) as error:
             raise ClusterError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({error})") from None
-    else:
-        assert workers is not None
-        if workers < 1:
-            raise ClusterError(f"--workers {workers}: expected at least 1 worker process")
-        local = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                             dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
-                             env={"NUMBA_NUM_THREADS": str(max(1, WORKERS // workers))})
-        client = Client(local)
-        announce(f"Dask LocalCluster of {workers} worker processes; dashboard {client.dashboard_link}")
-    try:
-        yield client
-    finally:
+        return client, client.close
+    assert workers is not None
+    if workers < 1:
+        raise ClusterError(f"--workers {workers}: expected at least 1 worker process")
+    local = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                         dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+                         env={"NUMBA_NUM_THREADS": str(max(1, WORKERS // workers))},
+                         preload=["spectral_phong.sweep"])  # each worker imports the renderer as it starts
+    client = Client(local)
+    announce(f"Dask LocalCluster of {workers} worker processes; dashboard {client.dashboard_link}")
+
+    def close() -> None:
         client.close()
-        if local is not None:
-            local.close()
+        local.close()
+
+    return client, close
 
 
 def task_rows(scene: Scene, client: Any, most_rows: int) -> int:
