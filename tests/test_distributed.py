@@ -86,17 +86,18 @@ def test_zarr_streamed_alone_equals_the_cube_of_the_whole_render(tmp_path):
 
 
 def test_a_cube_larger_than_the_memory_cap_streams_to_zarr(tmp_path):
-    # 4096 × 2048 pixels × 81 bands of float32: a 2.7 GB cube, rendered under a 1.6 GB cap on the
-    # process's address space (its libraries and threads take about 1.3 GB of it: 1.3 GB fails to start).
-    cap = 1_600_000_000
+    # 4096² pixels × 81 bands of float32: a 5.4 GB cube, rendered under a 2.5 GB cap on the process's
+    # address space. Its libraries and thread stacks take about 1.45 GB of that (a 1.4 GB cap fails
+    # to start), which leaves the render about 1 GB: a fifth of the cube.
+    cap = 2_500_000_000
     code = (f"import resource, sys; resource.setrlimit(resource.RLIMIT_AS, ({cap}, {cap})); "
             "from spectral_phong.cli import main; sys.exit(main(sys.argv[1:]))")
-    completed = subprocess.run([sys.executable, "-c", code, "render", "--scene", "default", "--size", "4096x2048",
+    completed = subprocess.run([sys.executable, "-c", code, "render", "--scene", "default", "--size", "4096x4096",
                                 "--set", "render.spectral_step=5", "--method", "factorized", "-f", "zarr", "--quiet", "-o", "out"],
                                cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert completed.returncode == 0, completed.stderr[-2000:]
     cube = xr.open_zarr(tmp_path / "out" / "default.zarr")
-    assert cube.spectral.shape == (2048, 4096, 81) and cube.spectral.nbytes > 1.6 * cap
+    assert cube.spectral.shape == (4096, 4096, 81) and cube.spectral.nbytes > 2 * cap
     last = cube.spectral.isel(y=slice(-4, None)).values  # the last band was written, not left as fill
     assert np.isfinite(last).all()
 
