@@ -128,6 +128,8 @@ def _cluster_meanwhile(args: argparse.Namespace) -> Iterator[Any]:
     """Start the Dask cluster of --workers or --scheduler on another thread now, so that it starts while
     this process imports the renderer and reads the scene; yields the call that waits for its client
     (None without a cluster). The cluster is closed on the way out."""
+    if args.workers is not None and args.scheduler is not None:
+        raise SceneError("command line", "", "give either --workers N or --scheduler ADDRESS, not both")
     if args.workers is None and args.scheduler is None:
         yield lambda: None
         return
@@ -223,8 +225,6 @@ def _report(args: argparse.Namespace) -> int:
 def _sweep(args: argparse.Namespace) -> int:
     path = _scene_path(args, "default")
     assert path is not None
-    if args.workers is not None and args.scheduler is not None:
-        raise SceneError("command line", "", "give either --workers N or --scheduler ADDRESS, not both")
     with _cluster_meanwhile(args) as starting:
         from .scene import load_scene
         from .sweep import parse_axes, run_sweep, variants
@@ -245,8 +245,6 @@ def _sweep(args: argparse.Namespace) -> int:
 def _render(args: argparse.Namespace) -> int:
     path = _scene_path(args, "default")
     assert path is not None
-    if args.workers is not None and args.scheduler is not None:
-        raise SceneError("command line", "", "give either --workers N or --scheduler ADDRESS, not both")
     with _cluster_meanwhile(args) as starting:
         return _render_scene(args, path, starting)
 

@@ -230,11 +230,14 @@ def test_bad_sweeps_exit_2_and_write_nothing(tmp_path, capsys, arguments, messag
     assert not outdir.exists()
 
 
-def test_render_refuses_an_unreachable_scheduler_and_a_cube_without_bands(tmp_path, capsys):
-    assert cli.main(["render", "--size", "32x32", "--scheduler", "tcp://127.0.0.1:9", "-o", str(tmp_path / "a")]) == 2
-    assert "cannot reach the Dask scheduler" in capsys.readouterr().err
+def test_render_refuses_a_cube_without_bands_unknown_outputs_and_two_clusters(tmp_path, capsys):
+    # (An unreachable scheduler: test_bad_sweeps_exit_2_and_write_nothing, through the same start_cluster.)
     assert cli.main(["render", "--size", "32x32", "-f", "zarr", "--set", "render.spectral_step=0", "-o", str(tmp_path / "b")]) == 2
     assert "render.outputs: zarr holds the spectral cube" in capsys.readouterr().err
     assert cli.main(["render", "--size", "32x32", "-f", "exr,tiff", "-o", str(tmp_path / "c")]) == 2
     assert "-f exr,tiff: render.outputs: expected a non-empty list of distinct names" in capsys.readouterr().err
-    assert not any((tmp_path / name).exists() for name in "abc")
+    assert cli.main(["render", "--workers", "2", "--scheduler", "tcp://127.0.0.1:9", "-o", str(tmp_path / "d")]) == 2
+    assert "give either --workers N or --scheduler ADDRESS" in capsys.readouterr().err
+    assert cli.main(["sweep", "--set", "materials.0.n=1,2", "--workers", "0", "-o", str(tmp_path / "e")]) == 2
+    assert "--workers 0: expected at least 1 worker process" in capsys.readouterr().err
+    assert not any((tmp_path / name).exists() for name in "bcde")
