@@ -38,18 +38,6 @@ def _interrupt(signum: int, frame: object) -> None:
     raise _Interrupted(signum)
 
 
-class _MethodNames:
-    """``--method``'s choices, read from the method registry only when argparse checks or lists them."""
-
-    def __iter__(self) -> Iterator[str]:
-        from .methods import METHOD_NAMES
-
-        return iter(METHOD_NAMES)
-
-    def __contains__(self, name: object) -> bool:
-        return name in list(self)
-
-
 class _Activity:
     """What the command is doing, for the line that reports an interruption."""
 
@@ -63,7 +51,7 @@ def _parser() -> argparse.ArgumentParser:
     draw.add_argument("scene", nargs="?", type=Path, help="scene file (.toml or .json)")
     draw.add_argument("-o", "--outdir", type=Path, default=Path("out"), help="output folder (default: out)")
     draw.add_argument("--scene", dest="builtin", metavar="NAME", help="render a built-in scene (see 'scenes')")
-    draw.add_argument("--method", choices=_MethodNames(), metavar="METHOD",
+    draw.add_argument("--method", metavar="METHOD",
                       help="auto or an evaluation method of docs/methods.md (default: the scene's)")
     draw.add_argument("--quiet", action="store_true", help="no progress bar")
     draw.add_argument("-f", "--formats", metavar="LIST", help="outputs: exr,spectral_exr,png,zarr (render.outputs; default the first "
@@ -74,7 +62,7 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("scene", nargs="?", type=Path, help="scene file (.toml or .json)")
     sweep.add_argument("--scene", dest="builtin", metavar="NAME", help="sweep a built-in scene (see 'scenes')")
     sweep.add_argument("-o", "--outdir", type=Path, default=None, help="output folder (default: sweep/<scene>)")
-    sweep.add_argument("--method", choices=_MethodNames(), metavar="METHOD", help="evaluation method (default: the scene's)")
+    sweep.add_argument("--method", metavar="METHOD", help="auto or an evaluation method (render.method; default: the scene's)")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
     sweep.add_argument("-f", "--formats", metavar="LIST", help="each variant's outputs (render.outputs): exr,spectral_exr,png,zarr")
     _cluster_options(sweep)
@@ -177,6 +165,9 @@ def _overrides(args: argparse.Namespace) -> list:  # type: ignore[type-arg]
         changes += [Override(f"render.width={width}", f"--size {args.size}"), Override(f"render.height={height}", f"--size {args.size}")]
     if args.spp is not None:
         changes.append(Override(f"render.samples_per_pixel={args.spp}", f"--spp {args.spp}"))
+    method = getattr(args, "method", None)
+    if method is not None:
+        changes.append(Override(f"render.method={method}", f"--method {method}"))
     formats = getattr(args, "formats", None)
     if formats is not None:
         names = [name.strip() for name in formats.split(",")]
@@ -235,7 +226,7 @@ def _sweep(args: argparse.Namespace) -> int:
         for variant in variants(axes):  # every variant is checked before a file is written
             load_scene(path, [*common, *variant.overrides])
         _Activity.now = f"sweeping {path} into {outdir}"
-        summary = run_sweep(path, axes, outdir, common, args.method, starting(), progress=not args.quiet and sys.stderr.isatty())
+        summary = run_sweep(path, axes, outdir, common, None, starting(), progress=not args.quiet and sys.stderr.isatty())
     print(f"sweep of {path.stem}: {len(summary.rows)} variants — {summary.rendered} rendered, {summary.skipped} already "
           f"complete, {summary.failed} failed, {summary.retries} retried after a lost worker; {summary.seconds:.2f} s → "
           f"{summary.csv}, {summary.contact_sheet}")
@@ -273,11 +264,11 @@ def _render_scene(args: argparse.Namespace, path: Path, starting: Any) -> int:
         if client is not None:
             from .distributed import render_distributed
 
-            result = render_distributed(scene, client, method=args.method, progress=progress)
+            result = render_distributed(scene, client, progress=progress)
         else:
             from .pipeline import render
 
-            result = render(scene, method=args.method, progress=progress)
+            result = render(scene, progress=progress)
         result.seconds.update(cluster_start)
     elapsed = time.perf_counter() - started
 
@@ -315,7 +306,7 @@ def _stream_to_zarr(args: argparse.Namespace, path: Path, scene: Any, changes: l
 
     cluster_start["imports"] = time.perf_counter() - tick  # dask, xarray, zarr
 
-    scene, method, reason, choosing = chosen_method(scene, args.method, True)
+    scene, method, reason, choosing = chosen_method(scene, None, True)
     prepared = prepare_render(scene, method, reason, True)
     rows = chunk_rows(scene, prepared.band_centres.size)
     target = args.outdir / f"{path.stem}.zarr"

@@ -240,4 +240,6 @@ def test_render_refuses_a_cube_without_bands_unknown_outputs_and_two_clusters(tm
     assert "give either --workers N or --scheduler ADDRESS" in capsys.readouterr().err
     assert cli.main(["sweep", "--set", "materials.0.n=1,2", "--workers", "0", "-o", str(tmp_path / "e")]) == 2
     assert "--workers 0: expected at least 1 worker process" in capsys.readouterr().err
-    assert not any((tmp_path / name).exists() for name in "bcde")
+    assert cli.main(["render", "--method", "nearest", "-o", str(tmp_path / "f")]) == 2
+    assert "--method nearest: render.method: expected one of 'auto', 'reference'" in capsys.readouterr().err
+    assert not any((tmp_path / name).exists() for name in "bcdef")
