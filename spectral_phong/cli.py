@@ -286,7 +286,7 @@ def _render_scene(args: argparse.Namespace, path: Path, starting: Any) -> int:
             target = args.outdir / f"{path.stem}.zarr"
             writing(target)
             tick = time.perf_counter()
-            write_zarr(target, result, scene, [c.key + "=" + str(c.value) for c in changes])
+            write_zarr(target, result, scene, [change.setting for change in changes])
             written[target] = time.perf_counter() - tick
     files = {str(target): seconds for target, seconds in written.items()}
     total = _seconds_since_start()
@@ -322,7 +322,7 @@ def _stream_to_zarr(args: argparse.Namespace, path: Path, scene: Any, changes: l
     import concurrent.futures
 
     # One band is written (compressed: Blosc releases the GIL) while the next renders: two in memory.
-    with prepared_cube(target, prepared, rows, [c.key + "=" + str(c.value) for c in changes]) as cube, \
+    with prepared_cube(target, prepared, rows, [change.setting for change in changes]) as cube, \
             concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="zarr writer") as writer:
         tick = time.perf_counter()
         pending = None

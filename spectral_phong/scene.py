@@ -180,7 +180,7 @@ class Override:
     """
 
     def __init__(self, setting: str, origin: str | None = None) -> None:
-        self.origin = origin or f"--set {setting}"
+        self.setting, self.origin = setting, origin or f"--set {setting}"
         key, sep, raw = setting.partition("=")
         self.key = key.strip()
         if not sep or not self.key or not raw.strip():
