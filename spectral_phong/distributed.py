@@ -131,7 +131,7 @@ def _take(queue: Iterator[int], count: int) -> list[int]:
 def render_distributed(scene: Scene, client: Any, method: str | None = None, spectral: bool = True,
                        progress: bool = False) -> RenderResult:
     """``pipeline.render`` on the cluster of ``client``: the same image, bit for bit."""
-    from .cube import CHUNK_BYTES
+    from .cube import chunk_rows
 
     scene, chosen, reason, choosing = chosen_method(scene, method, spectral)
     prepared = prepare_render(scene, chosen, reason, spectral)
@@ -139,8 +139,7 @@ def render_distributed(scene: Scene, client: Any, method: str | None = None, spe
     bands = prepared.band_centres.size
     xyz = np.empty((settings.height, settings.width, 3))
     spectral_image = np.empty((settings.height, settings.width, bands), dtype=np.float32)
-    row_bytes = settings.width * settings.samples_per_pixel * (4 * bands + 8 * 3)
-    rows = task_rows(scene, client, max(1, CHUNK_BYTES // row_bytes))
+    rows = task_rows(scene, client, chunk_rows(scene, bands))
     seconds = {"tasks": 0.0, "geometry on workers": 0.0, "illumination on workers": 0.0}
     tick = time.perf_counter()
     for start, band_xyz, band_spectral, spent in rendered_bands(prepared, rows, client, progress):
