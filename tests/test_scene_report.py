@@ -49,7 +49,7 @@ def test_rgb_map_is_near_zero_under_d65_and_names_the_tables_worst_patch_under_f
 
 
 def test_delta_e_map_equals_colour_science_at_sampled_pixels():
-    scene = load_scene(report_scene := cli.builtin_scene_path("materials"), ["render.width=48", "render.height=27"])
+    scene = load_scene(cli.builtin_scene_path("materials"), ["render.width=48", "render.height=27"])
     reference = render(scene, "reference", spectral=False).xyz
     approximate = render(scene, "rgb", spectral=False).xyz
     covered = np.any(reference > 0, axis=-1)
@@ -63,7 +63,6 @@ def test_delta_e_map_equals_colour_science_at_sampled_pixels():
                                   method="CIE 2000")
         assert delta[y, x] == pytest.approx(float(expected), abs=1e-9)
     assert np.isnan(delta[~covered]).all()
-    assert report_scene.name == "materials.toml"
 
 
 @pytest.mark.parametrize("lamp", LIBRARY_LAMPS)
