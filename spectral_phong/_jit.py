@@ -75,7 +75,7 @@ def bits_float(typingctx, bits):  # type: ignore[no-untyped-def]
 
 
 # Threads of in_parallel: NUMBA_NUM_THREADS where set, else one per core this process may use.
-WORKERS = int(os.environ.get("NUMBA_NUM_THREADS") or len(os.sched_getaffinity(0)))
+_workers = int(os.environ.get("NUMBA_NUM_THREADS") or len(os.sched_getaffinity(0)))
 
 # Parallel kernels split their work into this many tasks: enough to balance a few dozen
 # threads, few enough that each task's scratch arrays (allocated once per task, not per
@@ -87,17 +87,32 @@ _pool: ThreadPoolExecutor | None = None
 _pool_lock = threading.Lock()
 
 
+def workers() -> int:
+    """The threads in_threads and in_parallel run on."""
+    return _workers
+
+
+def set_workers(count: int) -> None:
+    """Run on ``count`` threads from now on: a Dask worker forked from a process that had chosen its
+    count sets its own share of the cores. The thread pool is made anew (a forked child has none)."""
+    global _workers, _pool
+    with _pool_lock:
+        _workers, _pool = max(1, int(count)), None
+
+
 def in_threads(work: Callable[[int], None]) -> None:
-    """work(worker) for worker 0 … WORKERS − 1 at once, worker 0 on this thread; returns when all are
+    """work(worker) for worker 0 … workers() − 1 at once, worker 0 on this thread; returns when all are
     done and raises the first worker's exception (a worker that fails should tell the others to stop)."""
     global _pool
-    if WORKERS == 1:
+    count = _workers
+    if count == 1:
         work(0)
         return
     with _pool_lock:
         if _pool is None:
-            _pool = ThreadPoolExecutor(WORKERS - 1, thread_name_prefix="spectral_phong")
-    others = [_pool.submit(work, worker) for worker in range(1, WORKERS)]
+            _pool = ThreadPoolExecutor(count - 1, thread_name_prefix="spectral_phong")
+        pool = _pool
+    others = [pool.submit(work, worker) for worker in range(1, count)]
     try:
         work(0)
     finally:
@@ -106,8 +121,9 @@ def in_threads(work: Callable[[int], None]) -> None:
 
 
 def in_parallel(kernel: Callable[..., None], *args: Any) -> None:
-    """kernel(*args, worker, WORKERS) on every worker thread at once."""
-    in_threads(lambda worker: kernel(*args, worker, WORKERS))
+    """kernel(*args, worker, workers()) on every worker thread at once."""
+    count = _workers
+    in_threads(lambda worker: kernel(*args, worker, count))
 
 
 def serially(kernel: Callable[..., None], *args: Any) -> None:

@@ -112,27 +112,30 @@ _LOADED = time.perf_counter()
 
 
 @contextlib.contextmanager
-def _cluster_meanwhile(args: argparse.Namespace) -> Iterator[Any]:
-    """Start the Dask cluster of --workers or --scheduler on another thread now, so that it starts while
-    this process imports the renderer and reads the scene; yields the call that waits for its client
-    (None without a cluster). The cluster is closed on the way out."""
+def _cluster(args: argparse.Namespace) -> Iterator[Any]:
+    """Yields the call that starts the Dask cluster of --workers or --scheduler (once, when first
+    called: after the scene is read and the renderer imported, which a LocalCluster's forked workers
+    inherit) and returns its client, or None without one. The cluster is closed on the way out."""
     if args.workers is not None and args.scheduler is not None:
         raise SceneError("command line", "", "give either --workers N or --scheduler ADDRESS, not both")
-    if args.workers is None and args.scheduler is None:
-        yield lambda: None
-        return
-    import concurrent.futures
+    started: list[tuple[Any, Any]] = []
 
-    from .distributed import start_cluster
+    def client() -> Any:
+        if args.workers is None and args.scheduler is None:
+            return None
+        if not started:
+            from .distributed import start_cluster
+            from .sweep import render_variant  # noqa: F401  (what the workers run: imported here, inherited when they fork)
 
-    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="cluster start")
-    starting = pool.submit(start_cluster, args.workers, args.scheduler, lambda line: print(line, file=sys.stderr))
+            # This process has started no threads yet: its LocalCluster's workers can be forked from it.
+            started.append(start_cluster(args.workers, args.scheduler, lambda line: print(line, file=sys.stderr), fork=True))
+        return started[0][0]
+
     try:
-        yield lambda: starting.result()[0]
+        yield client
     finally:
-        pool.shutdown(wait=True)
-        if starting.exception() is None:
-            starting.result()[1]()
+        if started:
+            started[0][1]()
 
 
 def _cluster_options(command: argparse.ArgumentParser) -> None:
@@ -216,7 +219,7 @@ def _report(args: argparse.Namespace) -> int:
 def _sweep(args: argparse.Namespace) -> int:
     path = _scene_path(args, "default")
     assert path is not None
-    with _cluster_meanwhile(args) as starting:
+    with _cluster(args) as starting:
         from .scene import load_scene
         from .sweep import parse_axes, run_sweep, variants
 
@@ -236,7 +239,7 @@ def _sweep(args: argparse.Namespace) -> int:
 def _render(args: argparse.Namespace) -> int:
     path = _scene_path(args, "default")
     assert path is not None
-    with _cluster_meanwhile(args) as starting:
+    with _cluster(args) as starting:
         return _render_scene(args, path, starting)
 
 
@@ -257,7 +260,7 @@ def _render_scene(args: argparse.Namespace, path: Path, starting: Any) -> int:
     started = time.perf_counter()
     with contextlib.ExitStack() as stack:
         client = starting()
-        cluster_start = {"waiting for the cluster": time.perf_counter() - started} if client is not None else {}
+        cluster_start = {"cluster start": time.perf_counter() - started} if client is not None else {}
         stack.enter_context(numba_event.install_timer("numba:compile", compiled.append))
         if settings.outputs == ("zarr",):
             return _stream_to_zarr(args, path, scene, changes, client, progress, start_up, started, compiled, cluster_start)

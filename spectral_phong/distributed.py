@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import logging
 import math
+import os
+import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -21,13 +23,15 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from ._jit import WORKERS
+from ._jit import set_workers
+from ._jit import workers as kernel_threads
 from ._types import FloatArray
 from .pipeline import PreparedRender, RenderResult, chosen_method, prepare_render, render_rows, result_of
 from .scene import Scene
 from .schema import InputError
 
-__all__ = ["ClusterError", "cluster", "render_distributed", "rendered_bands", "retries", "start_cluster", "task_rows"]
+__all__ = ["ClusterError", "cluster", "dask_setup", "render_distributed", "rendered_bands", "retries", "start_cluster",
+           "task_rows"]
 
 _CONNECT_SECONDS = 10  # how long to wait for a --scheduler before saying it cannot be reached
 _IN_FLIGHT_PER_WORKER = 2  # tasks queued per worker: it never waits for work, the client holds few bands
@@ -51,9 +55,16 @@ def cluster(workers: int | None = None, scheduler: str | None = None,
 
 
 def start_cluster(workers: int | None = None, scheduler: str | None = None,
-                  announce: Callable[[str], None] = print) -> tuple[Any, Callable[[], None]]:
-    """``cluster``'s client and the call that closes it, for a caller that starts it on another thread
-    (the command line does, while it reads the scene: the workers start and import the renderer meanwhile)."""
+                  announce: Callable[[str], None] = print, fork: bool = False) -> tuple[Any, Callable[[], None]]:
+    """``cluster``'s client and the call that closes it.
+
+    ``fork`` (Linux): the LocalCluster's workers are forked from this process, inheriting what it
+    has imported (import the renderer first: each worker then starts in 0.3 s instead of 1.7 s of
+    colour-science and numba) and closing at once. Only for a process that has started no threads
+    of its own yet (a forked child has none of them): the command line. Otherwise, and for a worker
+    that Dask restarts, workers are spawned afresh.
+    """
+    import dask
     from dask.distributed import Client, LocalCluster
 
     if (workers is None) == (scheduler is None):
@@ -67,10 +78,12 @@ def start_cluster(workers: int | None = None, scheduler: str | None = None,
     assert workers is not None
     if workers < 1:
         raise ClusterError(f"--workers {workers}: expected at least 1 worker process")
-    local = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                         dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
-                         env={"NUMBA_NUM_THREADS": str(max(1, WORKERS // workers))},
-                         preload=["spectral_phong.sweep"])  # each worker imports the renderer as it starts
+    method = "fork" if fork and sys.platform == "linux" else "spawn"
+    with dask.config.set({"distributed.worker.multiprocessing-method": method}):
+        local = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                             dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+                             env={"NUMBA_NUM_THREADS": str(max(1, kernel_threads() // workers))},
+                             preload=["spectral_phong.distributed"])
     client = Client(local)
     announce(f"Dask LocalCluster of {workers} worker processes; dashboard {client.dashboard_link}")
 
@@ -79,6 +92,12 @@ def start_cluster(workers: int | None = None, scheduler: str | None = None,
         local.close()
 
     return client, close
+
+
+def dask_setup(worker: Any) -> None:
+    """Run by each LocalCluster worker as it starts (Dask's preload): its share of the cores, which a
+    forked worker would otherwise inherit from the process it was forked from."""
+    set_workers(int(os.environ.get("NUMBA_NUM_THREADS") or kernel_threads()))
 
 
 def task_rows(scene: Scene, client: Any, most_rows: int) -> int:

@@ -26,7 +26,7 @@ import numpy as np
 import OpenEXR
 from PIL import Image
 
-from ._jit import WORKERS, in_parallel
+from ._jit import in_parallel, workers
 from ._kernels import layout as _layout
 from .pipeline import RenderResult
 from .scene import DEFAULT_EXR_COMPRESSION, EXR_COMPRESSIONS, OUTPUTS, SPECTRAL_DTYPES, RenderSettings
@@ -99,7 +99,7 @@ def _compression(name: str) -> object:
 
 def _write(path: Path, header: dict[str, object], channels: dict[str, np.ndarray], compression: str) -> None:
     if OpenEXR.global_thread_count() == 0:
-        OpenEXR.set_global_thread_count(WORKERS)  # compress on every core (its default is on the caller's thread)
+        OpenEXR.set_global_thread_count(workers())  # compress on every core (its default is on the caller's thread)
     header = {"compression": _compression(compression), "type": OpenEXR.scanlineimage, **header}
     planes = {name: np.ascontiguousarray(values) for name, values in channels.items()}
     with atomic_path(path) as temporary:

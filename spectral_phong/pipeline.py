@@ -18,7 +18,7 @@ from functools import cached_property
 import numpy as np
 from tqdm import tqdm
 
-from ._jit import WORKERS, in_threads
+from ._jit import in_threads, workers
 from ._types import FloatArray
 from .colorimetry import xyz_to_srgb
 from .geometry import TILE, GeometryBuffer, TriangleSoup, trace_bands, trace_points
@@ -202,10 +202,11 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
     xyz = np.empty((last - first, width, 3))
     spectral_image = np.empty((last - first, width, centres.size), dtype=np.float32)
     # At least _BANDS_PER_WORKER bands a worker where the image allows, so that uneven bands balance.
-    rows_per_band = band_rows(width, supersample, min(band_pixels, width * (last - first) // (_BANDS_PER_WORKER * WORKERS)))
+    threads = workers()
+    rows_per_band = band_rows(width, supersample, min(band_pixels, width * (last - first) // (_BANDS_PER_WORKER * threads)))
     starts = iter(range(first, last, rows_per_band))
     next_lock, failed = threading.Lock(), threading.Event()
-    stage_seconds = np.zeros((WORKERS, 2))  # per worker: geometry, illumination
+    stage_seconds = np.zeros((threads, 2))  # per worker: geometry, illumination
 
     def claimed() -> Iterator[int]:
         """The bands this worker takes, one at a time from those left, until none are or a worker failed."""

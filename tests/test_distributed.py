@@ -14,7 +14,7 @@ import OpenEXR
 import pytest
 import xarray as xr
 
-from spectral_phong import cli
+from spectral_phong import _jit, cli
 from spectral_phong.cube import write_zarr
 from spectral_phong.distributed import cluster, render_distributed
 from spectral_phong.pipeline import render
@@ -35,6 +35,30 @@ def client():
 def exr_channels(path):
     with OpenEXR.File(str(path)) as file:
         return {name: np.asarray(channel.pixels) for name, channel in file.channels().items()}
+
+
+def test_forked_workers_take_their_share_of_the_cores_and_render_the_same(tmp_path):
+    # In a fresh process, as the command line runs it (a forked child would otherwise keep its parent's threads).
+    script = (
+        "import os, sys, numpy as np\n"
+        "from spectral_phong import _jit\n"
+        "from spectral_phong.distributed import render_distributed, start_cluster\n"
+        "from spectral_phong.pipeline import render\n"
+        "from spectral_phong.scene import builtin_scene_path, load_scene\n"
+        "if __name__ == '__main__':\n"
+        "    client, close = start_cluster(2, announce=lambda line: None, fork=True)\n"
+        "    shares = set(client.run(_jit.workers).values())\n"
+        "    scene = load_scene(builtin_scene_path('materials'), ['render.width=64', 'render.height=36'])\n"
+        "    same = np.array_equal(render_distributed(scene, client).xyz, render(scene).xyz)\n"
+        "    close()\n"
+        "    print(sorted(shares), same, _jit.workers())\n"
+    )
+    (tmp_path / "forked.py").write_text(script)
+    completed = subprocess.run([sys.executable, "forked.py"], cwd=tmp_path, capture_output=True, text=True,
+                               timeout=CLUSTER_DEADLINE_S)
+    assert completed.returncode == 0, completed.stderr[-2000:]
+    threads = _jit.workers()  # this process's, as the script's parent has them (NUMBA_NUM_THREADS, else its cores)
+    assert completed.stdout.split() == [f"[{max(1, threads // 2)}]", "True", str(threads)]
 
 
 @pytest.mark.parametrize("name", ["default", "materials", "meshes"])

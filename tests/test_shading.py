@@ -8,7 +8,7 @@ import pytest
 from spectral_phong.validation.numpy_phong import attenuation as attenuation_formula
 
 import spectral_phong as sp
-from spectral_phong._jit import WORKERS
+from spectral_phong._jit import workers
 from spectral_phong.geometry import TILE
 from spectral_phong.methods import SampledIllumination
 from spectral_phong.pipeline import _BAND_PIXELS, band_rows
@@ -270,4 +270,4 @@ def test_banded_render_equals_one_band_and_an_interrupted_one_stops_every_worker
     with pytest.raises(KeyboardInterrupt):
         sp.render(scene, "reference", band_pixels=96 * 2)
     # 48 bands of 2 rows: after the interruption each other worker finishes at most the band it holds.
-    assert len(calls) <= 2 + WORKERS
+    assert len(calls) <= 2 + workers()
