@@ -124,9 +124,13 @@ def _cluster(args: argparse.Namespace) -> Iterator[Any]:
         if args.workers is None and args.scheduler is None:
             return None
         if not started:
+            import logging
+
             from .distributed import start_cluster
             from .sweep import render_variant  # noqa: F401  (what the workers run: imported here, inherited when they fork)
 
+            # Dask's client logs each failed reconnection; the command reports a lost cluster in one line.
+            logging.getLogger("distributed").setLevel(logging.CRITICAL)
             # This process has started no threads yet: its LocalCluster's workers can be forked from it.
             started.append(start_cluster(args.workers, args.scheduler, lambda line: print(line, file=sys.stderr), fork=True))
         return started[0][0]

@@ -216,7 +216,7 @@ def _on_cluster(client: Any, todo: list[int], scenes: list[Scene], points: list[
             done()
         return None, retries(client)
     except (OSError, CommClosedError, TimeoutError, CancelledError) as error:  # cancelled: the scheduler connection was lost
-        return f"{type(error).__name__}: {error}", 0
+        return f"{type(error).__name__}: {str(error).strip().splitlines()[0] if str(error).strip() else 'no detail'}", 0
     finally:
         try:
             client.cancel(list(futures))

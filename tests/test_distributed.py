@@ -224,7 +224,9 @@ def test_a_lost_scheduler_is_one_clear_error_and_the_finished_variants_are_kept(
             process.kill()
             process.wait(timeout=30)
     assert sweep.returncode == 1
-    assert stderr.strip().splitlines()[-1].startswith("spectral-phong: error: lost the Dask cluster"), stderr
+    errors = [line for line in stderr.splitlines() if line.startswith("spectral-phong: error:")]
+    assert len(errors) == 1 and errors[0].startswith("spectral-phong: error: lost the Dask cluster"), stderr
+    assert stderr.strip().splitlines()[-1] == errors[0], stderr
     with (tmp_path / "out" / "sweep.csv").open() as table:
         rows = list(csv.DictReader(table))
     finished = [row["variant"] for row in rows if row["status"] == "ok"]
