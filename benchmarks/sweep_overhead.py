@@ -33,6 +33,18 @@ def sweep(outdir: Path, variants: int, size: int, cluster: bool) -> tuple[float,
         return wall, [float(row["seconds"]) for row in csv.DictReader(table)]
 
 
+def cluster_start_and_close(fork: bool) -> tuple[float, float]:
+    """Seconds to start and to close a 2-worker LocalCluster as the command line does (fork) or spawned."""
+    from spectral_phong.distributed import start_cluster
+    from spectral_phong.sweep import render_variant  # noqa: F401  (what forked workers inherit)
+
+    started = time.perf_counter()
+    _, close = start_cluster(2, announce=lambda line: None, fork=fork)
+    opened = time.perf_counter()
+    close()
+    return opened - started, time.perf_counter() - opened
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--variants", type=int, default=16)
@@ -57,6 +69,9 @@ def main() -> None:
     print(f"  --workers 2 (LocalCluster, 1 kernel thread each):  {two:.2f} s = {two / one:.2f}× the single process")
     print(f"  fixed cost S (start-up, cluster start, 2 tiny tasks): {start:.2f} s; task t (render + files on one core): "
           f"{task:.3f} s; overhead per task o: {overhead:.3f} s")
+    for fork in (True, False):
+        opening, closing = cluster_start_and_close(fork)
+        print(f"  LocalCluster of 2 workers alone, {'forked' if fork else 'spawned'}: start {opening:.2f} s, close {closing:.2f} s")
     print("  projected T(N) = S + ceil(V / N) (t + o) for V = 1024 variants on N one-core machines (equal tasks, dispatch")
     print("  and a shared file system not the bottleneck, S unchanged):")
     for machines in (1, 4, 16, 64, 256):

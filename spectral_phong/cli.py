@@ -224,16 +224,15 @@ def _sweep(args: argparse.Namespace) -> int:
     path = _scene_path(args, "default")
     assert path is not None
     with _cluster(args) as starting:
-        from .scene import load_scene
-        from .sweep import parse_axes, run_sweep, variants
+        from .sweep import parse_axes, run_sweep, sweep_scenes
 
         axes = parse_axes(args.overrides)
         common = _overrides(args)
         outdir = args.outdir if args.outdir is not None else Path("sweep") / path.stem
-        for variant in variants(axes):  # every variant is checked before a file is written
-            load_scene(path, [*common, *variant.overrides])
+        scenes = sweep_scenes(path, axes, common)  # every variant checked before the cluster starts or a file is written
         _Activity.now = f"sweeping {path} into {outdir}"
-        summary = run_sweep(path, axes, outdir, common, None, starting(), progress=not args.quiet and sys.stderr.isatty())
+        summary = run_sweep(path, axes, outdir, common, None, starting(), progress=not args.quiet and sys.stderr.isatty(),
+                            scenes=scenes)
     print(f"sweep of {path.stem}: {len(summary.rows)} variants — {summary.rendered} rendered, {summary.skipped} already "
           f"complete, {summary.failed} failed, {summary.retries} retried after a lost worker; {summary.seconds:.2f} s → "
           f"{summary.csv}, {summary.contact_sheet}")
@@ -307,47 +306,18 @@ def _stream_to_zarr(args: argparse.Namespace, path: Path, scene: Any, changes: l
                     start_up: float, started: float, compiled: list[float], cluster_start: dict[str, float]) -> int:
     """``-f zarr`` alone: the cube is written band by band as it is rendered, never whole in memory."""
     tick = time.perf_counter()
-    from .cube import chunk_rows, prepared_cube
-    from .distributed import rendered_bands
-    from .pipeline import chosen_method, prepare_render
+    from .distributed import stream_to_zarr
 
     cluster_start["imports"] = time.perf_counter() - tick  # dask, xarray, zarr
-
-    scene, method, reason, choosing = chosen_method(scene, None, True)
-    prepared = prepare_render(scene, method, reason, True)
-    rows = chunk_rows(scene, prepared.band_centres.size)
     target = args.outdir / f"{path.stem}.zarr"
     _Activity.now = f"rendering {path} into {target}"
-    where = " on workers" if client is not None else ""
-    stages = cluster_start | {"auto": choosing} | prepared.seconds | {"bands": 0.0, f"geometry{where}": 0.0,
-                                                                      f"illumination{where}": 0.0, "zarr writer (overlapped)": 0.0}
-    def write(start: int, xyz: Any, spectral: Any) -> None:
-        tick = time.perf_counter()
-        cube.write(start, xyz, spectral)
-        stages["zarr writer (overlapped)"] += time.perf_counter() - tick
-
-    import concurrent.futures
-
-    # One band is written (compressed: Blosc releases the GIL) while the next renders: two in memory.
-    with prepared_cube(target, prepared, rows, [change.setting for change in changes]) as cube, \
-            concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="zarr writer") as writer:
-        tick = time.perf_counter()
-        pending = None
-        for start, xyz, spectral, seconds in rendered_bands(prepared, rows, client, progress):
-            if pending is not None:
-                pending.result()
-            pending = writer.submit(write, start, xyz, spectral)
-            stages[f"geometry{where}"] += seconds["geometry"]
-            stages[f"illumination{where}"] += seconds["illumination"]
-        if pending is not None:
-            pending.result()
-        stages["bands"] = time.perf_counter() - tick  # wall time of rendering and writing them
+    streamed = stream_to_zarr(scene, target, client, progress, [change.setting for change in changes])
     elapsed = time.perf_counter() - started
     total = _seconds_since_start()
-    split = ", ".join(f"{stage} {seconds:.2f} s" for stage, seconds in stages.items())
+    split = ", ".join(f"{stage} {seconds:.2f} s" for stage, seconds in (cluster_start | streamed.seconds).items())
     settings = scene.render
-    print(f"{path.stem}: {method} ({reason}), {settings.width}×{settings.height}, {prepared.illumination.n_wavelengths} "
-          f"wavelengths, streamed in bands of {rows} rows; {total:.2f} s: start-up {start_up:.2f} s, render and zarr "
+    print(f"{path.stem}: {streamed.method} ({streamed.reason}), {settings.width}×{settings.height}, {streamed.n_wavelengths} "
+          f"wavelengths, streamed in bands of {streamed.rows} rows; {total:.2f} s: start-up {start_up:.2f} s, render and zarr "
           f"{elapsed:.2f} s (numba compile {sum(compiled):.2f} s; {split}), other {total - start_up - elapsed:.2f} s → {target}")
     return 0
 

@@ -16,8 +16,10 @@ import math
 import os
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -30,8 +32,8 @@ from .pipeline import PreparedRender, RenderResult, chosen_method, prepare_rende
 from .scene import Scene
 from .schema import InputError
 
-__all__ = ["ClusterError", "cluster", "dask_setup", "render_distributed", "rendered_bands", "retries", "start_cluster",
-           "task_rows"]
+__all__ = ["ClusterError", "Streamed", "cluster", "dask_setup", "render_distributed", "rendered_bands", "retries", "start_cluster",
+           "stream_to_zarr", "task_rows"]
 
 _CONNECT_SECONDS = 10  # how long to wait for a --scheduler before saying it cannot be reached
 _IN_FLIGHT_PER_WORKER = 2  # tasks queued per worker: it never waits for work, the client holds few bands
@@ -168,6 +170,55 @@ def render_distributed(scene: Scene, client: Any, method: str | None = None, spe
         seconds["illumination on workers"] += spent["illumination"]
     seconds["tasks"] = time.perf_counter() - tick  # wall time: the workers' start-up, transfers and work
     return result_of(prepared, xyz, spectral_image, {"auto": choosing} | prepared.seconds | seconds)
+
+
+@dataclass(frozen=True)
+class Streamed:
+    """What ``stream_to_zarr`` rendered: the method and why, the samples per pixel it evaluated, the rows
+    per band, and its stages' seconds (on the workers: summed over them)."""
+
+    method: str
+    reason: str
+    n_wavelengths: int
+    rows: int
+    seconds: dict[str, float]
+
+
+def stream_to_zarr(scene: Scene, path: str | Path, client: Any = None, progress: bool = False,
+                   changes: Sequence[str] = ()) -> Streamed:
+    """Render ``scene`` with its spectral image straight into the Zarr store ``path`` (cube.ZarrCube), band
+    by band, in this process or on the cluster of ``client``: never whole in memory. One band is written
+    (Blosc releases the GIL) while the next renders, so two are held at a time."""
+    import concurrent.futures
+
+    from .cube import chunk_rows, prepared_cube
+
+    scene, method, reason, choosing = chosen_method(scene, None, True)
+    prepared = prepare_render(scene, method, reason, True)
+    rows = chunk_rows(scene, prepared.band_centres.size)
+    where = " on workers" if client is not None else ""
+    seconds = {"auto": choosing} | prepared.seconds | {"bands": 0.0, f"geometry{where}": 0.0, f"illumination{where}": 0.0,
+                                                       "zarr writer (overlapped)": 0.0}
+
+    def write(start: int, xyz: FloatArray, spectral: np.ndarray) -> None:
+        tick = time.perf_counter()
+        cube.write(start, xyz, spectral)
+        seconds["zarr writer (overlapped)"] += time.perf_counter() - tick
+
+    with prepared_cube(path, prepared, rows, changes) as cube, \
+            concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="zarr writer") as writer:
+        tick = time.perf_counter()
+        pending = None
+        for start, xyz, spectral, spent in rendered_bands(prepared, rows, client, progress):
+            if pending is not None:
+                pending.result()
+            pending = writer.submit(write, start, xyz, spectral)
+            seconds[f"geometry{where}"] += spent["geometry"]
+            seconds[f"illumination{where}"] += spent["illumination"]
+        if pending is not None:
+            pending.result()
+        seconds["bands"] = time.perf_counter() - tick  # wall time of rendering and writing them
+    return Streamed(method, reason, prepared.illumination.n_wavelengths, rows, seconds)
 
 
 def retries(client: Any) -> int:

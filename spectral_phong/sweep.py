@@ -29,7 +29,7 @@ from .pipeline import render
 from .scene import Override, Scene, load_scene
 from .schema import SceneError
 
-__all__ = ["SweepLost", "SweepSummary", "Variant", "parse_axes", "run_sweep", "variants"]
+__all__ = ["SweepLost", "SweepSummary", "Variant", "parse_axes", "run_sweep", "sweep_scenes", "variants"]
 
 _THUMBNAIL_WIDTH = 192
 _RECORD = "variant.json"
@@ -149,16 +149,22 @@ def _complete(folder: Path, record: dict[str, Any]) -> dict[str, Any] | None:
     return row
 
 
-def run_sweep(path: Path, axes: list[tuple[str, list[str]]], outdir: Path, common: Sequence[Override] = (),
+def sweep_scenes(path: Path, axes: list[tuple[str, list[str]]], common: Sequence[Override | str] = ()) -> list[Scene]:
+    """Every variant's scene, read and checked: a bad key or value anywhere is the scene error, before any work."""
+    return [load_scene(path, [*common, *variant.overrides]) for variant in variants(axes)]
+
+
+def run_sweep(path: Path, axes: list[tuple[str, list[str]]], outdir: Path, common: Sequence[Override | str] = (),
               method: str | None = None, client: Any = None, progress: bool = True,
-              announce: Callable[[str], None] = print) -> SweepSummary:
+              scenes: list[Scene] | None = None) -> SweepSummary:
     """Render every variant of the scene file ``path`` not already complete in ``outdir``; ``common``
-    overrides apply to all. Returns the summary; SweepLost where the cluster went away."""
+    overrides apply to all (``scenes``: their ``sweep_scenes``, where already read). Returns the
+    summary; SweepLost where the cluster went away."""
     from tqdm import tqdm
 
     started = time.perf_counter()
     points = variants(axes)
-    scenes = [load_scene(path, [*common, *variant.overrides]) for variant in points]  # every error before any work
+    scenes = scenes if scenes is not None else sweep_scenes(path, axes, common)
     records = [{"index": v.index, "variant": v.name, "values": dict(v.settings)} for v in points]
     rows: dict[int, dict[str, Any]] = {}
     for variant, record in zip(points, records):
