@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import NamedTuple
 
@@ -22,7 +22,7 @@ from ._kernels import bvh as _bvh
 from ._kernels import geometry as _geometry
 from ._types import FloatArray
 from .illumination import DirectionalLight, PointLight
-from .schema import check_fields, rule
+from .schema import RuleError, check_fields, rule
 
 __all__ = [
     "MISS",
@@ -38,6 +38,7 @@ __all__ = [
     "TriangleSoup",
     "trace",
     "trace_bands",
+    "sphere_texture_frame",
     "trace_points",
     "triangle_soup",
 ]
@@ -109,6 +110,8 @@ class Sphere:
     center: Vector = rule("center", "vector", help="centre")
     radius: float = rule("radius", "number", help="radius in scene units", low=0.0, low_open=True)
     material: int = 0
+    up: Vector = rule("up", "vector", (0.0, 1.0, 0.0), "textures: the pole at v = 1 (docs/scene.md, \"Texture coordinates\")",
+                      nonzero=True)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -121,9 +124,27 @@ class Plane:
     point: Vector = rule("point", "vector", help="a point on the plane")
     normal: Vector = rule("normal", "vector", help="its normal (any length)", nonzero=True)
     material: int = 0
+    u_axis: Vector | None = rule("u_axis", "vector", None, "textures: the direction of u in the plane (default: the world "
+                                 "axis most nearly in it)", field_default=None, nonzero=True)
+    texture_scale: float = rule("texture_scale", "number", 1.0, "textures: scene units per unit of u and v", low=0.0,
+                                low_open=True)
 
     def __post_init__(self) -> None:
         check_fields(self)
+        self.texture_axes()
+
+    def texture_axes(self) -> tuple[FloatArray, FloatArray]:
+        """Unit u and v axes: u_axis made perpendicular to the normal, v = normal × u."""
+        normal = _unit(np.asarray(self.normal, dtype=np.float64), "plane normal")
+        if self.u_axis is None:
+            axis = _least_aligned_axis(normal)
+        else:
+            axis = np.asarray(self.u_axis, dtype=np.float64)
+        u = axis - (axis @ normal) * normal
+        if not np.linalg.norm(u) > 1e-9 * np.linalg.norm(axis):
+            raise RuleError("u_axis", f"must not be parallel to the normal, got {tuple(axis)}")
+        u = _unit(u, "u_axis")
+        return u, np.cross(normal, u)
 
 
 @dataclass(frozen=True, eq=False)
@@ -139,6 +160,7 @@ class Mesh:
         "shading", "choice", "phong", "flat, gouraud or phong shading (the lecture's shading models)", choices=tuple(SHADING_MODELS)
     )
     name: str = ""
+    uv: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -171,6 +193,8 @@ class TriangleSoup:
     material: np.ndarray
     shading: np.ndarray
     vertex_material: np.ndarray
+    vertex_mesh: np.ndarray
+    uv: FloatArray
     bvh: tuple[np.ndarray, ...]
     build_seconds: float
 
@@ -186,15 +210,23 @@ class TriangleSoup:
         material = np.concatenate([np.full(len(m.triangles), m.material) for m in meshes] + [np.zeros(0)]).astype(np.int32)
         shading = np.concatenate([np.full(len(m.triangles), SHADING_MODELS[m.shading]) for m in meshes] + [np.zeros(0)]).astype(np.int8)
         vertex_material = np.concatenate([np.full(len(m.vertices), m.material) for m in meshes] + [np.zeros(0)]).astype(np.int32)
+        vertex_mesh = np.concatenate([np.full(len(m.vertices), i) for i, m in enumerate(meshes)] + [np.zeros(0)]).astype(np.int64)
+        uv = np.concatenate([m.uv if len(m.uv) else np.zeros((len(m.vertices), 2)) for m in meshes] + [np.zeros((0, 2))])
         started = time.perf_counter()
         if len(triangles):
             bvh = _bvh.build_bvh(np.ascontiguousarray(vertices), np.ascontiguousarray(triangles))
         else:
             bvh = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2), np.int64), np.zeros((0, 2), np.int64))
-        return cls(vertices, normals, triangles, material, shading, vertex_material, bvh, time.perf_counter() - started)
+        return cls(vertices, normals, triangles, material, shading, vertex_material, vertex_mesh, uv, bvh, time.perf_counter() - started)
 
     def kernel_mesh(self) -> MeshArrays:
         return MeshArrays(self.vertices, self.triangles, *self.bvh)
+
+    def scaled_uv(self, mesh_repeat: tuple[float, ...]) -> FloatArray:
+        """The vertices' texture coordinates times the texture repeat of their mesh (``mesh_repeat``, in mesh order)."""
+        if not any(mesh_repeat):
+            return np.zeros_like(self.uv)
+        return self.uv * np.asarray(mesh_repeat, dtype=np.float64)[self.vertex_mesh][:, None]
 
     @property
     def gouraud_vertices(self) -> np.ndarray:
@@ -215,8 +247,9 @@ class GeometryBuffer(NamedTuple):
     material_id (N,) int32, MISS where the ray escapes; normal, to_viewer (N, 3)
     unit vectors; to_light (N, P, 3) unit vectors; light_distance (N, P) scene
     units (inf for directional lights); visibility (N, P) shadow factor S ∈ {0, 1};
-    triangle (N,) the Gouraud triangle hit (-1: none) and barycentric (N, 2) its (u, v).
-    Entries of missed pixels (material_id MISS) are undefined.
+    triangle (N,) the Gouraud triangle hit (-1: none) and barycentric (N, 2) its (u, v);
+    uv (N, 2) the texture coordinates, in repeats of the material's texture (defined on
+    textured surfaces). Entries of missed pixels (material_id MISS) are undefined.
     """
 
     material_id: np.ndarray
@@ -227,6 +260,7 @@ class GeometryBuffer(NamedTuple):
     visibility: FloatArray
     triangle: np.ndarray
     barycentric: FloatArray
+    uv: FloatArray
 
     @classmethod
     def empty(cls, n_pixels: int, n_lights: int) -> GeometryBuffer:
@@ -239,6 +273,7 @@ class GeometryBuffer(NamedTuple):
             visibility=np.empty((n_pixels, n_lights)),
             triangle=np.empty(n_pixels, dtype=np.int64),
             barycentric=np.empty((n_pixels, 2)),
+            uv=np.empty((n_pixels, 2)),
         )
 
     def head(self, n_pixels: int) -> GeometryBuffer:
@@ -250,11 +285,12 @@ class TraceScene(NamedTuple):
     """The scene as the geometry kernels read it, built once per render (``_kernel_scene``).
 
     camera (CAMERA_COLUMNS,) the camera row; width, height image size in pixels;
-    spheres (S, SPHERE_COLUMNS) centre and radius, sphere_material (S,) int32;
-    planes (Q, PLANE_COLUMNS) point and unit normal, plane_material (Q,) int32;
+    spheres (S, SPHERE_COLUMNS) centre, radius and texture frame, sphere_material (S,) int32;
+    planes (Q, PLANE_COLUMNS) point, unit normal and texture axes, plane_material (Q,) int32;
     mesh_normals (V, 3) unit shading normals of the mesh vertices, mesh_material (T,)
     int32 and mesh_shading (T,) int8 (SHADING_MODELS) per triangle (the triangles
-    themselves are the MeshArrays passed beside it: numba cannot nest them in here);
+    themselves are the MeshArrays passed beside it: numba cannot nest them in here),
+    mesh_uv (V, 2) texture coordinates of the vertices in repeats of their texture;
     light_vectors (P, 3) a point light's position or the unit direction towards a
     directional one, light_directional and light_shadows (P,) int8 flags.
     """
@@ -269,28 +305,51 @@ class TraceScene(NamedTuple):
     mesh_normals: FloatArray
     mesh_material: np.ndarray
     mesh_shading: np.ndarray
+    mesh_uv: FloatArray
     light_vectors: FloatArray
     light_directional: np.ndarray
     light_shadows: np.ndarray
 
 
+def _least_aligned_axis(direction: FloatArray) -> FloatArray:
+    """The world axis most nearly perpendicular to the unit ``direction`` (the first of x, y, z on a tie)."""
+    return np.eye(3)[int(np.argmin(np.abs(direction)))]
+
+
+def sphere_texture_frame(sphere: Sphere) -> tuple[FloatArray, FloatArray]:
+    """A sphere's unit pole w (its ``up``) and seam direction s ⟂ w: −z made perpendicular to w (the side
+    away from a camera on +z), or −x where w is along z."""
+    pole = _unit(np.asarray(sphere.up, dtype=np.float64), "sphere up")
+    away = np.array([0.0, 0.0, -1.0]) if abs(pole[2]) < 1.0 - 1e-9 else np.array([-1.0, 0.0, 0.0])
+    return pole, _unit(away - (away @ pole) * pole, "seam")
+
+
 @lru_cache(maxsize=8)
-def _shape_arrays(objects: tuple[Sphere | Plane | Mesh, ...]) -> tuple[FloatArray, np.ndarray, FloatArray, np.ndarray]:
-    """Sphere rows (centre, radius), plane rows (point, unit normal) and their materials; shared, not to be modified."""
-    spheres = [o for o in objects if isinstance(o, Sphere)]
-    planes = [o for o in objects if isinstance(o, Plane)]
+def _shape_arrays(objects: tuple[Sphere | Plane | Mesh, ...], uv_repeat: tuple[float, ...]
+                  ) -> tuple[FloatArray, np.ndarray, FloatArray, np.ndarray]:
+    """Sphere rows, plane rows (columns SPHERE_*, PLANE_* of _kernels/geometry.py) and their materials, with
+    ``uv_repeat`` the texture repeats per unit of each object's texture coordinates (0: untextured);
+    shared, not to be modified."""
+    spheres = [(o, r) for o, r in zip(objects, uv_repeat, strict=True) if isinstance(o, Sphere)]
+    planes = [(o, r) for o, r in zip(objects, uv_repeat, strict=True) if isinstance(o, Plane)]
     sphere_rows = np.zeros((len(spheres), _geometry.SPHERE_COLUMNS))
-    for row, sphere in zip(sphere_rows, spheres, strict=True):
+    for row, (sphere, repeat) in zip(sphere_rows, spheres, strict=True):
         row[_geometry.SPHERE_CENTRE : _geometry.SPHERE_CENTRE + 3], row[_geometry.SPHERE_RADIUS] = sphere.center, sphere.radius
+        pole, seam = sphere_texture_frame(sphere)
+        row[_geometry.SPHERE_POLE : _geometry.SPHERE_POLE + 3], row[_geometry.SPHERE_SEAM : _geometry.SPHERE_SEAM + 3] = pole, seam
+        row[_geometry.SPHERE_REPEAT] = repeat
     plane_rows = np.zeros((len(planes), _geometry.PLANE_COLUMNS))
-    for row, plane in zip(plane_rows, planes, strict=True):
+    for row, (plane, repeat) in zip(plane_rows, planes, strict=True):
         row[_geometry.PLANE_POINT : _geometry.PLANE_POINT + 3] = plane.point
         row[_geometry.PLANE_NORMAL : _geometry.PLANE_NORMAL + 3] = _unit(np.asarray(plane.normal, dtype=np.float64), "plane normal")
+        u_axis, v_axis = plane.texture_axes()
+        row[_geometry.PLANE_U : _geometry.PLANE_U + 3] = u_axis * (repeat / plane.texture_scale)
+        row[_geometry.PLANE_V : _geometry.PLANE_V + 3] = v_axis * (repeat / plane.texture_scale)
     return (
         sphere_rows,
-        np.array([s.material for s in spheres], dtype=np.int32),
+        np.array([s.material for s, _ in spheres], dtype=np.int32),
         plane_rows,
-        np.array([p.material for p in planes], dtype=np.int32),
+        np.array([p.material for p, _ in planes], dtype=np.int32),
     )
 
 
@@ -316,6 +375,7 @@ def trace(
     rows: tuple[int, int] | None = None,
     soup: TriangleSoup | None = None,
     out: GeometryBuffer | None = None,
+    uv_repeat: tuple[float, ...] | None = None,
 ) -> GeometryBuffer:
     """Cast one ray through each pixel centre of rows ``rows`` (default: all) and one shadow ray per light.
 
@@ -327,12 +387,14 @@ def trace(
     soup : the objects' meshes with their BVH (built here when not given).
     out : a buffer of at least that many pixels to write into (a band loop reuses one:
         fresh pages cost more than the tracing itself).
+    uv_repeat : per object, the texture repeats per unit of its texture coordinates (0 or None:
+        untextured; ``Scene.uv_repeat``).
 
     Returns
     -------
     GeometryBuffer for (stop − start)·width pixels, row-major (views into ``out`` if given).
     """
-    scene = _kernel_scene(camera, objects, lights, width, height, soup)
+    scene = _kernel_scene(camera, objects, lights, width, height, soup, uv_repeat)
     row_start, row_stop = rows if rows is not None else (0, height)
     if not 0 <= row_start < row_stop <= height:
         raise ValueError(f"rows must satisfy 0 ≤ start < stop ≤ {height}, got {rows}")
@@ -351,13 +413,16 @@ def _kernel_scene(
     width: int,
     height: int,
     soup: TriangleSoup | None,
+    uv_repeat: tuple[float, ...] | None = None,
 ) -> tuple[TraceScene, MeshArrays]:
     """The TraceScene and MeshArrays of a render (the BVH built here when ``soup`` is None), built
     once per render rather than per band."""
     if width < 1 or height < 1:
         raise ValueError(f"image size must be at least 1×1, got {width}×{height}")
     soup = soup if soup is not None else triangle_soup(objects)
-    spheres, sphere_material, planes, plane_material = _shape_arrays(objects)
+    uv_repeat = uv_repeat or (0.0,) * len(objects)
+    spheres, sphere_material, planes, plane_material = _shape_arrays(objects, uv_repeat)
+    mesh_repeat = tuple(r for o, r in zip(objects, uv_repeat, strict=True) if isinstance(o, Mesh))
     return (
         TraceScene(
             camera.as_array(width, height),
@@ -370,6 +435,7 @@ def _kernel_scene(
             soup.normals,
             soup.material,
             soup.shading,
+            soup.scaled_uv(mesh_repeat),
             *_light_arrays(lights),
         ),
         soup.kernel_mesh(),
@@ -398,6 +464,7 @@ def trace_bands(
     soup: TriangleSoup | None = None,
     starts: Iterable[int] | None = None,
     stop: int | None = None,
+    uv_repeat: tuple[float, ...] | None = None,
 ) -> Iterator[tuple[int, int, GeometryBuffer]]:
     """``trace`` band by band of ``band_rows`` rows into one reused buffer (fresh pages would cost
     more than the tracing): yields (row_start, row_stop, geometry), each overwritten by the next band.
@@ -406,7 +473,7 @@ def trace_bands(
     bands, e.g. an iterator that several threads share), those bands, each on this thread alone,
     ending at row ``stop`` at the latest (default: the image's last).
     """
-    scene = _kernel_scene(camera, objects, lights, width, height, soup)
+    scene = _kernel_scene(camera, objects, lights, width, height, soup, uv_repeat)
     buffer = GeometryBuffer.empty(min(band_rows, height) * width, len(lights))
     for row_start in range(0, height, band_rows) if starts is None else starts:
         row_stop = min(row_start + band_rows, height if stop is None else stop)
@@ -424,7 +491,7 @@ def trace_points(
     """The geometry pass at given surface points with given normals (Gouraud vertices); material_id unset (0)."""
     count = points.shape[0]
     buffer = GeometryBuffer.empty(count, len(lights))
-    buffer.material_id[:], buffer.triangle[:], buffer.barycentric[:] = 0, -1, 0.0
+    buffer.material_id[:], buffer.triangle[:], buffer.barycentric[:], buffer.uv[:] = 0, -1, 0.0, 0.0
     shapes, mesh = _kernel_scene(camera, objects, lights, 1, 1, soup)
     in_parallel(_geometry.trace_points, tuple(shapes), tuple(mesh), np.ascontiguousarray(points), np.ascontiguousarray(normals),
                 tuple(buffer))

@@ -32,6 +32,7 @@ from .fresnel import RefractiveIndex, normal_incidence_reflectance
 from .grid import WavelengthGrid
 from .schema import Rule, RuleError, check_fields, rule
 from .spectra import Spectrum
+from .texture import Texture
 
 __all__ = [
     "ATTENUATION_MODELS",
@@ -88,7 +89,8 @@ class PhongMaterial:
 
     ``specular`` picks W(θ, λ) (``SPECULAR_MODES``) with ``ior`` its refractive index;
     ``model`` is ``classic`` or ``normalized`` (energy-conserving modified Phong);
-    ``diffuse_fresnel`` weights the diffuse term by 1 − F(θ, λ).
+    ``diffuse_fresnel`` weights the diffuse term by 1 − F(θ, λ); ``texture``, where given,
+    is O_d(u, v) and ``diffuse`` is then zero.
     """
 
     name: str = rule("name", "string", help="what objects call it")
@@ -104,6 +106,7 @@ class PhongMaterial:
     ior: RefractiveIndex | None = None
     diffuse_fresnel: bool = rule("diffuse_fresnel", "boolean", False,
                                  "weight the diffuse term by 1 − F(θ, λ) (schlick or dielectric W only)")
+    texture: Texture | None = None
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -119,9 +122,16 @@ class PhongMaterial:
         """Whether W is the exact Fresnel reflectance of the IOR (not a closed form in F0)."""
         return SPECULAR_MODES[self.specular] == _phong.SPECULAR_EXACT
 
-    def coefficients(self) -> FloatArray:
-        """The kernels' coefficient row (columns K_A … DIFFUSE_FRESNEL of _kernels/phong.py)."""
+    @property
+    def reflectances(self) -> tuple[Spectrum, ...]:
+        """The spectra O_d is made of: the diffuse spectrum, or the texture's basis."""
+        return self.texture.basis if self.texture is not None else (self.diffuse,)
+
+    def coefficients(self, texture: int = -1) -> FloatArray:
+        """The kernels' coefficient row (columns K_A … TEXTURE of _kernels/phong.py); ``texture`` the index of
+        its texture among the scene's (-1: none)."""
         row = np.zeros(_phong.COEFFICIENTS)
+        row[_phong.TEXTURE] = texture
         row[_phong.K_A], row[_phong.K_D], row[_phong.K_S], row[_phong.SHININESS] = self.k_a, self.k_d, self.k_s, self.shininess
         row[_phong.SPECULAR_MODE], row[_phong.LOBE_MODEL] = SPECULAR_MODES[self.specular], LOBE_MODELS[self.model]
         row[_phong.DIFFUSE_FRESNEL] = float(self.diffuse_fresnel)
@@ -188,13 +198,15 @@ class DirectionalLight:
 
 class ShadingConstants(NamedTuple):
     """The scalar constants of every shading kernel: coefficients (M, COEFFICIENTS), one
-    PhongMaterial.coefficients row per material, and attenuation (P, ATTENUATION_COLUMNS),
-    one Attenuation.as_row per light."""
+    PhongMaterial.coefficients row per material (textures numbered in material order), and
+    attenuation (P, ATTENUATION_COLUMNS), one Attenuation.as_row per light."""
 
     coefficients: FloatArray
     attenuation: FloatArray
 
     @classmethod
     def of(cls, materials: tuple[PhongMaterial, ...], lights: tuple[PointLight | DirectionalLight, ...]) -> ShadingConstants:
-        return cls(np.array([m.coefficients() for m in materials]).reshape(-1, _phong.COEFFICIENTS),
+        textured = np.cumsum([m.texture is not None for m in materials]) - 1
+        rows = [m.coefficients(int(t) if m.texture is not None else -1) for m, t in zip(materials, textured, strict=True)]
+        return cls(np.array(rows).reshape(-1, _phong.COEFFICIENTS),
                    np.array([light.attenuation.as_row() for light in lights]).reshape(-1, _phong.ATTENUATION_COLUMNS))

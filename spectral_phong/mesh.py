@@ -2,7 +2,8 @@
 
 Polygons are triangulated; shading normals come from the file's point normals or
 are computed by pyvista (``smooth = false``: every face keeps its own normal, the
-faceted look). An optional transform scales (uniformly), rotates (degrees about x,
+faceted look). Texture coordinates are the file's active ones, as pyvista reads them.
+An optional transform scales (uniformly), rotates (degrees about x,
 then y, then z) and translates, in that order.
 """
 
@@ -78,6 +79,7 @@ def load_mesh(path: str | Path, material: int, shading: str = "phong", smooth: b
     if faces.size == 0:
         raise MeshError(f"mesh {path} has no faces (only points or lines)")
     triangles = faces.reshape(-1, 4)[:, 1:].astype(np.int64)
+    uv = _texture_coordinates(triangulated, path)
     if smooth:
         has_normals = "Normals" in triangulated.point_data and np.all(np.isfinite(triangulated.point_data["Normals"]))
         with_normals = (
@@ -97,9 +99,22 @@ def load_mesh(path: str | Path, material: int, shading: str = "phong", smooth: b
         face_normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
         points = corners.reshape(-1, 3)
         normals = np.repeat(face_normals, 3, axis=0)
+        uv = uv[triangles].reshape(-1, 2) if len(uv) else uv
         triangles = np.arange(points.shape[0], dtype=np.int64).reshape(-1, 3)
     lengths = np.linalg.norm(normals, axis=1, keepdims=True)
     normals = np.divide(normals, lengths, out=np.zeros_like(normals), where=lengths > 0)
     if transform is not None:
         points, normals = transform.apply(points, normals)
-    return Mesh(np.ascontiguousarray(points), np.ascontiguousarray(normals), np.ascontiguousarray(triangles), material, shading, str(path))
+    return Mesh(np.ascontiguousarray(points), np.ascontiguousarray(normals), np.ascontiguousarray(triangles), material, shading, str(path),
+                np.ascontiguousarray(uv))
+
+
+def _texture_coordinates(surface, path: Path) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """(V, 2) the surface's active texture coordinates, or (0, 2) where it has none."""
+    uv = surface.active_texture_coordinates
+    if uv is None:
+        return np.zeros((0, 2))
+    uv = np.asarray(uv, dtype=np.float64)
+    if uv.shape != (surface.n_points, 2) or not np.all(np.isfinite(uv)):
+        raise MeshError(f"mesh {path} has texture coordinates of shape {uv.shape} or with NaN; expected finite (u, v) per vertex")
+    return uv

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import threading
+import weakref
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
@@ -36,6 +37,7 @@ from scipy.linalg import eigh_tridiagonal
 from ._jit import in_parallel, serially
 from ._kernels import fresnel as _fresnel
 from ._kernels import phong as _phong
+from ._kernels import texture as _texture
 from ._types import FloatArray
 from .colorimetry import cmfs_at, delta_e_2000, integration_weights
 from .fresnel import fresnel_reflectance, normal_incidence_reflectance, schlick_reflectance
@@ -46,6 +48,7 @@ from .illumination import ShadingConstants
 if TYPE_CHECKING:  # the scene is passed in; scene.py validates method names against METHOD_NAMES
     from .scene import Scene
     from .spectra import Spectrum
+    from .texture import Texture
 
 __all__ = [
     "FRESNEL_TABLE_ERROR",
@@ -56,12 +59,15 @@ __all__ = [
     "Illumination",
     "Method",
     "SpectralSampling",
+    "TextureMaps",
     "choose_method",
     "factorized_terms",
     "emitter_rule",
     "gauss_rule",
     "grid_for_step",
     "sampling_for",
+    "texture_maps",
+    "texture_ranks",
 ]
 
 # Largest interpolation error in F of the exact-Fresnel tables: a highlight of Y ≈ 1 moves by at
@@ -83,7 +89,8 @@ class SpectralSampling(NamedTuple):
     diffuse O_d, f0, ior_n, ior_k (M, S) per material; light_spd I_p (P, S) times
     intensity; ambient_spd I_a (S,) times intensity; band_centres (B,) nm of the
     spectral output; bands (S,) int64 band of each sample (-1: none) and band_scale
-    (B,) 1 / samples per band.
+    (B,) 1 / samples per band; texture_basis (T, K, S) each texture's basis spectra,
+    sampled as the diffuse spectra are (zero past a texture's rank).
     """
 
     wavelengths: FloatArray
@@ -97,6 +104,16 @@ class SpectralSampling(NamedTuple):
     band_centres: FloatArray
     bands: np.ndarray
     band_scale: FloatArray
+    texture_basis: FloatArray
+
+
+class TextureMaps(NamedTuple):
+    """Every texture's coefficients, as the kernels read them (_kernels/texture.py): layout (T,
+    TEXTURE_COLUMNS) offset, width, height, basis functions used and nearest flag per texture;
+    texels (N, K) the coefficients of all their texels, zero past a texture's rank."""
+
+    layout: FloatArray
+    texels: FloatArray
 
 
 class FactorizedTerms(NamedTuple):
@@ -108,7 +125,9 @@ class FactorizedTerms(NamedTuple):
     specular_schlick (M, P, C) I_p (1 − F0); diffuse_fresnel_table and
     specular_fresnel_table (M, P, T, C) I_p O_d (1 − F) and I_p F at T uniform samples
     of cos θ in [0, 1] (exact Fresnel); band_centres (B,) nm; table_error the largest
-    interpolation error in F of the tables.
+    interpolation error in F of the tables; texture_ambient (T, K, C), texture_diffuse and
+    texture_diffuse_schlick (T, K, P, C), texture_diffuse_fresnel_table (T, K, P, T', C) the
+    same products with each texture's basis spectrum B_k in place of O_d.
     """
 
     ambient: FloatArray
@@ -120,6 +139,10 @@ class FactorizedTerms(NamedTuple):
     specular_fresnel_table: FloatArray
     band_centres: FloatArray
     table_error: float
+    texture_ambient: FloatArray
+    texture_diffuse: FloatArray
+    texture_diffuse_schlick: FloatArray
+    texture_diffuse_fresnel_table: FloatArray
 
 
 def grid_for_step(step_nm: float) -> WavelengthGrid:
@@ -162,6 +185,59 @@ def _material_tables(scene: Scene, grid: WavelengthGrid) -> tuple[FloatArray, ..
     return diffuse, f0, n, k
 
 
+def _texture_basis(scene: Scene, sample: Callable[[Spectrum], FloatArray], n_samples: int) -> FloatArray:
+    """(T, K, S) every texture's basis spectra through ``sample`` (a method's sampling of a spectrum)."""
+    textures = scene.textures
+    basis = np.zeros((len(textures), max((t.rank for t in textures), default=0), n_samples))
+    for t, texture in enumerate(textures):
+        for k, spectrum in enumerate(texture.basis):
+            basis[t, k] = sample(spectrum)
+    return basis
+
+
+def texture_maps(scene: Scene, ranks: tuple[int, ...] | None = None) -> TextureMaps:
+    """The TextureMaps of ``scene``'s textures, each with ``ranks`` basis functions (default: all of them)."""
+    textures = scene.textures
+    ranks = ranks or tuple(t.rank for t in textures)
+    layout = np.zeros((len(textures), _texture.TEXTURE_COLUMNS))
+    texels = np.zeros((sum(t.shape[0] * t.shape[1] for t in textures), max((t.rank for t in textures), default=0)))
+    offset = 0
+    for row, texture, rank in zip(layout, textures, ranks, strict=True):
+        height, width = texture.shape
+        row[_texture.TEXTURE_OFFSET], row[_texture.TEXTURE_WIDTH], row[_texture.TEXTURE_HEIGHT] = offset, width, height
+        row[_texture.TEXTURE_RANK], row[_texture.TEXTURE_NEAREST] = rank, float(texture.nearest)
+        texels[offset:offset + width * height, :texture.rank] = texture.coefficients.reshape(-1, texture.rank)
+        offset += width * height
+    return TextureMaps(layout, texels)
+
+
+def texture_ranks(scene: Scene) -> tuple[tuple[int, ...], float]:
+    """Per texture the fewest basis functions whose projection error is within ``render.tolerance`` under
+    every emitter of the scene (factorized's basis), and the largest of those errors (ΔE2000)."""
+    if not scene.textures:
+        return (), 0.0
+    grid = REFERENCE_GRID
+    weights = integration_weights(grid, scene.render.observer, scene.white().on_grid(grid))
+    emitters = [(light.spectrum, light.intensity) for light in scene.lights] + [(scene.ambient.spectrum, scene.ambient.intensity)]
+    functionals = tuple((spd.on_grid(grid) * intensity)[:, None] * weights for spd, intensity in emitters if intensity > 0.0)
+    white = scene.white_xyz()
+    key = (scene.render.tolerance, b"".join(f.tobytes() for f in functionals), white.tobytes())
+    chosen = [_rank_for(texture, key, functionals, white) for texture in scene.textures]
+    return tuple(rank for rank, _ in chosen), max(error for _, error in chosen)
+
+
+_RANKS: weakref.WeakKeyDictionary[Texture, dict[tuple[float, bytes, bytes], tuple[int, float]]] = weakref.WeakKeyDictionary()
+
+
+def _rank_for(texture: Texture, key: tuple[float, bytes, bytes], functionals: tuple[FloatArray, ...],
+              white: FloatArray) -> tuple[int, float]:
+    """Texture.rank_for, once per texture and scene lighting: auto's probes and the render share it."""
+    known = _RANKS.setdefault(texture, {})
+    if key not in known:
+        known[key] = texture.rank_for(key[0], functionals, white)
+    return known[key]
+
+
 def _grid_sampling(scene: Scene, grid: WavelengthGrid, keep_spectral: bool) -> SpectralSampling:
     """Every spectrum on a uniform grid; XYZ weights k c̄ Δλ, each channel balanced so that the scene
     white integrates to its 1 nm XYZ on every grid (on a coarse grid the white's own sampling error,
@@ -185,6 +261,7 @@ def _grid_sampling(scene: Scene, grid: WavelengthGrid, keep_spectral: bool) -> S
         centres,
         bands,
         scale,
+        _texture_basis(scene, lambda spectrum: spectrum.on_grid(grid), grid.size),
     )
 
 
@@ -265,8 +342,8 @@ def _reflectance_breakpoints(scene: Scene) -> tuple[float, ...]:
     """Where a material's tabulated reflectance ends inside the 1 nm grid (beyond it, it is 0): half
     a step outside its first and last samples, so that each interval holds whole data."""
     half = REFERENCE_GRID.step_nm / 2.0
-    inner = {float(end) for m in scene.materials if m.diffuse.wavelengths.size
-             for end in (m.diffuse.wavelengths[0] - half, m.diffuse.wavelengths[-1] + half)}
+    inner = {float(end) for m in scene.materials for reflectance in m.reflectances if reflectance.wavelengths.size
+             for end in (reflectance.wavelengths[0] - half, reflectance.wavelengths[-1] + half)}
     return tuple(sorted(end for end in inner if REFERENCE_GRID.start_nm < end < REFERENCE_GRID.stop_nm))
 
 
@@ -312,7 +389,8 @@ def _quadrature_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
     )
     centres, bands, scale = _bands(scene, wavelengths, False)
     return SpectralSampling(
-        wavelengths, weights, diffuse, normal_incidence_reflectance(n, k_ext), n, k_ext, light_spd, ambient_spd, centres, bands, scale
+        wavelengths, weights, diffuse, normal_incidence_reflectance(n, k_ext), n, k_ext, light_spd, ambient_spd, centres, bands, scale,
+        _texture_basis(scene, lambda spectrum: spectrum.at(wavelengths), wavelengths.size),
     )
 
 
@@ -335,7 +413,10 @@ def _rgb_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
 
     light_spd = np.array([light_rgb(light.spectrum) * light.intensity for light in scene.lights]).reshape(-1, 3)
     ambient = light_rgb(scene.ambient.spectrum) * scene.ambient.intensity
-    diffuse = np.array([(m.diffuse.on_grid(grid) @ reflectance_weights) @ to_rgb.T for m in scene.materials]).reshape(-1, 3)
+    def reflectance_rgb(spectrum):  # type: ignore[no-untyped-def]
+        return (spectrum.on_grid(grid) @ reflectance_weights) @ to_rgb.T
+
+    diffuse = np.array([reflectance_rgb(m.diffuse) for m in scene.materials]).reshape(-1, 3)
     wavelengths = np.array(RGB_WAVELENGTHS_NM)
     iors = [m.ior for m in scene.materials]
     n = np.array([np.interp(wavelengths, i.wavelengths, i.n) if i else np.zeros(3) for i in iors]).reshape(-1, 3)
@@ -343,7 +424,8 @@ def _rgb_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
     weights = np.linalg.inv(to_rgb).T  # XYZ = RGB @ M⁻¹ᵀ
     centres, bands, scale = _bands(scene, wavelengths, False)
     return SpectralSampling(
-        wavelengths, weights, diffuse, normal_incidence_reflectance(n, k), n, k, light_spd, ambient, centres, bands, scale
+        wavelengths, weights, diffuse, normal_incidence_reflectance(n, k), n, k, light_spd, ambient, centres, bands, scale,
+        _texture_basis(scene, reflectance_rgb, 3),
     )
 
 
@@ -406,6 +488,15 @@ def factorized_terms(scene: Scene, keep_spectral: bool = True, base: SpectralSam
     schlick = np.array([m.specular == "schlick" for m in scene.materials])[:, None]
     specular_spd = np.where(schlick, base.f0, 1.0)
     products = base.light_spd[None, :, :]
+    textured = [m for m, material in enumerate(scene.materials) if material.texture is not None]
+    basis = base.texture_basis  # (T, K, S)
+    body = (1.0 - base.f0[textured])[:, None, :] * basis  # B_k (1 − F0) of each texture's material
+    texture_tables = np.zeros((*basis.shape[:2], n_lights, tables.shape[3] if any(exact) else 1, n_outputs))
+    for t, m in enumerate(textured):
+        if exact[m] and scene.materials[m].diffuse_fresnel:
+            fresnel, _ = _fresnel_table(base.ior_n[m].tobytes(), base.ior_k[m].tobytes(), intervals)
+            for p in range(n_lights):
+                texture_tables[t, :, p] = np.einsum("ts,ks,sc->ktc", 1.0 - fresnel, basis[t] * base.light_spd[p], functionals)
     return FactorizedTerms(
         ambient=(base.ambient_spd * base.diffuse) @ functionals,
         diffuse=(products * base.diffuse[:, None, :]) @ functionals,
@@ -416,6 +507,10 @@ def factorized_terms(scene: Scene, keep_spectral: bool = True, base: SpectralSam
         specular_fresnel_table=tables[1],
         band_centres=base.band_centres,
         table_error=table_error,
+        texture_ambient=(base.ambient_spd * basis) @ functionals,
+        texture_diffuse=(products[None] * basis[:, :, None, :]) @ functionals,
+        texture_diffuse_schlick=(products[None] * body[:, :, None, :]) @ functionals,
+        texture_diffuse_fresnel_table=texture_tables,
     )
 
 
@@ -427,7 +522,9 @@ class Illumination:
     """One render's set-up of a method: its kernel inputs, and the call that shades a geometry buffer.
 
     band_centres (B,) nm of the spectral image it yields; n_wavelengths the spectral samples
-    it evaluates per pixel. Kernels get the named tuples as plain tuples (numba types a plain
+    it evaluates per pixel; maps the textures' coefficients, with texture_error (ΔE2000) the
+    largest error of their projection on the basis functions used (0: all of them). Kernels
+    get the named tuples as plain tuples (numba types a plain
     tuple in C, a named one in Python: a microsecond each, per band) and unpack them under the
     field names, which tests/test_layers.py checks.
     """
@@ -435,6 +532,8 @@ class Illumination:
     constants: ShadingConstants
     band_centres: FloatArray
     n_wavelengths: int
+    maps: TextureMaps = field(kw_only=True)
+    texture_error: float = field(kw_only=True, default=0.0)
 
     def illuminate(self, geometry: GeometryBuffer, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray,
                    parallel: bool = True) -> None:
@@ -457,13 +556,13 @@ class SampledIllumination(Illumination):
                    parallel: bool = True) -> None:
         run = in_parallel if parallel else serially
         if self.hero_samples:
-            run(_phong.shade_hero, tuple(geometry), self._constants, self._sampling, self.hero_samples, self.hero_cdf,
-                self.seed, pixel_offset, xyz_out)
+            run(_phong.shade_hero, tuple(geometry), self._constants, self._sampling, self._maps, self.hero_samples,
+                self.hero_cdf, self.seed, pixel_offset, xyz_out)
         else:
-            run(_phong.shade_sampled, tuple(geometry), self._constants, self._sampling, xyz_out, spectral_out)
+            run(_phong.shade_sampled, tuple(geometry), self._constants, self._sampling, self._maps, xyz_out, spectral_out)
 
     def __post_init__(self) -> None:
-        self._constants, self._sampling = tuple(self.constants), tuple(self.sampling)
+        self._constants, self._sampling, self._maps = tuple(self.constants), tuple(self.sampling), tuple(self.maps)
 
 
 @dataclass
@@ -477,17 +576,17 @@ class FactorizedIllumination(Illumination):
         n_points, n_bands = geometry.material_id.shape[0], self.band_centres.size
         run = in_parallel if parallel else serially
         if n_bands == 0:
-            run(_phong.shade_factorized, tuple(geometry), self._constants, self._terms, xyz_out)
+            run(_phong.shade_factorized, tuple(geometry), self._constants, self._terms, self._maps, xyz_out)
             return
         scratch = getattr(self._scratch, "rows", np.empty((0, 0)))  # reused per thread: fresh pages cost more than shading
         if scratch.shape[0] < n_points:
             scratch = self._scratch.rows = np.empty((n_points, 3 + n_bands))
         out = scratch[:n_points]
-        run(_phong.shade_factorized, tuple(geometry), self._constants, self._terms, out)
+        run(_phong.shade_factorized, tuple(geometry), self._constants, self._terms, self._maps, out)
         xyz_out[:], spectral_out[:] = out[:, :3], out[:, 3:]
 
     def __post_init__(self) -> None:
-        self._constants, self._terms = tuple(self.constants), tuple(self.terms)
+        self._constants, self._terms, self._maps = tuple(self.constants), tuple(self.terms), tuple(self.maps)
         self._scratch = threading.local()
 
     def __getstate__(self) -> dict[str, object]:  # sent to a cluster's workers: the per-thread scratch stays
@@ -559,7 +658,7 @@ class Method:
         sampling = self.sampling(scene, False)
         terms = factorized_terms(scene, False, sampling)
         return FactorizedIllumination(ShadingConstants.of(scene.materials, scene.lights), terms.band_centres,
-                                      sampling.wavelengths.size, terms=terms)
+                                      sampling.wavelengths.size, terms=terms, maps=texture_maps(scene))
 
     def prepare(self, scene: Scene, keep_spectral: bool) -> Illumination:
         """The set-up of one render of ``scene`` (keep_spectral: with its spectral image, where it has one)."""
@@ -567,7 +666,9 @@ class Method:
         keep = keep_spectral and self.spectral_image
         if self.sampling is None:
             terms = factorized_terms(scene, keep)
-            return FactorizedIllumination(constants, terms.band_centres, self.samples(scene), terms=terms)
+            ranks, error = texture_ranks(scene)
+            return FactorizedIllumination(constants, terms.band_centres, self.samples(scene), terms=terms,
+                                          maps=texture_maps(scene, ranks), texture_error=error)
         sampling = self.sampling(scene, keep)
         hero_samples, cdf = 0, np.empty(0)
         if self.hero:
@@ -582,6 +683,7 @@ class Method:
             hero_samples=hero_samples,
             hero_cdf=cdf,
             seed=scene.render.seed,
+            maps=texture_maps(scene),
         )
 
 
@@ -614,7 +716,13 @@ def _reference_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
 
 
 def _factorized_exactness(scene: Scene) -> str | None:
-    return None if _has_exact_fresnel(scene) else "exact: XYZ of each spectral product precomputed"
+    if _has_exact_fresnel(scene):
+        return None
+    if not scene.textures:
+        return "exact: XYZ of each spectral product precomputed"
+    ranks, error = texture_ranks(scene)
+    return (f"exact but for the textures' projection on {', '.join(map(str, ranks))} basis spectra "
+            f"(ΔE2000 ≤ {error:.2g} on their texels, within the tolerance)")
 
 
 _METHOD_LIST = (

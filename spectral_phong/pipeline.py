@@ -46,6 +46,8 @@ class RenderResult:
     seconds : wall time of each stage ("setup", "geometry", "illumination", "bvh", "auto": the
         choice of method with its probe renders, and "gouraud vertices" where there are any).
     adapt_from_xy : the white that sRGB is adapted from (Bradford), or None.
+    texture_error : the largest ΔE2000 by which the method's projection of the textures on their
+        basis spectra moves a texel's colour (0: untextured, or every basis spectrum used).
     """
 
     xyz: FloatArray
@@ -56,6 +58,7 @@ class RenderResult:
     n_wavelengths: int
     seconds: dict[str, float] = field(default_factory=dict)
     adapt_from_xy: FloatArray | None = None
+    texture_error: float = 0.0
 
     @cached_property
     def srgb(self) -> FloatArray:
@@ -155,7 +158,7 @@ def prepare_render(scene: Scene, method: str, reason: str, spectral: bool, probe
         # Gouraud shading: the illumination model at the vertices, interpolated across each face.
         tick = time.perf_counter()
         at_vertices = trace_points(scene.camera, scene.objects, scene.lights, soup.vertices[gouraud_vertices],
-                                   soup.normals[gouraud_vertices], soup)
+                                   soup.normals[gouraud_vertices], soup)  # a textured mesh is never Gouraud-shaded
         at_vertices = at_vertices._replace(material_id=soup.vertex_material[gouraud_vertices])
         xyz_part = np.empty((gouraud_vertices.size, 3))
         spectral_part = np.empty((gouraud_vertices.size, centres.size), dtype=np.float32)
@@ -185,6 +188,7 @@ def result_of(prepared: PreparedRender, xyz: FloatArray, spectral_image: np.ndar
         n_wavelengths=prepared.illumination.n_wavelengths,
         seconds=seconds,
         adapt_from_xy=_chromaticity(scene.white_xyz()) if scene.render.adapt else None,
+        texture_error=prepared.illumination.texture_error,
     )
 
 
@@ -219,7 +223,8 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
 
     def work(worker: int) -> None:
         """Trace and shade whole bands on this thread (its own geometry buffer), beside the other workers."""
-        bands = trace_bands(scene.camera, scene.objects, scene.lights, width, height, rows_per_band, soup, claimed(), last)
+        bands = trace_bands(scene.camera, scene.objects, scene.lights, width, height, rows_per_band, soup, claimed(), last,
+                            scene.uv_repeat)
         tick = time.perf_counter()
         try:
             for row_start, row_stop, g in bands:

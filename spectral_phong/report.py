@@ -29,7 +29,7 @@ from .fresnel import METALS
 from .grid import REFERENCE_GRID
 from .methods import grid_for_step
 from .pipeline import render
-from .scene import Scene
+from .scene import Scene, builtin_scene_path
 from .spectra import data_files
 
 __all__ = ["ACCURACY_LAMPS", "ACCURACY_METHODS", "html_page", "lamp_accuracy", "lamp_accuracy_table", "lamp_spectrum_name",
@@ -226,6 +226,87 @@ def patches_picture(lamp: str) -> bytes:
     axis.imshow(image, interpolation="nearest")
     axis.set_axis_off()
     axis.set_title(f"ColorChecker under {lamp}: reference (left half) vs rgb (right half)", fontsize=9)
+    figure.tight_layout()
+    data = png_bytes(figure)
+    plt.close(figure)
+    return data
+
+
+# -------------------------------------------------------------- textures ---
+
+_CHART_TEXELS = 124  # the built-in chart textures' width: one pixel per texel column
+_CHART_ROWS = (84, 16, 4)  # their height, a patch's side and the frame, in texels (scenes/textures/generate.py)
+
+
+def chart_texture(kind: str) -> Path:
+    """The built-in ColorChecker texture: "png" (sRGB image) or "exr" (the measured spectra)."""
+    return builtin_scene_path("textured").parent / "textures" / f"colorchecker.{kind}"
+
+
+def _chart_scene(kind: str, lamp: str) -> Scene:
+    """One copy of a chart texture filling an orthographic view head-on, lit along the normal by ``lamp``."""
+    return Scene.from_dict({
+        "render": {"width": _CHART_TEXELS, "height": _CHART_TEXELS, "spectral_step": 0},
+        "camera": {"type": "orthographic", "position": [1, 1, 5], "look_at": [1, 1, 0], "height": 2.0},
+        "lights": [{"type": "directional", "direction": [0, 0, 1], "spectrum": lamp_spectrum_name(lamp)}],
+        "materials": [{"name": "chart", "diffuse": {"texture": str(chart_texture(kind))}, "k_a": 0.0, "k_d": 1.0, "k_s": 0.0}],
+        "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "u_axis": [1, 0, 0], "texture_scale": 2.0,
+                     "material": "chart"}],
+    }, source=f"the {kind} chart under {lamp}")
+
+
+def chart_patches(kind: str, lamp: str) -> np.ndarray:
+    """(24, 3) XYZ of each patch of a chart texture rendered (reference) under ``lamp``, at its centre."""
+    xyz = render(_chart_scene(kind, lamp), "reference", spectral=False).xyz
+    height, patch, frame = _CHART_ROWS
+    # Pixel column i sees texel column i; pixel row j sees texel row (j + ½)·height/width.
+    centres = [frame + k * (patch + frame) + patch / 2 for k in range(6)]
+    rows = [round(c * _CHART_TEXELS / height - 0.5) for c in centres[:4]]
+    columns = [int(c) for c in centres]
+    return np.array([xyz[rows[index // 6], columns[index % 6]] for index in range(24)])
+
+
+def texture_accuracy(lamp: str) -> np.ndarray:
+    """(24,) ΔE2000 between the sRGB-image chart (uplifted per texel) and the measured-spectra chart under ``lamp``."""
+    return delta_e_2000(chart_patches("png", lamp), chart_patches("exr", lamp), _white(lamp))
+
+
+def _textures_markdown(results: dict[str, np.ndarray]) -> list[str]:
+    lines = [
+        "## Textures: an sRGB image of the chart against its measured spectra",
+        "",
+        "The built-in `textured` scene's two ColorChecker textures, each rendered head-on (reference, k_d = 1) under "
+        "each lamp: an 8-bit sRGB image holding the patches' colours under D65, uplifted per texel (Mallett & Yuksel "
+        "2019), against a spectral EXR of the 24 measured reflectances. ΔE2000 per patch in CIELAB of the lamp's "
+        "white: how wrong an RGB texture goes away from the illuminant its colours were taken under.",
+        "",
+        "![both charts under FL11](textures_FL11.png)",
+        "",
+        "| patch | " + " | ".join(results) + " |",
+        "| --- | " + " | ".join("---:" for _ in results) + " |",
+    ]
+    for index, patch in enumerate(PATCHES):
+        lines.append(f"| {patch} | " + " | ".join(f"{errors[index]:.2f}" for errors in results.values()) + " |")
+    lines.append("| **mean** | " + " | ".join(f"**{errors.mean():.2f}**" for errors in results.values()) + " |")
+    lines.append("| **max** | " + " | ".join(f"**{errors.max():.2f}**" for errors in results.values()) + " |")
+    return [*lines, ""]
+
+
+def textures_picture(lamp: str) -> bytes:
+    """The image chart (left) and the measured chart (right) rendered under ``lamp``, adapted to D65 (Bradford)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    white = _white(lamp)
+    figure, axes = plt.subplots(1, 2, figsize=(8, 2.9), dpi=110)
+    for axis, kind, title in zip(axes, ("png", "exr"), ("sRGB image, uplifted", "measured spectra"), strict=True):
+        xyz = render(_chart_scene(kind, lamp), "reference", spectral=False).xyz
+        axis.imshow(np.clip(xyz_to_srgb(_adapt(xyz, white, "Bradford")), 0, 1), interpolation="antialiased",
+                    aspect=_CHART_ROWS[0] / _CHART_TEXELS)
+        axis.set_title(f"{title}, under {lamp}", fontsize=9)
+        axis.set_axis_off()
     figure.tight_layout()
     data = png_bytes(figure)
     plt.close(figure)
@@ -546,7 +627,10 @@ def run_report(outdir: Path, quick: bool = False, progress: bool = True) -> list
     convergence = _convergence(quick, progress)
     images = {"colour_accuracy.png": _accuracy_chart(results), "convergence.png": _convergence_chart(convergence)}
     images |= {f"patches_{lamp}.png": patches_picture(lamp) for lamp in results}
-    markdown = {"colour_accuracy.md": _accuracy_markdown(results, quick) + _convergence_markdown(convergence),
+    textures = {lamp: texture_accuracy(lamp) for lamp in results}
+    images["textures_FL11.png"] = textures_picture("FL11")
+    markdown = {"colour_accuracy.md": _accuracy_markdown(results, quick) + _convergence_markdown(convergence)
+                + _textures_markdown(textures),
                 "stability.md": _stability_markdown(quick)}
     html_sections = markdown | {"benchmark.md": benchmark.read_text().splitlines()}
     images["benchmark_pareto.png"] = (outdir / "benchmark_pareto.png").read_bytes()

@@ -16,8 +16,11 @@ import math
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from ._types import FloatArray
 from .colorimetry import OBSERVERS, integration_weights
@@ -30,6 +33,7 @@ from .methods import METHOD_NAMES
 from .scenes import builtin_scene_names, builtin_scene_path
 from .schema import REQUIRED, Rule, RuleError, SceneError, check_fields, field_rules, rule
 from .spectra import Spectrum, SpectrumError, spectrum, srgb_to_reflectance
+from .texture import Texture, TextureError, checker_texture, texture_file
 
 __all__ = [
     "EXTRA_KEYS",
@@ -106,6 +110,20 @@ class Scene:
     source: str = "<dict>"
 
     @property
+    def uv_repeat(self) -> tuple[float, ...]:
+        """Per object, the repeats of its material's texture per unit of its texture coordinates (0: untextured)."""
+        repeats = []
+        for o in self.objects:
+            texture = self.materials[o.material].texture
+            repeats.append(0.0 if texture is None else texture.plane_repeat if isinstance(o, Plane) else texture.surface_repeat)
+        return tuple(repeats)
+
+    @property
+    def textures(self) -> tuple[Texture, ...]:
+        """The textures of the materials, in material order (the kernels' texture numbers)."""
+        return tuple(m.texture for m in self.materials if m.texture is not None)
+
+    @property
     def triangle_soup(self) -> TriangleSoup:
         """The scene's meshes in one array set with their BVH (built on first use, then shared)."""
         return triangle_soup(self.objects)
@@ -141,6 +159,11 @@ EXTRA_KEYS = {
     "object material": Rule("material", "material", help="the name of one of the materials"),
     "mesh path": Rule("path", "string", help="mesh file (anything pyvista reads), relative to the scene file"),
     "mesh smooth": Rule("smooth", "boolean", True, "interpolate vertex normals (false: faceted)"),
+    "texture": Rule("texture", "string", help="an sRGB image (.png, .jpg, .tif; 8 or 16 bits) or a reflective spectral EXR "
+                                              "(.exr, T.<λ>nm channels), relative to the scene file"),
+    "checker": Rule("checker", "list", help="two reflectance spectra [A, B]: a checkerboard of them, A at the origin"),
+    "checker scale": Rule("scale", "number", 1.0, "checker: a square's side in a plane's texture units, or 1/scale of a "
+                                                  "sphere's or mesh's texture", low=0.0, low_open=True),
 }
 
 
@@ -164,6 +187,7 @@ SECTIONS: dict[str, list[Rule]] = {
     "lights.attenuation": [*_rules(Attenuation, "c1", "c2", "c3"), EXTRA_KEYS["offset constant"],
                            *_rules(Attenuation, "model")],
     "materials": _rules(PhongMaterial),
+    "materials.diffuse": [EXTRA_KEYS["texture"], EXTRA_KEYS["checker"], EXTRA_KEYS["checker scale"]],
     "materials.specular": [EXTRA_KEYS["fresnel"], EXTRA_KEYS["ior"]],
     "objects": [EXTRA_KEYS["object type"], EXTRA_KEYS["object material"], *(r for keys in _SHAPE_KEYS.values() for r in keys)],
 }
@@ -242,6 +266,14 @@ class Override:
 
 
 _LIST_SECTIONS = ("lights", "materials", "objects")
+_NO_DIFFUSE = Spectrum(REFERENCE_GRID.wavelengths, np.zeros(REFERENCE_GRID.size), name="textured",
+                       provenance={"processing": "zero: the material's texture is its O_d"})
+
+
+@lru_cache(maxsize=16)
+def _texture_file(path: Path, modified: int | None) -> Texture:
+    """A texture file read once per version (``modified``: its mtime): a sweep's variants share it."""
+    return texture_file(path)
 
 
 def load_scene(path: str | Path, overrides: Sequence[str | Override] = ()) -> Scene:
@@ -381,7 +413,8 @@ class _Parser:
                                                                       "objects")])
         materials = self.materials(top.get("materials", []))
         lights = self.lights(top.get("lights", []))
-        objects = self.objects(top.get("objects", []), {m.name: index for index, m in enumerate(materials)})
+        objects = self.objects(top.get("objects", []), {m.name: index for index, m in enumerate(materials)},
+                               {m.name: m.texture is not None for m in materials})
         render = self.build(RenderSettings, self.table(top.get("render", {}), "render", SECTIONS["render"]), "render")
         ambient = self.build(AmbientLight, self.table(top.get("ambient", {}), "ambient", SECTIONS["ambient"]), "ambient")
         camera = self.build(Camera, self.table(top.get("camera", {}), "camera", SECTIONS["camera"]), "camera")
@@ -438,8 +471,40 @@ class _Parser:
                 raise self.fail(f"{key}.name", f"material '{name}' is defined twice")
             seen.add(name)
             specular, ior = self.specular(table.get("specular", "constant"), f"{key}.specular")
-            materials.append(self.build(PhongMaterial, table, key, specular=specular, ior=ior))
+            diffuse = table.get("diffuse")
+            if isinstance(diffuse, Mapping) and ("texture" in diffuse or "checker" in diffuse):
+                texture = self.texture(diffuse, f"{key}.diffuse")
+                materials.append(self.build(PhongMaterial, table, key, specular=specular, ior=ior, texture=texture,
+                                            diffuse=_NO_DIFFUSE))
+            else:
+                materials.append(self.build(PhongMaterial, table, key, specular=specular, ior=ior))
         return tuple(materials)
+
+    def texture(self, value: Mapping[str, Any], key: str) -> Texture:
+        table = self.table(value, key, SECTIONS["materials.diffuse"])
+        if ("texture" in table) == ("checker" in table):
+            raise self.fail(key, "give either texture = \"file\" or checker = [A, B], not both")
+        if "texture" in table:
+            if "scale" in table:
+                raise self.fail(f"{key}.scale", "scale belongs to a checker (an image's size is set by the object's texture "
+                                                "coordinates, e.g. a plane's texture_scale)")
+            name = self.value(table, EXTRA_KEYS["texture"], key)
+            path = Path(name).expanduser()
+            if not path.is_absolute():
+                path = (self.base_dir or Path.cwd()) / path
+            try:
+                path = path.resolve()
+                return _texture_file(path, path.stat().st_mtime_ns if path.is_file() else None)
+            except TextureError as error:
+                raise self.fail(f"{key}.texture", str(error)) from None
+        squares = table["checker"]
+        if not isinstance(squares, list) or len(squares) != 2:
+            raise self.fail(f"{key}.checker", f"expected two spectra [A, B], got {squares!r}")
+        first, second = (self.spectrum(item, f"{key}.checker[{i}]") for i, item in enumerate(squares))
+        try:
+            return checker_texture(first, second, self.value(table, EXTRA_KEYS["checker scale"], key))
+        except TextureError as error:
+            raise self.fail(f"{key}.checker", str(error)) from None
 
     def specular(self, value: Any, key: str) -> tuple[str, RefractiveIndex | None]:
         if value == "constant":
@@ -486,7 +551,7 @@ class _Parser:
             raise self.fail(key, str(error)) from None
         return ior
 
-    def objects(self, value: Any, materials: Mapping[str, int]) -> tuple[Sphere | Plane | Mesh, ...]:
+    def objects(self, value: Any, materials: Mapping[str, int], textured: Mapping[str, bool]) -> tuple[Sphere | Plane | Mesh, ...]:
         objects: list[Sphere | Plane | Mesh] = []
         for index, item in enumerate(self.items(value, "objects")):
             key = f"objects[{index}]"
@@ -501,7 +566,14 @@ class _Parser:
                 hint = f"; closest: {', '.join(close)}" if close else f"; defined: {', '.join(materials) or 'none'}"
                 raise self.fail(f"{key}.material", f"no material named {material!r}{hint}")
             if kind == "mesh":
-                objects.append(self.mesh(table, key, materials[material]))
+                mesh = self.mesh(table, key, materials[material])
+                if textured[material] and not len(mesh.uv):
+                    raise self.fail(f"{key}.path", f"{mesh.name} has no texture coordinates, which the texture of material "
+                                                   f"'{material}' needs")
+                if textured[material] and mesh.shading == "gouraud":
+                    raise self.fail(f"{key}.shading", f"gouraud shades at the vertices, so it cannot show the texture of "
+                                                      f"material '{material}' across a face: use phong or flat")
+                objects.append(mesh)
             else:
                 objects.append(self.build(Sphere if kind == "sphere" else Plane, table, key, material=materials[material]))
         return tuple(objects)

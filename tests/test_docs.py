@@ -18,7 +18,8 @@ from spectral_phong.schema import REQUIRED
 ROOT = Path(__file__).resolve().parents[1]
 HEADINGS = {"[render]": "render", "[camera]": "camera", "[ambient]": "ambient", "[[lights]]": "lights",
             "lights[].attenuation": "lights.attenuation", "[[materials]]": "materials",
-            "materials[].specular (a table)": "materials.specular", "[[objects]]": "objects"}
+            "materials[].diffuse (a texture)": "materials.diffuse", "materials[].specular (a table)": "materials.specular",
+            "[[objects]]": "objects"}
 
 
 def documented_keys(text):
@@ -26,8 +27,9 @@ def documented_keys(text):
     tables, section = {}, None
     for line in text.splitlines():
         if line.startswith("### "):
-            section = HEADINGS[line[4:].strip()]
-            tables[section] = []
+            section = HEADINGS.get(line[4:].strip())  # None: a heading of prose, such as "Texture coordinates"
+            if section:
+                tables[section] = []
         elif section and (row := re.match(r"\| `([^`]+)` \| [^|]+ \| ([^|]+) \|", line)):
             tables[section].append((row[1], row[2].strip()))
     return tables

@@ -48,7 +48,7 @@ def _shade(
     normal, to_viewer, to_light, distance, visibility = geometry
     weights = integration_weights(GRID)
     bins, scale = spectral_bins if spectral_bins is not None else (None, None)
-    row = np.array([*material, SPECULAR_MODES[specular], LOBE_MODELS[model], float(diffuse_fresnel)])
+    row = np.array([*material, SPECULAR_MODES[specular], LOBE_MODELS[model], float(diffuse_fresnel), -1.0])  # no texture
     n, k = ior if ior is not None else (np.zeros(GRID.size), np.zeros(GRID.size))
     f0 = normal_incidence_reflectance(n, k)
     xyz, spectral = shade_points(

@@ -122,7 +122,7 @@ def lobe_values(to_light, to_viewer, k_d, k_s, n, model):
     count = to_viewer.shape[0]
     normal = np.tile([0.0, 0.0, 1.0], (count, 1))
     to_light = np.broadcast_to(to_light, (count, 3)).reshape(count, 1, 3).copy()
-    row = np.array([[0.0, k_d, k_s, n, SPECULAR_MODES["constant"], LOBE_MODELS[model], 0.0]])
+    row = np.array([[0.0, k_d, k_s, n, SPECULAR_MODES["constant"], LOBE_MODELS[model], 0.0, -1.0]])  # untextured
     zeros = np.zeros((1, GRID.size))
     xyz, _ = shade_points(
         normal,

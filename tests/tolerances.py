@@ -63,3 +63,11 @@ HERO_STANDARD_ERRORS = 4.0
 # A 256 × 256 pyvista sphere with Phong shading against the analytic sphere,
 # mean ΔE2000 over interior pixels (the facets' flat patches shift positions and normals).
 MESH_SPHERE_DELTA_E = 0.3
+
+# A texture of one spectrum against the same spectrum untextured: its rank-1 basis times its
+# coefficient rebuilds the spectrum to float64 rounding, ≈ 1e-16 relative per sample.
+TEXTURE_CONSTANT_ABS = 1e-12
+
+# A texel's colour from the kernels against the one computed in numpy from the texture's
+# basis: the same products summed in another order, ≈ 1e-13; the ΔE2000 of that is ≈ 1e-9.
+TEXTURE_DELTA_E_ABS = 1e-6

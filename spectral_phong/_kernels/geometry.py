@@ -25,8 +25,11 @@ MISS = -1
 CAMERA_ORIGIN, CAMERA_FORWARD, CAMERA_RIGHT, CAMERA_UP = 0, 3, 6, 9
 CAMERA_HALF_HEIGHT, CAMERA_ASPECT, CAMERA_ORTHOGRAPHIC = 12, 13, 14
 CAMERA_COLUMNS = 15
-SPHERE_CENTRE, SPHERE_RADIUS, SPHERE_COLUMNS = 0, 3, 4  # sphere rows: centre (3), radius
-PLANE_POINT, PLANE_NORMAL, PLANE_COLUMNS = 0, 3, 6  # plane rows: a point (3), the unit normal (3)
+# Sphere rows: centre (3), radius, then for textures the unit pole w (3), the unit seam direction s (3) ⟂ w
+# and the texture's repeat (0: untextured, no texture coordinates computed).
+SPHERE_CENTRE, SPHERE_RADIUS, SPHERE_POLE, SPHERE_SEAM, SPHERE_REPEAT, SPHERE_COLUMNS = 0, 3, 4, 7, 10, 11
+# Plane rows: a point (3), the unit normal (3), and the u and v axes (3 each) scaled to texture repeats per unit.
+PLANE_POINT, PLANE_NORMAL, PLANE_U, PLANE_V, PLANE_COLUMNS = 0, 3, 6, 9, 12
 SHADING_FLAT, SHADING_GOURAUD, SHADING_PHONG = 0, 1, 2
 _SHADOW_OFFSET = 1e-7  # × (1 + |p|): lifts a shadow-ray origin off its own surface
 
@@ -278,8 +281,8 @@ def _tile_nearest(rays, n_rays, spheres, candidates, n_candidates, planes, neare
 @jit(inline=True)
 def _surface(
     rays, k, t, kind, hit_index, u, v, spheres, sphere_material, planes, plane_material, vertices, triangles,
-    mesh_normals, mesh_material, mesh_shading, index, material_id, normal, to_viewer, triangle, barycentric, hits,
-    column,
+    mesh_normals, mesh_material, mesh_shading, mesh_uv, index, material_id, normal, to_viewer, triangle, barycentric,
+    uv, hits, column,
 ):
     """Writes the primary hit of tile ray k at ``index`` of the GeometryBuffer arrays, and its point and
     geometric normal facing the viewer in hits[:, column]; returns whether the ray hit anything."""
@@ -296,10 +299,15 @@ def _surface(
         nz = (pz - spheres[hit_index, SPHERE_CENTRE + 2]) * inverse_r
         gx, gy, gz = nx, ny, nz
         material_id[index] = sphere_material[hit_index]
+        if spheres[hit_index, SPHERE_REPEAT] > 0.0:
+            sphere_uv(spheres, hit_index, nx, ny, nz, uv, index)
     elif kind == _PLANE:
         nx, ny, nz = planes[hit_index, PLANE_NORMAL], planes[hit_index, PLANE_NORMAL + 1], planes[hit_index, PLANE_NORMAL + 2]
         gx, gy, gz = nx, ny, nz
         material_id[index] = plane_material[hit_index]
+        qx, qy, qz = px - planes[hit_index, PLANE_POINT], py - planes[hit_index, PLANE_POINT + 1], pz - planes[hit_index, PLANE_POINT + 2]
+        uv[index, 0] = qx * planes[hit_index, PLANE_U] + qy * planes[hit_index, PLANE_U + 1] + qz * planes[hit_index, PLANE_U + 2]
+        uv[index, 1] = qx * planes[hit_index, PLANE_V] + qy * planes[hit_index, PLANE_V + 1] + qz * planes[hit_index, PLANE_V + 2]
     else:
         a, b, c = triangles[hit_index, 0], triangles[hit_index, 1], triangles[hit_index, 2]
         e1x, e1y, e1z = vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1], vertices[b, 2] - vertices[a, 2]
@@ -308,11 +316,13 @@ def _surface(
         length = math.sqrt(gx * gx + gy * gy + gz * gz)
         gx, gy, gz = gx / length, gy / length, gz / length
         material_id[index] = mesh_material[hit_index]
+        w = 1.0 - u - v
+        uv[index, 0] = w * mesh_uv[a, 0] + u * mesh_uv[b, 0] + v * mesh_uv[c, 0]
+        uv[index, 1] = w * mesh_uv[a, 1] + u * mesh_uv[b, 1] + v * mesh_uv[c, 1]
         if mesh_shading[hit_index] == SHADING_FLAT:
             nx, ny, nz = gx, gy, gz
         else:
             # Phong shading: interpolate the vertex normals with the barycentric weights.
-            w = 1.0 - u - v
             nx = w * mesh_normals[a, 0] + u * mesh_normals[b, 0] + v * mesh_normals[c, 0]
             ny = w * mesh_normals[a, 1] + u * mesh_normals[b, 1] + v * mesh_normals[c, 1]
             nz = w * mesh_normals[a, 2] + u * mesh_normals[b, 2] + v * mesh_normals[c, 2]
@@ -332,6 +342,21 @@ def _surface(
     hits[0, column], hits[1, column], hits[2, column] = px, py, pz
     hits[3, column], hits[4, column], hits[5, column] = gx, gy, gz
     return True
+
+
+@jit(inline=True)
+def sphere_uv(spheres, s, nx, ny, nz, uv, index):
+    """Texture coordinates of sphere s at the outward unit normal n: u = φ/2π, φ the angle about its pole w
+    from its seam direction s towards e = w × s (eastwards: u grows to the right seen from outside);
+    v = 1 − θ/π, θ the angle from w (the pole w is the texture's top row); both times its repeat."""
+    wx, wy, wz = spheres[s, SPHERE_POLE], spheres[s, SPHERE_POLE + 1], spheres[s, SPHERE_POLE + 2]
+    sx, sy, sz = spheres[s, SPHERE_SEAM], spheres[s, SPHERE_SEAM + 1], spheres[s, SPHERE_SEAM + 2]
+    ex, ey, ez = wy * sz - wz * sy, wz * sx - wx * sz, wx * sy - wy * sx
+    turn = math.atan2(nx * ex + ny * ey + nz * ez, nx * sx + ny * sy + nz * sz) / (2.0 * math.pi)
+    turn = turn + 1.0 if turn < 0.0 else turn
+    cos_theta = min(max(nx * wx + ny * wy + nz * wz, -1.0), 1.0)
+    repeat = spheres[s, SPHERE_REPEAT]
+    uv[index, 0], uv[index, 1] = turn * repeat, (1.0 - math.acos(cos_theta) / math.pi) * repeat
 
 
 @jit(inline=True)
@@ -395,10 +420,10 @@ def _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, has_mes
     """
     (
         camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material,
-        mesh_shading, light_vectors, light_directional, light_shadows,
+        mesh_shading, mesh_uv, light_vectors, light_directional, light_shadows,
     ) = borrowed(scene)
     vertices, triangles, order, node_min, node_max, child, leaf = borrowed(mesh)
-    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = borrowed(out)
+    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv = borrowed(out)
     n_spheres, n_lights = spheres.shape[0], light_vectors.shape[0]
     tiles = ((row_stop - row_start + _TILE - 1) // _TILE) * ((width + _TILE - 1) // _TILE)
     tasks = min(tiles, PARALLEL_TASKS)
@@ -444,8 +469,8 @@ def _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, has_mes
                             t, kind, hit_index, u, v = t_mesh, _TRIANGLE, hit, u_mesh, v_mesh
                     if _surface(
                         rays, k, t, kind, hit_index, u, v, spheres, sphere_material, planes, plane_material, vertices,
-                        triangles, mesh_normals, mesh_material, mesh_shading, index, material_id, normal, to_viewer,
-                        triangle, barycentric, hits, n_hits,
+                        triangles, mesh_normals, mesh_material, mesh_shading, mesh_uv, index, material_id, normal,
+                        to_viewer, triangle, barycentric, uv, hits, n_hits,
                     ):
                         hit_pixels[n_hits] = index
                         n_hits += 1
@@ -464,9 +489,9 @@ def trace_points(scene, mesh, points, point_normals, out, worker, workers):
     ``out`` as trace_pixels writes it for pixels (material id and triangle left alone), in chunks of
     _TILE_PIXELS points with every sphere a shadow candidate."""
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
-     light_vectors, light_directional, light_shadows) = borrowed(scene)
+     mesh_uv, light_vectors, light_directional, light_shadows) = borrowed(scene)
     vertices, triangles, order, node_min, node_max, child, leaf = borrowed(mesh)
-    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = borrowed(out)
+    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv = borrowed(out)
     points, point_normals = borrowed((points, point_normals))
     orthographic = camera[CAMERA_ORTHOGRAPHIC] > 0.5
     n_points, n_lights = points.shape[0], light_vectors.shape[0]

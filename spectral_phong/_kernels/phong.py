@@ -16,8 +16,10 @@ Kernel inputs are named tuples packed on the Python side, each documented once t
 ``geometry`` a spectral_phong.geometry.GeometryBuffer, ``constants`` a
 spectral_phong.illumination.ShadingConstants (material rows with the columns K_A …
 DIFFUSE_FRESNEL below, light rows with ATTENUATION_MODEL … ATTENUATION_C3),
-``sampling`` a spectral_phong.methods.SpectralSampling and ``terms`` a
-spectral_phong.methods.FactorizedTerms.
+``sampling`` a spectral_phong.methods.SpectralSampling, ``terms`` a
+spectral_phong.methods.FactorizedTerms and ``maps`` a spectral_phong.methods.TextureMaps
+(see _kernels/texture.py). A textured material's O_d is Σ_k c_k B_k, its coefficients c_k
+looked up per pixel and its basis B_k sampled like every spectrum (sampling.texture_basis).
 """
 
 
@@ -27,14 +29,15 @@ import numpy as np
 
 from .._jit import PARALLEL_TASKS, borrowed, jit
 from .fresnel import fresnel_exact, fresnel_schlick
+from .texture import TEXTURE_RANK, texel_coefficients
 
 ATTENUATION_NONE, ATTENUATION_OFFSET, ATTENUATION_INVERSE_SQUARE, ATTENUATION_FOLEY = 0, 1, 2, 3
 SPECULAR_CONSTANT, SPECULAR_SCHLICK, SPECULAR_EXACT = 0, 1, 2
 MODEL_CLASSIC, MODEL_NORMALIZED = 0, 1
 # Columns of a material's coefficient row: k_a, k_d, k_s, n, W mode (SPECULAR_*), lobe model
-# (MODEL_*), and whether the diffuse term is weighted by 1 − F.
-K_A, K_D, K_S, SHININESS, SPECULAR_MODE, LOBE_MODEL, DIFFUSE_FRESNEL = range(7)
-COEFFICIENTS = 7
+# (MODEL_*), whether the diffuse term is weighted by 1 − F, and its texture (-1: none).
+K_A, K_D, K_S, SHININESS, SPECULAR_MODE, LOBE_MODEL, DIFFUSE_FRESNEL, TEXTURE = range(8)
+COEFFICIENTS = 8
 # Columns of a light's attenuation row: the f_att model (ATTENUATION_*) and its constants.
 ATTENUATION_MODEL, ATTENUATION_C1, ATTENUATION_C2, ATTENUATION_C3 = range(4)
 ATTENUATION_COLUMNS = 4
@@ -149,9 +152,8 @@ def fresnel_weight(mode, cos_incidence, f0, ior_n, ior_k):
 
 
 @jit(inline=True)
-def radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, i, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd):
-    """I_λ of pixel i of a run at sample wl from its per-light scalar weights (run_weights)."""
-    o_d = diffuse[m, wl]
+def radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, i, o_d, f0, ior_n, ior_k, light_spd, ambient_spd):
+    """I_λ of pixel i of a run at sample wl from its per-light scalar weights (run_weights), O_dλ = o_d."""
     # I_λ = I_aλ k_a O_dλ + Σ_p S f_att I_pλ [k_d O_dλ (N·L) (1 − F if diffuse_fresnel) + W(θ, λ) (R·V)^n]
     radiance = ambient_spd[wl] * k_a * o_d
     if plain:
@@ -172,6 +174,25 @@ def radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, i, diffuse, f
 # a few dozen: each task takes one contiguous block, so that with the static schedule a
 # thread shades the pixels it traced (trace_pixels splits its tiles the same way) in order.
 _BLOCK = 64
+
+
+@jit(inline=True)
+def run_texels(layout, texels, texture, uv, first, count, out):
+    """out[i] = the texture's coefficients at the pixels first + i, i < count."""
+    for i in range(count):
+        pixel = first + i
+        texel_coefficients(layout, texels, texture, uv[pixel, 0], uv[pixel, 1], out, i)
+
+
+@jit(inline=True)
+def diffuse_value(diffuse, m, wl, texture, texture_basis, run_coefficients, i, rank):
+    """O_dλ of material m at sample wl: its spectrum's, or Σ_k c_k B_k of pixel i of a textured run."""
+    if texture < 0:
+        return diffuse[m, wl]
+    o_d = 0.0
+    for k in range(rank):
+        o_d += run_coefficients[i, k] * texture_basis[texture, k, wl]
+    return o_d
 
 
 @jit(inline=True)
@@ -199,18 +220,18 @@ def _uniform(seed, index):
 
 
 @jit
-def shade_sampled(geometry, constants, sampling, xyz_out, spectral_out, worker, workers):
+def shade_sampled(geometry, constants, sampling, maps, xyz_out, spectral_out, worker, workers):
     """Sampled methods of ``render`` (reference, grid, quadrature, rgb); oracle: spectral_phong.validation.numpy_phong.
 
     Evaluates the Phong equation at each of the L samples of ``sampling``, contracts it
     with its (L, 3) CMF weights into XYZ and, where ``spectral_out`` has columns,
     box-averages the radiance into them (band -1: not kept).
     """
-    _shade_runs(geometry, constants, sampling, False, 0, np.empty(0), 0, 0, xyz_out, spectral_out, worker, workers)
+    _shade_runs(geometry, constants, sampling, maps, False, 0, np.empty(0), 0, 0, xyz_out, spectral_out, worker, workers)
 
 
 @jit
-def shade_hero(geometry, constants, sampling, hero_samples, cdf, seed, pixel_offset, xyz_out, worker, workers):
+def shade_hero(geometry, constants, sampling, maps, hero_samples, cdf, seed, pixel_offset, xyz_out, worker, workers):
     """Hero-wavelength method of ``render`` [Wilkie2014], importance-sampled; oracle: the mean over
     seeds → shade_sampled.
 
@@ -222,18 +243,20 @@ def shade_hero(geometry, constants, sampling, hero_samples, cdf, seed, pixel_off
     the full sum Σ I M; so (1 / H) Σ_j f̃(x_j) / p(x_j) is an unbiased estimate of it. The
     interpolation keeps the estimate continuous in u, which the stratified rotation rewards.
     """
-    _shade_runs(geometry, constants, sampling, True, hero_samples, cdf, seed, pixel_offset, xyz_out,
+    _shade_runs(geometry, constants, sampling, maps, True, hero_samples, cdf, seed, pixel_offset, xyz_out,
                 np.empty((0, 0), np.float32), worker, workers)
 
 
 # One walk over the runs of one material serves both sampled kernels; each is its own entry point
 # so that a render compiles only the one it runs.
 @jit(inline=True)
-def _shade_runs(geometry, constants, sampling, hero, hero_samples, cdf, seed, pixel_offset, xyz_out, spectral_out, worker,
-                workers):
-    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = borrowed(geometry)
+def _shade_runs(geometry, constants, sampling, maps, hero, hero_samples, cdf, seed, pixel_offset, xyz_out, spectral_out,
+                worker, workers):
+    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv = borrowed(geometry)
     coefficients, attenuation = borrowed(constants)
-    wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale = borrowed(sampling)
+    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
+     texture_basis) = borrowed(sampling)
+    layout, texels = borrowed(maps)
     xyz_out, spectral_out = borrowed((xyz_out, spectral_out))
     n_pixels, n_lights, n_wavelengths = material_id.shape[0], light_spd.shape[0], light_spd.shape[1]
     keep_spectral = spectral_out.shape[1] > 0 and not hero
@@ -242,6 +265,7 @@ def _shade_runs(geometry, constants, sampling, hero, hero_samples, cdf, seed, pi
     for task in range(worker, tasks, workers):
         weights = np.empty((3, n_lights, _BLOCK))
         scratch = np.empty((2, _BLOCK))
+        run_coefficients = np.empty((_BLOCK, texels.shape[1]))
         for block in range(task, blocks, tasks):
             first, stop = block * _BLOCK, min((block + 1) * _BLOCK, n_pixels)
             while first < stop:
@@ -256,6 +280,10 @@ def _shade_runs(geometry, constants, sampling, hero, hero_samples, cdf, seed, pi
                 run_weights(m, first, last - first, coefficients, attenuation, normal, to_viewer, to_light,
                             light_distance, visibility, weights, scratch)
                 k_a, mode, diffuse_fresnel, plain = material_constants(coefficients, m)
+                texture, rank = int(coefficients[m, TEXTURE]), 0
+                if texture >= 0:
+                    rank = int(layout[texture, TEXTURE_RANK])
+                    run_texels(layout, texels, texture, uv, first, last - first, run_coefficients)
                 if hero:
                     for pixel in range(first, last):
                         hero_u = _uniform(seed, pixel_offset + pixel)
@@ -271,8 +299,9 @@ def _shade_runs(geometry, constants, sampling, hero, hero_samples, cdf, seed, pi
                             lower = min(int(between), n_wavelengths - 2)
                             t = between - lower
                             for wl, share in ((lower, 1.0 - t), (lower + 1, t)):
+                                o_d = diffuse_value(diffuse, m, wl, texture, texture_basis, run_coefficients, pixel - first, rank)
                                 radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
-                                                       diffuse, f0, ior_n, ior_k, light_spd, ambient_spd) * share / pdf
+                                                       o_d, f0, ior_n, ior_k, light_spd, ambient_spd) * share / pdf
                                 x += radiance * cmf_weights[wl, 0]
                                 y += radiance * cmf_weights[wl, 1]
                                 z += radiance * cmf_weights[wl, 2]
@@ -281,8 +310,9 @@ def _shade_runs(geometry, constants, sampling, hero, hero_samples, cdf, seed, pi
                     for pixel in range(first, last):
                         x = y = z = 0.0
                         for wl in range(n_wavelengths):
+                            o_d = diffuse_value(diffuse, m, wl, texture, texture_basis, run_coefficients, pixel - first, rank)
                             radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
-                                                   diffuse, f0, ior_n, ior_k, light_spd, ambient_spd)
+                                                   o_d, f0, ior_n, ior_k, light_spd, ambient_spd)
                             x += radiance * cmf_weights[wl, 0]
                             y += radiance * cmf_weights[wl, 1]
                             z += radiance * cmf_weights[wl, 2]
@@ -342,8 +372,51 @@ def factorized_run(m, first, count, coefficients, weights, ambient_term, diffuse
                     out[np.uint64(first + i), c] += weights[0, p, i] * diffuse + weights[1, p, i] * specular
 
 
+@jit(inline=True)
+def textured_run(m, texture, first, count, coefficients, weights, run_coefficients, rank, texture_ambient, texture_diffuse,
+                 texture_diffuse_schlick, texture_diffuse_fresnel_table, out):
+    """Adds the O_d terms of a textured run to ``out`` (factorized_run gave the rest, its O_d being 0):
+    with the pixel's coefficients c_k, Σ_k c_k times the functionals of k_a I_a B_k and, per light,
+    of I_p B_k (× (1 − F) where diffuse_fresnel) weighted by S f_att k_d (N·L)."""
+    k_a, mode, diffuse_fresnel, _ = material_constants(coefficients, m)
+    n_outputs = out.shape[1]
+    last_cosine = texture_diffuse_fresnel_table.shape[3] - 1
+    for i in range(count):
+        row = np.uint64(first + i)
+        for c in range(n_outputs):
+            total = 0.0
+            for k in range(rank):
+                total += run_coefficients[i, k] * texture_ambient[texture, k, c]
+            out[row, c] += k_a * total
+        for p in range(weights.shape[1]):
+            body = weights[0, p, i]
+            if body == 0.0:
+                continue
+            if diffuse_fresnel and mode == SPECULAR_EXACT:
+                position = min(max(weights[2, p, i], 0.0), 1.0) * last_cosine
+                index = min(int(position), last_cosine - 1)
+                t = position - index
+                for c in range(n_outputs):
+                    total = 0.0
+                    for k in range(rank):
+                        total += run_coefficients[i, k] * (texture_diffuse_fresnel_table[texture, k, p, index, c] * (1.0 - t)
+                                                           + texture_diffuse_fresnel_table[texture, k, p, index + 1, c] * t)
+                    out[row, c] += body * total
+                continue
+            table = texture_diffuse
+            if diffuse_fresnel and mode == SPECULAR_SCHLICK:
+                q = 1.0 - min(max(weights[2, p, i], 0.0), 1.0)
+                body *= 1.0 - q * q * q * q * q
+                table = texture_diffuse_schlick
+            for c in range(n_outputs):
+                total = 0.0
+                for k in range(rank):
+                    total += run_coefficients[i, k] * table[texture, k, p, c]
+                out[row, c] += body * total
+
+
 @jit
-def shade_factorized(geometry, constants, terms, out, worker, workers):
+def shade_factorized(geometry, constants, terms, maps, out, worker, workers):
     """Factorized method of ``render``; oracle: shade_sampled on the 1 nm grid.
 
     The equation is linear in the spectra, so each output functional c (XYZ, then
@@ -352,12 +425,15 @@ def shade_factorized(geometry, constants, terms, out, worker, workers):
     I_a O_d; terms.diffuse (M, P, C) = I_p O_d; terms.specular (M, P, C) = I_p (constant
     W) or I_p F0 (Schlick); terms.*_schlick = I_p O_d (1 − F0) and I_p (1 − F0), the
     parts weighted by (1 − cos θ)^5; terms.*_fresnel_table (M, P, T, C) the same for the
-    exact Fresnel F(cos θ, λ), T samples of cos θ in [0, 1]. ``out`` (N, C).
+    exact Fresnel F(cos θ, λ), T samples of cos θ in [0, 1]; terms.texture_* the same
+    for each texture's basis spectra in place of O_d (textured_run). ``out`` (N, C).
     """
-    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric = borrowed(geometry)
+    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv = borrowed(geometry)
     coefficients, attenuation = borrowed(constants)
     (ambient, diffuse, diffuse_schlick, specular, specular_schlick, diffuse_fresnel_table, specular_fresnel_table,
-     band_centres, table_error) = borrowed(terms)
+     band_centres, table_error, texture_ambient, texture_diffuse, texture_diffuse_schlick,
+     texture_diffuse_fresnel_table) = borrowed(terms)
+    layout, texels = borrowed(maps)
     (out,) = borrowed((out,))
     n_pixels, n_lights = material_id.shape[0], to_light.shape[1]
     block_size = (n_pixels + PARALLEL_TASKS - 1) // PARALLEL_TASKS  # one contiguous block per task
@@ -365,6 +441,7 @@ def shade_factorized(geometry, constants, terms, out, worker, workers):
     for task in range(worker, tasks, workers):
         weights = np.empty((3, n_lights, block_size))
         scratch = np.empty((2, block_size))
+        run_coefficients = np.empty((block_size if texels.shape[0] else 0, texels.shape[1]))
         for block in range(task, blocks, tasks):
             first, stop = block * block_size, min((block + 1) * block_size, n_pixels)
             while first < stop:
@@ -378,4 +455,10 @@ def shade_factorized(geometry, constants, terms, out, worker, workers):
                     factorized_run(m, first, last - first, coefficients, weights, ambient, diffuse,
                                    diffuse_schlick, specular, specular_schlick, diffuse_fresnel_table,
                                    specular_fresnel_table, out)
+                    texture = int(coefficients[m, TEXTURE])
+                    if texture >= 0:
+                        run_texels(layout, texels, texture, uv, first, last - first, run_coefficients)
+                        textured_run(m, texture, first, last - first, coefficients, weights, run_coefficients,
+                                     int(layout[texture, TEXTURE_RANK]), texture_ambient, texture_diffuse,
+                                     texture_diffuse_schlick, texture_diffuse_fresnel_table, out)
                 first = last

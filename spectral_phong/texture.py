@@ -1,0 +1,253 @@
+"""Textures: a spatially varying diffuse reflectance O_dλ(u, v) (docs/scene.md, "Textures").
+
+Every texture is held in a linear basis: O_dλ(texel) = Σ_k c_k B_k(λ), the basis spectra
+B_k ordered by how much of the texture they carry (an SVD of its texels), so that the
+first K of them give the best rank-K approximation. Lookup is bilinear in the
+coefficients, hence in reflectance: the reflectance between texels is the bilinear blend
+of theirs. The sampled methods use every basis function (exact to float rounding);
+``factorized`` uses the first K, with K the smallest whose projection error stays within
+the render's tolerance (``Texture.rank_for``).
+
+Sources:
+- an sRGB image (8- or 16-bit PNG, JPEG or TIFF, read with imagecodecs): decoded to
+  linear sRGB, then uplifted per texel by Mallett & Yuksel 2019 [Mallett2019], whose
+  reflectance is linear in linear sRGB, r B_r + g B_g + b B_b with B_r + B_g + B_b = 1,
+  so it lies in [0, 1] and an image spans at most three basis spectra;
+- a reflective spectral EXR: channels ``T.<λ>nm`` of [Fichet2021] (a comma or a point as
+  the decimal separator), any wavelengths, each texel a spectrum linear between them;
+- a procedural checker of two spectra (nearest-texel lookup: its squares stay sharp).
+
+Texture coordinates (u, v) span one copy of the texture over [0, 1)² and repeat beyond
+it; v = 0 is the image's bottom row and v = 1 its top (the convention of mesh files).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import colour
+import numpy as np
+
+from ._types import FloatArray
+from .colorimetry import delta_e_2000
+from .grid import REFERENCE_GRID
+from .schema import InputError
+from .spectra import Spectrum
+
+__all__ = ["Texture", "TextureError", "checker_texture", "image_texture", "spectral_exr_texture", "texture_file"]
+
+_REFLECTIVE_CHANNEL = re.compile(r"^T\.(\d+(?:[.,]\d*)?)nm$")
+_RANK_TOLERANCE = 1e-12  # Gram eigenvalues (squared singular values) below this fraction of the largest are rounding
+_WORST_FIRST = 4096  # texels with the largest residuals, checked first when a rank is tried
+
+
+class TextureError(InputError):
+    """A texture that cannot be used, with the reason."""
+
+
+@dataclass(frozen=True, eq=False)
+class Texture:
+    """A texture in its basis (see the module docstring).
+
+    name : where it came from; basis : (R,) spectra B_k, the most significant first;
+    coefficients : (H, W, R) c_k of each texel, row 0 the top; distinct : flat indices of the texels
+    where errors are measured (one of each distinct texel, or all of them); nearest : nearest-texel lookup
+    instead of bilinear; plane_repeat, surface_repeat : copies of the texture per unit of a
+    plane's, and of a sphere's or mesh's, texture coordinates (a checker's squares).
+    """
+
+    name: str
+    basis: tuple[Spectrum, ...]
+    coefficients: FloatArray
+    distinct: np.ndarray
+    nearest: bool = False
+    plane_repeat: float = 1.0
+    surface_repeat: float = 1.0
+
+    @property
+    def rank(self) -> int:
+        return len(self.basis)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.coefficients.shape[0], self.coefficients.shape[1]
+
+    def reflectance(self, row: int, column: int, wavelengths: FloatArray) -> FloatArray:
+        """The reflectance of one texel at ``wavelengths`` nm."""
+        return self.coefficients[row, column] @ np.array([b.at(wavelengths) for b in self.basis])
+
+    def projection_error(self, rank: int, emitters: Sequence[FloatArray], white_xyz: FloatArray,
+                         enough: float = math.inf) -> float:
+        """Largest ΔE2000, over the distinct texels and the ``emitters`` ((L, 3) XYZ weights of each light
+        times its spectrum on the 1 nm grid), between a texel and its projection on the first ``rank``
+        basis spectra; 0 at the full rank. The texels with the largest residuals are tried first, and
+        once the error passes ``enough`` the rest are not: a rank that fails is rejected at once."""
+        if rank >= self.rank:
+            return 0.0
+        flat = self.coefficients.reshape(-1, self.rank)[self.distinct]
+        residual = np.einsum("ij,ij->i", flat[:, rank:], flat[:, rank:])
+        split = min(_WORST_FIRST, residual.size - 1)
+        order = np.argpartition(-residual, split)  # the largest residuals first, unsorted
+        basis = np.array([b.on_grid(REFERENCE_GRID) for b in self.basis])
+        worst = 0.0
+        for chunk in (order[:split + 1], order[split + 1:]):
+            if not chunk.size:
+                continue
+            for weights in emitters:
+                basis_xyz = basis @ weights
+                exact = flat[chunk] @ basis_xyz
+                projected = flat[chunk, :rank] @ basis_xyz[:rank]
+                worst = max(worst, float(np.max(delta_e_2000(projected, exact, white_xyz))))
+            if worst > enough:
+                break
+        return worst
+
+    def rank_for(self, tolerance: float, emitters: Sequence[FloatArray], white_xyz: FloatArray) -> tuple[int, float]:
+        """The smallest rank whose projection error is within ``tolerance``, and that error."""
+        for rank in range(1, self.rank):
+            error = self.projection_error(rank, emitters, white_xyz, enough=tolerance)
+            if error <= tolerance:
+                return rank, error
+        return self.rank, 0.0
+
+
+def _decompose(name: str, texels: FloatArray, channels: FloatArray, wavelengths: FloatArray, shape: tuple[int, int],
+               found: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> Texture:
+    """The texture whose texel reflectances are texels (D, J) @ channels (J, S), sampled at ``wavelengths``
+    (S,): every texel of the image, row-major, or (``found``: np.unique's first index, inverse and
+    count of the image's texels) each distinct one.
+
+    With channelsᵀ = Q R (QR), each texel is its row of texels Rᵀ in the orthonormal Q; the
+    eigenvectors V of the texel-count-weighted Gram matrix of those rows give the basis (Q V)ᵀ
+    and the coefficients texels Rᵀ V: the SVD of the image's texels, exact at full rank."""
+    first, inverse, counts = found if found is not None else (np.arange(texels.shape[0]), None, np.ones(texels.shape[0]))
+    q, r = np.linalg.qr(channels.T)
+    rows = texels @ r.T
+    gram = rows.T @ (rows * counts[:, None])
+    values, vectors = np.linalg.eigh(gram)
+    order = np.argsort(values)[::-1]
+    values, vectors = values[order], vectors[:, order]
+    rank = max(1, int(np.count_nonzero(values > _RANK_TOLERANCE * max(values[0], 0.0))))
+    vectors = vectors[:, :rank]
+    coefficients = rows @ vectors
+    signs = np.where(coefficients.T @ counts < 0.0, -1.0, 1.0)  # mostly positive coefficients: a stable sign
+    coefficients, basis_values = coefficients * signs, (q @ vectors).T * signs[:, None]
+    basis = tuple(Spectrum(wavelengths, values, name=f"{name} basis {k}") for k, values in enumerate(basis_values))
+    full = np.ascontiguousarray((coefficients if inverse is None else coefficients[inverse.ravel()]).reshape(*shape, rank))
+    full.setflags(write=False)
+    return Texture(name, basis, full, first)
+
+
+def _read_image(path: Path) -> np.ndarray:
+    import imagecodecs
+
+    try:
+        pixels = imagecodecs.imread(str(path))
+    except FileNotFoundError:
+        raise TextureError(f"texture {path}: file not found") from None
+    except Exception as error:  # imagecodecs raises a codec-specific error per format
+        raise TextureError(f"texture {path}: cannot read the image ({error})") from None
+    if pixels.dtype not in (np.uint8, np.uint16):
+        raise TextureError(f"texture {path}: expected 8- or 16-bit sRGB, got {pixels.dtype} samples")
+    if pixels.ndim == 2:
+        pixels = np.repeat(pixels[:, :, None], 3, axis=2)
+    if pixels.ndim != 3 or pixels.shape[2] not in (1, 2, 3, 4):
+        raise TextureError(f"texture {path}: expected an RGB or grey image, got an array of shape {pixels.shape}")
+    if pixels.shape[2] <= 2:  # grey, or grey and alpha
+        pixels = np.repeat(pixels[:, :, :1], 3, axis=2)
+    return pixels[:, :, :3]
+
+
+@lru_cache(maxsize=1)
+def _mallett_basis() -> tuple[FloatArray, FloatArray]:
+    basis = colour.recovery.MSDS_BASIS_FUNCTIONS_sRGB_MALLETT2019
+    return np.asarray(basis.wavelengths, dtype=np.float64), np.asarray(basis.values, dtype=np.float64).T
+
+
+def image_texture(path: str | Path) -> Texture:
+    """An sRGB image uplifted per texel by [Mallett2019] (see the module docstring)."""
+    path = Path(path)
+    pixels = _read_image(path)
+    height, width, _ = pixels.shape
+    levels = int(np.iinfo(pixels.dtype).max)
+    decoded = np.asarray(colour.cctf_decoding(np.arange(levels + 1) / levels, function="sRGB"), dtype=np.float64)
+    linear = decoded[pixels.reshape(-1, 3)]  # every texel: the error of a rank is checked worst first, duplicates cost little
+    wavelengths, basis = _mallett_basis()
+    return _decompose(f"image {path.name}", linear, basis, wavelengths, (height, width))
+
+
+def _channel_wavelength(name: str) -> float | None:
+    match = _REFLECTIVE_CHANNEL.match(name)
+    return float(match.group(1).replace(",", ".")) if match else None
+
+
+def spectral_exr_texture(path: str | Path) -> Texture:
+    """A reflective spectral EXR (``T.<λ>nm`` channels of [Fichet2021]) as a texture."""
+    import OpenEXR
+
+    path = Path(path)
+    if not path.is_file():
+        raise TextureError(f"texture {path}: file not found")
+    try:
+        with OpenEXR.File(str(path), separate_channels=True) as exr:
+            channels = {name: np.asarray(channel.pixels, dtype=np.float64) for name, channel in exr.channels().items()}
+    except Exception as error:  # the bindings raise RuntimeError or ValueError for damaged files
+        raise TextureError(f"texture {path}: cannot read the EXR ({error})") from None
+    reflective = {name: _channel_wavelength(name) for name in channels if name.startswith("T.")}
+    bad = [name for name, wavelength in reflective.items() if wavelength is None]
+    if bad:
+        raise TextureError(f"texture {path}: channel {bad[0]!r} is not T.<wavelength>nm (e.g. T.550,000000nm)")
+    if len(reflective) < 2:
+        emissive = any(name.startswith("S0.") for name in channels)
+        raise TextureError(f"texture {path}: expected reflective channels T.<wavelength>nm (at least two), found "
+                           + ("emissive S0. channels only: a texture is a reflectance" if emissive else
+                              f"{', '.join(sorted(channels)) or 'none'}"))
+    names = sorted(reflective, key=lambda name: reflective[name])  # type: ignore[arg-type,return-value]
+    wavelengths = np.array([reflective[name] for name in names], dtype=np.float64)
+    if np.any(np.diff(wavelengths) <= 0.0):
+        raise TextureError(f"texture {path}: two channels name the same wavelength")
+    cube = np.stack([channels[name] for name in names], axis=-1)
+    height, width, _ = cube.shape
+    texels = cube.reshape(-1, len(names))
+    broken = ~np.all(np.isfinite(texels), axis=1)
+    if np.any(broken):
+        row, column = divmod(int(np.argmax(broken)), width)
+        raise TextureError(f"texture {path}: texel (row {row}, column {column}) is NaN or infinite")
+    outside = np.any((texels < 0.0) | (texels > 1.0), axis=1)
+    if np.any(outside):
+        row, column = divmod(int(np.argmax(outside)), width)
+        raise TextureError(f"texture {path}: texel (row {row}, column {column}) has a reflectance outside [0, 1] "
+                           f"({texels[row * width + column].min():.4g} to {texels[row * width + column].max():.4g})")
+    unique, *found = np.unique(texels, axis=0, return_index=True, return_inverse=True, return_counts=True)
+    return _decompose(f"spectral EXR {path.name}", unique, np.eye(len(names)), wavelengths, (height, width), tuple(found))
+
+
+def checker_texture(first: Spectrum, second: Spectrum, scale: float) -> Texture:
+    """Squares of ``first`` and ``second``: of ``scale`` units of a plane's texture coordinates, or 1/``scale``
+    of a sphere's or mesh's texture; a square of ``first`` at the origin."""
+    if not (math.isfinite(scale) and scale > 0.0):
+        raise TextureError(f"checker scale must be a positive number, got {scale}")
+    for spectrum in (first, second):
+        if spectrum.has_lines or (spectrum.values.size and (spectrum.values.min() < 0.0 or spectrum.values.max() > 1.0)):
+            raise TextureError(f"checker spectrum {spectrum.name or 'inline'} is not a reflectance in [0, 1]")
+    # Row 0 is the top (v just below 1): the square at the origin, v in [0, ½), is in row 1.
+    pattern = np.array([[[0.0, 1.0], [1.0, 0.0]], [[1.0, 0.0], [0.0, 1.0]]])
+    pattern.setflags(write=False)
+    return Texture(f"checker {first.name or 'inline'} / {second.name or 'inline'}", (first, second), pattern,
+                   np.array([0, 1]), nearest=True, plane_repeat=1.0 / (2.0 * scale), surface_repeat=scale / 2.0)
+
+
+def texture_file(path: str | Path) -> Texture:
+    """The texture of an image or a spectral EXR, by the file's extension."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".exr":
+        return spectral_exr_texture(path)
+    if suffix in (".png", ".jpg", ".jpeg", ".tif", ".tiff"):
+        return image_texture(path)
+    raise TextureError(f"texture {path}: expected a .png, .jpg, .tif or .exr file, got '{suffix or 'no extension'}'")

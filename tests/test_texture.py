@@ -1,0 +1,285 @@
+"""Textures: sources, coordinates, lookup, the methods' exactness, bad files."""
+
+import colour
+import imagecodecs
+import numpy as np
+import OpenEXR
+import pytest
+import pyvista
+
+import spectral_phong as sp
+from spectral_phong.colorimetry import delta_e_2000
+from spectral_phong.geometry import trace
+from spectral_phong.mesh import load_mesh
+from spectral_phong.methods import METHODS
+from spectral_phong.output import spectral_channel_name
+from spectral_phong.texture import checker_texture, image_texture, spectral_exr_texture
+
+from .tolerances import FACTORIZED_REL, INTEGRATION_REL, TEXTURE_CONSTANT_ABS, TEXTURE_DELTA_E_ABS
+
+PATCHES = colour.SDS_COLOURCHECKERS["ColorChecker N Ohta"]
+WAVELENGTHS = PATCHES["orange"].wavelengths
+
+
+def write_exr(path, cube, wavelengths=WAVELENGTHS, names=None):
+    """A reflective spectral EXR of an (H, W, L) cube, float32."""
+    names = names or [spectral_channel_name(w).replace("S0.", "T.", 1) for w in wavelengths]
+    channels = {name: np.ascontiguousarray(cube[:, :, i], dtype=np.float32) for i, name in enumerate(names)}
+    with OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}, channels) as exr:
+        exr.write(str(path))
+    return path
+
+
+def head_on(material, size=16, spp=1, height=2.0, plane=None, **render):
+    """An orthographic view straight down the +z axis at the plane z = 0, lit along its normal by D65."""
+    return sp.Scene.from_dict({
+        "render": {"width": size, "height": size, "samples_per_pixel": spp, "spectral_step": 0, **render},
+        "camera": {"type": "orthographic", "position": [0, 0, 5], "look_at": [0, 0, 0], "height": height},
+        "lights": [{"type": "directional", "direction": [0, 0, 1], "spectrum": "illuminant:D65"}],
+        "materials": [{"name": "m", "k_a": 0.0, "k_d": 1.0, "k_s": 0.0, **material}],
+        "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "m", **(plane or {})}],
+    }, source="test")
+
+
+def test_a_constant_texture_renders_as_the_untextured_material_for_every_method(tmp_path):
+    values = PATCHES["orange"].values.astype(np.float32).astype(np.float64)  # what the float32 EXR holds
+    path = write_exr(tmp_path / "flat.exr", np.broadcast_to(values, (4, 4, values.size)))
+    material = {"name": "m", "k_s": 0.3, "specular": "schlick", "diffuse_fresnel": True}
+    data = {
+        "render": {"width": 24, "height": 24, "spectral_step": 0, "samples": 8},
+        "camera": {"position": [0, 1, 5], "look_at": [0, 0, 0], "fov": 40},
+        "ambient": {"intensity": 0.1},
+        "lights": [{"type": "point", "position": [2, 3, 4], "spectrum": "illuminant:FL11"}],
+        "objects": [{"type": "sphere", "center": [0, 0, 0], "radius": 1.0, "material": "m"},
+                    {"type": "plane", "point": [0, -1, 0], "normal": [0, 1, 0], "material": "m"}],
+    }
+    spectrum = {"wavelengths": list(WAVELENGTHS), "values": list(values)}
+    plain = sp.Scene.from_dict({**data, "materials": [{**material, "diffuse": spectrum}]}, source="test")
+    textured = sp.Scene.from_dict({**data, "materials": [{**material, "diffuse": {"texture": str(path)}}]}, source="test")
+    assert textured.materials[0].texture.rank == 1
+    for method in METHODS:
+        expected, got = sp.render(plain, method).xyz, sp.render(textured, method).xyz
+        np.testing.assert_allclose(got, expected, rtol=0, atol=TEXTURE_CONSTANT_ABS, err_msg=method)
+
+
+def lambertian_xyz(reflectance):
+    """Closed form of a white-normalised Lambertian patch lit head-on by D65: colour-science's integration (on
+    the 1 nm grid, the data interpolated linearly and zero outside it, as the library's spectra are)."""
+    shape = colour.SpectralShape(360, 830, 1)
+    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"].copy().align(shape)
+    linear = {"interpolator": colour.LinearInterpolator, "extrapolator_kwargs": {"method": "Constant", "left": 0.0, "right": 0.0}}
+    d65 = colour.SDS_ILLUMINANTS["D65"].copy().align(shape, **linear)
+    sd = colour.SpectralDistribution(dict(zip(reflectance.wavelengths, reflectance.values))).align(shape, **linear)
+    return colour.sd_to_XYZ(sd, cmfs, d65, method="Integration") / 100.0
+
+
+def test_a_checker_plane_seen_head_on_shows_its_two_closed_form_squares_in_halves():
+    first, second = PATCHES["orange"], PATCHES["cyan"]
+    checker = {"checker": ["colorchecker:orange", "colorchecker:cyan"], "scale": 0.31}
+    result = sp.render(head_on({"diffuse": checker}, size=60, spp=4), "reference")
+    xyz = result.xyz.reshape(-1, 3)
+    expected = [lambertian_xyz(first), lambertian_xyz(second)]
+    pure = [np.all(np.abs(xyz - e) <= INTEGRATION_REL * np.abs(e).max(), axis=1) for e in expected]
+    edges = np.count_nonzero(~(pure[0] | pure[1]))
+    # Squares of 0.31 on a view 2 wide, 60 pixels: edges cross pixels, whose k×k samples mix both squares.
+    assert 0 < edges < 0.5 * xyz.shape[0]
+    assert abs(int(np.count_nonzero(pure[0])) - int(np.count_nonzero(pure[1]))) <= edges
+    # The square of the first spectrum is at the plane's origin: u, v in [0, scale).
+    column, row = int(60 * (0.15 + 1.0) / 2.0), int(60 * (1.0 - 0.15) / 2.0)
+    assert pure[0].reshape(60, 60)[row, column] and pure[1].reshape(60, 60)[row, column + 9]
+
+
+def random_chart(tmp_path, size=16, seed=7):
+    """A size × size spectral EXR whose texels are random convex blends of the 24 patches."""
+    rng = np.random.default_rng(seed)
+    blends = rng.dirichlet(np.full(24, 0.3), size=size * size)
+    cube = (blends @ np.array([PATCHES[name].values for name in PATCHES])).reshape(size, size, -1)
+    return write_exr(tmp_path / "blends.exr", cube), cube
+
+
+def test_factorized_meets_reference_to_the_stated_projection_error_which_falls_as_the_rank_rises(tmp_path):
+    path, _ = random_chart(tmp_path)
+    # Texel centres at pixel centres: the view spans one copy of the texture, 16 × 16 pixels.
+    plane = {"point": [-1.0, -1.0, 0.0], "u_axis": [1, 0, 0], "texture_scale": 2.0}
+    ranks, errors = [], []
+    for tolerance in (3.0, 1.0, 0.3, 0.1, 0.03):
+        scene = head_on({"diffuse": {"texture": str(path)}}, plane=plane, tolerance=tolerance)
+        reference, factorized = sp.render(scene, "reference"), sp.render(scene, "factorized")
+        measured = float(delta_e_2000(factorized.xyz, reference.xyz, scene.white_xyz()).max())
+        assert factorized.texture_error <= tolerance and reference.texture_error == 0.0
+        assert measured <= factorized.texture_error + TEXTURE_DELTA_E_ABS, (tolerance, measured, factorized.texture_error)
+        ranks.append(sp.methods.texture_ranks(scene)[0][0])
+        errors.append(factorized.texture_error)
+    assert ranks == sorted(ranks) and ranks[-1] > ranks[0], ranks
+    assert errors == sorted(errors, reverse=True) and errors[0] > errors[-1], errors
+
+
+def test_factorized_at_full_rank_equals_reference_on_every_kind_of_texture(tmp_path):
+    path, _ = random_chart(tmp_path, size=8)
+    image = tmp_path / "image.png"
+    image.write_bytes(imagecodecs.png_encode(np.random.default_rng(3).integers(0, 256, (8, 8, 3), dtype=np.uint8)))
+    scene = sp.Scene.from_dict({
+        "render": {"width": 40, "height": 40, "tolerance": 1e-9},
+        "camera": {"position": [0, 2, 6], "look_at": [0, 0, 0], "fov": 50},
+        "ambient": {"intensity": 0.05},
+        "lights": [{"type": "point", "position": [3, 4, 5], "spectrum": "illuminant:A"},
+                   {"type": "directional", "direction": [-1, 1, 1], "spectrum": "illuminant:FL2"}],
+        "materials": [
+            {"name": "exr", "diffuse": {"texture": str(path)}, "k_s": 0.3, "specular": "schlick", "diffuse_fresnel": True},
+            {"name": "image", "diffuse": {"texture": str(image)}, "k_s": 0.2},
+            {"name": "checker", "diffuse": {"checker": ["colorchecker:red", "colorchecker:white 9.5 (.05 D)"], "scale": 0.5}}],
+        "objects": [{"type": "sphere", "center": [-1, 0, 0], "radius": 0.8, "material": "exr"},
+                    {"type": "sphere", "center": [1, 0, 0], "radius": 0.8, "material": "image"},
+                    {"type": "plane", "point": [0, -0.8, 0], "normal": [0, 1, 0], "material": "checker"}],
+    }, source="test")
+    reference, factorized = sp.render(scene, "reference"), sp.render(scene, "factorized")
+    assert factorized.texture_error == 0.0
+    np.testing.assert_allclose(factorized.xyz, reference.xyz, rtol=FACTORIZED_REL, atol=1e-12)
+    np.testing.assert_allclose(factorized.spectral, reference.spectral, rtol=1e-5, atol=1e-7)  # float32 bands
+
+
+def sphere_uv_at_centre(position, up=(0, 1, 0)):
+    """(u, v) where the ray through the image centre meets a textured unit sphere seen from ``position``."""
+    scene = sp.Scene.from_dict({
+        "render": {"width": 5, "height": 5},
+        "camera": {"position": list(position), "look_at": [0, 0, 0], "fov": 10,
+                   "up": [0, 0, -1] if abs(position[1]) > 0 else [0, 1, 0]},
+        "lights": [{"type": "directional", "direction": [0, 1, 0]}],
+        "materials": [{"name": "m", "diffuse": {"checker": ["constant:0.2", "constant:0.8"], "scale": 2.0}}],
+        "objects": [{"type": "sphere", "center": [0, 0, 0], "radius": 1.0, "material": "m", "up": list(up)}],
+    }, source="test")
+    g = trace(scene.camera, scene.objects, scene.lights, 5, 5, uv_repeat=(1.0,))
+    return g.uv[12]
+
+
+@pytest.mark.parametrize(("position", "expected"), [
+    ((0, 0, 5), (0.5, 0.5)),     # the front (+z) is the texture's centre
+    ((5, 0, 0), (0.75, 0.5)),    # east of it, +x
+    ((-5, 0, 0), (0.25, 0.5)),   # west, −x
+    ((0, 5, 0), (None, 1.0)),    # the pole up (+y) is the top row, v = 1
+    ((0, -5, 0), (None, 0.0)),   # the other pole the bottom row
+])
+def test_sphere_texture_coordinates_are_where_the_docs_say(position, expected):
+    u, v = sphere_uv_at_centre(position)
+    if expected[0] is not None:
+        assert u == pytest.approx(expected[0], abs=1e-9)
+    assert v == pytest.approx(expected[1], abs=1e-6)
+
+
+def test_the_sphere_seam_faces_minus_z_and_follows_up():
+    u, _ = sphere_uv_at_centre((0, 0, -5))
+    assert min(u, 1.0 - u) == pytest.approx(0.0, abs=1e-9)
+    # With up = +x the pole +x is the top row.
+    assert sphere_uv_at_centre((5, 0, 0), up=(1, 0, 0))[1] == pytest.approx(1.0, abs=1e-6)
+
+
+def test_plane_texture_coordinates_run_along_u_axis_from_point_in_units_of_texture_scale():
+    scene = head_on({"diffuse": {"checker": ["constant:0.2", "constant:0.8"]}}, size=4, height=4.0,
+                    plane={"point": [1, 1, 0], "u_axis": [1, 1, 0], "texture_scale": 0.5})
+    g = trace(scene.camera, scene.objects, scene.lights, 4, 4, uv_repeat=(1.0,))
+    x, y = np.meshgrid(np.arange(4) - 1.5, 1.5 - np.arange(4))
+    u_axis, v_axis = np.array([1, 1]) / np.sqrt(2), np.array([-1, 1]) / np.sqrt(2)  # v = normal × u
+    offsets = np.stack([x.ravel() - 1, y.ravel() - 1], axis=1)
+    np.testing.assert_allclose(g.uv, np.stack([offsets @ u_axis, offsets @ v_axis], axis=1) / 0.5, atol=1e-12)
+
+
+@pytest.mark.parametrize("suffix", [".ply", ".vtp", ".obj"])
+def test_a_meshs_texture_coordinates_round_trip_from_a_file_written_by_pyvista(tmp_path, suffix):
+    written = pyvista.Sphere(theta_resolution=12, phi_resolution=8).texture_map_to_sphere()
+    path = tmp_path / f"ball{suffix}"
+    written.save(path)
+    mesh = load_mesh(path, 0)
+    np.testing.assert_allclose(mesh.uv, written.active_texture_coordinates, atol=1e-6 if suffix == ".obj" else 0.0)
+
+
+def test_an_image_texel_is_its_colours_mallett_2019_uplift():
+    pixels = np.array([[[200, 30, 60], [10, 250, 120]], [[0, 0, 0], [255, 255, 255]]], dtype=np.uint8)
+    for bits, scale in ((8, 1), (16, 257)):
+        path = f"/tmp/texel{bits}.png"
+        with open(path, "wb") as file:
+            file.write(imagecodecs.png_encode((pixels.astype(np.uint16) * scale).astype(np.uint8 if bits == 8 else np.uint16)))
+        texture = image_texture(path)
+        for row, column in np.ndindex(2, 2):
+            linear = colour.cctf_decoding(pixels[row, column] / 255.0, function="sRGB")
+            expected = colour.recovery.RGB_to_sd_Mallett2019(linear)
+            got = texture.reflectance(row, column, expected.wavelengths)
+            np.testing.assert_allclose(got, expected.values, atol=1e-12)
+            assert got.min() >= -1e-12 and got.max() <= 1.0 + 1e-6
+
+
+def test_a_spectral_exr_texture_keeps_its_wavelengths_and_rows(tmp_path):
+    wavelengths = np.array([400.0, 452.5, 550.0, 700.0])
+    cube = np.zeros((2, 3, 4))
+    cube[0, 2] = [0.1, 0.2, 0.3, 0.4]
+    names = ["T.400nm", "T.452,5nm", "T.550.0nm", "T.700,000000nm"]  # the decimal separators Fichet and others use
+    texture = spectral_exr_texture(write_exr(tmp_path / "t.exr", cube, wavelengths, names))
+    np.testing.assert_allclose(texture.reflectance(0, 2, wavelengths), cube[0, 2], atol=1e-7)
+    np.testing.assert_allclose(texture.reflectance(1, 1, wavelengths), 0.0, atol=1e-12)
+
+
+def test_a_checker_texture_is_exactly_its_two_spectra():
+    first, second = sp.spectra.spectrum("colorchecker:red"), sp.spectra.spectrum("constant:0.5")
+    texture = checker_texture(first, second, 1.0)
+    assert texture.basis == (first, second) and texture.nearest
+
+
+def _bad(tmp_path, name):
+    """Each bad texture file, and the words its error must contain."""
+    path = tmp_path / name
+    if name == "garbage.png":
+        path.write_bytes(b"not a png at all")
+        return path, "cannot read the image"
+    if name == "emissive.exr":
+        write_exr(path, np.full((2, 2, 2), 0.5), [500.0, 600.0], ["S0.500nm", "S0.600nm"])
+        return path, "emissive"
+    if name == "badname.exr":
+        write_exr(path, np.full((2, 2, 2), 0.5), [500.0, 600.0], ["T.500nm", "T.sixhundred"])
+        return path, "'T.sixhundred'"
+    if name == "nan.exr":
+        cube = np.full((2, 2, 2), 0.5)
+        cube[1, 0, 1] = np.nan
+        return write_exr(path, cube, [500.0, 600.0]), "(row 1, column 0) is NaN"
+    if name == "bright.exr":
+        cube = np.full((2, 2, 2), 0.5)
+        cube[0, 1, 0] = 1.5
+        return write_exr(path, cube, [500.0, 600.0]), "outside [0, 1]"
+    if name == "float.tif":
+        path.write_bytes(imagecodecs.tiff_encode(np.zeros((2, 2, 3), np.float32)))
+        return path, "8- or 16-bit"
+    return path, "file not found"
+
+
+@pytest.mark.parametrize("name", ["missing.png", "garbage.png", "emissive.exr", "badname.exr", "nan.exr", "bright.exr",
+                                  "float.tif", "missing.exr"])
+def test_a_bad_texture_is_a_scene_error_naming_the_key(tmp_path, name):
+    path, words = _bad(tmp_path, name)
+    with pytest.raises(sp.SceneError, match=r"materials\[0\]\.diffuse\.texture") as error:
+        head_on({"diffuse": {"texture": str(path)}})
+    assert words in str(error.value)
+
+
+def test_a_textured_mesh_needs_texture_coordinates_and_not_gouraud(tmp_path):
+    bare = tmp_path / "bare.ply"
+    pyvista.Sphere().save(bare)
+    mapped = tmp_path / "mapped.ply"
+    pyvista.Sphere().texture_map_to_sphere().save(mapped)
+    base = head_on({"diffuse": {"checker": ["constant:0.2", "constant:0.8"]}})
+    for path, shading, words in ((bare, "phong", "no texture coordinates"), (mapped, "gouraud", "gouraud shades at the vertices")):
+        data = {"lights": [{"type": "directional", "direction": [0, 0, 1]}],
+                "materials": [{"name": "m", "diffuse": {"checker": ["constant:0.2", "constant:0.8"]}}],
+                "objects": [{"type": "mesh", "path": str(path), "material": "m", "shading": shading}]}
+        with pytest.raises(sp.SceneError, match=r"objects\[0\]") as error:
+            sp.Scene.from_dict(data, source="test")
+        assert words in str(error.value)
+    assert base.materials[0].texture is not None
+
+
+def test_texture_keys_are_checked(tmp_path):
+    for diffuse, words in (({"checker": ["constant:0.2"]}, "two spectra"),
+                           ({"checker": ["constant:0.2", "constant:1.5"]}, "not a reflectance"),
+                           ({"texture": "x.png", "checker": ["constant:0.2", "constant:0.5"]}, "not both"),
+                           ({"texture": "x.png", "scale": 2.0}, "scale belongs to a checker"),
+                           ({"checker": ["constant:0.2", "constant:0.5"], "scale": 0}, "scale")):
+        with pytest.raises(sp.SceneError, match=r"materials\[0\]\.diffuse") as error:
+            head_on({"diffuse": diffuse})
+        assert words in str(error.value)
