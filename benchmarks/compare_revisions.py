@@ -51,7 +51,8 @@ def workload(name: str, args: argparse.Namespace, mesh_path: Path):  # type: ign
         scene = scene_module.Scene.from_dict(mesh_scene_description(mesh_path, args.size), source="compare")
         soup = geometry.TriangleSoup.from_objects(scene.objects)
         return lambda: geometry.trace(scene.camera, scene.objects, scene.lights, args.size, args.size, soup=soup)
-    pipeline = importlib.import_module(f"{name}.render" if (ROOT_OF[name] / "render.py").is_file() else f"{name}.shading")
+    module = next(m for m in ("pipeline", "render", "shading") if (ROOT_OF[name] / f"{m}.py").is_file())  # as it was named
+    pipeline = importlib.import_module(f"{name}.{module}")
     default = scene_module.load_scene(scene_module.builtin_scene_path("default"))
     scene = replace(default, render=replace(default.render, width=args.size, height=args.size))
     return lambda: pipeline.render(scene, args.method, spectral=False)

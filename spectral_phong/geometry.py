@@ -39,6 +39,7 @@ __all__ = [
     "trace",
     "trace_bands",
     "sphere_texture_frame",
+    "texture_coordinates",
     "trace_points",
     "triangle_soup",
 ]
@@ -322,6 +323,21 @@ def sphere_texture_frame(sphere: Sphere) -> tuple[FloatArray, FloatArray]:
     pole = _unit(np.asarray(sphere.up, dtype=np.float64), "sphere up")
     away = np.array([0.0, 0.0, -1.0]) if abs(pole[2]) < 1.0 - 1e-9 else np.array([-1.0, 0.0, 0.0])
     return pole, _unit(away - (away @ pole) * pole, "seam")
+
+
+def texture_coordinates(shape: Sphere | Plane | Mesh, points: FloatArray, repeat: float = 1.0) -> FloatArray:
+    """(N, 2) texture coordinates (u, v) of ``points`` on ``shape`` (a mesh: its vertices, the file's),
+    in repeats of a texture (docs/scene.md, "Texture coordinates"); the ray caster computes the same."""
+    if isinstance(shape, Mesh):
+        return (shape.uv if len(shape.uv) else np.zeros((len(shape.vertices), 2))) * repeat
+    if isinstance(shape, Plane):
+        u_axis, v_axis = shape.texture_axes()
+        offsets = np.asarray(points, dtype=np.float64) - np.asarray(shape.point)
+        return np.stack([offsets @ u_axis, offsets @ v_axis], axis=1) * (repeat / shape.texture_scale)
+    pole, seam = sphere_texture_frame(shape)
+    normals = (np.asarray(points, dtype=np.float64) - np.asarray(shape.center)) / shape.radius
+    turn = np.arctan2(normals @ np.cross(pole, seam), normals @ seam) / (2.0 * np.pi) % 1.0
+    return np.stack([turn, 1.0 - np.arccos(np.clip(normals @ pole, -1.0, 1.0)) / np.pi], axis=1) * repeat
 
 
 @lru_cache(maxsize=8)

@@ -179,12 +179,15 @@ def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bo
 def result_of(prepared: PreparedRender, xyz: FloatArray, spectral_image: np.ndarray, seconds: dict[str, float]) -> RenderResult:
     """The RenderResult of a whole image rendered from ``prepared``."""
     scene, centres = prepared.scene, prepared.band_centres
+    error, reason = prepared.illumination.texture_error, prepared.reason
+    if error > 0.0 and "projection" not in reason:
+        reason += f"; textures' projection on their leading basis spectra ΔE2000 ≤ {error:.2g}"
     return RenderResult(
         xyz=xyz,
         spectral=spectral_image if centres.size else None,
         wavelengths=centres,
         method=prepared.method,
-        reason=prepared.reason,
+        reason=reason,
         n_wavelengths=prepared.illumination.n_wavelengths,
         seconds=seconds,
         adapt_from_xy=_chromaticity(scene.white_xyz()) if scene.render.adapt else None,

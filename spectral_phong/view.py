@@ -17,7 +17,7 @@ import numpy as np
 
 from .colorimetry import xyz_to_srgb
 from .fresnel import fresnel_reflectance, refractive_index
-from .geometry import Mesh, Plane, Sphere, trace_points
+from .geometry import Mesh, Plane, Sphere, texture_coordinates, trace_points
 from .methods import METHODS
 from .scene import Scene
 
@@ -33,13 +33,14 @@ def _pyvista():  # type: ignore[no-untyped-def]
     return pyvista
 
 
-def _object_meshes(scene: Scene) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, int]]:
-    """(points, normals, triangles, material) of every object, spheres and planes tessellated."""
+def _object_meshes(scene: Scene) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, int, np.ndarray]]:
+    """(points, normals, triangles, material, texture coordinates) of every object, spheres and planes tessellated."""
     pv = _pyvista()
     meshes = []
-    for shape in scene.objects:
+    for shape, repeat in zip(scene.objects, scene.uv_repeat, strict=True):
         if isinstance(shape, Mesh):
-            meshes.append((shape.vertices, shape.normals, shape.triangles, shape.material))
+            meshes.append((shape.vertices, shape.normals, shape.triangles, shape.material,
+                           texture_coordinates(shape, shape.vertices, repeat)))
             continue
         if isinstance(shape, Sphere):
             surface = pv.Sphere(radius=shape.radius, center=shape.center, theta_resolution=96, phi_resolution=48)
@@ -49,14 +50,17 @@ def _object_meshes(scene: Scene) -> list[tuple[np.ndarray, np.ndarray, np.ndarra
                                j_size=2 * _PLANE_EXTENT, i_resolution=80, j_resolution=80).triangulate()
         surface = surface.compute_normals(point_normals=True, cell_normals=False, auto_orient_normals=False)
         triangles = np.asarray(surface.faces).reshape(-1, 4)[:, 1:]
-        meshes.append((np.asarray(surface.points, float), np.asarray(surface.point_data["Normals"], float), triangles, shape.material))
+        points = np.asarray(surface.points, float)
+        meshes.append((points, np.asarray(surface.point_data["Normals"], float), triangles, shape.material,
+                       texture_coordinates(shape, points, repeat)))
     return meshes
 
 
-def vertex_srgb(scene: Scene, points: np.ndarray, normals: np.ndarray, material: int) -> np.ndarray:
-    """(V, 3) encoded sRGB of the illumination at each vertex (factorized, exact), clipped to [0, 1]."""
+def vertex_srgb(scene: Scene, points: np.ndarray, normals: np.ndarray, material: int, uv: np.ndarray) -> np.ndarray:
+    """(V, 3) encoded sRGB of the illumination at each vertex (factorized), at texture coordinates ``uv``, clipped to [0, 1]."""
     illumination = METHODS["factorized"].prepare(scene, keep_spectral=False)
     g = trace_points(scene.camera, scene.objects, scene.lights, points, normals, scene.triangle_soup)
+    g.uv[:] = uv
     out, no_bands = np.empty((points.shape[0], 3)), np.empty((points.shape[0], 0), dtype=np.float32)
     illumination.illuminate(g._replace(material_id=np.full(points.shape[0], material, dtype=np.int32)), 0, out, no_bands)
     return np.clip(xyz_to_srgb(out), 0.0, 1.0)
@@ -83,9 +87,9 @@ def view_scene(scene: Scene, screenshot: Path | None = None, size: tuple[int, in
     pv = _pyvista()
     plotter = pv.Plotter(off_screen=screenshot is not None, window_size=size)
     plotter.set_background("black")
-    for points, normals, triangles, material in _object_meshes(scene):
+    for points, normals, triangles, material, uv in _object_meshes(scene):
         surface = pv.PolyData(points, faces=np.hstack([np.full((len(triangles), 1), 3), triangles]).ravel())
-        surface.point_data["sRGB"] = (vertex_srgb(scene, points, normals, material) * 255).astype(np.uint8)
+        surface.point_data["sRGB"] = (vertex_srgb(scene, points, normals, material, uv) * 255).astype(np.uint8)
         plotter.add_mesh(surface, scalars="sRGB", rgb=True, lighting=False, show_scalar_bar=False)
     camera = scene.camera
     plotter.camera.position, plotter.camera.focal_point, plotter.camera.up = camera.position, camera.look_at, camera.up

@@ -71,6 +71,9 @@ BAD_SCENES = {
     "nan.toml": (SMALL_SCENE.replace("intensity = 0.1", "intensity = nan"), "ambient.intensity"),
     "zero_up.toml": (SMALL_SCENE + "\n[camera]\nup = [0, 0, 0]\n", "camera.up"),
     "malformed.toml": (SMALL_SCENE.replace("[render]", "[render"), "malformed TOML"),
+    "missing_texture.toml": (SMALL_SCENE.replace('"colorchecker:red"', '{ texture = "nowhere.png" }'), "materials[0].diffuse.texture"),
+    "texture_not_an_image.toml": (SMALL_SCENE.replace('"colorchecker:red"', '{ texture = "texture_not_an_image.toml" }'),
+                                  "expected a .png, .jpg, .tif or .exr file"),
 }
 
 

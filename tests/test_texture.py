@@ -283,3 +283,23 @@ def test_texture_keys_are_checked(tmp_path):
         with pytest.raises(sp.SceneError, match=r"materials\[0\]\.diffuse") as error:
             head_on({"diffuse": diffuse})
         assert words in str(error.value)
+
+
+def test_the_ray_casters_texture_coordinates_match_the_closed_forms():
+    size = 32
+    data = {
+        "render": {"width": size, "height": size},
+        "camera": {"type": "orthographic", "position": [0, 0, 5], "look_at": [0, 0, 0], "height": 2.0},
+        "lights": [{"type": "directional", "direction": [0, 0, 1]}],
+        "materials": [{"name": "m", "diffuse": {"checker": ["constant:0.2", "constant:0.8"], "scale": 6.0}}],
+    }
+    sphere = sp.Scene.from_dict({**data, "objects": [{"type": "sphere", "center": [0, 0, 0], "radius": 1.0, "material": "m",
+                                                      "up": [1, 1, 0.5]}]}, source="test")
+    g = trace(sphere.camera, sphere.objects, sphere.lights, size, size, uv_repeat=sphere.uv_repeat)
+    x, y = np.meshgrid((np.arange(size) + 0.5) / size * 2 - 1, 1 - (np.arange(size) + 0.5) / size * 2)
+    inside = (x * x + y * y < 0.98).ravel()
+    points = np.stack([x.ravel(), y.ravel(), np.sqrt(np.maximum(1 - x.ravel() ** 2 - y.ravel() ** 2, 0))], axis=1)[inside]
+    expected = sp.geometry.texture_coordinates(sphere.objects[0], points, sphere.uv_repeat[0])
+    wrapped = (g.uv[inside] - expected + 1.5) % 3.0 - 1.5  # u wraps at the seam: compare modulo one repeat
+    assert sphere.uv_repeat == (3.0,)
+    np.testing.assert_allclose(wrapped, 0.0, atol=1e-9)

@@ -185,14 +185,14 @@ def run_texels(layout, texels, texture, uv, first, count, out):
 
 
 @jit(inline=True)
-def diffuse_value(diffuse, m, wl, texture, texture_basis, run_coefficients, i, rank):
-    """O_dλ of material m at sample wl: its spectrum's, or Σ_k c_k B_k of pixel i of a textured run."""
-    if texture < 0:
-        return diffuse[m, wl]
-    o_d = 0.0
-    for k in range(rank):
-        o_d += run_coefficients[i, k] * texture_basis[texture, k, wl]
-    return o_d
+def texel_spectra(texture, texture_basis, run_coefficients, rank, count, out):
+    """out[i, wl] = Σ_k c_k B_k at sample wl of pixel i < count of a textured run: its O_dλ."""
+    for i in range(count):
+        for wl in range(out.shape[1]):
+            o_d = 0.0
+            for k in range(rank):
+                o_d += run_coefficients[i, k] * texture_basis[texture, k, wl]
+            out[i, wl] = o_d
 
 
 @jit(inline=True)
@@ -266,6 +266,7 @@ def _shade_runs(geometry, constants, sampling, maps, hero, hero_samples, cdf, se
         weights = np.empty((3, n_lights, _BLOCK))
         scratch = np.empty((2, _BLOCK))
         run_coefficients = np.empty((_BLOCK, texels.shape[1]))
+        run_spectra = np.empty((_BLOCK if texels.shape[0] else 0, n_wavelengths))
         for block in range(task, blocks, tasks):
             first, stop = block * _BLOCK, min((block + 1) * _BLOCK, n_pixels)
             while first < stop:
@@ -280,12 +281,14 @@ def _shade_runs(geometry, constants, sampling, maps, hero, hero_samples, cdf, se
                 run_weights(m, first, last - first, coefficients, attenuation, normal, to_viewer, to_light,
                             light_distance, visibility, weights, scratch)
                 k_a, mode, diffuse_fresnel, plain = material_constants(coefficients, m)
-                texture, rank = int(coefficients[m, TEXTURE]), 0
+                texture = int(coefficients[m, TEXTURE])
                 if texture >= 0:
-                    rank = int(layout[texture, TEXTURE_RANK])
                     run_texels(layout, texels, texture, uv, first, last - first, run_coefficients)
+                    texel_spectra(texture, texture_basis, run_coefficients, int(layout[texture, TEXTURE_RANK]), last - first,
+                                  run_spectra)
                 if hero:
                     for pixel in range(first, last):
+                        o_d = diffuse[m] if texture < 0 else run_spectra[pixel - first]  # O_dλ at every sample
                         hero_u = _uniform(seed, pixel_offset + pixel)
                         x = y = z = 0.0
                         for j in range(hero_samples):
@@ -299,20 +302,19 @@ def _shade_runs(geometry, constants, sampling, maps, hero, hero_samples, cdf, se
                             lower = min(int(between), n_wavelengths - 2)
                             t = between - lower
                             for wl, share in ((lower, 1.0 - t), (lower + 1, t)):
-                                o_d = diffuse_value(diffuse, m, wl, texture, texture_basis, run_coefficients, pixel - first, rank)
                                 radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
-                                                       o_d, f0, ior_n, ior_k, light_spd, ambient_spd) * share / pdf
+                                                       o_d[wl], f0, ior_n, ior_k, light_spd, ambient_spd) * share / pdf
                                 x += radiance * cmf_weights[wl, 0]
                                 y += radiance * cmf_weights[wl, 1]
                                 z += radiance * cmf_weights[wl, 2]
                         xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x * hero_scale, y * hero_scale, z * hero_scale
                 else:
                     for pixel in range(first, last):
+                        o_d = diffuse[m] if texture < 0 else run_spectra[pixel - first]
                         x = y = z = 0.0
                         for wl in range(n_wavelengths):
-                            o_d = diffuse_value(diffuse, m, wl, texture, texture_basis, run_coefficients, pixel - first, rank)
                             radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
-                                                   o_d, f0, ior_n, ior_k, light_spd, ambient_spd)
+                                                   o_d[wl], f0, ior_n, ior_k, light_spd, ambient_spd)
                             x += radiance * cmf_weights[wl, 0]
                             y += radiance * cmf_weights[wl, 1]
                             z += radiance * cmf_weights[wl, 2]
