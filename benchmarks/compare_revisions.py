@@ -1,13 +1,14 @@
 """Time one render at two git revisions in one process, interleaved (A, B, A, B, ...).
 
-    python benchmarks/compare_revisions.py REV_A REV_B [--method M] [--size N] [--mesh] [--repeats K]
+    python benchmarks/compare_revisions.py REV_A REV_B [--method M] [--size N] [--mesh] [--stage S] [--repeats K]
 
 Each revision's ``spectral_phong/`` is exported with ``git archive`` into a temporary
 folder under its own package name, so both load side by side (the package uses
 relative imports only); each compiles its kernels afresh (about 20 s) before timing. Interleaving makes both
 see the same machine load, which on a shared host swings by tens of percent from one
 minute to the next. ``--mesh`` times the geometry pass of a 250 000-triangle sphere
-over a plane instead of a render of the default scene. ``--cold`` times instead the whole
+over a plane instead of a render of the default scene; ``--stage geometry`` or ``--stage illumination``
+only that pass of it (the method's shading of one traced buffer). ``--cold`` times instead the whole
 ``spectral-phong render`` of the default scene (start-up, compilation into an empty numba
 cache, files written), one fresh process per run.
 """
@@ -23,6 +24,8 @@ import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
+
+import numpy as np
 
 from spectral_phong.bench import mesh_scene_description  # the working tree's: plain data for either revision
 
@@ -55,6 +58,15 @@ def workload(name: str, args: argparse.Namespace, mesh_path: Path):  # type: ign
     pipeline = importlib.import_module(f"{name}.{module}")
     default = scene_module.load_scene(scene_module.builtin_scene_path("default"))
     scene = replace(default, render=replace(default.render, width=args.size, height=args.size))
+    if args.stage == "geometry":
+        geometry = importlib.import_module(f"{name}.geometry")
+        return lambda: geometry.trace(scene.camera, scene.objects, scene.lights, args.size, args.size)
+    if args.stage == "illumination":
+        geometry, methods = importlib.import_module(f"{name}.geometry"), importlib.import_module(f"{name}.methods")
+        traced = geometry.trace(scene.camera, scene.objects, scene.lights, args.size, args.size)
+        illumination = methods.METHODS[args.method].prepare(scene, False)
+        xyz, bands = np.empty((args.size * args.size, 3)), np.empty((args.size * args.size, 0), np.float32)
+        return lambda: illumination.illuminate(traced, 0, xyz, bands)
     return lambda: pipeline.render(scene, args.method, spectral=False)
 
 
@@ -84,6 +96,7 @@ def main() -> None:
     parser.add_argument("--method", default="factorized")
     parser.add_argument("--size", type=int, default=1024)
     parser.add_argument("--mesh", action="store_true")
+    parser.add_argument("--stage", choices=("geometry", "illumination"))
     parser.add_argument("--cold", action="store_true")
     parser.add_argument("--repeats", type=int, default=12)
     args = parser.parse_args()
@@ -111,7 +124,8 @@ def main() -> None:
                 started = time.perf_counter()
                 run()
                 column.append(time.perf_counter() - started)
-    what = "cold CLI render" if args.cold else "mesh geometry pass" if args.mesh else f"{args.method} render"
+    what = ("cold CLI render" if args.cold else "mesh geometry pass" if args.mesh else "geometry pass" if args.stage == "geometry"
+            else f"{args.method} illumination pass" if args.stage else f"{args.method} render")
     for revision, column in zip(args.revisions, times, strict=True):
         size = "" if args.cold else f" {args.size}²"
         print(f"{revision}: {what}{size}, median {statistics.median(column):.4f} s, min {min(column):.4f} s")

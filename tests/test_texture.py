@@ -13,6 +13,7 @@ from spectral_phong.geometry import trace
 from spectral_phong.mesh import load_mesh
 from spectral_phong.methods import METHODS
 from spectral_phong.output import spectral_channel_name
+from spectral_phong.scenes import builtin_scene_path
 from spectral_phong.texture import checker_texture, image_texture, spectral_exr_texture
 
 from .tolerances import FACTORIZED_REL, INTEGRATION_REL, TEXTURE_CONSTANT_ABS, TEXTURE_DELTA_E_ABS
@@ -303,3 +304,13 @@ def test_the_ray_casters_texture_coordinates_match_the_closed_forms():
     wrapped = (g.uv[inside] - expected + 1.5) % 3.0 - 1.5  # u wraps at the seam: compare modulo one repeat
     assert sphere.uv_repeat == (3.0,)
     np.testing.assert_allclose(wrapped, 0.0, atol=1e-9)
+
+
+def test_auto_takes_factorized_on_the_textured_scene_and_states_its_projection_error():
+    scene = sp.load_scene(builtin_scene_path("textured"), ["render.width=48", "render.height=27"])
+    result = sp.render(scene, spectral=False)
+    assert result.method == "factorized" and "projection" in result.reason
+    assert 0.0 < result.texture_error <= scene.render.tolerance
+    reference = sp.render(scene, "reference", spectral=False)
+    seen = np.any(reference.xyz > 0, axis=-1)
+    assert float(delta_e_2000(result.xyz[seen], reference.xyz[seen], scene.white_xyz()).max()) <= scene.render.tolerance

@@ -266,7 +266,7 @@ def _shade_runs(geometry, constants, sampling, maps, hero, hero_samples, cdf, se
         weights = np.empty((3, n_lights, _BLOCK))
         scratch = np.empty((2, _BLOCK))
         run_coefficients = np.empty((_BLOCK, texels.shape[1]))
-        run_spectra = np.empty((_BLOCK if texels.shape[0] else 0, n_wavelengths))
+        run_spectra = np.empty((_BLOCK if texels.shape[0] else 1, n_wavelengths))
         for block in range(task, blocks, tasks):
             first, stop = block * _BLOCK, min((block + 1) * _BLOCK, n_pixels)
             while first < stop:
@@ -282,13 +282,17 @@ def _shade_runs(geometry, constants, sampling, maps, hero, hero_samples, cdf, se
                             light_distance, visibility, weights, scratch)
                 k_a, mode, diffuse_fresnel, plain = material_constants(coefficients, m)
                 texture = int(coefficients[m, TEXTURE])
+                # O_dλ of pixel i of the run: row m of the diffuse spectra, or its texel's spectrum (row i of run_spectra):
+                # row row_base + row_step i of one array for the run, with no view and no branch per pixel.
+                reflectance, row_base, row_step = diffuse, m, 0
                 if texture >= 0:
                     run_texels(layout, texels, texture, uv, first, last - first, run_coefficients)
                     texel_spectra(texture, texture_basis, run_coefficients, int(layout[texture, TEXTURE_RANK]), last - first,
                                   run_spectra)
+                    reflectance, row_base, row_step = run_spectra, 0, 1
                 if hero:
                     for pixel in range(first, last):
-                        o_d = diffuse[m] if texture < 0 else run_spectra[pixel - first]  # O_dλ at every sample
+                        row = row_base + row_step * (pixel - first)
                         hero_u = _uniform(seed, pixel_offset + pixel)
                         x = y = z = 0.0
                         for j in range(hero_samples):
@@ -303,18 +307,18 @@ def _shade_runs(geometry, constants, sampling, maps, hero, hero_samples, cdf, se
                             t = between - lower
                             for wl, share in ((lower, 1.0 - t), (lower + 1, t)):
                                 radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
-                                                       o_d[wl], f0, ior_n, ior_k, light_spd, ambient_spd) * share / pdf
+                                                       reflectance[row, wl], f0, ior_n, ior_k, light_spd, ambient_spd) * share / pdf
                                 x += radiance * cmf_weights[wl, 0]
                                 y += radiance * cmf_weights[wl, 1]
                                 z += radiance * cmf_weights[wl, 2]
                         xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x * hero_scale, y * hero_scale, z * hero_scale
                 else:
                     for pixel in range(first, last):
-                        o_d = diffuse[m] if texture < 0 else run_spectra[pixel - first]
+                        row = row_base + row_step * (pixel - first)
                         x = y = z = 0.0
                         for wl in range(n_wavelengths):
                             radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
-                                                   o_d[wl], f0, ior_n, ior_k, light_spd, ambient_spd)
+                                                   reflectance[row, wl], f0, ior_n, ior_k, light_spd, ambient_spd)
                             x += radiance * cmf_weights[wl, 0]
                             y += radiance * cmf_weights[wl, 1]
                             z += radiance * cmf_weights[wl, 2]
