@@ -198,7 +198,12 @@ def _texture_basis(scene: Scene, sample: Callable[[Spectrum], FloatArray], n_sam
 def texture_maps(scene: Scene, ranks: tuple[int, ...] | None = None) -> TextureMaps:
     """The TextureMaps of ``scene``'s textures, each with ``ranks`` basis functions (default: all of them)."""
     textures = scene.textures
-    ranks = ranks or tuple(t.rank for t in textures)
+    return _texture_maps(textures, ranks or tuple(t.rank for t in textures))
+
+
+@lru_cache(maxsize=4)
+def _texture_maps(textures: tuple[Texture, ...], ranks: tuple[int, ...]) -> TextureMaps:
+    """texture_maps, built once: auto's probes and the render share the copy of the texels."""
     layout = np.zeros((len(textures), _texture.TEXTURE_COLUMNS))
     texels = np.zeros((sum(t.shape[0] * t.shape[1] for t in textures), max((t.rank for t in textures), default=0)))
     offset = 0
@@ -208,7 +213,7 @@ def texture_maps(scene: Scene, ranks: tuple[int, ...] | None = None) -> TextureM
         row[_texture.TEXTURE_RANK], row[_texture.TEXTURE_NEAREST] = rank, float(texture.nearest)
         texels[offset:offset + width * height, :texture.rank] = texture.coefficients.reshape(-1, texture.rank)
         offset += width * height
-    return TextureMaps(layout, texels)
+    return TextureMaps(layout, texels)  # shared, not to be modified (writable: numba types read-only arrays apart)
 
 
 def texture_ranks(scene: Scene) -> tuple[tuple[int, ...], float]:

@@ -278,7 +278,8 @@ def _textures_markdown(results: dict[str, np.ndarray]) -> list[str]:
         "The built-in `textured` scene's two ColorChecker textures, each rendered head-on (reference, k_d = 1) under "
         "each lamp: an 8-bit sRGB image holding the patches' colours under D65, uplifted per texel (Mallett & Yuksel "
         "2019), against a spectral EXR of the 24 measured reflectances. ΔE2000 per patch in CIELAB of the lamp's "
-        "white: how wrong an RGB texture goes away from the illuminant its colours were taken under.",
+        "white: how wrong an RGB texture goes away from the illuminant its colours were taken under. Under D65 what "
+        "remains is the image's own loss: 8-bit steps in the darkest patches, and cyan clipped to the sRGB gamut.",
         "",
         "![both charts under FL11](textures_FL11.png)",
         "",

@@ -78,7 +78,7 @@ def test_lamp_quality_equals_colour_science(lamp):
     assert quality.cct == pytest.approx(tm30.CCT, abs=1.0) and quality.duv == pytest.approx(tm30.D_uv, abs=1e-5)
     # Against colour-science's own 5 nm samples of the lamp: CRI resamples to 5 nm itself (equal to
     # 0.02), TM-30 works at 1 nm, where our interpolation of the lines moves R_f and R_g by up to 0.3 (HP1).
-    original = colour.SDS_ILLUMINANTS[lamp]
+    original = colour.SDS_ILLUMINANTS[lamp].copy()  # colour-science aligns what it is given in place
     assert quality.ra == pytest.approx(colour.colour_rendering_index(original), abs=0.02)
     own = colour.colour_fidelity_index(original, additional_data=True, method="ANSI/IES TM-30-18")
     assert quality.rf == pytest.approx(own.R_f, abs=0.35) and quality.rg == pytest.approx(own.R_g, abs=0.35)
