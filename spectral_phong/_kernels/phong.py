@@ -433,7 +433,21 @@ def shade_factorized(geometry, constants, terms, maps, out, worker, workers):
     parts weighted by (1 − cos θ)^5; terms.*_fresnel_table (M, P, T, C) the same for the
     exact Fresnel F(cos θ, λ), T samples of cos θ in [0, 1]; terms.texture_* the same
     for each texture's basis spectra in place of O_d (textured_run). ``out`` (N, C).
+    For a scene without textures: shade_factorized_textured compiles the lookups as well (0.6 s).
     """
+    _factorized_runs(geometry, constants, terms, maps, out, worker, workers, False)
+
+
+@jit
+def shade_factorized_textured(geometry, constants, terms, maps, out, worker, workers):
+    """shade_factorized for a scene with textures."""
+    _factorized_runs(geometry, constants, terms, maps, out, worker, workers, True)
+
+
+@jit(inline=True)
+def _factorized_runs(geometry, constants, terms, maps, out, worker, workers, textured):
+    """The body of both factorized kernels; ``textured`` is a constant of each, so that the texture
+    code compiles only where it can run."""
     material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv = borrowed(geometry)
     coefficients, attenuation = borrowed(constants)
     (ambient, diffuse, diffuse_schlick, specular, specular_schlick, diffuse_fresnel_table, specular_fresnel_table,
@@ -461,8 +475,8 @@ def shade_factorized(geometry, constants, terms, maps, out, worker, workers):
                     factorized_run(m, first, last - first, coefficients, weights, ambient, diffuse,
                                    diffuse_schlick, specular, specular_schlick, diffuse_fresnel_table,
                                    specular_fresnel_table, out)
-                    texture = int(coefficients[m, TEXTURE])
-                    if texture >= 0:
+                    if textured and coefficients[m, TEXTURE] >= 0:
+                        texture = int(coefficients[m, TEXTURE])
                         run_texels(layout, texels, texture, uv, first, last - first, run_coefficients)
                         textured_run(m, texture, first, last - first, coefficients, weights, run_coefficients,
                                      int(layout[texture, TEXTURE_RANK]), texture_ambient, texture_diffuse,
