@@ -580,15 +580,19 @@ class FactorizedIllumination(Illumination):
                    parallel: bool = True) -> None:
         n_points, n_bands = geometry.material_id.shape[0], self.band_centres.size
         run = in_parallel if parallel else serially
-        kernel = _phong.shade_factorized_textured if self.maps.layout.shape[0] else _phong.shade_factorized
+        textured = self.maps.layout.shape[0] > 0
         if n_bands == 0:
-            run(kernel, tuple(geometry), self._constants, self._terms, self._maps, xyz_out)
+            run(_phong.shade_factorized, tuple(geometry), self._constants, self._terms, self._maps, xyz_out)
+            if textured:
+                run(_phong.shade_factorized_textures, tuple(geometry), self._constants, self._terms, self._maps, xyz_out)
             return
         scratch = getattr(self._scratch, "rows", np.empty((0, 0)))  # reused per thread: fresh pages cost more than shading
         if scratch.shape[0] < n_points:
             scratch = self._scratch.rows = np.empty((n_points, 3 + n_bands))
         out = scratch[:n_points]
-        run(kernel, tuple(geometry), self._constants, self._terms, self._maps, out)
+        run(_phong.shade_factorized, tuple(geometry), self._constants, self._terms, self._maps, out)
+        if textured:
+            run(_phong.shade_factorized_textures, tuple(geometry), self._constants, self._terms, self._maps, out)
         xyz_out[:], spectral_out[:] = out[:, :3], out[:, 3:]
 
     def __post_init__(self) -> None:

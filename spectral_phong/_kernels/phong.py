@@ -431,23 +431,10 @@ def shade_factorized(geometry, constants, terms, maps, out, worker, workers):
     I_a O_d; terms.diffuse (M, P, C) = I_p O_d; terms.specular (M, P, C) = I_p (constant
     W) or I_p F0 (Schlick); terms.*_schlick = I_p O_d (1 − F0) and I_p (1 − F0), the
     parts weighted by (1 − cos θ)^5; terms.*_fresnel_table (M, P, T, C) the same for the
-    exact Fresnel F(cos θ, λ), T samples of cos θ in [0, 1]; terms.texture_* the same
-    for each texture's basis spectra in place of O_d (textured_run). ``out`` (N, C).
-    For a scene without textures: shade_factorized_textured compiles the lookups as well (0.6 s).
+    exact Fresnel F(cos θ, λ), T samples of cos θ in [0, 1]. ``out`` (N, C). A textured
+    material's O_d is 0 here; shade_factorized_textures adds its terms after, so that a scene
+    without textures does not compile them (1.3 s of a first render).
     """
-    _factorized_runs(geometry, constants, terms, maps, out, worker, workers, False)
-
-
-@jit
-def shade_factorized_textured(geometry, constants, terms, maps, out, worker, workers):
-    """shade_factorized for a scene with textures."""
-    _factorized_runs(geometry, constants, terms, maps, out, worker, workers, True)
-
-
-@jit(inline=True)
-def _factorized_runs(geometry, constants, terms, maps, out, worker, workers, textured):
-    """The body of both factorized kernels; ``textured`` is a constant of each, so that the texture
-    code compiles only where it can run."""
     material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv = borrowed(geometry)
     coefficients, attenuation = borrowed(constants)
     (ambient, diffuse, diffuse_schlick, specular, specular_schlick, diffuse_fresnel_table, specular_fresnel_table,
@@ -461,7 +448,6 @@ def _factorized_runs(geometry, constants, terms, maps, out, worker, workers, tex
     for task in range(worker, tasks, workers):
         weights = np.empty((3, n_lights, block_size))
         scratch = np.empty((2, block_size))
-        run_coefficients = np.empty((block_size if texels.shape[0] else 0, texels.shape[1]))
         for block in range(task, blocks, tasks):
             first, stop = block * block_size, min((block + 1) * block_size, n_pixels)
             while first < stop:
@@ -475,10 +461,39 @@ def _factorized_runs(geometry, constants, terms, maps, out, worker, workers, tex
                     factorized_run(m, first, last - first, coefficients, weights, ambient, diffuse,
                                    diffuse_schlick, specular, specular_schlick, diffuse_fresnel_table,
                                    specular_fresnel_table, out)
-                    if textured and coefficients[m, TEXTURE] >= 0:
-                        texture = int(coefficients[m, TEXTURE])
-                        run_texels(layout, texels, texture, uv, first, last - first, run_coefficients)
-                        textured_run(m, texture, first, last - first, coefficients, weights, run_coefficients,
-                                     int(layout[texture, TEXTURE_RANK]), texture_ambient, texture_diffuse,
-                                     texture_diffuse_schlick, texture_diffuse_fresnel_table, out)
+                first = last
+
+
+@jit
+def shade_factorized_textures(geometry, constants, terms, maps, out, worker, workers):
+    """Adds the O_d terms of every textured run to ``out`` after shade_factorized (textured_run, with
+    terms.texture_* the functionals of each texture's basis spectra in place of O_d), over the same
+    contiguous blocks, so that a thread adds to what it shaded."""
+    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv = borrowed(geometry)
+    coefficients, attenuation = borrowed(constants)
+    (ambient, diffuse, diffuse_schlick, specular, specular_schlick, diffuse_fresnel_table, specular_fresnel_table,
+     band_centres, table_error, texture_ambient, texture_diffuse, texture_diffuse_schlick,
+     texture_diffuse_fresnel_table) = borrowed(terms)
+    layout, texels = borrowed(maps)
+    (out,) = borrowed((out,))
+    n_pixels, n_lights = material_id.shape[0], to_light.shape[1]
+    block_size = (n_pixels + PARALLEL_TASKS - 1) // PARALLEL_TASKS
+    blocks, tasks = block_layout(n_pixels, block_size)
+    for task in range(worker, tasks, workers):
+        weights = np.empty((3, n_lights, block_size))
+        scratch = np.empty((2, block_size))
+        run_coefficients = np.empty((block_size, texels.shape[1]))
+        for block in range(task, blocks, tasks):
+            first, stop = block * block_size, min((block + 1) * block_size, n_pixels)
+            while first < stop:
+                last = run_end(material_id, first, stop)
+                m = material_id[first]
+                if m >= 0 and coefficients[m, TEXTURE] >= 0:
+                    texture = int(coefficients[m, TEXTURE])
+                    run_weights(m, first, last - first, coefficients, attenuation, normal, to_viewer, to_light,
+                                light_distance, visibility, weights, scratch)
+                    run_texels(layout, texels, texture, uv, first, last - first, run_coefficients)
+                    textured_run(m, texture, first, last - first, coefficients, weights, run_coefficients,
+                                 int(layout[texture, TEXTURE_RANK]), texture_ambient, texture_diffuse,
+                                 texture_diffuse_schlick, texture_diffuse_fresnel_table, out)
                 first = last
