@@ -458,6 +458,11 @@ def _kernel_scene(
     )
 
 
+# The geometry kernel by (has a mesh, has textures): each compiles only the code it runs.
+_TRACE_KERNELS = {(False, False): _geometry.trace_pixels, (True, False): _geometry.trace_mesh_pixels,
+                  (False, True): _geometry.trace_textured_pixels, (True, True): _geometry.trace_textured_mesh_pixels}
+
+
 def _trace_rows(scene: tuple[TraceScene, MeshArrays], row_start: int, row_stop: int, out: GeometryBuffer,
                 parallel: bool = True) -> GeometryBuffer:
     """trace_pixels for rows [row_start, row_stop) into the head of ``out`` (the whole of it when it fits exactly),
@@ -465,7 +470,9 @@ def _trace_rows(scene: tuple[TraceScene, MeshArrays], row_start: int, row_stop: 
     shapes, mesh = scene
     n_pixels = (row_stop - row_start) * shapes.width
     buffer = out if out.material_id.shape[0] == n_pixels else out.head(n_pixels)
-    kernel = _geometry.trace_mesh_pixels if mesh.child.shape[0] else _geometry.trace_pixels
+    textured = bool(np.any(shapes.spheres[:, _geometry.SPHERE_REPEAT] > 0.0) or np.any(shapes.planes[:, _geometry.PLANE_U:])
+                    or np.any(shapes.mesh_uv))
+    kernel = _TRACE_KERNELS[bool(mesh.child.shape[0]), textured]
     (in_parallel if parallel else serially)(kernel, tuple(shapes), tuple(mesh), row_start, row_stop, tuple(buffer))
     return buffer
 

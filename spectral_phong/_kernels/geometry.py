@@ -282,7 +282,7 @@ def _tile_nearest(rays, n_rays, spheres, candidates, n_candidates, planes, neare
 def _surface(
     rays, k, t, kind, hit_index, u, v, spheres, sphere_material, planes, plane_material, vertices, triangles,
     mesh_normals, mesh_material, mesh_shading, mesh_uv, index, material_id, normal, to_viewer, triangle, barycentric,
-    uv, hits, column,
+    uv, hits, column, textured,
 ):
     """Writes the primary hit of tile ray k at ``index`` of the GeometryBuffer arrays, and its point and
     geometric normal facing the viewer in hits[:, column]; returns whether the ray hit anything."""
@@ -299,15 +299,18 @@ def _surface(
         nz = (pz - spheres[hit_index, SPHERE_CENTRE + 2]) * inverse_r
         gx, gy, gz = nx, ny, nz
         material_id[index] = sphere_material[hit_index]
-        if spheres[hit_index, SPHERE_REPEAT] > 0.0:
-            sphere_uv(spheres, hit_index, nx, ny, nz, uv, index)
+        if textured:
+            if spheres[hit_index, SPHERE_REPEAT] > 0.0:
+                sphere_uv(spheres, hit_index, nx, ny, nz, uv, index)
     elif kind == _PLANE:
         nx, ny, nz = planes[hit_index, PLANE_NORMAL], planes[hit_index, PLANE_NORMAL + 1], planes[hit_index, PLANE_NORMAL + 2]
         gx, gy, gz = nx, ny, nz
         material_id[index] = plane_material[hit_index]
-        qx, qy, qz = px - planes[hit_index, PLANE_POINT], py - planes[hit_index, PLANE_POINT + 1], pz - planes[hit_index, PLANE_POINT + 2]
-        uv[index, 0] = qx * planes[hit_index, PLANE_U] + qy * planes[hit_index, PLANE_U + 1] + qz * planes[hit_index, PLANE_U + 2]
-        uv[index, 1] = qx * planes[hit_index, PLANE_V] + qy * planes[hit_index, PLANE_V + 1] + qz * planes[hit_index, PLANE_V + 2]
+        if textured:
+            qx, qy = px - planes[hit_index, PLANE_POINT], py - planes[hit_index, PLANE_POINT + 1]
+            qz = pz - planes[hit_index, PLANE_POINT + 2]
+            uv[index, 0] = qx * planes[hit_index, PLANE_U] + qy * planes[hit_index, PLANE_U + 1] + qz * planes[hit_index, PLANE_U + 2]
+            uv[index, 1] = qx * planes[hit_index, PLANE_V] + qy * planes[hit_index, PLANE_V + 1] + qz * planes[hit_index, PLANE_V + 2]
     else:
         a, b, c = triangles[hit_index, 0], triangles[hit_index, 1], triangles[hit_index, 2]
         e1x, e1y, e1z = vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1], vertices[b, 2] - vertices[a, 2]
@@ -317,8 +320,9 @@ def _surface(
         gx, gy, gz = gx / length, gy / length, gz / length
         material_id[index] = mesh_material[hit_index]
         w = 1.0 - u - v
-        uv[index, 0] = w * mesh_uv[a, 0] + u * mesh_uv[b, 0] + v * mesh_uv[c, 0]
-        uv[index, 1] = w * mesh_uv[a, 1] + u * mesh_uv[b, 1] + v * mesh_uv[c, 1]
+        if textured:
+            uv[index, 0] = w * mesh_uv[a, 0] + u * mesh_uv[b, 0] + v * mesh_uv[c, 0]
+            uv[index, 1] = w * mesh_uv[a, 1] + u * mesh_uv[b, 1] + v * mesh_uv[c, 1]
         if mesh_shading[hit_index] == SHADING_FLAT:
             nx, ny, nz = gx, gy, gz
         else:
@@ -392,21 +396,34 @@ def _task_tiles(task, tasks, tiles, round_robin):
 @jit
 def trace_pixels(scene, mesh, row_start, row_stop, out, worker, workers):
     """Geometry pass of ``render`` for rows [row_start, row_stop) into ``out``, for a scene without
-    a mesh (``mesh`` empty): _trace_tiles with the BVH calls pruned at compile time, so that
-    they are not compiled at all (1.6 s of a first render)."""
-    _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, False)
+    a mesh (``mesh`` empty) or textures: _trace_tiles with the BVH calls and texture coordinates
+    pruned at compile time, so that they are not compiled at all (1.6 s and 0.5 s of a first render)."""
+    _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, False, False)
 
 
 @jit
 def trace_mesh_pixels(scene, mesh, row_start, row_stop, out, worker, workers):
     """trace_pixels for a scene with a mesh."""
-    _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, True)
+    _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, True, False)
+
+
+@jit
+def trace_textured_pixels(scene, mesh, row_start, row_stop, out, worker, workers):
+    """trace_pixels for a scene with textures (texture coordinates in ``out.uv``)."""
+    _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, False, True)
+
+
+@jit
+def trace_textured_mesh_pixels(scene, mesh, row_start, row_stop, out, worker, workers):
+    """trace_pixels for a scene with a mesh and textures."""
+    _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, True, True)
 
 
 @jit(inline=True)
-def _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, has_mesh):
+def _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, has_mesh, textured):
     """The geometry pass of rows [row_start, row_stop) into ``out``; oracle: tests/reference/raycast.py.
-    ``has_mesh`` is a constant of each caller, so the BVH code compiles only where it runs.
+    ``has_mesh`` and ``textured`` are constants of each caller, so the BVH code and the texture
+    coordinates compile only where they run.
 
     Writes per pixel (see GeometryBuffer): the material id (MISS where the ray escapes),
     the unit shading normal facing the viewer, the unit vector to the viewer, per light the
@@ -470,7 +487,7 @@ def _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, has_mes
                     if _surface(
                         rays, k, t, kind, hit_index, u, v, spheres, sphere_material, planes, plane_material, vertices,
                         triangles, mesh_normals, mesh_material, mesh_shading, mesh_uv, index, material_id, normal,
-                        to_viewer, triangle, barycentric, uv, hits, n_hits,
+                        to_viewer, triangle, barycentric, uv, hits, n_hits, textured,
                     ):
                         hit_pixels[n_hits] = index
                         n_hits += 1
