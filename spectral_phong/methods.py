@@ -560,11 +560,13 @@ class SampledIllumination(Illumination):
     def illuminate(self, geometry: GeometryBuffer, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray,
                    parallel: bool = True) -> None:
         run = in_parallel if parallel else serially
+        textured = self.maps.layout.shape[0] > 0
         if self.hero_samples:
-            run(_phong.shade_hero, tuple(geometry), self._constants, self._sampling, self._maps, self.hero_samples,
-                self.hero_cdf, self.seed, pixel_offset, xyz_out)
+            run(_phong.shade_hero_textured if textured else _phong.shade_hero, tuple(geometry), self._constants, self._sampling,
+                self._maps, self.hero_samples, self.hero_cdf, self.seed, pixel_offset, xyz_out)
         else:
-            run(_phong.shade_sampled, tuple(geometry), self._constants, self._sampling, self._maps, xyz_out, spectral_out)
+            run(_phong.shade_sampled_textured if textured else _phong.shade_sampled, tuple(geometry), self._constants,
+                self._sampling, self._maps, xyz_out, spectral_out)
 
     def __post_init__(self) -> None:
         self._constants, self._sampling, self._maps = tuple(self.constants), tuple(self.sampling), tuple(self.maps)

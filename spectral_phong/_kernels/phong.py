@@ -225,9 +225,18 @@ def shade_sampled(geometry, constants, sampling, maps, xyz_out, spectral_out, wo
 
     Evaluates the Phong equation at each of the L samples of ``sampling``, contracts it
     with its (L, 3) CMF weights into XYZ and, where ``spectral_out`` has columns,
-    box-averages the radiance into them (band -1: not kept).
+    box-averages the radiance into them (band -1: not kept). For a scene without textures;
+    shade_sampled_textured looks them up as well.
     """
-    _shade_runs(geometry, constants, sampling, maps, False, 0, np.empty(0), 0, 0, xyz_out, spectral_out, worker, workers)
+    _shade_runs(geometry, constants, sampling, maps, False, 0, np.empty(0), 0, 0, xyz_out, spectral_out, worker, workers,
+                False)
+
+
+@jit
+def shade_sampled_textured(geometry, constants, sampling, maps, xyz_out, spectral_out, worker, workers):
+    """shade_sampled for a scene with textures."""
+    _shade_runs(geometry, constants, sampling, maps, False, 0, np.empty(0), 0, 0, xyz_out, spectral_out, worker, workers,
+                True)
 
 
 @jit
@@ -242,16 +251,25 @@ def shade_hero(geometry, constants, sampling, maps, hero_samples, cdf, seed, pix
     the two nearest samples' I M (clamped at the ends), whose integral over [0, L) is exactly
     the full sum Σ I M; so (1 / H) Σ_j f̃(x_j) / p(x_j) is an unbiased estimate of it. The
     interpolation keeps the estimate continuous in u, which the stratified rotation rewards.
+    For a scene without textures, as shade_sampled.
     """
     _shade_runs(geometry, constants, sampling, maps, True, hero_samples, cdf, seed, pixel_offset, xyz_out,
-                np.empty((0, 0), np.float32), worker, workers)
+                np.empty((0, 0), np.float32), worker, workers, False)
 
 
-# One walk over the runs of one material serves both sampled kernels; each is its own entry point
-# so that a render compiles only the one it runs.
+@jit
+def shade_hero_textured(geometry, constants, sampling, maps, hero_samples, cdf, seed, pixel_offset, xyz_out, worker, workers):
+    """shade_hero for a scene with textures."""
+    _shade_runs(geometry, constants, sampling, maps, True, hero_samples, cdf, seed, pixel_offset, xyz_out,
+                np.empty((0, 0), np.float32), worker, workers, True)
+
+
+# One walk over the runs of one material serves all sampled kernels; each is its own entry point
+# so that a render compiles only the one it runs, and ``textured`` is a constant of each, so that
+# a scene without textures compiles none of their code.
 @jit(inline=True)
 def _shade_runs(geometry, constants, sampling, maps, hero, hero_samples, cdf, seed, pixel_offset, xyz_out, spectral_out,
-                worker, workers):
+                worker, workers, textured):
     material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv = borrowed(geometry)
     coefficients, attenuation = borrowed(constants)
     (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
@@ -281,15 +299,16 @@ def _shade_runs(geometry, constants, sampling, maps, hero, hero_samples, cdf, se
                 run_weights(m, first, last - first, coefficients, attenuation, normal, to_viewer, to_light,
                             light_distance, visibility, weights, scratch)
                 k_a, mode, diffuse_fresnel, plain = material_constants(coefficients, m)
-                texture = int(coefficients[m, TEXTURE])
                 # O_dλ of pixel i of the run: row m of the diffuse spectra, or its texel's spectrum (row i of run_spectra):
                 # row row_base + row_step i of one array for the run, with no view and no branch per pixel.
                 reflectance, row_base, row_step = diffuse, m, 0
-                if texture >= 0:
-                    run_texels(layout, texels, texture, uv, first, last - first, run_coefficients)
-                    texel_spectra(texture, texture_basis, run_coefficients, int(layout[texture, TEXTURE_RANK]), last - first,
-                                  run_spectra)
-                    reflectance, row_base, row_step = run_spectra, 0, 1
+                if textured:
+                    texture = int(coefficients[m, TEXTURE])
+                    if texture >= 0:
+                        run_texels(layout, texels, texture, uv, first, last - first, run_coefficients)
+                        texel_spectra(texture, texture_basis, run_coefficients, int(layout[texture, TEXTURE_RANK]),
+                                      last - first, run_spectra)
+                        reflectance, row_base, row_step = run_spectra, 0, 1
                 if hero:
                     for pixel in range(first, last):
                         row = row_base + row_step * (pixel - first)
