@@ -152,8 +152,10 @@ def fresnel_weight(mode, cos_incidence, f0, ior_n, ior_k):
 
 
 @jit(inline=True)
-def radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, i, o_d, f0, ior_n, ior_k, light_spd, ambient_spd):
-    """I_λ of pixel i of a run at sample wl from its per-light scalar weights (run_weights), O_dλ = o_d."""
+def radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, i, reflectance, row, f0, ior_n, ior_k, light_spd,
+                ambient_spd):
+    """I_λ of pixel i of a run at sample wl from its per-light scalar weights (run_weights), O_dλ = reflectance[row, wl]."""
+    o_d = reflectance[row, wl]
     # I_λ = I_aλ k_a O_dλ + Σ_p S f_att I_pλ [k_d O_dλ (N·L) (1 − F if diffuse_fresnel) + W(θ, λ) (R·V)^n]
     radiance = ambient_spd[wl] * k_a * o_d
     if plain:
@@ -283,8 +285,8 @@ def _shade_runs(geometry, constants, sampling, maps, hero, hero_samples, cdf, se
     for task in range(worker, tasks, workers):
         weights = np.empty((3, n_lights, _BLOCK))
         scratch = np.empty((2, _BLOCK))
-        run_coefficients = np.empty((_BLOCK, texels.shape[1]))
-        run_spectra = np.empty((_BLOCK if texels.shape[0] else 1, n_wavelengths))
+        run_coefficients = np.empty((_BLOCK if textured else 0, texels.shape[1]))
+        run_spectra = np.empty((_BLOCK if textured else 0, n_wavelengths))
         for block in range(task, blocks, tasks):
             first, stop = block * _BLOCK, min((block + 1) * _BLOCK, n_pixels)
             while first < stop:
@@ -326,7 +328,7 @@ def _shade_runs(geometry, constants, sampling, maps, hero, hero_samples, cdf, se
                             t = between - lower
                             for wl, share in ((lower, 1.0 - t), (lower + 1, t)):
                                 radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
-                                                       reflectance[row, wl], f0, ior_n, ior_k, light_spd, ambient_spd) * share / pdf
+                                                       reflectance, row, f0, ior_n, ior_k, light_spd, ambient_spd) * share / pdf
                                 x += radiance * cmf_weights[wl, 0]
                                 y += radiance * cmf_weights[wl, 1]
                                 z += radiance * cmf_weights[wl, 2]
@@ -337,7 +339,7 @@ def _shade_runs(geometry, constants, sampling, maps, hero, hero_samples, cdf, se
                         x = y = z = 0.0
                         for wl in range(n_wavelengths):
                             radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
-                                                   reflectance[row, wl], f0, ior_n, ior_k, light_spd, ambient_spd)
+                                                   reflectance, row, f0, ior_n, ior_k, light_spd, ambient_spd)
                             x += radiance * cmf_weights[wl, 0]
                             y += radiance * cmf_weights[wl, 1]
                             z += radiance * cmf_weights[wl, 2]
