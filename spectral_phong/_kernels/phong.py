@@ -152,10 +152,8 @@ def fresnel_weight(mode, cos_incidence, f0, ior_n, ior_k):
 
 
 @jit(inline=True)
-def radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, i, reflectance, row, f0, ior_n, ior_k, light_spd,
-                ambient_spd):
-    """I_λ of pixel i of a run at sample wl from its per-light scalar weights (run_weights), O_dλ = reflectance[row, wl]."""
-    o_d = reflectance[row, wl]
+def radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, i, o_d, f0, ior_n, ior_k, light_spd, ambient_spd):
+    """I_λ of pixel i of a run at sample wl from its per-light scalar weights (run_weights), O_dλ = o_d."""
     # I_λ = I_aλ k_a O_dλ + Σ_p S f_att I_pλ [k_d O_dλ (N·L) (1 − F if diffuse_fresnel) + W(θ, λ) (R·V)^n]
     radiance = ambient_spd[wl] * k_a * o_d
     if plain:
@@ -328,7 +326,7 @@ def _shade_runs(geometry, constants, sampling, maps, hero, hero_samples, cdf, se
                             t = between - lower
                             for wl, share in ((lower, 1.0 - t), (lower + 1, t)):
                                 radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
-                                                       reflectance, row, f0, ior_n, ior_k, light_spd, ambient_spd) * share / pdf
+                                                       reflectance[row, wl], f0, ior_n, ior_k, light_spd, ambient_spd) * share / pdf
                                 x += radiance * cmf_weights[wl, 0]
                                 y += radiance * cmf_weights[wl, 1]
                                 z += radiance * cmf_weights[wl, 2]
@@ -339,7 +337,7 @@ def _shade_runs(geometry, constants, sampling, maps, hero, hero_samples, cdf, se
                         x = y = z = 0.0
                         for wl in range(n_wavelengths):
                             radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
-                                                   reflectance, row, f0, ior_n, ior_k, light_spd, ambient_spd)
+                                                   reflectance[row, wl], f0, ior_n, ior_k, light_spd, ambient_spd)
                             x += radiance * cmf_weights[wl, 0]
                             y += radiance * cmf_weights[wl, 1]
                             z += radiance * cmf_weights[wl, 2]
