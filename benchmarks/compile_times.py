@@ -36,7 +36,8 @@ for module_name, module in list(sys.modules.items()):
             if isinstance(kernel, CPUDispatcher) and kernel.__module__ == module_name:
                 for compiled in kernel.overloads.values():
                     key = module_name.rsplit(".", 1)[1] + "." + attribute
-                    seconds[key] = seconds.get(key, 0.0) + compiled.metadata["timers"].get("compiler_lock", 0.0)  # none: loaded from a cache
+                    # No compiler_lock timer: the kernel was loaded from a cache.
+                    seconds[key] = seconds.get(key, 0.0) + compiled.metadata["timers"].get("compiler_lock", 0.0)
 print(json.dumps(seconds))
 """
 

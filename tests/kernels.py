@@ -4,6 +4,7 @@ import numpy as np
 
 from spectral_phong._jit import in_parallel
 from spectral_phong._kernels import phong
+from spectral_phong._kernels.texture import TEXTURE_COLUMNS
 from spectral_phong.geometry import GeometryBuffer
 from spectral_phong.methods import SpectralSampling, TextureMaps
 
@@ -18,7 +19,7 @@ def shade_points(normal, to_viewer, to_light, light_distance, visibility, coeffi
     band_scale = np.empty(0) if band_scale is None else band_scale
     sampling = SpectralSampling(np.arange(n_samples, dtype=float), weights, diffuse, f0, ior_n, ior_k, light_spd,
                                 ambient_spd, np.arange(n_bands, dtype=float), bands, band_scale, np.zeros((0, 0, n_samples)))
-    no_textures = TextureMaps(np.zeros((0, 5)), np.zeros((0, 0)))
+    no_textures = TextureMaps(np.zeros((0, TEXTURE_COLUMNS)), np.zeros((0, 0)))
     xyz, spectral = np.empty((n_points, 3)), np.empty((n_points, n_bands), np.float32)
     in_parallel(phong.shade_sampled, tuple(geometry), (coefficients, attenuation), tuple(sampling), tuple(no_textures), xyz,
                 spectral)
