@@ -422,6 +422,11 @@ def trace(
     return _trace_rows(scene, row_start, row_stop, out)
 
 
+# The geometry kernel by (has a mesh, has textures): each compiles only the code it runs.
+_TRACE_KERNELS = {(False, False): _geometry.trace_pixels, (True, False): _geometry.trace_mesh_pixels,
+                  (False, True): _geometry.trace_textured_pixels, (True, True): _geometry.trace_textured_mesh_pixels}
+
+
 def _kernel_scene(
     camera: Camera,
     objects: tuple[Sphere | Plane | Mesh, ...],
@@ -430,9 +435,9 @@ def _kernel_scene(
     height: int,
     soup: TriangleSoup | None,
     uv_repeat: tuple[float, ...] | None = None,
-) -> tuple[TraceScene, MeshArrays]:
-    """The TraceScene and MeshArrays of a render (the BVH built here when ``soup`` is None), built
-    once per render rather than per band."""
+) -> tuple[TraceScene, MeshArrays, object]:
+    """The TraceScene and MeshArrays of a render (the BVH built here when ``soup`` is None) and the
+    geometry kernel for it (_TRACE_KERNELS), built once per render rather than per band."""
     if width < 1 or height < 1:
         raise ValueError(f"image size must be at least 1×1, got {width}×{height}")
     soup = soup if soup is not None else triangle_soup(objects)
@@ -455,24 +460,17 @@ def _kernel_scene(
             *_light_arrays(lights),
         ),
         soup.kernel_mesh(),
+        _TRACE_KERNELS[len(soup.triangles) > 0, any(r > 0.0 for r in uv_repeat)],
     )
 
 
-# The geometry kernel by (has a mesh, has textures): each compiles only the code it runs.
-_TRACE_KERNELS = {(False, False): _geometry.trace_pixels, (True, False): _geometry.trace_mesh_pixels,
-                  (False, True): _geometry.trace_textured_pixels, (True, True): _geometry.trace_textured_mesh_pixels}
-
-
-def _trace_rows(scene: tuple[TraceScene, MeshArrays], row_start: int, row_stop: int, out: GeometryBuffer,
+def _trace_rows(scene: tuple[TraceScene, MeshArrays, object], row_start: int, row_stop: int, out: GeometryBuffer,
                 parallel: bool = True) -> GeometryBuffer:
     """trace_pixels for rows [row_start, row_stop) into the head of ``out`` (the whole of it when it fits exactly),
     on every worker thread or on this one. The named tuples go in as plain ones, see ``methods.Illumination``."""
-    shapes, mesh = scene
+    shapes, mesh, kernel = scene
     n_pixels = (row_stop - row_start) * shapes.width
     buffer = out if out.material_id.shape[0] == n_pixels else out.head(n_pixels)
-    textured = bool(np.any(shapes.spheres[:, _geometry.SPHERE_REPEAT] > 0.0) or np.any(shapes.planes[:, _geometry.PLANE_U:])
-                    or np.any(shapes.mesh_uv))
-    kernel = _TRACE_KERNELS[bool(mesh.child.shape[0]), textured]
     (in_parallel if parallel else serially)(kernel, tuple(shapes), tuple(mesh), row_start, row_stop, tuple(buffer))
     return buffer
 
@@ -515,7 +513,7 @@ def trace_points(
     count = points.shape[0]
     buffer = GeometryBuffer.empty(count, len(lights))
     buffer.material_id[:], buffer.triangle[:], buffer.barycentric[:], buffer.uv[:] = 0, -1, 0.0, 0.0
-    shapes, mesh = _kernel_scene(camera, objects, lights, 1, 1, soup)
+    shapes, mesh, _ = _kernel_scene(camera, objects, lights, 1, 1, soup)
     in_parallel(_geometry.trace_points, tuple(shapes), tuple(mesh), np.ascontiguousarray(points), np.ascontiguousarray(normals),
                 tuple(buffer))
     return buffer
