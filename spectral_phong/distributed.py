@@ -109,8 +109,8 @@ def task_rows(scene: Scene, client: Any, most_rows: int) -> int:
 
 
 def rendered_bands(prepared: PreparedRender, rows_per_band: int, client: Any = None, progress: bool = False
-                   ) -> Iterator[tuple[int, FloatArray, np.ndarray, dict[str, float]]]:
-    """(first row, XYZ, spectral bands, seconds) of each band of ``rows_per_band`` rows of the render: in
+                   ) -> Iterator[tuple[int, FloatArray, np.ndarray, dict[str, float], float]]:
+    """(first row, XYZ, spectral bands, seconds, truncation bound) of each band of ``rows_per_band`` rows of the render: in
     order in this process (``client`` None), else as the cluster's tasks finish, a bounded number in flight."""
     height = prepared.scene.render.height
     starts = list(range(0, height, rows_per_band))
@@ -134,8 +134,7 @@ def rendered_bands(prepared: PreparedRender, rows_per_band: int, client: Any = N
         running = as_completed(list(futures))
         try:
             for future in running:
-                xyz, spectral, seconds = future.result()
-                yield futures.pop(future), xyz, spectral, seconds
+                yield (futures.pop(future), *future.result())
                 bar.update()
                 for start in _take(queue, 1):
                     added = submit(start)
@@ -163,25 +162,29 @@ def render_distributed(scene: Scene, client: Any, method: str | None = None, spe
     rows = task_rows(scene, client, chunk_rows(scene, bands))
     seconds = {"tasks": 0.0, "geometry on workers": 0.0, "illumination on workers": 0.0}
     tick = time.perf_counter()
-    for start, band_xyz, band_spectral, spent in rendered_bands(prepared, rows, client, progress):
+    bound = 0.0
+    for start, band_xyz, band_spectral, spent, band_bound in rendered_bands(prepared, rows, client, progress):
+        bound = max(bound, band_bound)
         xyz[start:start + band_xyz.shape[0]] = band_xyz
         spectral_image[start:start + band_xyz.shape[0]] = band_spectral
         seconds["geometry on workers"] += spent["geometry"]  # summed over the workers
         seconds["illumination on workers"] += spent["illumination"]
     seconds["tasks"] = time.perf_counter() - tick  # wall time: the workers' start-up, transfers and work
-    return result_of(prepared, xyz, spectral_image, {"auto": choosing} | prepared.seconds | seconds)
+    return result_of(prepared, xyz, spectral_image, {"auto": choosing} | prepared.seconds | seconds, bound)
 
 
 @dataclass(frozen=True)
 class Streamed:
     """What ``stream_to_zarr`` rendered: the method and why, the samples per pixel it evaluated, the rows
-    per band, and its stages' seconds (on the workers: summed over them)."""
+    per band, its stages' seconds (on the workers: summed over them) and its truncation bound
+    (``RenderResult.truncation_bound``)."""
 
     method: str
     reason: str
     n_wavelengths: int
     rows: int
     seconds: dict[str, float]
+    truncation_bound: float = 0.0
 
 
 def stream_to_zarr(scene: Scene, path: str | Path, client: Any = None, progress: bool = False,
@@ -208,8 +211,9 @@ def stream_to_zarr(scene: Scene, path: str | Path, client: Any = None, progress:
     with prepared_cube(path, prepared, rows, changes) as cube, \
             concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="zarr writer") as writer:
         tick = time.perf_counter()
-        pending = None
-        for start, xyz, spectral, spent in rendered_bands(prepared, rows, client, progress):
+        pending, bound = None, 0.0
+        for start, xyz, spectral, spent, band_bound in rendered_bands(prepared, rows, client, progress):
+            bound = max(bound, band_bound)
             if pending is not None:
                 pending.result()
             pending = writer.submit(write, start, xyz, spectral)
@@ -218,7 +222,7 @@ def stream_to_zarr(scene: Scene, path: str | Path, client: Any = None, progress:
         if pending is not None:
             pending.result()
         seconds["bands"] = time.perf_counter() - tick  # wall time of rendering and writing them
-    return Streamed(method, reason, prepared.illumination.n_wavelengths, rows, seconds)
+    return Streamed(method, reason, prepared.illumination.n_wavelengths, rows, seconds, bound)
 
 
 def retries(client: Any) -> int:

@@ -42,6 +42,7 @@ __all__ = [
     "LOBE_MODELS",
     "PhongMaterial",
     "SPECULAR_MODES",
+    "Background",
     "PointLight",
     "ShadingConstants",
 ]
@@ -90,7 +91,9 @@ class PhongMaterial:
     ``specular`` picks W(θ, λ) (``SPECULAR_MODES``) with ``ior`` its refractive index;
     ``model`` is ``classic`` or ``normalized`` (energy-conserving modified Phong);
     ``diffuse_fresnel`` weights the diffuse term by 1 − F(θ, λ); ``texture``, where given,
-    is O_d(u, v) and ``diffuse`` is then zero.
+    is O_d(u, v) and ``diffuse`` is then zero. Beyond direct light (docs/equation.md, "Recursion"):
+    ``k_r`` a mirror weighted by W_r (1, or F of ``ior``), ``k_t`` a dielectric of refractive index
+    ``refraction_ior`` with ``absorption`` σ_λ inside, and ``emission`` × ``emission_intensity`` E_λ.
     """
 
     name: str = rule("name", "string", help="what objects call it")
@@ -107,9 +110,31 @@ class PhongMaterial:
     diffuse_fresnel: bool = rule("diffuse_fresnel", "boolean", False,
                                  "weight the diffuse term by 1 − F(θ, λ) (schlick or dielectric W only)")
     texture: Texture | None = None
+    k_r: float = rule("k_r", "number", 0.0, "mirror coefficient: k_r W_r(θ_v, λ) of the mirror ray's radiance", low=0.0, high=1.0)
+    k_t: float = rule("k_t", "number", 0.0, "transmission coefficient: a dielectric of refractive index ior", low=0.0, high=1.0)
+    refraction_ior: RefractiveIndex | None = rule("ior", "ior", None, "k_t: the dielectric's refractive index n(λ), real "
+                                                  "(a library name such as glass:BK7, a number, {cauchy = [A, B, …]} or "
+                                                  "{wavelengths, n})", field_default=None)
+    absorption: Spectrum | None = rule("absorption", "spectrum", None, "k_t: σ_λ, absorption per scene unit inside "
+                                       "(Beer–Lambert; default none)", field_default=None)
+    emission: Spectrum | None = rule("emission", "spectrum", None, "E_λ, the radiance it emits (default none)",
+                                     field_default=None)
+    emission_intensity: float = rule("emission_intensity", "number", 1.0, "multiplier of the emission", low=0.0)
 
     def __post_init__(self) -> None:
         check_fields(self)
+        if self.k_r + self.k_t > 1.0:
+            raise RuleError("k_t", f"k_r + k_t must be at most 1, got {self.k_r:g} + {self.k_t:g}")
+        if self.k_t > 0.0 and self.refraction_ior is None:
+            raise RuleError("ior", "k_t > 0 needs the refractive index of the dielectric")
+        if self.refraction_ior is not None and not self.refraction_ior.is_dielectric:
+            raise RuleError("ior", f"{self.refraction_ior.name or 'this IOR'} has k > 0: a conductor does not transmit")
+        if self.absorption is not None:
+            if self.k_t == 0.0:
+                raise RuleError("absorption", "absorption is inside a dielectric: it needs k_t > 0")
+            if np.any(self.absorption.values < 0.0) or np.any(self.absorption.line_powers < 0.0):
+                lowest = float(np.min(np.concatenate([self.absorption.values, self.absorption.line_powers])))
+                raise RuleError("absorption", f"must be ≥ 0 at every wavelength, got a minimum of {lowest:g}")
         if self.specular not in SPECULAR_MODES:
             raise RuleError("specular", f"expected one of {', '.join(SPECULAR_MODES)}, got {self.specular!r}")
         if self.specular != "constant" and self.ior is None:
@@ -137,6 +162,15 @@ class PhongMaterial:
         row[_phong.DIFFUSE_FRESNEL] = float(self.diffuse_fresnel)
         return row
 
+    @property
+    def recursive(self) -> bool:
+        """Whether the material reflects or transmits a secondary ray, or emits (docs/equation.md, "Recursion")."""
+        return self.k_r > 0.0 or self.k_t > 0.0 or self.emits
+
+    @property
+    def emits(self) -> bool:
+        return self.emission is not None and self.emission_intensity > 0.0
+
     def ior_on_grid(self, grid: WavelengthGrid) -> tuple[FloatArray, FloatArray, FloatArray]:
         """(F0, n, k) on ``grid``; zeros for the constant W, which uses none of them."""
         if self.ior is None:
@@ -152,6 +186,17 @@ class AmbientLight:
 
     spectrum: Spectrum = rule("spectrum", "spectrum", "illuminant:D65", "I_a, the ambient spectrum")
     intensity: float = rule("intensity", "number", 0.0, "multiplier of the spectrum", low=0.0)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+
+@dataclass(frozen=True)
+class Background:
+    """The radiance B_λ = spectrum × intensity of rays that leave the scene (intensity 0: black)."""
+
+    spectrum: Spectrum = rule("spectrum", "spectrum", "illuminant:D65", "B, the spectrum of rays that leave the scene")
+    intensity: float = rule("intensity", "number", 0.0, "multiplier of the spectrum (0: black)", low=0.0)
 
     def __post_init__(self) -> None:
         check_fields(self)

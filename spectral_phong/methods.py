@@ -90,7 +90,8 @@ class SpectralSampling(NamedTuple):
     intensity; ambient_spd I_a (S,) times intensity; band_centres (B,) nm of the
     spectral output; bands (S,) int64 band of each sample (-1: none) and band_scale
     (B,) 1 / samples per band; texture_basis (T, K, S) each texture's basis spectra,
-    sampled as the diffuse spectra are (zero past a texture's rank).
+    sampled as the diffuse spectra are (zero past a texture's rank); emission E (M, S) per
+    material times its intensity and background B (S,) times its, sampled as the lights are.
     """
 
     wavelengths: FloatArray
@@ -105,6 +106,8 @@ class SpectralSampling(NamedTuple):
     bands: np.ndarray
     band_scale: FloatArray
     texture_basis: FloatArray
+    emission: FloatArray
+    background: FloatArray
 
 
 class TextureMaps(NamedTuple):
@@ -267,7 +270,28 @@ def _grid_sampling(scene: Scene, grid: WavelengthGrid, keep_spectral: bool) -> S
         bands,
         scale,
         _texture_basis(scene, lambda spectrum: spectrum.on_grid(grid), grid.size),
+        *_emitted(scene, lambda spectrum: spectrum.on_grid(grid), grid.size),
     )
+
+
+def _emitted(scene: Scene, sample: Callable[[Spectrum], FloatArray], n_samples: int) -> tuple[FloatArray, FloatArray]:
+    """(M, S) every material's emission × intensity and (S,) the background × intensity through ``sample``."""
+    emission = np.zeros((len(scene.materials), n_samples))
+    for m, material in enumerate(scene.materials):
+        if material.emits:
+            emission[m] = sample(material.emission) * material.emission_intensity
+    background = scene.background
+    return emission, sample(background.spectrum) * background.intensity if background.intensity > 0.0 else np.zeros(n_samples)
+
+
+def _emitters(scene: Scene) -> list[tuple[Spectrum, float]]:
+    """Every spectrum that light comes from, with its intensity: the lights, the ambient, then the emitters'
+    emission and the background (seen directly, in mirrors or through glass)."""
+    emitters = [(light.spectrum, light.intensity) for light in scene.lights] + [(scene.ambient.spectrum, scene.ambient.intensity)]
+    emitters += [(m.emission, m.emission_intensity) for m in scene.materials if m.emits]
+    if scene.background.intensity > 0.0:
+        emitters.append((scene.background.spectrum, scene.background.intensity))
+    return emitters
 
 
 _CENTRE_NM, _HALF_SPAN_NM = 595.0, 235.0  # the 1 nm grid mapped onto t in [-1, 1] for the recurrences
@@ -357,7 +381,7 @@ def _quadrature_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
     node at every emission line; white-balanced so that the scene white is exact in X, Y and Z."""
     grid, observer, count = REFERENCE_GRID, scene.render.observer, scene.render.samples
     channel_weights = integration_weights(grid, observer, scene.white().on_grid(grid))
-    emitters = [(light.spectrum, light.intensity) for light in scene.lights] + [(scene.ambient.spectrum, scene.ambient.intensity)]
+    emitters = _emitters(scene)
     breakpoints = _reflectance_breakpoints(scene)
     blocks = [composite_rule(spd.at(grid.wavelengths) * (intensity > 0.0), channel_weights, count, breakpoints)
               for spd, intensity in emitters]
@@ -376,8 +400,16 @@ def _quadrature_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
             values[first[-1] + int(np.searchsorted(line_nm, position))] += power * intensity
         return values
 
-    light_spd = np.array([emitter_values(p, s, i) for p, (s, i) in enumerate(emitters[:-1])]).reshape(-1, wavelengths.size)
-    ambient_spd = emitter_values(len(emitters) - 1, *emitters[-1])
+    n_lights = len(scene.lights)
+    light_spd = np.array([emitter_values(p, s, i) for p, (s, i) in enumerate(emitters[:n_lights])]).reshape(-1, wavelengths.size)
+    ambient_spd = emitter_values(n_lights, *emitters[n_lights])
+    emission = np.zeros((len(scene.materials), wavelengths.size))
+    emitter = n_lights + 1
+    for m, material in enumerate(scene.materials):
+        if material.emits:
+            emission[m] = emitter_values(emitter, material.emission, material.emission_intensity)
+            emitter += 1
+    background = emitter_values(emitter, *emitters[emitter]) if emitter < len(emitters) else np.zeros(wavelengths.size)
     # The white's own nodes integrate it exactly; balancing X, Y, Z removes what lines and a white
     # that is not an emitter (render.white) leave.
     white = scene.white()
@@ -395,7 +427,7 @@ def _quadrature_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
     centres, bands, scale = _bands(scene, wavelengths, False)
     return SpectralSampling(
         wavelengths, weights, diffuse, normal_incidence_reflectance(n, k_ext), n, k_ext, light_spd, ambient_spd, centres, bands, scale,
-        _texture_basis(scene, lambda spectrum: spectrum.at(wavelengths), wavelengths.size),
+        _texture_basis(scene, lambda spectrum: spectrum.at(wavelengths), wavelengths.size), emission, background,
     )
 
 
@@ -430,7 +462,7 @@ def _rgb_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
     centres, bands, scale = _bands(scene, wavelengths, False)
     return SpectralSampling(
         wavelengths, weights, diffuse, normal_incidence_reflectance(n, k), n, k, light_spd, ambient, centres, bands, scale,
-        _texture_basis(scene, reflectance_rgb, 3),
+        _texture_basis(scene, reflectance_rgb, 3), *_emitted(scene, light_rgb, 3),
     )
 
 
@@ -728,7 +760,7 @@ def _reference_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
 
 
 def _factorized_exactness(scene: Scene) -> str | None:
-    if _has_exact_fresnel(scene):
+    if _has_exact_fresnel(scene) or scene.recursive:
         return None
     if not scene.textures:
         return "exact: XYZ of each spectral product precomputed"
@@ -821,7 +853,8 @@ def _probe_scene(scene: Scene) -> Scene:
 
 
 def _term_xyz(scene: Scene, sampling: SpectralSampling) -> FloatArray:
-    """XYZ of each pure term at full weight: ambient, and per light the diffuse and the specular lobe at a few θ."""
+    """XYZ of each pure term at full weight: ambient, per light the diffuse and the specular lobe at a few θ,
+    each emission and the background."""
     terms = []
     for m, material in enumerate(scene.materials):
         terms.append(material.k_a * (sampling.ambient_spd * sampling.diffuse[m]) @ sampling.cmf_weights)
@@ -836,6 +869,10 @@ def _term_xyz(scene: Scene, sampling: SpectralSampling) -> FloatArray:
                 else:
                     fresnel = fresnel_reflectance(cosine, sampling.ior_n[m], sampling.ior_k[m])
                 terms.append(material.k_s * (light * fresnel) @ sampling.cmf_weights)
+        if material.emits:
+            terms.append(sampling.emission[m] @ sampling.cmf_weights)
+    if scene.background.intensity > 0.0:
+        terms.append(sampling.background @ sampling.cmf_weights)
     return np.array(terms).reshape(-1, 3)
 
 
@@ -854,10 +891,11 @@ def choose_method(scene: Scene, spectral: bool, probe: Callable[[Scene, str], Fl
     needs_spectral = spectral and scene.render.spectral_step_nm > 0
     # Where costs tie (rgb and quadrature at 3 samples, quadrature at 12 and a 40 nm grid), the
     # later registry entry is tried first: the sort is stable over the reversed registry.
+    # Recursion needs a sampled method: factorized's products cannot carry a path's spectral weights.
     options = [
         (method, _with_render(scene, **settings))
         for method in reversed(METHODS.values())
-        if method.spectral_image or not needs_spectral
+        if (method.spectral_image or not needs_spectral) and (method.sampling is not None or not scene.recursive)
         for settings in method.auto_settings
     ]
     options.sort(key=lambda option: option[0].cost(option[1]))

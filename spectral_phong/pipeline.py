@@ -14,6 +14,7 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 from tqdm import tqdm
@@ -24,12 +25,14 @@ from .colorimetry import xyz_to_srgb
 from .geometry import TILE, GeometryBuffer, TriangleSoup, trace_bands, trace_points
 from .methods import METHOD_NAMES, METHODS, Illumination, choose_method
 from .scene import Scene, SceneError
+from .transport import TransportIllumination, prepare_transport
 
-__all__ = ["PreparedRender", "RenderResult", "auto_method", "band_rows", "chosen_method", "prepare_render", "render", "render_rows",
-           "result_of"]
+__all__ = ["PreparedRender", "RenderResult", "RenderedRows", "auto_method", "band_rows", "chosen_method", "prepare_render", "render",
+           "render_rows", "result_of"]
 
 _BAND_PIXELS = 1 << 15  # pixels per band: 3.7 MB of geometry buffers (fastest of 2^13–2^17 at 1024², 2 cores)
 _BANDS_PER_WORKER = 4
+_UNBOUNDED_XYZ = 1e290  # a truncation bound from transport.radiance_cap's stand-in for no bound
 
 
 @dataclass(frozen=True)
@@ -48,6 +51,9 @@ class RenderResult:
     adapt_from_xy : the white that sRGB is adapted from (Bradford), or None.
     texture_error : the largest ΔE2000 by which the method's projection of the textures on their
         basis spectra moves a texel's colour (0: untextured, or every basis spectrum used).
+    truncation_bound : the largest over pixels and X, Y, Z of the bound on what the branches that
+        recursion did not trace (``render.max_depth``, ``render.min_weight``) would have added
+        (0: none cut, or a scene without recursion; inf: the scene's radiance has no bound).
     """
 
     xyz: FloatArray
@@ -59,6 +65,7 @@ class RenderResult:
     seconds: dict[str, float] = field(default_factory=dict)
     adapt_from_xy: FloatArray | None = None
     texture_error: float = 0.0
+    truncation_bound: float = 0.0
 
     @cached_property
     def srgb(self) -> FloatArray:
@@ -145,7 +152,12 @@ def prepare_render(scene: Scene, method: str, reason: str, spectral: bool, probe
     """The set-up of a render with ``method`` (not auto): the method's, then the Gouraud vertices'."""
     settings = scene.render
     tick = time.perf_counter()
-    illumination = METHODS[method].prepare_probe(scene) if probe else METHODS[method].prepare(scene, spectral)
+    if scene.recursive:
+        illumination: Illumination = prepare_transport(scene, method, spectral)
+    elif probe:
+        illumination = METHODS[method].prepare_probe(scene)
+    else:
+        illumination = METHODS[method].prepare(scene, spectral)
     centres = illumination.band_centres
     seconds = {"setup": time.perf_counter() - tick}
     supersample = int(round(np.sqrt(settings.samples_per_pixel)))
@@ -172,16 +184,19 @@ def prepare_render(scene: Scene, method: str, reason: str, spectral: bool, probe
 def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bool,
             band_pixels: int = _BAND_PIXELS, probe: bool = False) -> RenderResult:
     prepared = prepare_render(scene, method, reason, spectral, probe)
-    xyz, spectral_image, seconds = render_rows(prepared, 0, scene.render.height, progress, band_pixels)
-    return result_of(prepared, xyz, spectral_image, prepared.seconds | seconds)
+    xyz, spectral_image, seconds, bound = render_rows(prepared, 0, scene.render.height, progress, band_pixels)
+    return result_of(prepared, xyz, spectral_image, prepared.seconds | seconds, bound)
 
 
-def result_of(prepared: PreparedRender, xyz: FloatArray, spectral_image: np.ndarray, seconds: dict[str, float]) -> RenderResult:
-    """The RenderResult of a whole image rendered from ``prepared``."""
+def result_of(prepared: PreparedRender, xyz: FloatArray, spectral_image: np.ndarray, seconds: dict[str, float],
+              truncation_bound: float = 0.0) -> RenderResult:
+    """The RenderResult of a whole image rendered from ``prepared`` (``truncation_bound``: the largest of its bands')."""
     scene, centres = prepared.scene, prepared.band_centres
     error, reason = prepared.illumination.texture_error, prepared.reason
     if error > 0.0 and "projection" not in reason:
         reason += f"; textures' projection on their leading basis spectra ΔE2000 ≤ {error:.2g}"
+    if scene.recursive:
+        reason += f"; recursion to depth {scene.render.max_depth}, truncation ≤ {_bound_text(truncation_bound)} in X, Y, Z"
     return RenderResult(
         xyz=xyz,
         spectral=spectral_image if centres.size else None,
@@ -192,13 +207,28 @@ def result_of(prepared: PreparedRender, xyz: FloatArray, spectral_image: np.ndar
         seconds=seconds,
         adapt_from_xy=_chromaticity(scene.white_xyz()) if scene.render.adapt else None,
         texture_error=prepared.illumination.texture_error,
+        truncation_bound=truncation_bound,
     )
 
 
+def _bound_text(bound: float) -> str:
+    return "unbounded (a light of inverse-square or zero-offset attenuation, or a lossless surface with its own light)" \
+        if math.isinf(bound) else f"{bound:.2g}"
+
+
+class RenderedRows(NamedTuple):
+    """What ``render_rows`` returns: XYZ (R, W, 3), float32 spectral bands (R, W, B), the geometry and
+    illumination seconds, and the rows' truncation bound (``RenderResult.truncation_bound``)."""
+
+    xyz: FloatArray
+    spectral: np.ndarray
+    seconds: dict[str, float]
+    truncation_bound: float
+
+
 def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progress: bool = False,
-                band_pixels: int = _BAND_PIXELS) -> tuple[FloatArray, np.ndarray, dict[str, float]]:
-    """Image rows [row_start, row_stop) of the render: XYZ (R, W, 3), float32 spectral bands (R, W, B)
-    and the geometry and illumination seconds. Any split of the image into row ranges renders each
+                band_pixels: int = _BAND_PIXELS) -> RenderedRows:
+    """Image rows [row_start, row_stop) of the render (RenderedRows). Any split of the image into row ranges renders each
     pixel with the same arithmetic, so the ranges put together equal the whole render bit for bit."""
     scene, illumination, supersample = prepared.scene, prepared.illumination, prepared.supersample
     centres = illumination.band_centres
@@ -214,6 +244,7 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
     starts = iter(range(first, last, rows_per_band))
     next_lock, failed = threading.Lock(), threading.Event()
     stage_seconds = np.zeros((threads, 2))  # per worker: geometry, illumination
+    bounds = np.zeros(threads)
 
     def claimed() -> Iterator[int]:
         """The bands this worker takes, one at a time from those left, until none are or a worker failed."""
@@ -223,6 +254,25 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
             if row_start is None:
                 return
             yield row_start
+
+    def transport(worker: int) -> None:
+        """Trace whole bands' path trees on this thread, beside the other workers."""
+        try:
+            for row_start in claimed():
+                tick = time.perf_counter()
+                row_stop = min(row_start + rows_per_band, last)
+                n_band = (row_stop - row_start) * width
+                bound = np.empty(n_band)
+                illumination.render_rows(width, height, row_start, row_stop,
+                                         xyz[row_start - first:row_stop - first].reshape(n_band, 3),
+                                         spectral_image[row_start - first:row_stop - first].reshape(n_band, centres.size), bound,
+                                         parallel=False)
+                bounds[worker] = max(bounds[worker], float(bound.max()))
+                stage_seconds[worker, 1] += time.perf_counter() - tick
+                bar.update()
+        except BaseException:
+            failed.set()
+            raise
 
     def work(worker: int) -> None:
         """Trace and shade whole bands on this thread (its own geometry buffer), beside the other workers."""
@@ -250,7 +300,7 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
               leave=False) as bar:
         tick = time.perf_counter()
         try:
-            in_threads(work)
+            in_threads(transport if isinstance(illumination, TransportIllumination) else work)
         except BaseException:
             failed.set()  # an interruption while waiting for the others: they stop after their band
             raise
@@ -261,7 +311,9 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
     if supersample > 1:
         xyz = _box_downsample(xyz, supersample)
         spectral_image = _box_downsample(spectral_image, supersample).astype(np.float32)
-    return xyz, spectral_image, {"geometry": geometry, "illumination": shading}
+    bound = float(bounds.max())
+    return RenderedRows(xyz, spectral_image, {"geometry": geometry, "illumination": shading},
+                        math.inf if bound >= _UNBOUNDED_XYZ else bound)
 
 
 def _interpolate_gouraud(g: GeometryBuffer, soup: TriangleSoup, vertex_xyz: FloatArray, vertex_spectral: np.ndarray,

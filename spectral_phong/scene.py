@@ -15,7 +15,7 @@ import json
 import math
 import tomllib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -27,7 +27,7 @@ from .colorimetry import OBSERVERS, integration_weights
 from .fresnel import DEFAULT_SCHLICK_IOR, RefractiveIndex, cauchy, refractive_index
 from .geometry import Camera, Mesh, Plane, Sphere, TriangleSoup, triangle_soup
 from .grid import REFERENCE_GRID
-from .illumination import AmbientLight, Attenuation, DirectionalLight, PhongMaterial, PointLight
+from .illumination import AmbientLight, Attenuation, Background, DirectionalLight, PhongMaterial, PointLight
 from .mesh import MeshError, Transform, load_mesh
 from .methods import METHOD_NAMES
 from .scenes import builtin_scene_names, builtin_scene_path
@@ -94,6 +94,10 @@ class RenderSettings:
     outputs: tuple[str, ...] = rule("outputs", "choices", DEFAULT_OUTPUTS,
                                     "files a render writes: exr, spectral_exr, png, zarr (the cube in Zarr, streamed)",
                                     choices=OUTPUTS)
+    max_depth: int = rule("max_depth", "integer", 5, "recursion: the most mirror and refraction bounces of a path", low=0,
+                          high=64)
+    min_weight: float = rule("min_weight", "number", 1e-4, "recursion: a path stops once its largest weight is below this",
+                             low=0.0, high=1.0, high_open=True)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -108,6 +112,13 @@ class Scene:
     materials: tuple[PhongMaterial, ...]
     objects: tuple[Sphere | Plane | Mesh, ...]
     source: str = "<dict>"
+    background: Background = field(default_factory=lambda: Background(spectrum("illuminant:D65")))
+
+    @property
+    def recursive(self) -> bool:
+        """Whether a path goes beyond direct light: a mirror, a dielectric, an emitter or a background
+        (docs/equation.md, "Recursion"); such scenes are rendered by spectral_phong.transport."""
+        return any(m.recursive for m in self.materials) or self.background.intensity > 0.0
 
     @property
     def uv_repeat(self) -> tuple[float, ...]:
@@ -183,6 +194,7 @@ SECTIONS: dict[str, list[Rule]] = {
     "render": _rules(RenderSettings),
     "camera": _rules(Camera),
     "ambient": _rules(AmbientLight),
+    "background": _rules(Background),
     "lights": [EXTRA_KEYS["light type"], *_rules(PointLight), *_rules(DirectionalLight, "spectrum", "intensity", "shadows")],
     "lights.attenuation": [*_rules(Attenuation, "c1", "c2", "c3"), EXTRA_KEYS["offset constant"],
                            *_rules(Attenuation, "model")],
@@ -274,6 +286,22 @@ _NO_DIFFUSE = Spectrum(REFERENCE_GRID.wavelengths, np.zeros(REFERENCE_GRID.size)
 def _texture_file(path: Path, modified: int | None) -> Texture:
     """A texture file read once per version (``modified``: its mtime): a sweep's variants share it."""
     return texture_file(path)
+
+
+def _closed(vertices: FloatArray, triangles: np.ndarray) -> bool:
+    """Whether every edge of the triangles is shared by exactly two of them (a closed surface), vertices
+    at the same position counting as one (a faceted mesh repeats them per face)."""
+    _, welded = np.unique(vertices, axis=0, return_inverse=True)
+    corners = welded.reshape(-1)[triangles]
+    edges = np.sort(np.concatenate([corners[:, [0, 1]], corners[:, [1, 2]], corners[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    return bool(len(triangles)) and bool(np.all(counts == 2))
+
+
+def _signed_volume(vertices: FloatArray, triangles: np.ndarray) -> float:
+    """Volume enclosed by a closed triangle surface, positive where its triangles wind anticlockwise seen from outside."""
+    a, b, c = (vertices[triangles[:, i]] for i in range(3))
+    return float(np.einsum("ij,ij->", a, np.cross(b, c))) / 6.0
 
 
 def load_scene(path: str | Path, overrides: Sequence[str | Override] = ()) -> Scene:
@@ -409,8 +437,8 @@ class _Parser:
     # ---------------------------------------------------------- sections ---
 
     def scene(self, data: Mapping[str, Any]) -> Scene:
-        top = self.table(data, "", [Rule(name, "table") for name in ("render", "camera", "ambient", "lights", "materials",
-                                                                      "objects")])
+        top = self.table(data, "", [Rule(name, "table") for name in ("render", "camera", "ambient", "background", "lights",
+                                                                      "materials", "objects")])
         materials = self.materials(top.get("materials", []))
         lights = self.lights(top.get("lights", []))
         objects = self.objects(top.get("objects", []), {m.name: index for index, m in enumerate(materials)},
@@ -418,11 +446,34 @@ class _Parser:
         render = self.build(RenderSettings, self.table(top.get("render", {}), "render", SECTIONS["render"]), "render")
         ambient = self.build(AmbientLight, self.table(top.get("ambient", {}), "ambient", SECTIONS["ambient"]), "ambient")
         camera = self.build(Camera, self.table(top.get("camera", {}), "camera", SECTIONS["camera"]), "camera")
-        scene = Scene(render, camera, ambient, lights, materials, objects, self.source)
+        background = self.build(Background, self.table(top.get("background", {}), "background", SECTIONS["background"]),
+                                "background")
+        scene = Scene(render, camera, ambient, lights, materials, objects, self.source, background)
+        if scene.recursive:
+            scene = replace(scene, objects=self.recursive_objects(scene))
         if not scene.white().integral() > 0.0:
             raise self.fail("render.white", "the scene has no white to normalise by: give render.white, a light or an "
                                             "ambient with intensity > 0")
         return scene
+
+    def recursive_objects(self, scene: Scene) -> tuple[Sphere | Plane | Mesh, ...]:
+        """The objects as recursion needs them: no Gouraud shading; a dielectric mesh closed, and wound
+        so that its triangles' normals point out of it (the ray caster tells entering from leaving by them)."""
+        objects = list(scene.objects)
+        for index, shape in enumerate(objects):
+            if not isinstance(shape, Mesh):
+                continue
+            if shape.shading == "gouraud":
+                raise self.fail(f"objects[{index}].shading", "gouraud shades at the vertices, which a scene with mirrors, "
+                                                             "dielectrics, emitters or a background does not: use phong or flat")
+            material = scene.materials[shape.material]
+            if material.k_t > 0.0 and not _closed(shape.vertices, shape.triangles):
+                raise self.fail(f"objects[{index}].path", f"{shape.name or 'the mesh'} is not closed, so it has no inside for "
+                                                          f"the dielectric of material '{material.name}' (k_t > 0): every "
+                                                          f"edge must belong to exactly two triangles")
+            if material.k_t > 0.0 and _signed_volume(shape.vertices, shape.triangles) < 0.0:
+                objects[index] = replace(shape, triangles=np.ascontiguousarray(shape.triangles[:, ::-1]))
+        return tuple(objects)
 
     def items(self, value: Any, key: str) -> list[Any]:
         if not isinstance(value, list):

@@ -10,8 +10,8 @@ from spectral_phong.methods import METHODS
 PACKAGE = Path(__file__).resolve().parents[1] / "spectral_phong"
 VALIDATION = Path(__file__).resolve().parents[1] / "validation"
 LAYERS = ["_types", "_jit", "_kernels", "_provenance", "schema", "scenes", "grid", "spectra", "colorimetry", "texture",
-          "fresnel", "illumination", "geometry", "mesh", "methods", "scene", "pipeline", "output", "cube", "distributed", "sweep",
-          "validation", "bench", "report", "scene_report", "view", "cli", "__init__"]
+          "fresnel", "illumination", "geometry", "mesh", "methods", "transport", "scene", "pipeline", "output", "cube", "distributed",
+          "sweep", "validation", "bench", "report", "scene_report", "view", "cli", "__init__"]
 KERNEL_IMPORTS = {"numpy", "math", "cmath", "numba"}
 
 

@@ -1,0 +1,470 @@
+"""Bounded Whitted recursion per spectral sample: mirrors, dielectrics with dispersion and absorption, emitters.
+
+Notation as in _kernels/phong.py and _kernels/geometry.py, and:
+k_r, k_t   mirror and transmission coefficients; W_r the mirror's weight, 1 or F(θ_v, λ)
+n_λ, η     a dielectric's refractive index at a sample; η = n₁/n₂ across an interface
+σ_λ        absorption per scene unit inside a dielectric; E_λ emission; B_λ background
+w          a path's weight per sample: the product of the weights above along it
+
+    I_λ = E_λ + [Phong terms] + k_r W_r I_λ(R_v) + k_t [F I_λ(R_v) + (1 − F) e^(−σ_λ d) I_λ(T_v(λ))]
+
+A pixel's K spectral samples (all of a SpectralSampling's, or hero's 2H blended ones) start as one
+path entry whose samples share its geometry: the camera ray, mirror rays and rays through
+non-dispersive glass are traced once for all of them. A refraction through a dispersive
+dielectric splits the entry into one entry per sample, each refracted by its own n_λ (hero:
+into its hero's two samples alone, see ``transport_pixels``). Entries sit on a stack and are
+followed depth first; a child whose depth would pass max_depth or whose largest weight is
+under min_weight is not traced, and its weight times the largest radiance any ray can carry
+(``radiance_cap``) bounds what it would have added.
+
+Inputs as the other kernels' (documented on the Python side): ``scene`` a
+spectral_phong.geometry.TraceScene, ``mesh`` its MeshArrays, ``constants`` the
+ShadingConstants, ``sampling`` a spectral_phong.methods.SpectralSampling, ``maps`` the
+TextureMaps, ``paths`` a spectral_phong.transport.PathConstants (material rows with the
+columns PATH_* below, the recursion limits and the hero policy).
+"""
+
+import math
+
+import numpy as np
+
+from .._jit import PARALLEL_TASKS, borrowed, jit
+from .bvh import _STACK, nearest_triangle
+from .fresnel import fresnel_exact, fresnel_schlick
+from .geometry import (
+    _PLANE,
+    _SPHERE,
+    _TRIANGLE,
+    CAMERA_ASPECT,
+    CAMERA_HALF_HEIGHT,
+    MISS,
+    PLANE_NORMAL,
+    PLANE_POINT,
+    PLANE_U,
+    PLANE_V,
+    SHADING_FLAT,
+    SPHERE_CENTRE,
+    SPHERE_RADIUS,
+    SPHERE_REPEAT,
+    _plane_t,
+    _ray,
+    _shadow_lift,
+    _sphere_t,
+    sphere_uv,
+)
+from .phong import (
+    ATTENUATION_C1,
+    ATTENUATION_C2,
+    ATTENUATION_C3,
+    ATTENUATION_MODEL,
+    DIFFUSE_FRESNEL,
+    K_A,
+    K_D,
+    K_S,
+    LOBE_MODEL,
+    MODEL_NORMALIZED,
+    SHININESS,
+    SPECULAR_CONSTANT,
+    SPECULAR_MODE,
+    SPECULAR_SCHLICK,
+    TEXTURE,
+    _uniform,
+    attenuation_factor,
+)
+from .texture import TEXTURE_RANK, texel_coefficients
+
+# Columns of a material's path row: k_r, k_t, and flags for a dispersive dielectric (n varies with λ),
+# absorption inside, emission, and any direct Phong term (k_a, k_d or k_s > 0).
+PATH_K_R, PATH_K_T, PATH_DISPERSIVE, PATH_ABSORBING, PATH_EMISSIVE, PATH_LOCAL = range(6)
+PATH_COLUMNS = 6
+# Hero policies at a dispersive dielectric: drop the secondary wavelengths only on the refracted
+# ray (the renderer's), or as soon as the material is hit (pbrt-v4's, for comparison).
+HERO_DROP_ON_REFRACTION, HERO_DROP_ON_HIT = 0, 1
+_MAX_CROSSINGS = 64  # surfaces a filtered shadow ray passes before it counts as blocked
+
+
+@jit(inline=True)
+def dielectric_fresnel(cos_i, eta):
+    """(F, cos θ_t) of unpolarised light meeting a lossless interface at cos θ_i ∈ [0, 1] with η = n₁/n₂:
+    ½(r_s² + r_p²) [Hecht2017] §4.6; F = 1 (and cos θ_t = 0) beyond the critical angle."""
+    sin2_t = eta * eta * max(1.0 - cos_i * cos_i, 0.0)
+    if sin2_t >= 1.0:
+        return 1.0, 0.0
+    cos_t = math.sqrt(1.0 - sin2_t)
+    r_s = (eta * cos_i - cos_t) / (eta * cos_i + cos_t)
+    r_p = (cos_i - eta * cos_t) / (cos_i + eta * cos_t)
+    return 0.5 * (r_s * r_s + r_p * r_p), cos_t
+
+
+@jit(inline=True)
+def nearest_hit(ox, oy, oz, dx, dy, dz, t_max, spheres, planes, vertices, triangles, order, node_min, node_max, child, leaf,
+                stack):
+    """(t, kind, index, u, v) of the nearest surface the ray meets before t_max (kind MISS: none)."""
+    t, kind, index, u, v = t_max, MISS, MISS, 0.0, 0.0
+    for s in range(spheres.shape[0]):
+        candidate = _sphere_t(ox, oy, oz, dx, dy, dz, spheres[s, SPHERE_CENTRE], spheres[s, SPHERE_CENTRE + 1],
+                              spheres[s, SPHERE_CENTRE + 2], spheres[s, SPHERE_RADIUS], 0.0)
+        if candidate < t:
+            t, kind, index = candidate, _SPHERE, s
+    for s in range(planes.shape[0]):
+        candidate = _plane_t(ox, oy, oz, dx, dy, dz, planes, s, 0.0)
+        if candidate < t:
+            t, kind, index = candidate, _PLANE, s
+    if child.shape[0] > 0:
+        candidate, hit, hit_u, hit_v = nearest_triangle(ox, oy, oz, dx, dy, dz, t, vertices, triangles, order, node_min,
+                                                        node_max, child, leaf, stack)
+        if hit >= 0:
+            t, kind, index, u, v = candidate, _TRIANGLE, hit, hit_u, hit_v
+    return t, kind, index, u, v
+
+
+@jit(inline=True)
+def hit_frame(kind, index, u, v, px, py, pz, spheres, sphere_material, planes, plane_material, vertices, triangles,
+              mesh_normals, mesh_material, mesh_shading, mesh_uv, uv):
+    """Outward unit geometric normal g, unit shading normal, material and texture coordinates (written to
+    uv[0]) of the hit at p (a triangle's g follows its winding, which the scene makes outward for dielectrics)."""
+    if kind == _SPHERE:
+        r = spheres[index, SPHERE_RADIUS]
+        gx = (px - spheres[index, SPHERE_CENTRE]) / r
+        gy = (py - spheres[index, SPHERE_CENTRE + 1]) / r
+        gz = (pz - spheres[index, SPHERE_CENTRE + 2]) / r
+        length = math.sqrt(gx * gx + gy * gy + gz * gz)
+        gx, gy, gz = gx / length, gy / length, gz / length
+        if spheres[index, SPHERE_REPEAT] > 0.0:
+            sphere_uv(spheres, index, gx, gy, gz, uv, 0)
+        return gx, gy, gz, gx, gy, gz, sphere_material[index]
+    if kind == _PLANE:
+        gx, gy, gz = planes[index, PLANE_NORMAL], planes[index, PLANE_NORMAL + 1], planes[index, PLANE_NORMAL + 2]
+        qx, qy, qz = px - planes[index, PLANE_POINT], py - planes[index, PLANE_POINT + 1], pz - planes[index, PLANE_POINT + 2]
+        uv[0, 0] = qx * planes[index, PLANE_U] + qy * planes[index, PLANE_U + 1] + qz * planes[index, PLANE_U + 2]
+        uv[0, 1] = qx * planes[index, PLANE_V] + qy * planes[index, PLANE_V + 1] + qz * planes[index, PLANE_V + 2]
+        return gx, gy, gz, gx, gy, gz, plane_material[index]
+    a, b, c = triangles[index, 0], triangles[index, 1], triangles[index, 2]
+    e1x, e1y, e1z = vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1], vertices[b, 2] - vertices[a, 2]
+    e2x, e2y, e2z = vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1], vertices[c, 2] - vertices[a, 2]
+    gx, gy, gz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+    length = math.sqrt(gx * gx + gy * gy + gz * gz)
+    gx, gy, gz = gx / length, gy / length, gz / length
+    w = 1.0 - u - v
+    uv[0, 0] = w * mesh_uv[a, 0] + u * mesh_uv[b, 0] + v * mesh_uv[c, 0]
+    uv[0, 1] = w * mesh_uv[a, 1] + u * mesh_uv[b, 1] + v * mesh_uv[c, 1]
+    nx, ny, nz = gx, gy, gz
+    if mesh_shading[index] != SHADING_FLAT:
+        sx = w * mesh_normals[a, 0] + u * mesh_normals[b, 0] + v * mesh_normals[c, 0]
+        sy = w * mesh_normals[a, 1] + u * mesh_normals[b, 1] + v * mesh_normals[c, 1]
+        sz = w * mesh_normals[a, 2] + u * mesh_normals[b, 2] + v * mesh_normals[c, 2]
+        length = math.sqrt(sx * sx + sy * sy + sz * sz)
+        if length > 0.0:
+            nx, ny, nz = sx / length, sy / length, sz / length
+    return gx, gy, gz, nx, ny, nz, mesh_material[index]
+
+
+@jit(inline=True)
+def shadow_transmittance(px, py, pz, lx, ly, lz, reach, first, stop, sample, paths, ior_n_table, absorption, spheres,
+                         sphere_material, planes, plane_material, vertices, triangles, order, node_min, node_max, child, leaf,
+                         mesh_material, stack, transmittance):
+    """Straight-line transmittance of the shadow ray from p (already lifted off its surface) along unit l to
+    distance ``reach``: 0 if an opaque surface blocks it, 1 if nothing does, else 2 with the product of
+    k_t (1 − F) at every crossing and e^(−σ_λ d) through every dielectric written to transmittance[k],
+    first ≤ k < stop (entries sample[k]). A filtered shadow, without refraction: no caustics."""
+    status = 1
+    travelled, entered = 0.0, 0.0
+    ox, oy, oz = px, py, pz
+    for _ in range(_MAX_CROSSINGS):
+        t, kind, index, _, _ = nearest_hit(ox, oy, oz, lx, ly, lz, reach - travelled, spheres, planes, vertices, triangles,
+                                           order, node_min, node_max, child, leaf, stack)
+        if kind == MISS:
+            return status
+        hx, hy, hz = ox + t * lx, oy + t * ly, oz + t * lz
+        if kind == _SPHERE:
+            m = sphere_material[index]
+            r = spheres[index, SPHERE_RADIUS]
+            cosine = ((hx - spheres[index, SPHERE_CENTRE]) * lx + (hy - spheres[index, SPHERE_CENTRE + 1]) * ly
+                      + (hz - spheres[index, SPHERE_CENTRE + 2]) * lz) / r
+        elif kind == _PLANE:
+            m = plane_material[index]
+            cosine = planes[index, PLANE_NORMAL] * lx + planes[index, PLANE_NORMAL + 1] * ly + planes[index, PLANE_NORMAL + 2] * lz
+        else:
+            m = mesh_material[index]
+            a, b, c = triangles[index, 0], triangles[index, 1], triangles[index, 2]
+            e1x, e1y, e1z = vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1], vertices[b, 2] - vertices[a, 2]
+            e2x, e2y, e2z = vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1], vertices[c, 2] - vertices[a, 2]
+            gx, gy, gz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+            cosine = (gx * lx + gy * ly + gz * lz) / math.sqrt(gx * gx + gy * gy + gz * gz)
+        k_t = paths[m, PATH_K_T]
+        if k_t == 0.0:
+            return 0
+        if status == 1:
+            for k in range(first, stop):
+                transmittance[k] = 1.0
+            status = 2
+        leaving = cosine > 0.0  # l along the outward normal: the ray leaves the dielectric here
+        cos_i = min(abs(cosine), 1.0)
+        absorbing = leaving and paths[m, PATH_ABSORBING] > 0.0
+        inside = travelled + t - entered
+        for k in range(first, stop):
+            n = ior_n_table[m, sample[k]]
+            f, _ = dielectric_fresnel(cos_i, n if leaving else 1.0 / n)
+            transmittance[k] *= k_t * (1.0 - f)
+            if absorbing:
+                transmittance[k] *= math.exp(-absorption[m, sample[k]] * inside)
+        travelled += t
+        if not leaving:
+            entered = travelled
+        lift = _shadow_lift(hx, hy, hz)
+        ox, oy, oz = hx + lift * lx, hy + lift * ly, hz + lift * lz
+        travelled += lift
+    return 0
+
+
+@jit(inline=True)
+def _push(stack_rays, stack_depth, stack_range, stack_weights, top, ox, oy, oz, dx, dy, dz, depth, first, stop, weights, scale):
+    """Puts an entry on the stack with weights[first:stop] × scale; returns the new top."""
+    stack_rays[top, 0], stack_rays[top, 1], stack_rays[top, 2] = ox, oy, oz
+    stack_rays[top, 3], stack_rays[top, 4], stack_rays[top, 5] = dx, dy, dz
+    stack_depth[top], stack_range[top, 0], stack_range[top, 1] = depth, first, stop
+    for k in range(first, stop):
+        stack_weights[top, k] = weights[k] * scale
+    return top + 1
+
+
+@jit
+def transport_pixels(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf, seed, pixel_offset, row_start, row_stop,
+                     xyz_out, spectral_out, bound_out, worker, workers):
+    """Rows [row_start, row_stop) of a recursive render: XYZ (N, 3), spectral bands (N, B; none for hero)
+    and per pixel the truncation bound (N,), the largest over X, Y, Z of Σ w |c̄| radiance_cap over
+    the branches not traced. Hero (hero_samples > 0) takes its samples per pixel as shade_hero does,
+    each blending two neighbouring samples, with the policy paths' hero_policy at dispersive glass."""
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     mesh_uv, light_vectors, light_directional, light_shadows) = borrowed(scene)
+    vertices, triangles, order, node_min, node_max, child, leaf = borrowed(mesh)
+    coefficients, attenuation = borrowed(constants)
+    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
+     texture_basis, emission, background) = borrowed(sampling)
+    layout, texels = borrowed(maps)
+    materials, refraction_n, absorption, radiance_cap, max_depth, min_weight, hero_policy = borrowed(paths)
+    xyz_out, spectral_out, bound_out = borrowed((xyz_out, spectral_out, bound_out))
+    n_samples, n_lights = cmf_weights.shape[0], light_vectors.shape[0]
+    hero = hero_samples > 0
+    n_entries = 2 * hero_samples if hero else n_samples
+    hero_scale = 1.0 / hero_samples if hero else 1.0
+    keep_spectral = spectral_out.shape[1] > 0 and not hero
+    capacity = n_entries + 3 * max_depth + 8
+    n_pixels = (row_stop - row_start) * width
+    half_height, aspect = camera[CAMERA_HALF_HEIGHT], camera[CAMERA_ASPECT]
+    x_step, y_step = 2.0 * half_height * aspect / width, 2.0 * half_height / height
+    block = 16
+    blocks = (n_pixels + block - 1) // block
+    tasks = min(blocks, PARALLEL_TASKS)
+    for task in range(worker, tasks, workers):
+        stack = np.empty(_STACK, dtype=np.int64)
+        stack_rays = np.empty((capacity, 6))
+        stack_depth = np.empty(capacity, dtype=np.int64)
+        stack_range = np.empty((capacity, 2), dtype=np.int64)
+        stack_weights = np.empty((capacity, n_entries))
+        weights = np.empty(n_entries)
+        reflected = np.empty(n_entries)
+        transmitted = np.empty(n_entries)
+        radiance = np.empty(n_entries)
+        truncated = np.empty(n_entries)
+        sample = np.arange(n_entries) if not hero else np.empty(n_entries, dtype=np.int64)
+        share = np.ones(n_entries)
+        transmittance = np.empty(n_entries)
+        reflectance = np.empty(n_entries)
+        uv = np.zeros((1, 2))
+        texel = np.zeros((1, max(texels.shape[1], 1)))
+        for b in range(task, blocks, tasks):
+            for pixel in range(b * block, min((b + 1) * block, n_pixels)):
+                row, column = row_start + pixel // width, pixel % width
+                if hero:
+                    hero_u = _uniform(seed, pixel_offset + pixel)
+                    for j in range(hero_samples):
+                        u = hero_u + j * hero_scale
+                        u = u - 1.0 if u >= 1.0 else u
+                        at = min(np.searchsorted(cdf, u, side="right"), n_samples - 1)
+                        below = cdf[at - 1] if at > 0 else 0.0
+                        pdf = cdf[at] - below
+                        between = min(max(at + (u - below) / pdf - 0.5, 0.0), n_samples - 1.0)
+                        lower = min(int(between), n_samples - 2)
+                        t = between - lower
+                        sample[2 * j], share[2 * j] = lower, (1.0 - t) / pdf * hero_scale
+                        sample[2 * j + 1], share[2 * j + 1] = lower + 1, t / pdf * hero_scale
+                for k in range(n_entries):
+                    radiance[k], truncated[k], weights[k] = 0.0, 0.0, 1.0
+                ox, oy, oz, dx, dy, dz = _ray(camera, (column + 0.5) * x_step - half_height * aspect,
+                                              half_height - (row + 0.5) * y_step)
+                top = _push(stack_rays, stack_depth, stack_range, stack_weights, 0, ox, oy, oz, dx, dy, dz, 0, 0, n_entries,
+                            weights, 1.0)
+                while top > 0:
+                    top -= 1
+                    ox, oy, oz = stack_rays[top, 0], stack_rays[top, 1], stack_rays[top, 2]
+                    dx, dy, dz = stack_rays[top, 3], stack_rays[top, 4], stack_rays[top, 5]
+                    depth, first, stop = stack_depth[top], stack_range[top, 0], stack_range[top, 1]
+                    for k in range(first, stop):
+                        weights[k] = stack_weights[top, k]
+                    t, kind, index, u, v = nearest_hit(ox, oy, oz, dx, dy, dz, math.inf, spheres, planes, vertices, triangles,
+                                                       order, node_min, node_max, child, leaf, stack)
+                    if kind == MISS:
+                        for k in range(first, stop):
+                            radiance[k] += weights[k] * background[sample[k]]
+                        continue
+                    px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
+                    gx, gy, gz, nx, ny, nz, m = hit_frame(kind, index, u, v, px, py, pz, spheres, sphere_material, planes,
+                                                          plane_material, vertices, triangles, mesh_normals, mesh_material,
+                                                          mesh_shading, mesh_uv, uv)
+                    leaving = gx * dx + gy * dy + gz * dz > 0.0
+                    if leaving:  # from here on g and n face the ray
+                        gx, gy, gz, nx, ny, nz = -gx, -gy, -gz, -nx, -ny, -nz
+                    if nx * gx + ny * gy + nz * gz <= 0.0:
+                        nx, ny, nz = gx, gy, gz
+                    if leaving and materials[m, PATH_ABSORBING] > 0.0:
+                        for k in range(first, stop):
+                            weights[k] *= math.exp(-absorption[m, sample[k]] * t)
+                    dispersive = materials[m, PATH_DISPERSIVE] > 0.0
+                    if hero and dispersive and hero_policy == HERO_DROP_ON_HIT and stop - first > 2:
+                        # pbrt-v4's policy: the hero's two samples alone go on, carrying the whole estimate.
+                        for k in range(2, stop):
+                            weights[k] = 0.0
+                        weights[0] *= hero_samples
+                        weights[1] *= hero_samples
+                        stop = 2
+                    if materials[m, PATH_EMISSIVE] > 0.0:
+                        for k in range(first, stop):
+                            radiance[k] += weights[k] * emission[m, sample[k]]
+                    if materials[m, PATH_LOCAL] > 0.0:
+                        texture = int(coefficients[m, TEXTURE])
+                        if texture >= 0:
+                            texel_coefficients(layout, texels, texture, uv[0, 0], uv[0, 1], texel, 0)
+                            rank = int(layout[texture, TEXTURE_RANK])
+                            for k in range(first, stop):
+                                o_d = 0.0
+                                for j in range(rank):
+                                    o_d += texel[0, j] * texture_basis[texture, j, sample[k]]
+                                reflectance[k] = o_d
+                        else:
+                            for k in range(first, stop):
+                                reflectance[k] = diffuse[m, sample[k]]
+                        k_a, k_d, k_s, shininess = coefficients[m, K_A], coefficients[m, K_D], coefficients[m, K_S], \
+                            coefficients[m, SHININESS]
+                        mode = int(coefficients[m, SPECULAR_MODE])
+                        body_fresnel = coefficients[m, DIFFUSE_FRESNEL] > 0.0
+                        normalized = coefficients[m, LOBE_MODEL] == MODEL_NORMALIZED
+                        for k in range(first, stop):
+                            radiance[k] += weights[k] * k_a * ambient_spd[sample[k]] * reflectance[k]
+                        lift = _shadow_lift(px, py, pz)
+                        sx, sy, sz = px + lift * gx, py + lift * gy, pz + lift * gz
+                        for p in range(n_lights):
+                            qx, qy, qz = light_vectors[p, 0], light_vectors[p, 1], light_vectors[p, 2]
+                            if light_directional[p]:
+                                lx, ly, lz, distance = qx, qy, qz, math.inf
+                            else:
+                                lx, ly, lz = qx - px, qy - py, qz - pz
+                                distance = math.sqrt(lx * lx + ly * ly + lz * lz)
+                                inverse = 1.0 / distance if distance > 0.0 else 0.0
+                                lx, ly, lz = lx * inverse, ly * inverse, lz * inverse
+                            n_dot_l = nx * lx + ny * ly + nz * lz
+                            if n_dot_l <= 0.0 or gx * lx + gy * ly + gz * lz <= 0.0:
+                                continue
+                            status = 1
+                            if light_shadows[p]:
+                                status = shadow_transmittance(sx, sy, sz, lx, ly, lz, distance, first, stop, sample, materials,
+                                                              refraction_n, absorption, spheres, sphere_material, planes,
+                                                              plane_material, vertices, triangles, order, node_min, node_max,
+                                                              child, leaf, mesh_material, stack, transmittance)
+                                if status == 0:
+                                    continue
+                            scale = attenuation_factor(int(attenuation[p, ATTENUATION_MODEL]), attenuation[p, ATTENUATION_C1],
+                                                       attenuation[p, ATTENUATION_C2], attenuation[p, ATTENUATION_C3], distance)
+                            rx, ry, rz = 2.0 * n_dot_l * nx - lx, 2.0 * n_dot_l * ny - ly, 2.0 * n_dot_l * nz - lz
+                            lobe = max(-(rx * dx + ry * dy + rz * dz), 0.0) ** shininess
+                            if normalized:
+                                lobe *= n_dot_l * (shininess + 2.0) * 0.5
+                            body_weight, lobe_weight = scale * k_d * n_dot_l, scale * k_s * lobe
+                            for k in range(first, stop):
+                                wl = sample[k]
+                                f = 1.0
+                                if mode != SPECULAR_CONSTANT:
+                                    f = fresnel_schlick(n_dot_l, f0[m, wl]) if mode == SPECULAR_SCHLICK else \
+                                        fresnel_exact(n_dot_l, ior_n[m, wl], ior_k[m, wl])
+                                body = 1.0 - f if body_fresnel else 1.0
+                                term = light_spd[p, wl] * (body_weight * reflectance[k] * body + lobe_weight * f)
+                                if status == 2:
+                                    term *= transmittance[k]
+                                radiance[k] += weights[k] * term
+                    k_r, k_t = materials[m, PATH_K_R], materials[m, PATH_K_T]
+                    if k_r == 0.0 and k_t == 0.0:
+                        continue
+                    cos_v = min(max(-(nx * dx + ny * dy + nz * dz), 0.0), 1.0)
+                    mirror_mode = int(coefficients[m, SPECULAR_MODE])
+                    largest_reflected, largest_transmitted = 0.0, 0.0
+                    for k in range(first, stop):
+                        wl = sample[k]
+                        w_r = 1.0
+                        if k_r > 0.0 and mirror_mode != SPECULAR_CONSTANT:
+                            w_r = fresnel_schlick(cos_v, f0[m, wl]) if mirror_mode == SPECULAR_SCHLICK else \
+                                fresnel_exact(cos_v, ior_n[m, wl], ior_k[m, wl])
+                        f = 0.0
+                        if k_t > 0.0:
+                            n = refraction_n[m, wl]
+                            f, _ = dielectric_fresnel(cos_v, n if leaving else 1.0 / n)
+                        reflected[k] = weights[k] * (k_r * w_r + k_t * f)
+                        transmitted[k] = weights[k] * k_t * (1.0 - f)
+                        largest_reflected = max(largest_reflected, reflected[k])
+                        largest_transmitted = max(largest_transmitted, transmitted[k])
+                    lift = _shadow_lift(px, py, pz)
+                    if largest_reflected > 0.0:
+                        if depth < max_depth and largest_reflected >= min_weight:
+                            rx, ry, rz = dx + 2.0 * cos_v * nx, dy + 2.0 * cos_v * ny, dz + 2.0 * cos_v * nz
+                            length = math.sqrt(rx * rx + ry * ry + rz * rz)
+                            top = _push(stack_rays, stack_depth, stack_range, stack_weights, top, px + lift * gx, py + lift * gy,
+                                        pz + lift * gz, rx / length, ry / length, rz / length, depth + 1, first, stop,
+                                        reflected, 1.0)
+                        else:
+                            for k in range(first, stop):
+                                truncated[k] += reflected[k]
+                    if largest_transmitted > 0.0:
+                        if depth < max_depth and largest_transmitted >= min_weight:
+                            tx, ty, tz = px - lift * gx, py - lift * gy, pz - lift * gz
+                            split = dispersive and stop - first > 1
+                            last = stop
+                            scale = 1.0
+                            if split and hero and hero_policy == HERO_DROP_ON_REFRACTION:
+                                last, scale = 2, float(hero_samples)  # the hero's two samples carry the refracted estimate
+                            for k in range(first, last if split else first + 1):
+                                if transmitted[k] == 0.0:
+                                    continue
+                                n = refraction_n[m, sample[k]]
+                                eta = n if leaving else 1.0 / n
+                                _, cos_t = dielectric_fresnel(cos_v, eta)
+                                # Snell: T = η d + (η cos θ_i − cos θ_t) n, n facing the ray [Hecht2017] §4.4.
+                                ex = eta * dx + (eta * cos_v - cos_t) * nx
+                                ey = eta * dy + (eta * cos_v - cos_t) * ny
+                                ez = eta * dz + (eta * cos_v - cos_t) * nz
+                                length = math.sqrt(ex * ex + ey * ey + ez * ez)
+                                top = _push(stack_rays, stack_depth, stack_range, stack_weights, top, tx, ty, tz, ex / length,
+                                            ey / length, ez / length, depth + 1, k if split else first, k + 1 if split else stop,
+                                            transmitted, scale)
+                        else:
+                            for k in range(first, stop):
+                                truncated[k] += transmitted[k]
+                x = y = z = 0.0
+                bx = by = bz = 0.0
+                for k in range(n_entries):
+                    wl = sample[k]
+                    contribution = radiance[k] * share[k]
+                    x += contribution * cmf_weights[wl, 0]
+                    y += contribution * cmf_weights[wl, 1]
+                    z += contribution * cmf_weights[wl, 2]
+                    if truncated[k] > 0.0:
+                        cap = truncated[k] * share[k] * radiance_cap[wl]
+                        bx += cap * abs(cmf_weights[wl, 0])
+                        by += cap * abs(cmf_weights[wl, 1])
+                        bz += cap * abs(cmf_weights[wl, 2])
+                xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x, y, z
+                bound_out[pixel] = max(bx, by, bz)
+                if keep_spectral:
+                    for c in range(spectral_out.shape[1]):
+                        spectral_out[pixel, c] = 0.0
+                    for k in range(n_entries):
+                        if bands[k] >= 0:
+                            spectral_out[pixel, bands[k]] += radiance[k] * band_scale[bands[k]]
