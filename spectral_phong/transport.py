@@ -30,13 +30,14 @@ from ._kernels import transport as _transport
 from ._types import FloatArray
 from .geometry import _kernel_scene
 from .illumination import ShadingConstants
-from .methods import METHODS, Illumination, SpectralSampling, hero_pdf, texture_maps
+from .methods import METHODS, Illumination, SpectralSampling, hero_pdf, sampling_for, texture_maps
 from .schema import SceneError
 
 if TYPE_CHECKING:
     from .scene import Scene
 
-__all__ = ["HERO_POLICIES", "PathConstants", "TransportIllumination", "path_constants", "prepare_transport", "radiance_cap"]
+__all__ = ["HERO_POLICIES", "PathConstants", "TransportIllumination", "follow_refraction", "path_constants", "prepare_transport",
+           "radiance_cap"]
 
 HERO_POLICIES = {"refraction": _transport.HERO_DROP_ON_REFRACTION, "hit": _transport.HERO_DROP_ON_HIT}
 _UNBOUNDED = 1e300  # radiance_cap where no finite bound exists (kept finite so that 0 × cap stays 0)
@@ -181,3 +182,15 @@ def prepare_transport(scene: Scene, method: str, spectral: bool, hero_policy: st
         hero_cdf=cdf,
         seed=scene.render.seed,
     )
+
+
+def follow_refraction(scene: Scene, origin: FloatArray, direction: FloatArray, sample: int, most_surfaces: int = 8) -> FloatArray:
+    """(K, 6) hit point and direction after it of the refracted branch alone of the ray from ``origin`` along unit
+    ``direction``, at sample ``sample`` of the reference grid, through the K ≤ most_surfaces dielectric surfaces it
+    passes (as transport_pixels refracts them): the path that validation measures deviations on."""
+    shapes, mesh, _ = _kernel_scene(scene.camera, scene.objects, scene.lights, 1, 1, scene.triangle_soup, scene.uv_repeat)
+    paths = path_constants(scene, sampling_for(scene, "reference", False))
+    out = np.zeros((most_surfaces, 6))
+    count = _transport.follow_refraction(_kernel_tuple(shapes), _kernel_tuple(mesh), _kernel_tuple(paths),
+                                         np.concatenate([origin, direction]).astype(np.float64), sample, most_surfaces, out)
+    return out[:count]

@@ -32,6 +32,11 @@ CHECKS: dict[str, tuple[str, str]] = {
     "spectral_convergence": ("spectral_convergence", "run"),
     "normalized_energy_reciprocity": ("normalized_energy", "run"),
     "shadowing": ("shadowing", "run"),
+    "glass_furnace": ("glass_furnace", "run"),
+    "mirror_symmetry": ("mirror_symmetry", "run"),
+    "snell_dispersion": ("snell_dispersion", "run"),
+    "fresnel_energy": ("fresnel_energy", "run"),
+    "depth_convergence": ("depth_convergence", "run"),
 }
 
 

@@ -21,6 +21,12 @@ def reference_renderer(scene: sp.Scene) -> np.ndarray:
     return sp.render(scene, "reference", spectral=False).xyz
 
 
+def rendered_with_bound(scene: sp.Scene, renderer: Renderer) -> tuple[np.ndarray, float]:
+    """``renderer``'s XYZ of a recursive scene and the truncation bound the reference render states for it."""
+    result = sp.render(scene, "reference", spectral=False)
+    return (result.xyz if renderer is reference_renderer else renderer(scene)), result.truncation_bound
+
+
 @dataclass
 class CheckResult:
     """One property: the measured error, its tolerance (with the reason), and the verdict."""

@@ -97,6 +97,18 @@ def dielectric_fresnel(cos_i, eta):
 
 
 @jit(inline=True)
+def refracted(dx, dy, dz, nx, ny, nz, cos_i, eta):
+    """Unit refracted direction of unit d at the unit normal n facing it (cos θ_i = −d·n), η = n₁/n₂, by Snell's
+    law T = η d + (η cos θ_i − cos θ_t) n [Hecht2017] §4.4; called below the critical angle."""
+    _, cos_t = dielectric_fresnel(cos_i, eta)
+    ex = eta * dx + (eta * cos_i - cos_t) * nx
+    ey = eta * dy + (eta * cos_i - cos_t) * ny
+    ez = eta * dz + (eta * cos_i - cos_t) * nz
+    length = math.sqrt(ex * ex + ey * ey + ez * ez)
+    return ex / length, ey / length, ez / length
+
+
+@jit(inline=True)
 def nearest_hit(ox, oy, oz, dx, dy, dz, t_max, spheres, planes, vertices, triangles, order, node_min, node_max, child, leaf,
                 stack):
     """(t, kind, index, u, v) of the nearest surface the ray meets before t_max (kind MISS: none)."""
@@ -217,11 +229,56 @@ def shadow_transmittance(px, py, pz, lx, ly, lz, reach, first, stop, sample, pat
     return 0
 
 
+@jit
+def follow_refraction(scene, mesh, paths, ray, sample, most_surfaces, out):
+    """The transmitted branch alone of the ray (origin, unit direction) at sample ``sample``, through at most
+    ``most_surfaces`` surfaces: writes out[i] = (hit point, direction after it) per surface passed and
+    returns their count (a surface that is not a dielectric, or total internal reflection, ends it)."""
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     mesh_uv, light_vectors, light_directional, light_shadows) = borrowed(scene)
+    vertices, triangles, order, node_min, node_max, child, leaf = borrowed(mesh)
+    materials, refraction_n, absorption, radiance_cap, max_depth, min_weight, hero_policy = borrowed(paths)
+    stack = np.empty(_STACK, dtype=np.int64)
+    uv = np.zeros((1, 2))
+    ox, oy, oz, dx, dy, dz = ray[0], ray[1], ray[2], ray[3], ray[4], ray[5]
+    for i in range(most_surfaces):
+        t, kind, index, u, v = nearest_hit(ox, oy, oz, dx, dy, dz, math.inf, spheres, planes, vertices, triangles, order,
+                                           node_min, node_max, child, leaf, stack)
+        if kind == MISS:
+            return i
+        px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
+        gx, gy, gz, nx, ny, nz, m = hit_frame(kind, index, u, v, px, py, pz, spheres, sphere_material, planes, plane_material,
+                                              vertices, triangles, mesh_normals, mesh_material, mesh_shading, mesh_uv, uv)
+        leaving = gx * dx + gy * dy + gz * dz > 0.0
+        if leaving:
+            gx, gy, gz, nx, ny, nz = -gx, -gy, -gz, -nx, -ny, -nz
+        n = refraction_n[m, sample]
+        eta = n if leaving else 1.0 / n
+        cos_v = min(max(-(nx * dx + ny * dy + nz * dz), 0.0), 1.0)
+        f, _ = dielectric_fresnel(cos_v, eta)
+        if materials[m, PATH_K_T] == 0.0 or f == 1.0:
+            return i
+        dx, dy, dz = refracted(dx, dy, dz, nx, ny, nz, cos_v, eta)
+        step = _leave(dx, dy, dz, gx, gy, gz, _shadow_lift(px, py, pz))
+        ox, oy, oz = px + step * dx, py + step * dy, pz + step * dz
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3], out[i, 4], out[i, 5] = px, py, pz, dx, dy, dz
+    return most_surfaces
+
+
 @jit(inline=True)
-def _push(stack_rays, stack_depth, stack_range, stack_weights, top, ox, oy, oz, dx, dy, dz, depth, first, stop, weights, scale):
-    """Puts an entry on the stack with weights[first:stop] × scale; returns the new top."""
+def _leave(dx, dy, dz, gx, gy, gz, lift):
+    """How far along the secondary ray d to start it so that it clears its surface (unit normal g) by ``lift``:
+    along d, not along g, so that it stays on the line a mirror or an interface puts it on."""
+    return lift / max(abs(dx * gx + dy * gy + dz * gz), 0.01)
+
+
+@jit(inline=True)
+def _push(stack_rays, stack_depth, stack_range, stack_weights, top, ox, oy, oz, dx, dy, dz, step, depth, first, stop, weights,
+          scale):
+    """Puts an entry on the stack with weights[first:stop] × scale, its ray started ``step`` past its surface
+    (that length counts towards absorption); returns the new top."""
     stack_rays[top, 0], stack_rays[top, 1], stack_rays[top, 2] = ox, oy, oz
-    stack_rays[top, 3], stack_rays[top, 4], stack_rays[top, 5] = dx, dy, dz
+    stack_rays[top, 3], stack_rays[top, 4], stack_rays[top, 5], stack_rays[top, 6] = dx, dy, dz, step
     stack_depth[top], stack_range[top, 0], stack_range[top, 1] = depth, first, stop
     for k in range(first, stop):
         stack_weights[top, k] = weights[k] * scale
@@ -258,7 +315,7 @@ def transport_pixels(scene, mesh, constants, sampling, maps, paths, hero_samples
     tasks = min(blocks, PARALLEL_TASKS)
     for task in range(worker, tasks, workers):
         stack = np.empty(_STACK, dtype=np.int64)
-        stack_rays = np.empty((capacity, 6))
+        stack_rays = np.empty((capacity, 7))
         stack_depth = np.empty(capacity, dtype=np.int64)
         stack_range = np.empty((capacity, 2), dtype=np.int64)
         stack_weights = np.empty((capacity, n_entries))
@@ -293,12 +350,12 @@ def transport_pixels(scene, mesh, constants, sampling, maps, paths, hero_samples
                     radiance[k], truncated[k], weights[k] = 0.0, 0.0, 1.0
                 ox, oy, oz, dx, dy, dz = _ray(camera, (column + 0.5) * x_step - half_height * aspect,
                                               half_height - (row + 0.5) * y_step)
-                top = _push(stack_rays, stack_depth, stack_range, stack_weights, 0, ox, oy, oz, dx, dy, dz, 0, 0, n_entries,
+                top = _push(stack_rays, stack_depth, stack_range, stack_weights, 0, ox, oy, oz, dx, dy, dz, 0.0, 0, 0, n_entries,
                             weights, 1.0)
                 while top > 0:
                     top -= 1
                     ox, oy, oz = stack_rays[top, 0], stack_rays[top, 1], stack_rays[top, 2]
-                    dx, dy, dz = stack_rays[top, 3], stack_rays[top, 4], stack_rays[top, 5]
+                    dx, dy, dz, started = stack_rays[top, 3], stack_rays[top, 4], stack_rays[top, 5], stack_rays[top, 6]
                     depth, first, stop = stack_depth[top], stack_range[top, 0], stack_range[top, 1]
                     for k in range(first, stop):
                         weights[k] = stack_weights[top, k]
@@ -319,7 +376,7 @@ def transport_pixels(scene, mesh, constants, sampling, maps, paths, hero_samples
                         nx, ny, nz = gx, gy, gz
                     if leaving and materials[m, PATH_ABSORBING] > 0.0:
                         for k in range(first, stop):
-                            weights[k] *= math.exp(-absorption[m, sample[k]] * t)
+                            weights[k] *= math.exp(-absorption[m, sample[k]] * (t + started))
                     dispersive = materials[m, PATH_DISPERSIVE] > 0.0
                     if hero and dispersive and hero_policy == HERO_DROP_ON_HIT and stop - first > 2:
                         # pbrt-v4's policy: the hero's two samples alone go on, carrying the whole estimate.
@@ -416,15 +473,15 @@ def transport_pixels(scene, mesh, constants, sampling, maps, paths, hero_samples
                         if depth < max_depth and largest_reflected >= min_weight:
                             rx, ry, rz = dx + 2.0 * cos_v * nx, dy + 2.0 * cos_v * ny, dz + 2.0 * cos_v * nz
                             length = math.sqrt(rx * rx + ry * ry + rz * rz)
-                            top = _push(stack_rays, stack_depth, stack_range, stack_weights, top, px + lift * gx, py + lift * gy,
-                                        pz + lift * gz, rx / length, ry / length, rz / length, depth + 1, first, stop,
-                                        reflected, 1.0)
+                            rx, ry, rz = rx / length, ry / length, rz / length
+                            step = _leave(rx, ry, rz, gx, gy, gz, lift)
+                            top = _push(stack_rays, stack_depth, stack_range, stack_weights, top, px + step * rx,
+                                        py + step * ry, pz + step * rz, rx, ry, rz, step, depth + 1, first, stop, reflected, 1.0)
                         else:
                             for k in range(first, stop):
                                 truncated[k] += reflected[k]
                     if largest_transmitted > 0.0:
                         if depth < max_depth and largest_transmitted >= min_weight:
-                            tx, ty, tz = px - lift * gx, py - lift * gy, pz - lift * gz
                             split = dispersive and stop - first > 1
                             last = stop
                             scale = 1.0
@@ -434,16 +491,11 @@ def transport_pixels(scene, mesh, constants, sampling, maps, paths, hero_samples
                                 if transmitted[k] == 0.0:
                                     continue
                                 n = refraction_n[m, sample[k]]
-                                eta = n if leaving else 1.0 / n
-                                _, cos_t = dielectric_fresnel(cos_v, eta)
-                                # Snell: T = η d + (η cos θ_i − cos θ_t) n, n facing the ray [Hecht2017] §4.4.
-                                ex = eta * dx + (eta * cos_v - cos_t) * nx
-                                ey = eta * dy + (eta * cos_v - cos_t) * ny
-                                ez = eta * dz + (eta * cos_v - cos_t) * nz
-                                length = math.sqrt(ex * ex + ey * ey + ez * ez)
-                                top = _push(stack_rays, stack_depth, stack_range, stack_weights, top, tx, ty, tz, ex / length,
-                                            ey / length, ez / length, depth + 1, k if split else first, k + 1 if split else stop,
-                                            transmitted, scale)
+                                ex, ey, ez = refracted(dx, dy, dz, nx, ny, nz, cos_v, n if leaving else 1.0 / n)
+                                step = _leave(ex, ey, ez, gx, gy, gz, lift)
+                                top = _push(stack_rays, stack_depth, stack_range, stack_weights, top, px + step * ex,
+                                            py + step * ey, pz + step * ez, ex, ey, ez, step, depth + 1, k if split else first,
+                                            k + 1 if split else stop, transmitted, scale)
                         else:
                             for k in range(first, stop):
                                 truncated[k] += transmitted[k]
