@@ -32,7 +32,8 @@ def prism() -> Mesh:
     angles = np.radians([180.0, 300.0, 60.0])
     ring = np.stack([np.cos(angles), np.sin(angles)], axis=1) / np.sqrt(3.0)
     vertices = np.array([(x, y, z) for y in (0.0, 1.0) for x, z in ring])
-    triangles = np.array([(0, 1, 2), (3, 4, 5)] + [t for i in range(3) for t in ((i, (i + 1) % 3, i + 3), ((i + 1) % 3, (i + 1) % 3 + 3, i + 3))])
+    sides = [t for i in range(3) for j in [(i + 1) % 3] for t in ((i, j, i + 3), (j, j + 3, i + 3))]
+    triangles = np.array([(0, 1, 2), (3, 4, 5), *sides])
     a, b, c = (vertices[triangles[:, k]] for k in range(3))
     inward = np.einsum("ij,ij->i", np.cross(b - a, c - a), a - vertices.mean(axis=0)) < 0.0
     triangles[inward] = triangles[inward][:, ::-1]
