@@ -1,0 +1,206 @@
+"""Recursion beyond direct light: mirrors, dielectrics, emitters, the background, and what each method does with them."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from spectral_phong.validation.glass_furnace import furnace
+
+import spectral_phong as sp
+from spectral_phong.fresnel import normal_incidence_reflectance, refractive_index
+from spectral_phong.methods import METHODS
+from spectral_phong.scene import builtin_scene_path, load_scene
+from spectral_phong.transport import prepare_transport
+
+from .tolerances import INTEGRATION_REL, ZERO_ABS
+
+D65 = sp.spectrum("illuminant:D65")
+GRID = sp.REFERENCE_GRID.wavelengths
+# A hero estimate's mean over seeds is compared with reference within this many of its standard errors.
+STANDARD_ERRORS = 4.0
+
+
+def xyz_of(values: np.ndarray) -> np.ndarray:
+    """XYZ of a radiance spectrum on the 1 nm grid, the D65 white giving Y = 1 (colour-science's integration)."""
+    return sp.spectral_to_xyz(values, GRID, white=D65.on_grid())
+
+
+def scene_of(materials, objects, **sections):
+    data = {"render": {"width": 8, "height": 8, "spectral_step": 0, "white": "illuminant:D65"}, "materials": materials,
+            "objects": objects} | sections
+    return sp.Scene.from_dict(data, source="test")
+
+
+def glass_scene(width, *changes):
+    return load_scene(builtin_scene_path("glass"), [f"render.width={width}", f"render.height={width * 9 // 16}", *changes])
+
+
+@pytest.mark.parametrize(
+    "material, key",
+    [
+        ({"k_t": 1.0}, "materials[0].ior"),
+        ({"k_t": 0.6, "k_r": 0.6, "ior": 1.5}, "materials[0].k_t"),
+        ({"k_t": 1.0, "ior": 1.5, "absorption": {"wavelengths": [400, 700], "values": [0.5, -0.1]}}, "materials[0].absorption"),
+        ({"k_t": 1.0, "ior": "metal:Au"}, "materials[0].ior"),
+        ({"absorption": "constant:1"}, "materials[0].absorption"),
+    ],
+    ids=["k_t without ior", "k_r + k_t > 1", "negative absorption", "conducting ior", "absorption without k_t"],
+)
+def test_bad_recursive_materials_name_the_key(material, key):
+    with pytest.raises(sp.SceneError) as error:
+        scene_of([{"name": "glass"} | material], [{"type": "sphere", "center": [0, 0, 0], "radius": 1, "material": "glass"}])
+    assert error.value.key == key
+
+
+def test_an_open_mesh_cannot_be_a_dielectric():
+    models = builtin_scene_path("glass").parent
+    with pytest.raises(sp.SceneError, match="not closed") as error:
+        sp.Scene.from_dict({"materials": [{"name": "glass", "k_t": 1.0, "ior": 1.5}],
+                            "objects": [{"type": "mesh", "path": "models/chart.ply", "material": "glass"}],
+                            "lights": [{"position": [0, 0, 5]}]}, source="test", base_dir=models)
+    assert error.value.key == "objects[0].path"
+
+
+def test_a_recursive_scene_refuses_gouraud_shading():
+    models = builtin_scene_path("glass").parent
+    with pytest.raises(sp.SceneError, match="gouraud"):
+        sp.Scene.from_dict({"materials": [{"name": "mirror", "k_r": 1.0}],
+                            "objects": [{"type": "mesh", "path": "models/icosahedron.ply", "material": "mirror",
+                                         "shading": "gouraud"}],
+                            "lights": [{"position": [0, 0, 5]}]}, source="test", base_dir=models)
+
+
+def test_an_inward_wound_dielectric_mesh_is_turned_outwards():
+    models = builtin_scene_path("glass").parent
+    scene = sp.Scene.from_dict({"materials": [{"name": "glass", "k_t": 1.0, "ior": 1.5}],
+                                "objects": [{"type": "mesh", "path": "models/prism.ply", "material": "glass", "rotate": [180, 0, 0],
+                                             "smooth": False, "shading": "flat"}],
+                                "lights": [{"position": [0, 0, 5]}]}, source="test", base_dir=models)
+    mesh = scene.objects[0]
+    a, b, c = (mesh.vertices[mesh.triangles[:, i]] for i in range(3))
+    assert np.einsum("ij,ij->", a, np.cross(b, c)) > 0.0
+
+
+def test_scenes_without_mirrors_glass_emitters_or_background_take_the_direct_path():
+    for name in ("default", "materials", "meshes", "textured"):
+        assert not load_scene(builtin_scene_path(name)).recursive, name
+    result = sp.render(load_scene(builtin_scene_path("default"), ["render.width=16", "render.height=16"]), "reference")
+    assert "recursion" not in result.reason and result.truncation_bound == 0.0
+
+
+def test_an_emitter_of_the_white_at_intensity_one_has_y_one():
+    scene = scene_of([{"name": "lamp", "k_a": 0, "k_d": 0, "k_s": 0, "emission": "illuminant:D65"}],
+                     [{"type": "sphere", "center": [0, 0, 0], "radius": 3, "material": "lamp"}],
+                     camera={"position": [0, 0, 6], "look_at": [0, 0, 0], "fov": 20})
+    xyz = sp.render(scene, "reference").xyz
+    np.testing.assert_allclose(xyz, np.broadcast_to(xyz_of(D65.on_grid()), xyz.shape), rtol=INTEGRATION_REL)
+    assert abs(xyz[..., 1].mean() - 1.0) < INTEGRATION_REL
+
+
+def test_a_gold_mirror_reflects_a_gold_tinted_background():
+    """Seen straight on, the mirror's weight is gold's normal-incidence reflectance |(n − 1)/(n + 1)|² per λ."""
+    scene = scene_of([{"name": "gold", "k_a": 0, "k_d": 0, "k_s": 0, "k_r": 1.0,
+                       "specular": {"fresnel": "conductor", "ior": "metal:Au"}}],
+                     [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "gold"}],
+                     camera={"type": "orthographic", "position": [0, 0, 3], "look_at": [0, 0, 0], "height": 1.0},
+                     background={"intensity": 1.0})
+    n, k = refractive_index("metal:Au").on_grid()
+    expected = xyz_of(D65.on_grid() * normal_incidence_reflectance(n, k))
+    xyz = sp.render(scene, "reference").xyz
+    np.testing.assert_allclose(xyz, np.broadcast_to(expected, xyz.shape), rtol=1e-6)  # the F table's sampling of n, k: none here
+    assert expected[0] / expected[2] > 1.5  # gold: far more long-wave light than short
+
+
+def test_a_shadow_through_glass_is_filtered_by_its_straight_line_transmittance():
+    """A floor point under a glass ball, light straight above: k_d I_p O_d (1 − F(0°))² e^(−σ 2r)."""
+    sigma, radius = 0.7, 0.5
+    scene = scene_of([{"name": "floor", "diffuse": "constant:1", "k_a": 0, "k_d": 1.0, "k_s": 0},
+                      {"name": "glass", "k_a": 0, "k_d": 0, "k_s": 0, "k_t": 1.0, "ior": 1.5, "absorption": f"constant:{sigma}"}],
+                     [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "floor"},
+                      {"type": "sphere", "center": [0, 0, 2], "radius": radius, "material": "glass"}],
+                     camera={"type": "orthographic", "position": [4, 0, 4], "look_at": [0, 0, 0], "up": [0, 0, 1], "height": 0.01},
+                     lights=[{"type": "directional", "direction": [0, 0, 1]}])
+    xyz = sp.render(replace(scene, render=replace(scene.render, width=1, height=1)), "reference").xyz[0, 0]
+    f0 = ((1.5 - 1.0) / (1.5 + 1.0)) ** 2
+    np.testing.assert_allclose(xyz, xyz_of(D65.on_grid()) * (1 - f0) ** 2 * np.exp(-2 * sigma * radius), rtol=1e-12)
+
+
+def test_a_camera_inside_glass_sees_the_furnace_within_the_bound():
+    scene = furnace({"k_t": 1.0, "ior": "glass:BK7"}, 12, {"position": [0.2, 0.1, 0.3], "look_at": [0, 0, -1]})
+    result = sp.render(scene, "reference")
+    background = xyz_of(D65.on_grid())
+    assert np.all(np.isfinite(result.xyz))
+    assert np.max(np.abs(result.xyz - background)) <= result.truncation_bound + 1e-12
+    assert result.truncation_bound < 0.05
+
+
+def test_glass_seen_from_inside_an_emitting_sphere_is_invisible():
+    """Inside a sphere that emits E all round, a lossless glass ball weighs F + (1 − F) = 1: every pixel is E."""
+    scene = scene_of([{"name": "room", "k_a": 0, "k_d": 0, "k_s": 0, "emission": "illuminant:D65"},
+                      {"name": "glass", "k_a": 0, "k_d": 0, "k_s": 0, "k_t": 1.0, "ior": 1.6}],
+                     [{"type": "sphere", "center": [0, 0, 0], "radius": 5, "material": "room"},
+                      {"type": "sphere", "center": [0, 0, -1], "radius": 0.8, "material": "glass"}],
+                     camera={"position": [0, 0, 2], "look_at": [0, 0, -1], "fov": 50}, render={"width": 12, "height": 12,
+                     "spectral_step": 0, "white": "illuminant:D65", "max_depth": 10})
+    result = sp.render(scene, "reference")
+    assert np.max(np.abs(result.xyz - xyz_of(D65.on_grid()))) <= result.truncation_bound + 1e-12
+
+
+def test_truncation_by_min_weight_stays_inside_its_bound():
+    deep = sp.render(glass_scene(32, "render.max_depth=10", "render.min_weight=0"), "reference").xyz
+    cut = sp.render(glass_scene(32, "render.max_depth=10", "render.min_weight=0.3"), "reference")
+    difference = np.max(np.abs(cut.xyz - deep))
+    assert 0.0 < difference <= cut.truncation_bound
+    assert "truncation ≤" in cut.reason
+
+
+def test_factorized_is_refused_on_a_recursive_scene_and_auto_passes_it_over():
+    scene = glass_scene(16)
+    with pytest.raises(sp.SceneError, match="cannot describe"):
+        sp.render(scene, "factorized")
+    chosen = sp.render(scene)
+    assert chosen.method != "factorized" and "recursion" in chosen.reason
+
+
+def test_grid_at_1_nm_is_the_reference_on_a_recursive_scene():
+    scene = glass_scene(24)
+    reference = sp.render(scene, "reference").xyz
+    grid = sp.render(replace(scene, render=replace(scene.render, step_nm=1.0)), "grid").xyz
+    np.testing.assert_allclose(grid, reference, rtol=1e-12, atol=ZERO_ABS)
+
+
+@pytest.mark.parametrize("method", [name for name, m in METHODS.items() if m.sampling is not None])
+def test_every_sampled_method_renders_the_glass_scene_finite(method):
+    result = sp.render(glass_scene(24), method)
+    assert np.all(np.isfinite(result.xyz)) and np.all(result.xyz[..., 1] >= -ZERO_ABS)
+
+
+def _hero_seeds(scene, seeds, policy):
+    """(seeds, H, W, 3) hero renders of ``scene`` with the dispersion policy ``policy``."""
+    width, height = scene.render.width, scene.render.height
+    images = []
+    for seed in range(seeds):
+        seeded = replace(scene, render=replace(scene.render, seed=seed, samples=4))
+        illumination = prepare_transport(seeded, "hero", False, hero_policy=policy)
+        xyz, bound = np.empty((width * height, 3)), np.empty(width * height)
+        illumination.render_rows(width, height, 0, height, xyz, np.empty((width * height, 0), np.float32), bound)
+        images.append(xyz.reshape(height, width, 3))
+    return np.array(images)
+
+
+def test_hero_is_unbiased_on_the_glass_scene_and_quieter_than_dropping_at_every_dispersive_hit():
+    scene = glass_scene(48)
+    reference = sp.render(scene, "reference").xyz
+    hero = _hero_seeds(scene, 24, "refraction")
+    # The image mean of each seed is an independent estimate; its spread over seeds gives the standard error.
+    means = hero[..., 1].mean(axis=(1, 2))
+    error = abs(means.mean() - reference[..., 1].mean())
+    assert error <= STANDARD_ERRORS * means.std(ddof=1) / np.sqrt(len(means))
+    # Per pixel too, over the brighter pixels (the rainbow, the slit, the lit floor).
+    bright = reference[..., 1] > 0.2
+    pixel_error = np.abs(hero[..., 1].mean(axis=0) - reference[..., 1])[bright]
+    pixel_standard_error = hero[..., 1].std(axis=0, ddof=1)[bright] / np.sqrt(len(hero))
+    assert np.mean(pixel_error <= STANDARD_ERRORS * pixel_standard_error + ZERO_ABS) > 0.95
+    dropped_at_hit = _hero_seeds(scene, 24, "hit")
+    prisms = slice(None), slice(None), slice(scene.render.width // 5, scene.render.width * 9 // 20)  # the prisms' columns
+    assert hero[prisms].var(axis=0).sum() < dropped_at_hit[prisms].var(axis=0).sum()
