@@ -111,12 +111,19 @@ def test_cli_bench_quick_writes_table_and_chart(tmp_path):
     assert (tmp_path / "reports" / "benchmark_pareto.png").stat().st_size > 10_000
 
 
+def test_cli_renders_the_builtin_glass_scene_and_states_its_truncation(tmp_path):
+    completed = run_cli("render", "--scene", "glass", "--size", "64x36", "--method", "grid", "-o", "images", cwd=tmp_path)
+    assert completed.returncode == 0, completed.stderr
+    assert (tmp_path / "images" / "glass.png").stat().st_size > 1000
+    assert "recursion to depth 6, truncation ≤" in completed.stdout
+
+
 def test_cli_renders_the_builtin_mesh_scene(tmp_path):
     completed = run_cli("render", "--scene", "meshes", "-o", "images", cwd=tmp_path)
     assert completed.returncode == 0, completed.stderr
     assert (tmp_path / "images" / "meshes.png").stat().st_size > 1000
     listing = run_cli("scenes", cwd=tmp_path).stdout
-    assert {line.split()[0] for line in listing.splitlines()} == {"default", "materials", "meshes", "textured"}
+    assert {line.split()[0] for line in listing.splitlines()} == {"default", "glass", "materials", "meshes", "textured"}
 
 
 def test_cli_summary_accounts_for_the_whole_wall_time(tmp_path):

@@ -11,12 +11,13 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from spectral_phong.validation import CHECKS
 
 from spectral_phong.scene import SECTIONS
 from spectral_phong.schema import REQUIRED
 
 ROOT = Path(__file__).resolve().parents[1]
-HEADINGS = {"[render]": "render", "[camera]": "camera", "[ambient]": "ambient", "[[lights]]": "lights",
+HEADINGS = {"[render]": "render", "[camera]": "camera", "[ambient]": "ambient", "[background]": "background", "[[lights]]": "lights",
             "lights[].attenuation": "lights.attenuation", "[[materials]]": "materials",
             "materials[].diffuse (a texture)": "materials.diffuse", "materials[].specular (a table)": "materials.specular",
             "[[objects]]": "objects"}
@@ -133,4 +134,4 @@ def test_fresh_environment_imports_spectral_phong_validation_and_not_validation(
     ran = subprocess.run([python, "-c", code], cwd=tmp_path, capture_output=True, text=True, env=environment)
     assert ran.returncode == 0, ran.stderr
     checks, files, first = ran.stdout.split()
-    assert int(checks) == 12 and int(files) >= 5 and first.endswith(".csv")
+    assert int(checks) == len(CHECKS) and int(files) >= 5 and first.endswith(".csv")
