@@ -70,6 +70,7 @@ def benchmark_scenes(size: int) -> dict[str, Scene]:
     scenes = {"default": _sized(load_scene(builtin_scene_path("default")), size, size)}
     scenes |= {f"ColorChecker/{lamp}": colorchecker_scene(lamp, size) for lamp in LAMPS}
     scenes["materials"] = _sized(load_scene(builtin_scene_path("materials")), size, size * 9 // 16)
+    scenes["glass"] = _sized(load_scene(builtin_scene_path("glass")), size, size * 9 // 16)
     return scenes
 
 
@@ -112,13 +113,15 @@ def _method_rows(scenes: dict[str, Scene], rounds: int, progress: bool) -> list[
     rows = []
     with tqdm(total=len(scenes) * rounds, desc="bench", disable=not progress, leave=False) as bar:
         for name, scene in scenes.items():
-            configured = [replace(scene, render=replace(scene.render, **changes)) for _, changes in SETTINGS]
+            # Recursion refuses factorized: its products cannot carry a path's spectral weights.
+            settings = [(method, changes) for method, changes in SETTINGS if not (scene.recursive and method == "factorized")]
+            configured = [replace(scene, render=replace(scene.render, **changes)) for _, changes in settings]
             timed = _interleaved([partial(render, each, method, spectral=False)
-                                  for each, (method, _) in zip(configured, SETTINGS)], rounds, bar)
-            reference = next(result.xyz for (method, _), (_, result) in zip(SETTINGS, timed) if method == "reference")
+                                  for each, (method, _) in zip(configured, settings)], rounds, bar)
+            reference = next(result.xyz for (method, _), (_, result) in zip(settings, timed) if method == "reference")
             covered = np.any(reference > 0, axis=-1)
             megapixels = scene.render.width * scene.render.height / 1e6
-            for (method, changes), (seconds, result) in zip(SETTINGS, timed):
+            for (method, changes), (seconds, result) in zip(settings, timed):
                 errors = delta_e_2000(result.xyz[covered], reference[covered], scene.white_xyz())
                 rows.append(Row(name, setting_label(method, changes), seconds / megapixels, float(errors.mean()),
                                 float(np.percentile(errors, 95)), float(errors.max())))
@@ -214,6 +217,30 @@ def _targets(repeats: int) -> list[tuple[str, float, str]]:
         ("XYZ → encoded sRGB of that image (xyz_to_srgb, clipped)", srgb, "RenderResult.srgb; target ≤ 0.010 s"),
         ("the same by colour.XYZ_to_sRGB and np.clip", colour_srgb, f"{colour_srgb / srgb:.0f}× ours"),
     ]
+
+
+def glass_targets(repeats: int, width: int = 1333) -> list[tuple[str, float, str]]:
+    """The built-in glass scene at about 1 MP (``width`` × 9/16 of it): reference ≤ 30 s warm, and auto at
+    tolerance 0.1 ≤ 3 s warm with its error measured against that reference."""
+    scene = _sized(load_scene(builtin_scene_path("glass")), width, width * 9 // 16)
+    reference_seconds, reference = _timed(lambda: render(scene, "reference", spectral=False), repeats)
+    chosen, method, _ = auto_method(scene, spectral=False)
+    auto_seconds, picked = _timed(lambda: render(scene, spectral=False), repeats)
+    errors = delta_e_2000(picked.xyz, reference.xyz, scene.white_xyz())
+    megapixels = width * (width * 9 // 16) / 1e6
+    return [
+        (f"reference, glass scene {width}×{width * 9 // 16} ({megapixels:.2f} MP, to XYZ)", reference_seconds,
+         f"target ≤ 30 s; truncation bound {reference.truncation_bound:.2g}"),
+        (f"auto at tolerance 0.1, glass scene, the same size: {setting_label(method, _changes(chosen, method))}",
+         auto_seconds, f"target ≤ 3 s (its choice included); ΔE2000 against reference: mean {errors.mean():.3f}, "
+                       f"p99.9 {np.percentile(errors, 99.9):.3f}, max {errors.max():.3f}"),
+    ]
+
+
+def _changes(scene: Scene, method: str) -> dict[str, float]:
+    """The setting of ``method`` that ``scene`` renders at, as SETTINGS writes it."""
+    tuned = METHODS[method].tuned_by
+    return {tuned: getattr(scene.render, tuned)} if tuned else {}
 
 
 def _ratio_lines(repeats: int) -> list[str]:
@@ -394,7 +421,7 @@ def run_benchmark(outdir: Path, quick: bool = False, progress: bool = True) -> P
     scenes = benchmark_scenes(size)
     rows = _method_rows(scenes, 3 * repeats, progress)
     peers = _peers(size, repeats)
-    targets = [] if quick else _targets(repeats) + _mesh_targets(repeats)
+    targets = [] if quick else _targets(repeats) + _mesh_targets(repeats) + glass_targets(max(1, repeats // 2))
     cold, warm = (float("nan"), float("nan")) if quick else _cold_cli_seconds()
     outdir.mkdir(parents=True, exist_ok=True)
     chart = outdir / "benchmark_pareto.png"
