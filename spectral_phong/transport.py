@@ -30,7 +30,7 @@ from ._kernels import transport as _transport
 from ._types import FloatArray
 from .geometry import _kernel_scene
 from .illumination import ShadingConstants
-from .methods import METHODS, Illumination, SpectralSampling, hero_pdf, sampling_for, texture_maps
+from .methods import METHODS, SampledIllumination, SpectralSampling, hero_pdf, sampling_for, texture_maps
 from .schema import SceneError
 
 if TYPE_CHECKING:
@@ -119,15 +119,12 @@ def path_constants(scene: Scene, sampling: SpectralSampling, hero_policy: str = 
 
 
 @dataclass
-class TransportIllumination(Illumination):
-    """transport_pixels on a SpectralSampling: traces its own rays, band by band (``render_rows``)."""
+class TransportIllumination(SampledIllumination):
+    """transport_pixels on a SpectralSampling (hero's where hero_samples > 0): traces its own rays, band by
+    band (``render_rows``)."""
 
     scene: Scene = field(kw_only=True)
-    sampling: SpectralSampling = field(kw_only=True)
     paths: PathConstants = field(kw_only=True)
-    hero_samples: int = field(kw_only=True, default=0)
-    hero_cdf: FloatArray = field(kw_only=True, default_factory=lambda: np.empty(0))
-    seed: int = field(kw_only=True, default=0)
 
     def illuminate(self, geometry: object, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray,
                    parallel: bool = True) -> None:
@@ -145,6 +142,7 @@ class TransportIllumination(Illumination):
             bound_out)
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         self._constants, self._sampling = _kernel_tuple(self.constants), _kernel_tuple(self.sampling)
         self._maps, self._paths = _kernel_tuple(self.maps), _kernel_tuple(self.paths)
         self._cdf = np.require(self.hero_cdf, np.float64, ["C", "W"])

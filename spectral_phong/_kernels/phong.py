@@ -228,6 +228,21 @@ def _uniform(seed, index):
     return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
+@jit(inline=True)
+def hero_point(cdf, hero_u, j, hero_scale, n_wavelengths):
+    """Hero point j of a pixel whose hero is u_0 = hero_u (see shade_hero): u_j = u_0 + j / H mod 1 through the
+    inverse of ``cdf``, as (lower sample, its blend t towards the next, the pdf of its cell)."""
+    u = hero_u + j * hero_scale
+    u = u - 1.0 if u >= 1.0 else u
+    sample = min(np.searchsorted(cdf, u, side="right"), n_wavelengths - 1)
+    below = cdf[sample - 1] if sample > 0 else 0.0
+    pdf = cdf[sample] - below
+    # The point's place between the two nearest sample centres, clamped at the ends.
+    between = min(max(sample + (u - below) / pdf - 0.5, 0.0), n_wavelengths - 1.0)
+    lower = min(int(between), n_wavelengths - 2)
+    return lower, between - lower, pdf
+
+
 @jit
 def shade_sampled(geometry, constants, sampling, maps, xyz_out, spectral_out, worker, workers):
     """Sampled methods of ``render`` (reference, grid, quadrature, rgb); oracle: spectral_phong.validation.numpy_phong.
@@ -324,15 +339,7 @@ def _shade_runs(geometry, constants, sampling, maps, hero, hero_samples, cdf, se
                         hero_u = _uniform(seed, pixel_offset + pixel)
                         x = y = z = 0.0
                         for j in range(hero_samples):
-                            u = hero_u + j * hero_scale
-                            u = u - 1.0 if u >= 1.0 else u
-                            sample = min(np.searchsorted(cdf, u, side="right"), n_wavelengths - 1)
-                            below = cdf[sample - 1] if sample > 0 else 0.0
-                            pdf = cdf[sample] - below
-                            # The point's place between the two nearest sample centres, clamped at the ends.
-                            between = min(max(sample + (u - below) / pdf - 0.5, 0.0), n_wavelengths - 1.0)
-                            lower = min(int(between), n_wavelengths - 2)
-                            t = between - lower
+                            lower, t, pdf = hero_point(cdf, hero_u, j, hero_scale, n_wavelengths)
                             for wl, share in ((lower, 1.0 - t), (lower + 1, t)):
                                 radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
                                                        reflectance[row, wl], f0, ior_n, ior_k, light_spd, ambient_spd) * share / pdf

@@ -70,6 +70,7 @@ from .phong import (
     TEXTURE,
     _uniform,
     attenuation_factor,
+    hero_point,
 )
 from .texture import TEXTURE_RANK, texel_coefficients
 
@@ -131,6 +132,16 @@ def nearest_hit(ox, oy, oz, dx, dy, dz, t_max, spheres, planes, vertices, triang
 
 
 @jit(inline=True)
+def _winding_normal(vertices, a, b, c):
+    """Unit normal (b − a) × (c − a) of the triangle abc: out of a closed mesh wound anticlockwise from outside."""
+    e1x, e1y, e1z = vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1], vertices[b, 2] - vertices[a, 2]
+    e2x, e2y, e2z = vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1], vertices[c, 2] - vertices[a, 2]
+    gx, gy, gz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+    length = math.sqrt(gx * gx + gy * gy + gz * gz)
+    return gx / length, gy / length, gz / length
+
+
+@jit(inline=True)
 def hit_frame(kind, index, u, v, px, py, pz, spheres, sphere_material, planes, plane_material, vertices, triangles,
               mesh_normals, mesh_material, mesh_shading, mesh_uv, uv):
     """Outward unit geometric normal g, unit shading normal, material and texture coordinates (written to
@@ -152,11 +163,7 @@ def hit_frame(kind, index, u, v, px, py, pz, spheres, sphere_material, planes, p
         uv[0, 1] = qx * planes[index, PLANE_V] + qy * planes[index, PLANE_V + 1] + qz * planes[index, PLANE_V + 2]
         return gx, gy, gz, gx, gy, gz, plane_material[index]
     a, b, c = triangles[index, 0], triangles[index, 1], triangles[index, 2]
-    e1x, e1y, e1z = vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1], vertices[b, 2] - vertices[a, 2]
-    e2x, e2y, e2z = vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1], vertices[c, 2] - vertices[a, 2]
-    gx, gy, gz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
-    length = math.sqrt(gx * gx + gy * gy + gz * gz)
-    gx, gy, gz = gx / length, gy / length, gz / length
+    gx, gy, gz = _winding_normal(vertices, a, b, c)
     w = 1.0 - u - v
     uv[0, 0] = w * mesh_uv[a, 0] + u * mesh_uv[b, 0] + v * mesh_uv[c, 0]
     uv[0, 1] = w * mesh_uv[a, 1] + u * mesh_uv[b, 1] + v * mesh_uv[c, 1]
@@ -198,11 +205,8 @@ def shadow_transmittance(px, py, pz, lx, ly, lz, reach, first, stop, sample, pat
             cosine = planes[index, PLANE_NORMAL] * lx + planes[index, PLANE_NORMAL + 1] * ly + planes[index, PLANE_NORMAL + 2] * lz
         else:
             m = mesh_material[index]
-            a, b, c = triangles[index, 0], triangles[index, 1], triangles[index, 2]
-            e1x, e1y, e1z = vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1], vertices[b, 2] - vertices[a, 2]
-            e2x, e2y, e2z = vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1], vertices[c, 2] - vertices[a, 2]
-            gx, gy, gz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
-            cosine = (gx * lx + gy * ly + gz * lz) / math.sqrt(gx * gx + gy * gy + gz * gz)
+            gx, gy, gz = _winding_normal(vertices, triangles[index, 0], triangles[index, 1], triangles[index, 2])
+            cosine = gx * lx + gy * ly + gz * lz
         k_t = paths[m, PATH_K_T]
         if k_t == 0.0:
             return 0
@@ -336,14 +340,7 @@ def transport_pixels(scene, mesh, constants, sampling, maps, paths, hero_samples
                 if hero:
                     hero_u = _uniform(seed, pixel_offset + pixel)
                     for j in range(hero_samples):
-                        u = hero_u + j * hero_scale
-                        u = u - 1.0 if u >= 1.0 else u
-                        at = min(np.searchsorted(cdf, u, side="right"), n_samples - 1)
-                        below = cdf[at - 1] if at > 0 else 0.0
-                        pdf = cdf[at] - below
-                        between = min(max(at + (u - below) / pdf - 0.5, 0.0), n_samples - 1.0)
-                        lower = min(int(between), n_samples - 2)
-                        t = between - lower
+                        lower, t, pdf = hero_point(cdf, hero_u, j, hero_scale, n_samples)
                         sample[2 * j], share[2 * j] = lower, (1.0 - t) / pdf * hero_scale
                         sample[2 * j + 1], share[2 * j + 1] = lower + 1, t / pdf * hero_scale
                 for k in range(n_entries):
