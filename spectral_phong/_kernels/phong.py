@@ -231,7 +231,8 @@ def _uniform(seed, index):
 @jit(inline=True)
 def hero_point(cdf, hero_u, j, hero_scale, n_wavelengths):
     """Hero point j of a pixel whose hero is u_0 = hero_u (see shade_hero): u_j = u_0 + j / H mod 1 through the
-    inverse of ``cdf``, as (lower sample, its blend t towards the next, the pdf of its cell)."""
+    inverse of ``cdf``, as (lower sample, its blend t towards the next, the pdf of its cell): the point between
+    the two nearest sample centres, clamped at the ends. For the transport kernel; shade_hero writes it out."""
     u = hero_u + j * hero_scale
     u = u - 1.0 if u >= 1.0 else u
     sample = min(np.searchsorted(cdf, u, side="right"), n_wavelengths - 1)
@@ -339,7 +340,16 @@ def _shade_runs(geometry, constants, sampling, maps, hero, hero_samples, cdf, se
                         hero_u = _uniform(seed, pixel_offset + pixel)
                         x = y = z = 0.0
                         for j in range(hero_samples):
-                            lower, t, pdf = hero_point(cdf, hero_u, j, hero_scale, n_wavelengths)
+                            # hero_point's arithmetic written out: calling it made this loop 1.22× slower (measured,
+                            # benchmarks/compare_revisions.py --method hero), as radiance_from's note describes.
+                            u = hero_u + j * hero_scale
+                            u = u - 1.0 if u >= 1.0 else u
+                            sample = min(np.searchsorted(cdf, u, side="right"), n_wavelengths - 1)
+                            below = cdf[sample - 1] if sample > 0 else 0.0
+                            pdf = cdf[sample] - below
+                            between = min(max(sample + (u - below) / pdf - 0.5, 0.0), n_wavelengths - 1.0)
+                            lower = min(int(between), n_wavelengths - 2)
+                            t = between - lower
                             for wl, share in ((lower, 1.0 - t), (lower + 1, t)):
                                 radiance = radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, pixel - first,
                                                        reflectance[row, wl], f0, ior_n, ior_k, light_spd, ambient_spd) * share / pdf
