@@ -58,6 +58,7 @@ __all__ = [
     "FactorizedTerms",
     "Illumination",
     "Method",
+    "EmittedSpectra",
     "SpectralSampling",
     "TextureMaps",
     "choose_method",
@@ -66,6 +67,7 @@ __all__ = [
     "gauss_rule",
     "grid_for_step",
     "sampling_for",
+    "spectra_for",
     "texture_maps",
     "texture_ranks",
 ]
@@ -90,8 +92,7 @@ class SpectralSampling(NamedTuple):
     intensity; ambient_spd I_a (S,) times intensity; band_centres (B,) nm of the
     spectral output; bands (S,) int64 band of each sample (-1: none) and band_scale
     (B,) 1 / samples per band; texture_basis (T, K, S) each texture's basis spectra,
-    sampled as the diffuse spectra are (zero past a texture's rank); emission E (M, S) per
-    material times its intensity and background B (S,) times its, sampled as the lights are.
+    sampled as the diffuse spectra are (zero past a texture's rank).
     """
 
     wavelengths: FloatArray
@@ -106,6 +107,12 @@ class SpectralSampling(NamedTuple):
     bands: np.ndarray
     band_scale: FloatArray
     texture_basis: FloatArray
+
+
+class EmittedSpectra(NamedTuple):
+    """What recursion adds to a SpectralSampling, sampled as its lights are: emission E (M, S) per material
+    times its intensity, and the background B (S,) times its (zero where none)."""
+
     emission: FloatArray
     background: FloatArray
 
@@ -246,7 +253,7 @@ def _rank_for(texture: Texture, key: tuple[float, bytes, bytes], functionals: tu
     return known[key]
 
 
-def _grid_sampling(scene: Scene, grid: WavelengthGrid, keep_spectral: bool) -> SpectralSampling:
+def _grid_sampling(scene: Scene, grid: WavelengthGrid, keep_spectral: bool) -> tuple[SpectralSampling, EmittedSpectra]:
     """Every spectrum on a uniform grid; XYZ weights k c̄ Δλ, each channel balanced so that the scene
     white integrates to its 1 nm XYZ on every grid (on a coarse grid the white's own sampling error,
     not the reflectance's, dominated: FL11 at 10 nm, mean ΔE2000 5.0 against 1.3 balanced)."""
@@ -257,7 +264,7 @@ def _grid_sampling(scene: Scene, grid: WavelengthGrid, keep_spectral: bool) -> S
     if grid != REFERENCE_GRID:
         weights = weights * (scene.white_xyz() / (white @ weights))
     centres, bands, scale = _bands(scene, grid.wavelengths, keep_spectral)
-    return SpectralSampling(
+    return (SpectralSampling(
         grid.wavelengths,
         weights,
         diffuse,
@@ -270,18 +277,18 @@ def _grid_sampling(scene: Scene, grid: WavelengthGrid, keep_spectral: bool) -> S
         bands,
         scale,
         _texture_basis(scene, lambda spectrum: spectrum.on_grid(grid), grid.size),
-        *_emitted(scene, lambda spectrum: spectrum.on_grid(grid), grid.size),
-    )
+    ), _emitted(scene, lambda spectrum: spectrum.on_grid(grid), grid.size))
 
 
-def _emitted(scene: Scene, sample: Callable[[Spectrum], FloatArray], n_samples: int) -> tuple[FloatArray, FloatArray]:
-    """(M, S) every material's emission × intensity and (S,) the background × intensity through ``sample``."""
+def _emitted(scene: Scene, sample: Callable[[Spectrum], FloatArray], n_samples: int) -> EmittedSpectra:
+    """The EmittedSpectra of ``scene`` through ``sample`` (a method's sampling of a light's spectrum)."""
     emission = np.zeros((len(scene.materials), n_samples))
     for m, material in enumerate(scene.materials):
         if material.emits:
             emission[m] = sample(material.emission) * material.emission_intensity
     background = scene.background
-    return emission, sample(background.spectrum) * background.intensity if background.intensity > 0.0 else np.zeros(n_samples)
+    return EmittedSpectra(emission, sample(background.spectrum) * background.intensity if background.intensity > 0.0
+                          else np.zeros(n_samples))
 
 
 def _emitters(scene: Scene) -> list[tuple[Spectrum, float]]:
@@ -376,7 +383,7 @@ def _reflectance_breakpoints(scene: Scene) -> tuple[float, ...]:
     return tuple(sorted(end for end in inner if REFERENCE_GRID.start_nm < end < REFERENCE_GRID.stop_nm))
 
 
-def _quadrature_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
+def _quadrature_sampling(scene: Scene, keep_spectral: bool) -> tuple[SpectralSampling, EmittedSpectra]:
     """Per emitter (each light, the ambient) about ``render.samples`` nodes of composite_rule, plus a
     node at every emission line; white-balanced so that the scene white is exact in X, Y and Z."""
     grid, observer, count = REFERENCE_GRID, scene.render.observer, scene.render.samples
@@ -427,8 +434,8 @@ def _quadrature_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
     centres, bands, scale = _bands(scene, wavelengths, False)
     return SpectralSampling(
         wavelengths, weights, diffuse, normal_incidence_reflectance(n, k_ext), n, k_ext, light_spd, ambient_spd, centres, bands, scale,
-        _texture_basis(scene, lambda spectrum: spectrum.at(wavelengths), wavelengths.size), emission, background,
-    )
+        _texture_basis(scene, lambda spectrum: spectrum.at(wavelengths), wavelengths.size),
+    ), EmittedSpectra(emission, background)
 
 
 def quadrature_samples(scene: Scene) -> int:
@@ -436,7 +443,7 @@ def quadrature_samples(scene: Scene) -> int:
     return sampling_for(scene, "quadrature").wavelengths.size
 
 
-def _rgb_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
+def _rgb_sampling(scene: Scene, keep_spectral: bool) -> tuple[SpectralSampling, EmittedSpectra]:
     """The usual shortcut: lights as the linear sRGB of their XYZ, reflectances as their sRGB under D65."""
     grid = REFERENCE_GRID
     to_rgb = np.asarray(_SRGB.matrix_XYZ_to_RGB)
@@ -462,8 +469,8 @@ def _rgb_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
     centres, bands, scale = _bands(scene, wavelengths, False)
     return SpectralSampling(
         wavelengths, weights, diffuse, normal_incidence_reflectance(n, k), n, k, light_spd, ambient, centres, bands, scale,
-        _texture_basis(scene, reflectance_rgb, 3), *_emitted(scene, light_rgb, 3),
-    )
+        _texture_basis(scene, reflectance_rgb, 3),
+    ), _emitted(scene, light_rgb, 3)
 
 
 @lru_cache(maxsize=64)
@@ -503,7 +510,7 @@ def factorized_terms(scene: Scene, keep_spectral: bool = True, base: SpectralSam
     """Every spectral product's XYZ and band values on the 1 nm grid, or summed over the samples of
     ``base`` with its weights (the equation is linear in the spectra)."""
     if base is None:
-        base = _grid_sampling(scene, REFERENCE_GRID, keep_spectral)
+        base, _ = _grid_sampling(scene, REFERENCE_GRID, keep_spectral)
     bands = np.zeros((base.wavelengths.size, base.band_centres.size))
     inside = base.bands >= 0
     bands[np.flatnonzero(inside), base.bands[inside]] = base.band_scale[base.bands[inside]]
@@ -655,8 +662,8 @@ class Method:
     cost : estimated operations of its illumination pass (and set-up) on a scene.
     exact_on : why it is exact on a scene, or None where its error must be measured.
     auto_settings : the render settings ``auto`` may try it at; empty: never a candidate.
-    sampling : its SpectralSampling of a scene (keep_spectral: with spectral bands), for
-        the sampled methods; None for factorized.
+    sampling : its SpectralSampling of a scene (keep_spectral: with spectral bands) and the
+        EmittedSpectra that recursion adds, for the sampled methods; None for factorized.
     hero : whether the sampling is drawn per pixel, ``render.samples`` hero wavelengths.
     tuned_by : the RenderSettings field that sets its accuracy (grid: step_nm; quadrature, hero:
         samples), or "" where none does.
@@ -668,7 +675,7 @@ class Method:
     samples: Callable[[Scene], int]
     auto_settings: tuple[Mapping[str, float], ...]
     label_of: Callable[[Scene], str] | None = None
-    sampling: Callable[[Scene, bool], SpectralSampling] | None = None
+    sampling: Callable[[Scene, bool], tuple[SpectralSampling, EmittedSpectra]] | None = None
     hero: bool = False
     exact_on: Callable[[Scene], str | None] = lambda scene: None
     tuned_by: str = ""
@@ -699,7 +706,7 @@ class Method:
         ruled out."""
         if self.sampling is None or self.hero or _factorized_exactness(scene) is None:
             return self.prepare(scene, False)
-        sampling = self.sampling(scene, False)
+        sampling, _ = self.sampling(scene, False)
         terms = factorized_terms(scene, False, sampling)
         return FactorizedIllumination(ShadingConstants.of(scene.materials, scene.lights), terms.band_centres,
                                       sampling.wavelengths.size, terms=terms, maps=texture_maps(scene))
@@ -713,7 +720,7 @@ class Method:
             ranks, error = texture_ranks(scene)
             return FactorizedIllumination(constants, terms.band_centres, self.samples(scene), terms=terms,
                                           maps=texture_maps(scene, ranks), texture_error=error)
-        sampling = self.sampling(scene, keep)
+        sampling, _ = self.sampling(scene, keep)
         hero_samples, cdf = 0, np.empty(0)
         if self.hero:
             hero_samples = scene.render.samples
@@ -755,7 +762,7 @@ def _band_count(scene: Scene) -> int:
     return int(span / settings.spectral_step_nm + 1) if settings.spectral_step_nm else 0
 
 
-def _reference_sampling(scene: Scene, keep_spectral: bool) -> SpectralSampling:
+def _reference_sampling(scene: Scene, keep_spectral: bool) -> tuple[SpectralSampling, EmittedSpectra]:
     return _grid_sampling(scene, REFERENCE_GRID, keep_spectral)
 
 
@@ -835,6 +842,11 @@ METHOD_NAMES = ("auto", *METHODS)  # what render.method and --method accept
 
 def sampling_for(scene: Scene, method: str, keep_spectral: bool = True) -> SpectralSampling:
     """The SpectralSampling of a sampled method on ``scene`` (hero: the reference grid's, without bands)."""
+    return spectra_for(scene, method, keep_spectral)[0]
+
+
+def spectra_for(scene: Scene, method: str, keep_spectral: bool = True) -> tuple[SpectralSampling, EmittedSpectra]:
+    """sampling_for with the EmittedSpectra that recursion adds, sampled alike."""
     sampling = METHODS[method].sampling
     if sampling is None:
         raise ValueError(f"method '{method}' has no spectral sampling")
@@ -852,9 +864,10 @@ def _probe_scene(scene: Scene) -> Scene:
     return _with_render(scene, width=_PROBE_SIZE, height=_PROBE_SIZE, samples_per_pixel=1)
 
 
-def _term_xyz(scene: Scene, sampling: SpectralSampling) -> FloatArray:
+def _term_xyz(scene: Scene, spectra: tuple[SpectralSampling, EmittedSpectra]) -> FloatArray:
     """XYZ of each pure term at full weight: ambient, per light the diffuse and the specular lobe at a few θ,
     each emission and the background."""
+    sampling, emitted = spectra
     terms = []
     for m, material in enumerate(scene.materials):
         terms.append(material.k_a * (sampling.ambient_spd * sampling.diffuse[m]) @ sampling.cmf_weights)
@@ -870,9 +883,9 @@ def _term_xyz(scene: Scene, sampling: SpectralSampling) -> FloatArray:
                     fresnel = fresnel_reflectance(cosine, sampling.ior_n[m], sampling.ior_k[m])
                 terms.append(material.k_s * (light * fresnel) @ sampling.cmf_weights)
         if material.emits:
-            terms.append(sampling.emission[m] @ sampling.cmf_weights)
+            terms.append(emitted.emission[m] @ sampling.cmf_weights)
     if scene.background.intensity > 0.0:
-        terms.append(sampling.background @ sampling.cmf_weights)
+        terms.append(emitted.background @ sampling.cmf_weights)
     return np.array(terms).reshape(-1, 3)
 
 
@@ -911,7 +924,7 @@ def choose_method(scene: Scene, spectral: bool, probe: Callable[[Scene, str], Fl
         if exact is not None:
             return candidate, method.name, _auto_reason(label, exact, cost, rejected)
         if measured is None:
-            measured = (probe(_probe_scene(scene), reference.name), _term_xyz(scene, sampling_for(scene, reference.name, False)))
+            measured = (probe(_probe_scene(scene), reference.name), _term_xyz(scene, spectra_for(scene, reference.name, False)))
         errors = [float(np.max(delta_e_2000(probe(_probe_scene(candidate), method.name), measured[0], white)))]
         if method.sampling is not None:
             # factorized's only error is its Fresnel table's, which the probe render checks.

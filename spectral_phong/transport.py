@@ -30,7 +30,7 @@ from ._kernels import transport as _transport
 from ._types import FloatArray
 from .geometry import _kernel_scene
 from .illumination import ShadingConstants
-from .methods import METHODS, SampledIllumination, SpectralSampling, hero_pdf, sampling_for, texture_maps
+from .methods import METHODS, EmittedSpectra, SampledIllumination, SpectralSampling, hero_pdf, spectra_for, texture_maps
 from .schema import SceneError
 
 if TYPE_CHECKING:
@@ -47,7 +47,8 @@ class PathConstants(NamedTuple):
     """The recursion's inputs beside a SpectralSampling, as transport_pixels reads them.
 
     materials (M, PATH_COLUMNS) k_r, k_t and flags per material; refraction_n (M, S) the
-    dielectric's n_λ (1 where none); absorption (M, S) σ_λ per scene unit; radiance_cap (S,)
+    dielectric's n_λ (1 where none); absorption (M, S) σ_λ per scene unit; emission (M, S) and
+    background (S,) the method's EmittedSpectra; radiance_cap (S,)
     the largest radiance a ray can carry (``radiance_cap``); max_depth, min_weight the limits
     of ``render``; hero_policy where hero drops its secondary wavelengths (HERO_POLICIES).
     """
@@ -55,13 +56,15 @@ class PathConstants(NamedTuple):
     materials: FloatArray
     refraction_n: FloatArray
     absorption: FloatArray
+    emission: FloatArray
+    background: FloatArray
     radiance_cap: FloatArray
     max_depth: int
     min_weight: float
     hero_policy: int
 
 
-def radiance_cap(scene: Scene, sampling: SpectralSampling) -> FloatArray:
+def radiance_cap(scene: Scene, sampling: SpectralSampling, emitted: EmittedSpectra) -> FloatArray:
     """(S,) an upper bound of the radiance along any ray, per sample: L* ≥ B and, per material m,
     L* ≥ a_m + r_m L*, with a_m its largest emission plus direct Phong radiance and r_m = k_r + k_t
     the most its two secondary rays weigh together (each W_r, F, e^(−σd) ≤ 1). By induction on the
@@ -73,7 +76,7 @@ def radiance_cap(scene: Scene, sampling: SpectralSampling) -> FloatArray:
         attenuation_max.append(math.inf if model == "inverse_square" or (model == "offset" and c1 == 0.0)
                                else 1.0 / c1 if model == "offset" else 1.0)
     texture_number = np.cumsum([m.texture is not None for m in scene.materials]) - 1
-    cap = np.abs(sampling.background).copy()
+    cap = np.abs(emitted.background).copy()
     lights = np.abs(sampling.light_spd)
     for m, material in enumerate(scene.materials):
         if material.texture is not None:
@@ -83,7 +86,7 @@ def radiance_cap(scene: Scene, sampling: SpectralSampling) -> FloatArray:
         else:
             reflectance = np.abs(sampling.diffuse[m])
         lobe = (material.shininess + 2.0) / 2.0 if material.model == "normalized" else 1.0
-        local = np.abs(sampling.emission[m]) + material.k_a * np.abs(sampling.ambient_spd) * reflectance
+        local = np.abs(emitted.emission[m]) + material.k_a * np.abs(sampling.ambient_spd) * reflectance
         for p, largest in enumerate(attenuation_max):
             term = lights[p] * (material.k_d * reflectance + material.k_s * lobe)
             local = local + np.where(term > 0.0, term * largest, 0.0)
@@ -95,8 +98,10 @@ def radiance_cap(scene: Scene, sampling: SpectralSampling) -> FloatArray:
     return np.where(np.isfinite(cap), cap, _UNBOUNDED)
 
 
-def path_constants(scene: Scene, sampling: SpectralSampling, hero_policy: str = "refraction") -> PathConstants:
-    """The PathConstants of ``scene`` on ``sampling`` (IOR and absorption read at its wavelengths)."""
+def path_constants(scene: Scene, spectra: tuple[SpectralSampling, EmittedSpectra], hero_policy: str = "refraction"
+                   ) -> PathConstants:
+    """The PathConstants of ``scene`` on a method's ``spectra`` (IOR and absorption read at its wavelengths)."""
+    sampling, emitted = spectra
     wavelengths = sampling.wavelengths
     n_materials = len(scene.materials)
     materials = np.zeros((n_materials, _transport.PATH_COLUMNS))
@@ -114,8 +119,9 @@ def path_constants(scene: Scene, sampling: SpectralSampling, hero_policy: str = 
             row[_transport.PATH_ABSORBING] = float(np.any(absorption[m] > 0.0))
         row[_transport.PATH_EMISSIVE] = float(material.emits)
         row[_transport.PATH_LOCAL] = float(material.k_a > 0.0 or material.k_d > 0.0 or material.k_s > 0.0)
-    return PathConstants(materials, refraction_n, absorption, radiance_cap(scene, sampling), scene.render.max_depth,
-                         scene.render.min_weight, HERO_POLICIES[hero_policy])
+    return PathConstants(materials, refraction_n, absorption, emitted.emission, emitted.background,
+                         radiance_cap(scene, sampling, emitted), scene.render.max_depth, scene.render.min_weight,
+                         HERO_POLICIES[hero_policy])
 
 
 @dataclass
@@ -162,7 +168,8 @@ def prepare_transport(scene: Scene, method: str, spectral: bool, hero_policy: st
                                                         f"cannot describe a path's spectral weights through mirrors, glass and "
                                                         f"emitters: use reference, grid, quadrature or hero")
     keep = spectral and chosen.spectral_image
-    sampling = chosen.sampling(scene, keep)
+    spectra = chosen.sampling(scene, keep)
+    sampling = spectra[0]
     hero_samples, cdf = 0, np.empty(0)
     if chosen.hero:
         hero_samples = scene.render.samples
@@ -175,7 +182,7 @@ def prepare_transport(scene: Scene, method: str, spectral: bool, hero_policy: st
         maps=texture_maps(scene),
         scene=scene,
         sampling=sampling,
-        paths=path_constants(scene, sampling, hero_policy),
+        paths=path_constants(scene, spectra, hero_policy),
         hero_samples=hero_samples,
         hero_cdf=cdf,
         seed=scene.render.seed,
@@ -187,7 +194,7 @@ def follow_refraction(scene: Scene, origin: FloatArray, direction: FloatArray, s
     ``direction``, at sample ``sample`` of the reference grid, through the K ≤ most_surfaces dielectric surfaces it
     passes (as transport_pixels refracts them): the path that validation measures deviations on."""
     shapes, mesh, _ = _kernel_scene(scene.camera, scene.objects, scene.lights, 1, 1, scene.triangle_soup, scene.uv_repeat)
-    paths = path_constants(scene, sampling_for(scene, "reference", False))
+    paths = path_constants(scene, spectra_for(scene, "reference", False))
     out = np.zeros((most_surfaces, 6))
     count = _transport.follow_refraction(_kernel_tuple(shapes), _kernel_tuple(mesh), _kernel_tuple(paths),
                                          np.concatenate([origin, direction]).astype(np.float64), sample, most_surfaces, out)

@@ -18,8 +18,7 @@ def shade_points(normal, to_viewer, to_light, light_distance, visibility, coeffi
     bands = np.full(n_samples, -1, np.int64) if bands is None else np.asarray(bands, np.int64)
     band_scale = np.empty(0) if band_scale is None else band_scale
     sampling = SpectralSampling(np.arange(n_samples, dtype=float), weights, diffuse, f0, ior_n, ior_k, light_spd,
-                                ambient_spd, np.arange(n_bands, dtype=float), bands, band_scale, np.zeros((0, 0, n_samples)),
-                                np.zeros((diffuse.shape[0], n_samples)), np.zeros(n_samples))
+                                ambient_spd, np.arange(n_bands, dtype=float), bands, band_scale, np.zeros((0, 0, n_samples)))
     no_textures = TextureMaps(np.zeros((0, TEXTURE_COLUMNS)), np.zeros((0, 0)))
     xyz, spectral = np.empty((n_points, 3)), np.empty((n_points, n_bands), np.float32)
     in_parallel(phong.shade_sampled, tuple(geometry), (coefficients, attenuation), tuple(sampling), tuple(no_textures), xyz,

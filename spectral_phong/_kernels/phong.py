@@ -298,7 +298,7 @@ def _shade_runs(geometry, constants, sampling, maps, hero, hero_samples, cdf, se
     material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv = borrowed(geometry)
     coefficients, attenuation = borrowed(constants)
     (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
-     texture_basis, emission, background) = borrowed(sampling)
+     texture_basis) = borrowed(sampling)
     layout, texels = borrowed(maps)
     xyz_out, spectral_out = borrowed((xyz_out, spectral_out))
     n_pixels, n_lights, n_wavelengths = material_id.shape[0], light_spd.shape[0], light_spd.shape[1]

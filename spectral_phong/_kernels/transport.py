@@ -241,7 +241,7 @@ def follow_refraction(scene, mesh, paths, ray, sample, most_surfaces, out):
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
      mesh_uv, light_vectors, light_directional, light_shadows) = borrowed(scene)
     vertices, triangles, order, node_min, node_max, child, leaf = borrowed(mesh)
-    materials, refraction_n, absorption, radiance_cap, max_depth, min_weight, hero_policy = borrowed(paths)
+    materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy = borrowed(paths)
     stack = np.empty(_STACK, dtype=np.int64)
     uv = np.zeros((1, 2))
     ox, oy, oz, dx, dy, dz = ray[0], ray[1], ray[2], ray[3], ray[4], ray[5]
@@ -301,9 +301,9 @@ def transport_pixels(scene, mesh, constants, sampling, maps, paths, hero_samples
     vertices, triangles, order, node_min, node_max, child, leaf = borrowed(mesh)
     coefficients, attenuation = borrowed(constants)
     (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
-     texture_basis, emission, background) = borrowed(sampling)
+     texture_basis) = borrowed(sampling)
     layout, texels = borrowed(maps)
-    materials, refraction_n, absorption, radiance_cap, max_depth, min_weight, hero_policy = borrowed(paths)
+    materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy = borrowed(paths)
     xyz_out, spectral_out, bound_out = borrowed((xyz_out, spectral_out, bound_out))
     n_samples, n_lights = cmf_weights.shape[0], light_vectors.shape[0]
     hero = hero_samples > 0
