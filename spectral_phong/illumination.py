@@ -168,6 +168,11 @@ class PhongMaterial:
         return self.k_r > 0.0 or self.k_t > 0.0 or self.emits
 
     @property
+    def dispersive(self) -> bool:
+        """Whether it refracts each wavelength its own way: k_t > 0 with an n(λ) that is not constant."""
+        return self.k_t > 0.0 and self.refraction_ior is not None and bool(np.ptp(self.refraction_ior.n) > 0.0)
+
+    @property
     def emits(self) -> bool:
         return self.emission is not None and self.emission_intensity > 0.0
 

@@ -904,11 +904,16 @@ def choose_method(scene: Scene, spectral: bool, probe: Callable[[Scene, str], Fl
     needs_spectral = spectral and scene.render.spectral_step_nm > 0
     # Where costs tie (rgb and quadrature at 3 samples, quadrature at 12 and a 40 nm grid), the
     # later registry entry is tried first: the sort is stable over the reversed registry.
-    # Recursion needs a sampled method: factorized's products cannot carry a path's spectral weights.
+    # Recursion needs a sampled method: factorized's products cannot carry a path's spectral weights. A
+    # dispersive refraction images fringes as fine as a pixel at every resolution, which no probe resolves
+    # (the glass scene: grid 2 nm measured 0.197 on the probe and 7.4 at 1 MP), so there only the exact
+    # methods are candidates.
+    dispersive = any(m.dispersive for m in scene.materials)
     options = [
         (method, _with_render(scene, **settings))
         for method in reversed(METHODS.values())
         if (method.spectral_image or not needs_spectral) and (method.sampling is not None or not scene.recursive)
+        and not (dispersive and method.exact_on(scene) is None)
         for settings in method.auto_settings
     ]
     options.sort(key=lambda option: option[0].cost(option[1]))
@@ -922,7 +927,12 @@ def choose_method(scene: Scene, spectral: bool, probe: Callable[[Scene, str], Fl
         cost = method.cost(candidate) / reference_cost
         exact = method.exact_on(candidate)
         if exact is not None:
-            return candidate, method.name, _auto_reason(label, exact, cost, rejected)
+            reason = _auto_reason(label, exact, cost, rejected)
+            if dispersive:
+                glass = ", ".join(f"'{m.name}'" for m in scene.materials if m.dispersive)
+                reason += f"; the approximate methods are not candidates: the dispersive dielectric {glass} images fringes " \
+                          f"finer than any probe"
+            return candidate, method.name, reason
         if measured is None:
             measured = (probe(_probe_scene(scene), reference.name), _term_xyz(scene, spectra_for(scene, reference.name, False)))
         errors = [float(np.max(delta_e_2000(probe(_probe_scene(candidate), method.name), measured[0], white)))]

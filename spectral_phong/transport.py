@@ -113,7 +113,7 @@ def path_constants(scene: Scene, spectra: tuple[SpectralSampling, EmittedSpectra
         if material.refraction_ior is not None:
             ior = material.refraction_ior
             refraction_n[m] = np.interp(wavelengths, ior.wavelengths, ior.n)
-            row[_transport.PATH_DISPERSIVE] = float(np.ptp(refraction_n[m]) > 0.0)
+            row[_transport.PATH_DISPERSIVE] = float(material.dispersive)
         if material.absorption is not None:
             absorption[m] = np.maximum(material.absorption.at(wavelengths), 0.0)
             row[_transport.PATH_ABSORBING] = float(np.any(absorption[m] > 0.0))

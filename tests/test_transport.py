@@ -9,6 +9,7 @@ from spectral_phong.validation.glass_furnace import furnace
 import spectral_phong as sp
 from spectral_phong.fresnel import normal_incidence_reflectance, refractive_index
 from spectral_phong.methods import METHODS
+from spectral_phong.pipeline import auto_method
 from spectral_phong.scene import builtin_scene_path, load_scene
 from spectral_phong.transport import prepare_transport
 
@@ -160,6 +161,13 @@ def test_factorized_is_refused_on_a_recursive_scene_and_auto_passes_it_over():
         sp.render(scene, "factorized")
     chosen = sp.render(scene)
     assert chosen.method != "factorized" and "recursion" in chosen.reason
+
+
+def test_auto_takes_an_exact_method_where_glass_disperses_and_measures_the_others_where_it_does_not():
+    _, method, reason = auto_method(glass_scene(16), spectral=False)
+    assert method == "reference" and "dispersive dielectric 'BK7'" in reason
+    _, method, reason = auto_method(glass_scene(16, "materials.BK7.ior=1.52"), spectral=False)
+    assert method != "reference" and "measured ΔE2000" in reason
 
 
 def test_grid_at_1_nm_is_the_reference_on_a_recursive_scene():
