@@ -208,7 +208,7 @@ SECTIONS: dict[str, list[Rule]] = {
 class Override:
     """One ``KEY=VALUE`` change to a scene before it is validated (``--set``, ``--size``, ``--spp``).
 
-    KEY is a dotted path: ``render.width``, ``camera.fov``, ``lights.0.spectrum``,
+    KEY is a dotted path: ``render.width``, ``camera.fov``, ``background.intensity``, ``lights.0.spectrum``,
     ``materials.red_plastic.n`` (a list item by index, a material also by name),
     ``lights.0.attenuation.model``. VALUE is read as a TOML value (``64``, ``true``,
     ``[0, 1, 0]``, ``{ cauchy = [1.5, 0.004] }``), else taken as a string
@@ -230,7 +230,7 @@ class Override:
     def apply(self, data: dict[str, Any]) -> str:
         """Set the value in the raw scene ``data``; returns the key path the parser reports it under."""
         section, *rest = self.path
-        tables = ("render", "camera", "ambient")
+        tables = ("render", "camera", "ambient", "background")
         if section not in (*tables, *_LIST_SECTIONS):
             raise self._unknown(section, [*tables, *_LIST_SECTIONS], "section", "")
         if section in tables:

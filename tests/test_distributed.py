@@ -61,7 +61,7 @@ def test_forked_workers_take_their_share_of_the_cores_and_render_the_same(tmp_pa
     assert completed.stdout.split() == [f"[{max(1, threads // 2)}]", "True", str(threads)]
 
 
-@pytest.mark.parametrize("name", ["default", "materials", "meshes"])
+@pytest.mark.parametrize("name", ["default", "materials", "meshes", "glass"])
 def test_distributed_render_equals_the_single_process_render_bit_for_bit(client, name):
     scene = load_scene(builtin_scene_path(name), ["render.width=120", "render.height=80", "render.samples_per_pixel=4"])
     alone = render(scene)
@@ -70,6 +70,7 @@ def test_distributed_render_equals_the_single_process_render_bit_for_bit(client,
     # The same arithmetic per pixel whatever the bands: equal, not merely close.
     np.testing.assert_array_equal(spread.xyz, alone.xyz)
     np.testing.assert_array_equal(spread.spectral, alone.spectral)
+    assert spread.truncation_bound == alone.truncation_bound
 
 
 def test_cli_render_on_two_workers_writes_the_same_files_and_a_zarr_cube(tmp_path):

@@ -89,6 +89,13 @@ def test_scenes_without_mirrors_glass_emitters_or_background_take_the_direct_pat
     assert "recursion" not in result.reason and result.truncation_bound == 0.0
 
 
+def test_the_background_is_a_key_the_command_line_can_set():
+    scene = glass_scene(8, "background.intensity=0.5", "background.spectrum=illuminant:A")
+    assert scene.background.intensity == 0.5 and scene.background.spectrum.name.endswith("A")
+    with pytest.raises(sp.SceneError, match="intensity"):
+        glass_scene(8, "background.intensity=-1")
+
+
 def test_an_emitter_of_the_white_at_intensity_one_has_y_one():
     scene = scene_of([{"name": "lamp", "k_a": 0, "k_d": 0, "k_s": 0, "emission": "illuminant:D65"}],
                      [{"type": "sphere", "center": [0, 0, 0], "radius": 3, "material": "lamp"}],
