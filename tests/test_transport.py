@@ -219,3 +219,29 @@ def test_hero_is_unbiased_on_the_glass_scene_and_quieter_than_dropping_at_every_
     dropped_at_hit = _hero_seeds(scene, 24, "hit")
     prisms = slice(None), slice(None), slice(scene.render.width // 5, scene.render.width * 9 // 20)  # the prisms' columns
     assert hero[prisms].var(axis=0).sum() < dropped_at_hit[prisms].var(axis=0).sum()
+
+
+@pytest.mark.parametrize(
+    "glass",
+    [
+        {"k_t": 1.0, "ior": 40.0},                                    # F near 1 everywhere
+        {"k_t": 1.0, "ior": 0.6},                                     # n < 1: total reflection entering at grazing
+        {"k_t": 0.5, "k_r": 0.5, "ior": "glass:BK7", "absorption": "constant:1e6"},  # opaque by absorption
+        {"k_t": 0.9, "ior": {"cauchy": [1.5, 0.5]}, "k_s": 0.1, "n": 1e6},  # strong dispersion, a needle lobe
+    ],
+    ids=["n 40", "n 0.6", "absorption 1e6", "strong dispersion"],
+)
+def test_extreme_dielectrics_stay_finite_at_grazing_views(glass):
+    """A half-space of glass seen at grazing incidence, and a glass ball sitting on it, lit at grazing."""
+    scene = scene_of([{"name": "glass", "k_a": 0.0, "k_d": 0.0, "k_s": 0.0} | glass, {"name": "floor", "diffuse": "constant:0.5"}],
+                     [{"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0], "material": "glass"},
+                      {"type": "sphere", "center": [0, 0.5, 0], "radius": 0.5, "material": "glass"},
+                      {"type": "plane", "point": [0, 0, -3], "normal": [0, 0, 1], "material": "floor"}],
+                     camera={"position": [0, 1e-6, 4], "look_at": [0, 0, 0], "fov": 60},
+                     lights=[{"type": "directional", "direction": [1, 1e-9, 0]}], background={"intensity": 1.0},
+                     render={"width": 16, "height": 16, "spectral_step": 10, "white": "illuminant:D65", "max_depth": 8})
+    for method in ("reference", "hero", "quadrature"):
+        result = sp.render(scene, method)
+        assert np.all(np.isfinite(result.xyz)), method
+        assert result.spectral is None or np.all(np.isfinite(result.spectral))
+        assert np.isfinite(result.truncation_bound) and result.truncation_bound >= 0.0
