@@ -66,7 +66,9 @@ __all__ = [
     "emitter_rule",
     "gauss_rule",
     "grid_for_step",
+    "output_functionals",
     "sampling_for",
+    "scalar_path_weights",
     "spectra_for",
     "texture_maps",
     "texture_ranks",
@@ -506,15 +508,33 @@ def fresnel_table_intervals(ior_n: FloatArray, ior_k: FloatArray) -> int:
         ior_n, ior_k = ior_n[worst:worst + 1], ior_k[worst:worst + 1]  # the others' errors only fall
 
 
+def output_functionals(base: SpectralSampling) -> FloatArray:
+    """(S, C) factorized's C = 3 + B outputs as weights on ``base``'s samples: its XYZ weights, then each band's average."""
+    bands = np.zeros((base.wavelengths.size, base.band_centres.size))
+    inside = base.bands >= 0
+    bands[np.flatnonzero(inside), base.bands[inside]] = base.band_scale[base.bands[inside]]
+    return np.concatenate([base.cmf_weights, bands], axis=1)
+
+
+def scalar_path_weights(scene: Scene) -> str:
+    """Why some path of ``scene`` carries a weight that varies with λ, so that factorized's products cannot describe
+    it ("" where every weight is a scalar: mirrors of constant W, glass of constant n without absorption)."""
+    for material in scene.materials:
+        if material.k_r > 0.0 and material.specular != "constant":
+            return f"the mirror '{material.name}' is weighted by F(θ, λ)"
+        if material.dispersive:
+            return f"the dielectric '{material.name}' disperses"
+        if material.k_t > 0.0 and material.absorption is not None:
+            return f"the dielectric '{material.name}' absorbs by wavelength"
+    return ""
+
+
 def factorized_terms(scene: Scene, keep_spectral: bool = True, base: SpectralSampling | None = None) -> FactorizedTerms:
     """Every spectral product's XYZ and band values on the 1 nm grid, or summed over the samples of
     ``base`` with its weights (the equation is linear in the spectra)."""
     if base is None:
         base, _ = _grid_sampling(scene, REFERENCE_GRID, keep_spectral)
-    bands = np.zeros((base.wavelengths.size, base.band_centres.size))
-    inside = base.bands >= 0
-    bands[np.flatnonzero(inside), base.bands[inside]] = base.band_scale[base.bands[inside]]
-    functionals = np.concatenate([base.cmf_weights, bands], axis=1)
+    functionals = output_functionals(base)
     n_materials, n_lights, n_outputs = base.diffuse.shape[0], base.light_spd.shape[0], functionals.shape[1]
     exact = [m.exact_fresnel for m in scene.materials]
     intervals = fresnel_table_intervals(base.ior_n[exact], base.ior_k[exact]) if any(exact) else 1
@@ -767,8 +787,10 @@ def _reference_sampling(scene: Scene, keep_spectral: bool) -> tuple[SpectralSamp
 
 
 def _factorized_exactness(scene: Scene) -> str | None:
-    if _has_exact_fresnel(scene) or scene.recursive:
+    if _has_exact_fresnel(scene) or (scene.recursive and scalar_path_weights(scene)):
         return None
+    if scene.recursive and not scene.textures:
+        return "exact: every path weight is a scalar, so each path node's XYZ of spectral products is summed with it"
     if not scene.textures:
         return "exact: XYZ of each spectral product precomputed"
     ranks, error = texture_ranks(scene)
@@ -904,7 +926,7 @@ def choose_method(scene: Scene, spectral: bool, probe: Callable[[Scene, str], Fl
     needs_spectral = spectral and scene.render.spectral_step_nm > 0
     # Where costs tie (rgb and quadrature at 3 samples, quadrature at 12 and a 40 nm grid), the
     # later registry entry is tried first: the sort is stable over the reversed registry.
-    # Recursion needs a sampled method: factorized's products cannot carry a path's spectral weights. A
+    # Factorized's products describe a path only where its weights are scalars (scalar_path_weights). A
     # dispersive refraction images fringes as fine as a pixel at every resolution, which no probe resolves
     # (the glass scene: grid 2 nm measured 0.197 on the probe and 7.4 at 1 MP), so there only the exact
     # methods are candidates.
@@ -912,7 +934,7 @@ def choose_method(scene: Scene, spectral: bool, probe: Callable[[Scene, str], Fl
     options = [
         (method, _with_render(scene, **settings))
         for method in reversed(METHODS.values())
-        if (method.spectral_image or not needs_spectral) and (method.sampling is not None or not scene.recursive)
+        if (method.spectral_image or not needs_spectral) and (method.sampling is not None or not scalar_path_weights(scene))
         and not (dispersive and method.exact_on(scene) is None)
         for settings in method.auto_settings
     ]

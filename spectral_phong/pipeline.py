@@ -25,7 +25,7 @@ from .colorimetry import xyz_to_srgb
 from .geometry import TILE, GeometryBuffer, TriangleSoup, trace_bands, trace_points
 from .methods import METHOD_NAMES, METHODS, Illumination, choose_method
 from .scene import Scene, SceneError
-from .transport import TransportIllumination, prepare_transport
+from .transport import FactorizedTransport, TransportIllumination, prepare_transport
 
 __all__ = ["PreparedRender", "RenderResult", "RenderedRows", "auto_method", "band_rows", "chosen_method", "prepare_render", "render",
            "render_rows", "result_of"]
@@ -300,7 +300,7 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
               leave=False) as bar:
         tick = time.perf_counter()
         try:
-            in_threads(transport if isinstance(illumination, TransportIllumination) else work)
+            in_threads(transport if isinstance(illumination, (TransportIllumination, FactorizedTransport)) else work)
         except BaseException:
             failed.set()  # an interruption while waiting for the others: they stop after their band
             raise

@@ -11,7 +11,7 @@ What each method's result means then (docs/methods.md, "Recursion"):
 | grid, quadrature | one path per node, approximate as on direct light (auto measures them) |
 | hero | unbiased: secondary wavelengths dropped only where a dispersive refraction is taken |
 | rgb | three paths, refracted at the primaries' dominant wavelengths: biased |
-| factorized | refused: its precomputed products describe direct light, not spectral path weights |
+| factorized | exact where every path weight is a scalar (methods.scalar_path_weights); refused elsewhere |
 
 Every render states the bound of stopping at ``render.max_depth`` and ``render.min_weight``:
 the truncated branches' weights times ``radiance_cap``, the largest radiance a ray can carry.
@@ -28,16 +28,28 @@ import numpy as np
 from ._jit import in_parallel, serially
 from ._kernels import transport as _transport
 from ._types import FloatArray
-from .geometry import _kernel_scene
+from .geometry import GeometryBuffer, _kernel_scene
 from .illumination import ShadingConstants
-from .methods import METHODS, EmittedSpectra, SampledIllumination, SpectralSampling, hero_pdf, spectra_for, texture_maps
+from .methods import (
+    METHODS,
+    EmittedSpectra,
+    FactorizedTerms,
+    Illumination,
+    SampledIllumination,
+    SpectralSampling,
+    hero_pdf,
+    output_functionals,
+    scalar_path_weights,
+    spectra_for,
+    texture_maps,
+)
 from .schema import SceneError
 
 if TYPE_CHECKING:
     from .scene import Scene
 
-__all__ = ["HERO_POLICIES", "PathConstants", "TransportIllumination", "follow_refraction", "path_constants", "prepare_transport",
-           "radiance_cap"]
+__all__ = ["HERO_POLICIES", "FactorizedTransport", "PathConstants", "PathNodes", "TransportIllumination", "follow_refraction",
+           "path_constants", "prepare_transport", "radiance_cap"]
 
 HERO_POLICIES = {"refraction": _transport.HERO_DROP_ON_REFRACTION, "hit": _transport.HERO_DROP_ON_HIT}
 _UNBOUNDED = 1e300  # radiance_cap where no finite bound exists (kept finite so that 0 × cap stays 0)
@@ -70,11 +82,7 @@ def radiance_cap(scene: Scene, sampling: SpectralSampling, emitted: EmittedSpect
     the most its two secondary rays weigh together (each W_r, F, e^(−σd) ≤ 1). By induction on the
     depth no path tree exceeds it. Unbounded (1e300) where a material with r_m = 1 has a_m > 0, or a
     light's f_att has no maximum (inverse square; offset with c = 0)."""
-    attenuation_max = []
-    for light in scene.lights:
-        model, c1 = light.attenuation.model, light.attenuation.c1
-        attenuation_max.append(math.inf if model == "inverse_square" or (model == "offset" and c1 == 0.0)
-                               else 1.0 / c1 if model == "offset" else 1.0)
+    attenuation_max = _attenuation_max(scene)
     texture_number = np.cumsum([m.texture is not None for m in scene.materials]) - 1
     cap = np.abs(emitted.background).copy()
     lights = np.abs(sampling.light_spd)
@@ -90,11 +98,7 @@ def radiance_cap(scene: Scene, sampling: SpectralSampling, emitted: EmittedSpect
         for p, largest in enumerate(attenuation_max):
             term = lights[p] * (material.k_d * reflectance + material.k_s * lobe)
             local = local + np.where(term > 0.0, term * largest, 0.0)
-        weight = material.k_r + material.k_t
-        if weight >= 1.0:
-            cap = np.where(local > 0.0, np.inf, cap)
-        else:
-            cap = np.maximum(cap, local / (1.0 - weight))
+        cap = _capped(cap, local, material.k_r + material.k_t)
     return np.where(np.isfinite(cap), cap, _UNBOUNDED)
 
 
@@ -154,19 +158,165 @@ class TransportIllumination(SampledIllumination):
         self._cdf = np.require(self.hero_cdf, np.float64, ["C", "W"])
 
 
+class PathNodes(NamedTuple):
+    """The path nodes with a direct term that transport_nodes writes for the factorized kernel: pixel (N,) int64
+    in the band, weight (N,) the path's (a scalar), then the GeometryBuffer fields material_id … visibility and uv
+    of each node (visibility: the filtered shadow's transmittance)."""
+
+    pixel: np.ndarray
+    weight: FloatArray
+    material_id: np.ndarray
+    normal: FloatArray
+    to_viewer: FloatArray
+    to_light: FloatArray
+    light_distance: FloatArray
+    visibility: FloatArray
+    uv: FloatArray
+
+    @classmethod
+    def empty(cls, capacity: int, n_lights: int) -> PathNodes:
+        return cls(np.empty(capacity, np.int64), np.empty(capacity), np.empty(capacity, np.int32), np.empty((capacity, 3)),
+                   np.empty((capacity, 3)), np.empty((capacity, n_lights, 3)), np.empty((capacity, n_lights)),
+                   np.empty((capacity, n_lights)), np.empty((capacity, 2)))
+
+    def geometry(self, count: int) -> GeometryBuffer:
+        """The first ``count`` nodes as a GeometryBuffer (no Gouraud triangles)."""
+        return GeometryBuffer(self.material_id[:count], self.normal[:count], self.to_viewer[:count], self.to_light[:count],
+                              self.light_distance[:count], self.visibility[:count], np.full(count, -1, np.int64),
+                              np.zeros((count, 2)), self.uv[:count])
+
+
+@dataclass
+class FactorizedTransport(Illumination):
+    """factorized on a scene whose path weights are scalars (methods.scalar_path_weights): transport_nodes traces
+    the paths with the C output functionals as its samples, adding emission and background, and the factorized
+    kernel shades the path nodes it finds, each times its weight."""
+
+    scene: Scene = field(kw_only=True)
+    factorized: Illumination = field(kw_only=True)
+    sampling: SpectralSampling = field(kw_only=True)
+    paths: PathConstants = field(kw_only=True)
+
+    @classmethod
+    def of(cls, scene: Scene, spectral: bool) -> FactorizedTransport:
+        factorized = METHODS["factorized"].prepare(scene, spectral)
+        terms = factorized.terms  # type: ignore[attr-defined]
+        base, emitted = spectra_for(scene, "reference", spectral)
+        functionals = output_functionals(base)
+        n_outputs, n_materials = functionals.shape[1], len(scene.materials)
+        zeros = np.zeros((n_materials, n_outputs))
+        sampling = SpectralSampling(
+            np.arange(n_outputs, dtype=np.float64), np.eye(n_outputs, 3), zeros, zeros, zeros, zeros,
+            np.zeros((len(scene.lights), n_outputs)), np.zeros(n_outputs), terms.band_centres,
+            np.arange(n_outputs, dtype=np.int64) - 3, np.ones(terms.band_centres.size),
+            np.zeros((len(scene.textures), 0, n_outputs)))
+        materials = np.zeros((n_materials, _transport.PATH_COLUMNS))
+        refraction_n = np.ones((n_materials, n_outputs))
+        for m, material in enumerate(scene.materials):
+            materials[m, _transport.PATH_K_R], materials[m, _transport.PATH_K_T] = material.k_r, material.k_t
+            materials[m, _transport.PATH_EMISSIVE] = float(material.emits)
+            materials[m, _transport.PATH_LOCAL] = float(material.k_a > 0.0 or material.k_d > 0.0 or material.k_s > 0.0)
+            if material.refraction_ior is not None:
+                refraction_n[m] = material.refraction_ior.n[0]  # constant: scalar_path_weights holds
+        emission, background = emitted.emission @ functionals, emitted.background @ functionals
+        paths = PathConstants(materials, refraction_n, np.zeros((n_materials, n_outputs)), emission, background,
+                              _functional_cap(scene, terms, emission, background), scene.render.max_depth,
+                              scene.render.min_weight, _transport.HERO_DROP_ON_REFRACTION)
+        return cls(factorized.constants, terms.band_centres, factorized.n_wavelengths, maps=factorized.maps,
+                   texture_error=factorized.texture_error, scene=scene, factorized=factorized, sampling=sampling, paths=paths)
+
+    def illuminate(self, geometry: object, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray,
+                   parallel: bool = True) -> None:
+        raise TypeError("a recursive render traces its own rays: use render_rows")
+
+    def render_rows(self, width: int, height: int, row_start: int, row_stop: int, xyz_out: FloatArray, spectral_out: np.ndarray,
+                    bound_out: FloatArray, parallel: bool = True) -> None:
+        """As TransportIllumination.render_rows (on this thread: the nodes are numbered in order)."""
+        shapes, mesh, _ = _kernel_scene(self.scene.camera, self.scene.objects, self.scene.lights, width, height,
+                                        self.scene.triangle_soup, self.scene.uv_repeat)
+        n_pixels = (row_stop - row_start) * width
+        capacity = 2 * n_pixels
+        while True:
+            nodes = PathNodes.empty(capacity, len(self.scene.lights))
+            count = _transport.transport_nodes(_kernel_tuple(shapes), _kernel_tuple(mesh), self._constants, self._sampling,
+                                               self._maps, self._paths, row_start, row_stop, xyz_out, spectral_out, bound_out,
+                                               tuple(nodes), 0, 1)
+            if count <= capacity:
+                break
+            capacity = count
+        node_xyz, node_bands = np.empty((count, 3)), np.empty((count, spectral_out.shape[1]), np.float32)
+        self.factorized.illuminate(nodes.geometry(count), 0, node_xyz, node_bands, parallel=False)
+        weight = nodes.weight[:count, None]
+        np.add.at(xyz_out, nodes.pixel[:count], node_xyz * weight)
+        np.add.at(spectral_out, nodes.pixel[:count], (node_bands * weight).astype(np.float32))
+
+    def __post_init__(self) -> None:
+        self._constants, self._sampling = _kernel_tuple(self.constants), _kernel_tuple(self.sampling)
+        self._maps, self._paths = _kernel_tuple(self.maps), _kernel_tuple(self.paths)
+
+
+def _functional_cap(scene: Scene, terms: FactorizedTerms, emission: FloatArray, background: FloatArray) -> FloatArray:
+    """radiance_cap in factorized's outputs: per output, the largest |value| of a ray's emission plus direct terms,
+    each term's product bounded over the Fresnel tables and, for a texture, by its coefficients' largest |c_k|."""
+    attenuation_max = _attenuation_max(scene)
+    texture_number = np.cumsum([m.texture is not None for m in scene.materials]) - 1
+    cap = np.abs(background).copy()
+    for m, material in enumerate(scene.materials):
+        ambient = np.abs(terms.ambient[m])
+        body = np.maximum.reduce([np.abs(terms.diffuse[m]), np.abs(terms.diffuse_schlick[m]),
+                                  np.abs(terms.diffuse_fresnel_table[m]).max(axis=1)])
+        lobe = np.maximum(np.abs(terms.specular[m]) + np.abs(terms.specular_schlick[m]),
+                          np.abs(terms.specular_fresnel_table[m]).max(axis=1))
+        if material.texture is not None:
+            t, largest = texture_number[m], np.abs(material.texture.coefficients.reshape(-1, material.texture.rank)).max(axis=0)
+            rank = material.texture.rank
+            ambient = ambient + largest @ np.abs(terms.texture_ambient[t, :rank])
+            body = body + np.einsum("k,kpc->pc", largest, np.maximum.reduce([
+                np.abs(terms.texture_diffuse[t, :rank]), np.abs(terms.texture_diffuse_schlick[t, :rank]),
+                np.abs(terms.texture_diffuse_fresnel_table[t, :rank]).max(axis=2)]))
+        shininess = (material.shininess + 2.0) / 2.0 if material.model == "normalized" else 1.0
+        local = np.abs(emission[m]) + material.k_a * ambient
+        for p, largest_attenuation in enumerate(attenuation_max):
+            term = material.k_d * body[p] + material.k_s * shininess * lobe[p]
+            local = local + np.where(term > 0.0, term * largest_attenuation, 0.0)
+        cap = _capped(cap, local, material.k_r + material.k_t)
+    return np.where(np.isfinite(cap), cap, _UNBOUNDED)
+
+
+def _attenuation_max(scene: Scene) -> list[float]:
+    """Per light the largest f_att over distance (inf where there is none: inverse square, offset 0)."""
+    largest = []
+    for light in scene.lights:
+        model, c1 = light.attenuation.model, light.attenuation.c1
+        largest.append(math.inf if model == "inverse_square" or (model == "offset" and c1 == 0.0)
+                       else 1.0 / c1 if model == "offset" else 1.0)
+    return largest
+
+
+def _capped(cap: FloatArray, local: FloatArray, weight: float) -> FloatArray:
+    """cap raised to L* ≥ local + weight L* (radiance_cap's induction step): local / (1 − weight), unbounded at weight 1."""
+    if weight >= 1.0:
+        return np.where(local > 0.0, np.inf, cap)
+    return np.maximum(cap, local / (1.0 - weight))
+
+
 def _kernel_tuple(values: tuple[object, ...]) -> tuple[object, ...]:
     """``values`` as a plain tuple with every array C-contiguous and writable: numba compiles a kernel once per
     array layout and flag, so this keeps every method on one compiled transport_pixels (10 s each, cold)."""
     return tuple(np.require(v, requirements=["C", "W"]) if isinstance(v, np.ndarray) else v for v in values)
 
 
-def prepare_transport(scene: Scene, method: str, spectral: bool, hero_policy: str = "refraction") -> TransportIllumination:
-    """The set-up of a recursive render of ``scene`` with ``method`` (a sampled one)."""
+def prepare_transport(scene: Scene, method: str, spectral: bool, hero_policy: str = "refraction"
+                      ) -> TransportIllumination | FactorizedTransport:
+    """The set-up of a recursive render of ``scene`` with ``method``."""
     chosen = METHODS[method]
     if chosen.sampling is None:
-        raise SceneError(scene.source, "render.method", f"'{method}' precomputes products of spectra for direct light, which "
-                                                        f"cannot describe a path's spectral weights through mirrors, glass and "
-                                                        f"emitters: use reference, grid, quadrature or hero")
+        why = scalar_path_weights(scene)
+        if why:
+            raise SceneError(scene.source, "render.method", f"'{method}' sums precomputed products of spectra with scalar "
+                                                            f"weights, which cannot describe this scene's paths ({why}): use "
+                                                            f"reference, grid, quadrature or hero")
+        return FactorizedTransport.of(scene, spectral)
     keep = spectral and chosen.spectral_image
     spectra = chosen.sampling(scene, keep)
     sampling = spectra[0]

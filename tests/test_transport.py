@@ -164,7 +164,7 @@ def test_truncation_by_min_weight_stays_inside_its_bound():
 
 def test_factorized_is_refused_on_a_recursive_scene_and_auto_passes_it_over():
     scene = glass_scene(16)
-    with pytest.raises(sp.SceneError, match="cannot describe"):
+    with pytest.raises(sp.SceneError, match="cannot describe this scene's paths .the dielectric 'BK7' disperses"):
         sp.render(scene, "factorized")
     chosen = sp.render(scene)
     assert chosen.method != "factorized" and "recursion" in chosen.reason
@@ -175,6 +175,50 @@ def test_auto_takes_an_exact_method_where_glass_disperses_and_measures_the_other
     assert method == "reference" and "dispersive dielectric 'BK7'" in reason
     _, method, reason = auto_method(glass_scene(16, "materials.BK7.ior=1.52"), spectral=False)
     assert method != "reference" and "measured ΔE2000" in reason
+
+
+def scalar_path_scene(max_depth=6, size=24):
+    """Mirrors of constant W, clear glass of constant n, an emitter and a background over a checker floor, two lights."""
+    return sp.Scene.from_dict({
+        "render": {"width": size, "height": size, "spectral_step": 20, "white": "illuminant:D65", "max_depth": max_depth,
+                   "min_weight": 0.0},
+        "camera": {"position": [0.5, 1.6, 5.0], "look_at": [0, 0.3, 0], "fov": 45},
+        "ambient": {"intensity": 0.1},
+        "background": {"spectrum": "illuminant:A", "intensity": 0.3},
+        "lights": [{"type": "directional", "direction": [0.3, 1.0, 0.4]},
+                   {"position": [-2, 3, 1], "spectrum": "illuminant:FL11", "attenuation": {"model": "offset", "c": 1.0}}],
+        "materials": [
+            {"name": "mirror", "k_a": 0.0, "k_d": 0.1, "k_s": 0.0, "k_r": 0.8},
+            {"name": "glass", "k_a": 0.0, "k_d": 0.0, "k_s": 0.0, "k_t": 1.0, "ior": 1.5},
+            {"name": "glossy", "diffuse": "colorchecker:red", "k_s": 0.5, "n": 30, "specular": "schlick"},
+            {"name": "lamp", "k_a": 0.0, "k_d": 0.0, "k_s": 0.0, "emission": "illuminant:D65", "emission_intensity": 2.0},
+            {"name": "floor", "diffuse": {"checker": ["colorchecker:white", "colorchecker:blue"], "scale": 0.5}, "k_s": 0.0},
+        ],
+        "objects": [
+            {"type": "sphere", "center": [-0.6, 0.7, 0], "radius": 0.6, "material": "glossy"},
+            {"type": "sphere", "center": [0.8, 0.5, 0.5], "radius": 0.5, "material": "glass"},
+            {"type": "sphere", "center": [0.0, 2.5, -2], "radius": 0.3, "material": "lamp"},
+            {"type": "plane", "point": [0, 0, -2.5], "normal": [0, 0, 1], "material": "mirror"},
+            {"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0], "material": "floor"},
+        ],
+    }, source="test")
+
+
+def test_factorized_is_the_reference_where_every_path_weight_is_a_scalar():
+    """The same sum of spectral products in another order: float rounding, and the checker's rank-2 basis is exact."""
+    scene = scalar_path_scene()
+    reference, factorized = sp.render(scene, "reference"), sp.render(scene, "factorized")
+    np.testing.assert_allclose(factorized.xyz, reference.xyz, rtol=1e-9, atol=ZERO_ABS)
+    np.testing.assert_allclose(factorized.spectral, reference.spectral, rtol=1e-5, atol=1e-6)  # float32 bands
+    assert factorized.truncation_bound == pytest.approx(reference.truncation_bound, rel=0.05)
+    _, method, reason = auto_method(replace(scene, render=replace(scene.render, width=512, height=512)), spectral=False)
+    assert method == "factorized" and "exact" in reason
+
+
+def test_factorized_truncation_bound_holds():
+    deep = sp.render(scalar_path_scene(max_depth=12), "reference").xyz
+    shallow = sp.render(scalar_path_scene(max_depth=1), "factorized")
+    assert 0.0 < np.max(np.abs(shallow.xyz - deep)) <= shallow.truncation_bound
 
 
 def test_grid_at_1_nm_is_the_reference_on_a_recursive_scene():

@@ -1,11 +1,13 @@
 """Glass furnace: a lossless dielectric sphere, dispersive or not, inside a uniform background of
 radiance B is invisible, and so is a perfect mirror sphere: every pixel equals B to within the
-render's stated truncation bound (the branches that max_depth and min_weight did not trace)."""
+render's stated truncation bound (the branches that max_depth and min_weight did not trace), for
+reference and, where every path weight is a scalar, for factorized."""
 
 
 import numpy as np
 
 import spectral_phong as sp
+from spectral_phong.methods import scalar_path_weights
 
 from ._common import CheckResult, Renderer, cli, reference_renderer, rendered_with_bound, timed_check
 
@@ -43,6 +45,12 @@ def run(quick: bool = False, renderer: Renderer = reference_renderer) -> CheckRe
             error = float(np.max(np.abs(xyz - background)))
             excess = max(excess, error - bound)
             details.append(f"{label}: |ΔXYZ| ≤ {error:.2e}, bound {bound:.2e}")
+            if not scalar_path_weights(scene):
+                # factorized claims exactness here too: every path weight is a scalar.
+                result = sp.render(scene, "factorized", spectral=False)
+                error = float(np.max(np.abs(result.xyz - background)))
+                excess = max(excess, error - result.truncation_bound)
+                details.append(f"factorized {error:.2e}")
         return max(excess, 0.0), f"{size}² pixels, max_depth 8; " + "; ".join(details)
 
     return timed_check(NAME, TOLERANCE, REASON, measure)

@@ -270,6 +270,18 @@ def follow_refraction(scene, mesh, paths, ray, sample, most_surfaces, out):
 
 
 @jit(inline=True)
+def _to_light(light_vectors, light_directional, p, px, py, pz):
+    """Unit vector from p towards light p and its distance (inf for a directional light)."""
+    qx, qy, qz = light_vectors[p, 0], light_vectors[p, 1], light_vectors[p, 2]
+    if light_directional[p]:
+        return qx, qy, qz, math.inf
+    lx, ly, lz = qx - px, qy - py, qz - pz
+    distance = math.sqrt(lx * lx + ly * ly + lz * lz)
+    inverse = 1.0 / distance if distance > 0.0 else 0.0
+    return lx * inverse, ly * inverse, lz * inverse, distance
+
+
+@jit(inline=True)
 def _leave(dx, dy, dz, gx, gy, gz, lift):
     """How far along the secondary ray d to start it so that it clears its surface (unit normal g) by ``lift``:
     along d, not along g, so that it stays on the line a mirror or an interface puts it on."""
@@ -296,6 +308,29 @@ def transport_pixels(scene, mesh, constants, sampling, maps, paths, hero_samples
     and per pixel the truncation bound (N,), the largest over X, Y, Z of Σ w |c̄| radiance_cap over
     the branches not traced. Hero (hero_samples > 0) takes its samples per pixel as shade_hero does,
     each blending two neighbouring samples, with the policy paths' hero_policy at dispersive glass."""
+    no_nodes = (np.empty(0, np.int64), np.empty(0), np.empty(0, np.int32), np.empty((0, 3)), np.empty((0, 3)),
+                np.empty((0, 0, 3)), np.empty((0, 0)), np.empty((0, 0)), np.empty((0, 2)))
+    _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf, seed, pixel_offset, row_start, row_stop, xyz_out,
+               spectral_out, bound_out, no_nodes, worker, workers, False)
+
+
+@jit
+def transport_nodes(scene, mesh, constants, sampling, maps, paths, row_start, row_stop, xyz_out, spectral_out, bound_out, nodes,
+                    worker, workers):
+    """transport_pixels for factorized, whose path weights are scalars: the samples are its C output functionals
+    (XYZ, then the bands), and each path node with a direct term is written to ``nodes`` (a
+    spectral_phong.transport.PathNodes; up to its capacity) for the factorized kernel to shade, instead of
+    being shaded here. Returns the nodes there were (more than the capacity: run again with room for them).
+    ``workers`` must be 1: the nodes are numbered in the order they are met."""
+    return _transport(scene, mesh, constants, sampling, maps, paths, 0, np.empty(0), 0, 0, row_start, row_stop, xyz_out,
+                      spectral_out, bound_out, nodes, worker, workers, True)
+
+
+@jit(inline=True)
+def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf, seed, pixel_offset, row_start, row_stop, xyz_out,
+               spectral_out, bound_out, nodes, worker, workers, emit_nodes):
+    """The body of transport_pixels and transport_nodes; ``emit_nodes`` is a constant of each, so that each compiles
+    only its own treatment of the direct terms."""
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
      mesh_uv, light_vectors, light_directional, light_shadows) = borrowed(scene)
     vertices, triangles, order, node_min, node_max, child, leaf = borrowed(mesh)
@@ -305,6 +340,9 @@ def transport_pixels(scene, mesh, constants, sampling, maps, paths, hero_samples
     layout, texels = borrowed(maps)
     materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy = borrowed(paths)
     xyz_out, spectral_out, bound_out = borrowed((xyz_out, spectral_out, bound_out))
+    (node_pixel, node_weight, node_material, node_normal, node_to_viewer, node_to_light, node_distance, node_visibility,
+     node_uv) = borrowed(nodes)
+    count = 0
     n_samples, n_lights = cmf_weights.shape[0], light_vectors.shape[0]
     hero = hero_samples > 0
     n_entries = 2 * hero_samples if hero else n_samples
@@ -385,7 +423,30 @@ def transport_pixels(scene, mesh, constants, sampling, maps, paths, hero_samples
                     if materials[m, PATH_EMISSIVE] > 0.0:
                         for k in range(first, stop):
                             radiance[k] += weights[k] * emission[m, sample[k]]
-                    if materials[m, PATH_LOCAL] > 0.0:
+                    if materials[m, PATH_LOCAL] > 0.0 and emit_nodes:
+                        if count < node_pixel.shape[0]:
+                            node_pixel[count], node_weight[count], node_material[count] = pixel, weights[first], m
+                            node_normal[count, 0], node_normal[count, 1], node_normal[count, 2] = nx, ny, nz
+                            node_to_viewer[count, 0], node_to_viewer[count, 1], node_to_viewer[count, 2] = -dx, -dy, -dz
+                            node_uv[count, 0], node_uv[count, 1] = uv[0, 0], uv[0, 1]
+                            lift = _shadow_lift(px, py, pz)
+                            sx, sy, sz = px + lift * gx, py + lift * gy, pz + lift * gz
+                            for p in range(n_lights):
+                                lx, ly, lz, distance = _to_light(light_vectors, light_directional, p, px, py, pz)
+                                node_to_light[count, p, 0], node_to_light[count, p, 1], node_to_light[count, p, 2] = lx, ly, lz
+                                node_distance[count, p] = distance
+                                visible = 0.0
+                                if nx * lx + ny * ly + nz * lz > 0.0 and gx * lx + gy * ly + gz * lz > 0.0:
+                                    visible = 1.0
+                                    if light_shadows[p]:
+                                        status = shadow_transmittance(sx, sy, sz, lx, ly, lz, distance, first, first + 1, sample,
+                                                                      materials, refraction_n, absorption, spheres, sphere_material,
+                                                                      planes, plane_material, vertices, triangles, order, node_min,
+                                                                      node_max, child, leaf, mesh_material, stack, transmittance)
+                                        visible = 0.0 if status == 0 else (transmittance[first] if status == 2 else 1.0)
+                                node_visibility[count, p] = visible
+                        count += 1
+                    elif materials[m, PATH_LOCAL] > 0.0:
                         texture = int(coefficients[m, TEXTURE])
                         if texture >= 0:
                             texel_coefficients(layout, texels, texture, uv[0, 0], uv[0, 1], texel, 0)
@@ -408,14 +469,7 @@ def transport_pixels(scene, mesh, constants, sampling, maps, paths, hero_samples
                         lift = _shadow_lift(px, py, pz)
                         sx, sy, sz = px + lift * gx, py + lift * gy, pz + lift * gz
                         for p in range(n_lights):
-                            qx, qy, qz = light_vectors[p, 0], light_vectors[p, 1], light_vectors[p, 2]
-                            if light_directional[p]:
-                                lx, ly, lz, distance = qx, qy, qz, math.inf
-                            else:
-                                lx, ly, lz = qx - px, qy - py, qz - pz
-                                distance = math.sqrt(lx * lx + ly * ly + lz * lz)
-                                inverse = 1.0 / distance if distance > 0.0 else 0.0
-                                lx, ly, lz = lx * inverse, ly * inverse, lz * inverse
+                            lx, ly, lz, distance = _to_light(light_vectors, light_directional, p, px, py, pz)
                             n_dot_l = nx * lx + ny * ly + nz * lz
                             if n_dot_l <= 0.0 or gx * lx + gy * ly + gz * lz <= 0.0:
                                 continue
@@ -517,3 +571,4 @@ def transport_pixels(scene, mesh, constants, sampling, maps, paths, hero_samples
                     for k in range(n_entries):
                         if bands[k] >= 0:
                             spectral_out[pixel, bands[k]] += radiance[k] * band_scale[bands[k]]
+    return count
