@@ -66,6 +66,7 @@ __all__ = [
     "emitter_rule",
     "gauss_rule",
     "grid_for_step",
+    "hero_cdf",
     "output_functionals",
     "sampling_for",
     "scalar_path_weights",
@@ -741,11 +742,8 @@ class Method:
             return FactorizedIllumination(constants, terms.band_centres, self.samples(scene), terms=terms,
                                           maps=texture_maps(scene, ranks), texture_error=error)
         sampling, _ = self.sampling(scene, keep)
-        hero_samples, cdf = 0, np.empty(0)
-        if self.hero:
-            hero_samples = scene.render.samples
-            cdf = np.cumsum(hero_pdf(sampling.wavelengths))
-            cdf /= cdf[-1]
+        hero_samples = scene.render.samples if self.hero else 0
+        cdf = hero_cdf(sampling.wavelengths) if self.hero else np.empty(0)
         return SampledIllumination(
             constants,
             sampling.band_centres,
@@ -770,6 +768,12 @@ def hero_pdf(wavelengths: FloatArray) -> FloatArray:
     """
     density = 1.0 / np.cosh(0.0072 * (wavelengths - 538.0)) ** 2
     return density / density.sum()
+
+
+def hero_cdf(wavelengths: FloatArray) -> FloatArray:
+    """The cumulative hero_pdf over the samples, ending at exactly 1: what shade_hero inverts."""
+    cdf = np.cumsum(hero_pdf(wavelengths))
+    return cdf / cdf[-1]
 
 
 def _has_exact_fresnel(scene: Scene) -> bool:

@@ -37,7 +37,7 @@ from .methods import (
     Illumination,
     SampledIllumination,
     SpectralSampling,
-    hero_pdf,
+    hero_cdf,
     output_functionals,
     scalar_path_weights,
     spectra_for,
@@ -320,11 +320,8 @@ def prepare_transport(scene: Scene, method: str, spectral: bool, hero_policy: st
     keep = spectral and chosen.spectral_image
     spectra = chosen.sampling(scene, keep)
     sampling = spectra[0]
-    hero_samples, cdf = 0, np.empty(0)
-    if chosen.hero:
-        hero_samples = scene.render.samples
-        cdf = np.cumsum(hero_pdf(sampling.wavelengths))
-        cdf /= cdf[-1]
+    hero_samples = scene.render.samples if chosen.hero else 0
+    cdf = hero_cdf(sampling.wavelengths) if chosen.hero else np.empty(0)
     return TransportIllumination(
         ShadingConstants.of(scene.materials, scene.lights),
         sampling.band_centres,
