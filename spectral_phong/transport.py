@@ -8,7 +8,7 @@ What each method's result means then (docs/methods.md, "Recursion"):
 | method | on a recursive scene |
 | --- | --- |
 | reference | exact on the 1 nm grid: every λ follows its own path through dispersive glass |
-| grid, quadrature | one path per node, approximate as on direct light (auto measures them) |
+| grid, quadrature | one path per node, approximate; auto measures them, except where glass disperses |
 | hero | unbiased: secondary wavelengths dropped only where a dispersive refraction is taken |
 | rgb | three paths, refracted at the primaries' dominant wavelengths: biased |
 | factorized | exact where every path weight is a scalar (methods.scalar_path_weights); refused elsewhere |
