@@ -7,6 +7,7 @@ import pytest
 from spectral_phong.validation.glass_furnace import furnace
 
 import spectral_phong as sp
+from spectral_phong.colorimetry import delta_e_2000
 from spectral_phong.fresnel import normal_incidence_reflectance, refractive_index
 from spectral_phong.methods import METHODS
 from spectral_phong.pipeline import auto_method
@@ -219,6 +220,17 @@ def test_factorized_truncation_bound_holds():
     deep = sp.render(scalar_path_scene(max_depth=12), "reference").xyz
     shallow = sp.render(scalar_path_scene(max_depth=1), "factorized")
     assert 0.0 < np.max(np.abs(shallow.xyz - deep)) <= shallow.truncation_bound
+
+
+@pytest.mark.parametrize("method, coarse, fine", [("grid", {"step_nm": 20.0}, {"step_nm": 2.0}),
+                                                  ("quadrature", {"samples": 4}, {"samples": 24})])
+def test_the_approximate_methods_converge_on_a_recursive_scene(method, coarse, fine):
+    scene = scalar_path_scene()
+    reference = sp.render(scene, "reference", spectral=False).xyz
+    white = scene.white_xyz()
+    errors = [float(np.max(delta_e_2000(sp.render(replace(scene, render=replace(scene.render, **changes)), method,
+                                                     spectral=False).xyz, reference, white))) for changes in (coarse, fine)]
+    assert errors[1] < errors[0] and errors[1] < 0.5, errors
 
 
 def test_grid_at_1_nm_is_the_reference_on_a_recursive_scene():
