@@ -230,6 +230,7 @@ def test_the_approximate_methods_converge_on_a_recursive_scene(method, coarse, f
     white = scene.white_xyz()
     errors = [float(np.max(delta_e_2000(sp.render(replace(scene, render=replace(scene.render, **changes)), method,
                                                      spectral=False).xyz, reference, white))) for changes in (coarse, fine)]
+    # Measured 16 → 0.10 (grid) and 8.8 → 0.05 (quadrature); 0.5 is half a just-noticeable difference.
     assert errors[1] < errors[0] and errors[1] < 0.5, errors
 
 
