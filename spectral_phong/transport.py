@@ -20,6 +20,7 @@ the truncated branches' weights times ``radiance_cap``, the largest radiance a r
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -234,16 +235,18 @@ class FactorizedTransport(Illumination):
         """As TransportIllumination.render_rows (on this thread: the nodes are numbered in order)."""
         shapes, mesh, _ = _kernel_scene(self.scene.camera, self.scene.objects, self.scene.lights, width, height,
                                         self.scene.triangle_soup, self.scene.uv_repeat)
-        n_pixels = (row_stop - row_start) * width
-        capacity = 2 * n_pixels
+        nodes = getattr(self._scratch, "nodes", None)  # reused per thread: fresh pages cost more than the nodes' shading
+        if nodes is None or nodes.pixel.shape[0] < 2 * (row_stop - row_start) * width:
+            nodes = PathNodes.empty(2 * (row_stop - row_start) * width, len(self.scene.lights))
         while True:
-            nodes = PathNodes.empty(capacity, len(self.scene.lights))
+            capacity = nodes.pixel.shape[0]
             count = _transport.transport_nodes(_kernel_tuple(shapes), _kernel_tuple(mesh), self._constants, self._sampling,
                                                self._maps, self._paths, row_start, row_stop, xyz_out, spectral_out, bound_out,
                                                tuple(nodes), 0, 1)
             if count <= capacity:
                 break
-            capacity = count
+            nodes = PathNodes.empty(count, len(self.scene.lights))
+        self._scratch.nodes = nodes
         node_xyz, node_bands = np.empty((count, 3)), np.empty((count, spectral_out.shape[1]), np.float32)
         self.factorized.illuminate(nodes.geometry(count), 0, node_xyz, node_bands, parallel=False)
         weight = nodes.weight[:count, None]
@@ -253,6 +256,14 @@ class FactorizedTransport(Illumination):
     def __post_init__(self) -> None:
         self._constants, self._sampling = _kernel_tuple(self.constants), _kernel_tuple(self.sampling)
         self._maps, self._paths = _kernel_tuple(self.maps), _kernel_tuple(self.paths)
+        self._scratch = threading.local()
+
+    def __getstate__(self) -> dict[str, object]:  # sent to a cluster's workers: the per-thread nodes stay
+        return {name: value for name, value in self.__dict__.items() if name != "_scratch"}
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self._scratch = threading.local()
 
 
 def _functional_cap(scene: Scene, terms: FactorizedTerms, emission: FloatArray, background: FloatArray) -> FloatArray:
