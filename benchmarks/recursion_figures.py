@@ -9,7 +9,8 @@
 - grid and quadrature converging on a recursive scene without dispersion (tests/test_transport.py's);
 - what auto picks on the glass scene and on the same scene with the prism's n constant;
 - with ``--full``: grid at 2 nm's ΔE2000 on auto's 24×24 probe and on the 1333×749 image, and the warm
-  times of reference and auto there (about two minutes).
+  times and errors of reference, adaptive and auto there, with the material of each one's worst pixel and its
+  largest error through the dispersive prism (about three minutes).
 """
 
 import argparse
@@ -26,7 +27,7 @@ import spectral_phong as sp  # noqa: E402
 from spectral_phong.colorimetry import delta_e_2000  # noqa: E402
 from spectral_phong.pipeline import auto_method  # noqa: E402
 from spectral_phong.scene import builtin_scene_path, load_scene  # noqa: E402
-from tests.test_transport import _hero_seeds, scalar_path_scene  # noqa: E402
+from tests.test_transport import _hero_seeds, scalar_path_scene, scene_materials_hit  # noqa: E402
 
 
 def glass(width: int, *changes: str) -> sp.Scene:
@@ -67,14 +68,21 @@ def main() -> None:
         probe_reference = replace(big, render=replace(big.render, width=24, height=24))
         on_probe = delta_e_2000(sp.render(probe, "grid").xyz, sp.render(probe_reference, "reference").xyz, big.white_xyz())
         timed = {}
-        for name, method, each in (("reference", "reference", big), ("grid 2 nm", "grid", grid), ("auto", None, big)):
+        for name, method, each in (("reference", "reference", big), ("grid 2 nm", "grid", grid), ("adaptive", "adaptive", big),
+                                   ("auto", None, big)):
             sp.render(each, method, spectral=False)
             started = time.perf_counter()
             timed[name] = (sp.render(each, method, spectral=False), time.perf_counter() - started)
         full = delta_e_2000(timed["grid 2 nm"][0].xyz, timed["reference"][0].xyz, big.white_xyz())
         print(f"grid 2 nm: largest ΔE2000 {on_probe.max():.3g} on the 24×24 probe, {full.max():.3g} at 1333×749")
+        hit = scene_materials_hit(big)
+        names = [m.name for m in big.materials] + ["background"]
         for name, (result, seconds) in timed.items():
-            print(f"{name} at 1333×749: {seconds:.1f} s warm ({result.method})")
+            errors = delta_e_2000(result.xyz, timed["reference"][0].xyz, big.white_xyz())
+            worst = np.unravel_index(errors.argmax(), errors.shape)
+            print(f"{name} at 1333×749: {seconds:.1f} s warm ({result.method}; choosing {result.seconds['auto']:.2f} s); "
+                  f"largest ΔE2000 {errors.max():.3g} (on '{names[hit[worst]]}'), through the BK7 prism "
+                  f"{errors[hit == 0].max():.3g}; {result.reason.split(';')[0]}")
 
 
 if __name__ == "__main__":

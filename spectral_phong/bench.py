@@ -32,7 +32,7 @@ from ._provenance import commit
 from .colorimetry import delta_e_2000, spectral_to_xyz, xyz_to_srgb
 from .geometry import TriangleSoup, trace, trace_bands
 from .grid import REFERENCE_GRID
-from .methods import METHODS, sampling_for
+from .methods import METHODS, disperses, sampling_for
 from .pipeline import auto_method, band_rows, render
 from .scene import Scene, builtin_scene_path, load_scene
 from .validation.numpy_phong import phong_spectral_radiance
@@ -44,6 +44,7 @@ SETTINGS: list[tuple[str, dict[str, float]]] = (
     + [("grid", {"step_nm": s}) for s in (1.0, 2.0, 5.0, 10.0, 20.0, 40.0)]
     + [("quadrature", {"samples": s}) for s in (2, 4, 8, 16, 24, 32)]
     + [("hero", {"samples": s}) for s in (1, 2, 4, 8, 16, 32)]
+    + [("adaptive", {"dispersion_step_nm": d, "step_nm": s}) for s, d in ((10.0, 16), (5.0, 16), (5.0, 8), (2.0, 8))]
 )
 LAMPS = ("D65", "A", "FL2", "FL11", "LED-B1")
 
@@ -113,8 +114,10 @@ def _method_rows(scenes: dict[str, Scene], rounds: int, progress: bool) -> list[
     rows = []
     with tqdm(total=len(scenes) * rounds, desc="bench", disable=not progress, leave=False) as bar:
         for name, scene in scenes.items():
-            # Recursion refuses factorized: its products cannot carry a path's spectral weights.
-            settings = [(method, changes) for method, changes in SETTINGS if not (scene.recursive and method == "factorized")]
+            # Recursion refuses factorized: its products cannot carry a path's spectral weights. Without dispersion
+            # adaptive is grid.
+            settings = [(method, changes) for method, changes in SETTINGS if not (scene.recursive and method == "factorized")
+                        and (method != "adaptive" or disperses(scene))]
             configured = [replace(scene, render=replace(scene.render, **changes)) for _, changes in settings]
             timed = _interleaved([partial(render, each, method, spectral=False)
                                   for each, (method, _) in zip(configured, settings)], rounds, bar)
@@ -238,9 +241,9 @@ def glass_targets(repeats: int, width: int = 1333) -> list[tuple[str, float, str
 
 
 def _changes(scene: Scene, method: str) -> dict[str, float]:
-    """The setting of ``method`` that ``scene`` renders at, as SETTINGS writes it."""
-    tuned = METHODS[method].tuned_by
-    return {tuned: getattr(scene.render, tuned)} if tuned else {}
+    """The settings of ``method`` that auto varies, at their values in ``scene``, as SETTINGS writes them."""
+    keys = sorted({key for settings in METHODS[method].auto_settings for key in settings})
+    return {key: getattr(scene.render, key) for key in keys}
 
 
 def _ratio_lines(repeats: int) -> list[str]:
@@ -330,8 +333,7 @@ def auto_picks(scenes: dict[str, Scene]) -> dict[str, dict[float, str]]:
         picks[name] = {}
         for tolerance in TOLERANCES:
             chosen, method, _ = auto_method(replace(scene, render=replace(scene.render, tolerance=tolerance)), spectral=False)
-            keys = sorted({key for settings in METHODS[method].auto_settings for key in settings})  # what auto varies
-            picks[name][tolerance] = setting_label(method, {key: getattr(chosen.render, key) for key in keys})
+            picks[name][tolerance] = setting_label(method, _changes(chosen, method))
     return picks
 
 

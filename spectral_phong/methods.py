@@ -41,7 +41,7 @@ from ._kernels import texture as _texture
 from ._types import FloatArray
 from .colorimetry import cmfs_at, delta_e_2000, integration_weights
 from .fresnel import fresnel_reflectance, normal_incidence_reflectance, schlick_reflectance
-from .geometry import GeometryBuffer
+from .geometry import GeometryBuffer, trace
 from .grid import REFERENCE_GRID, WavelengthGrid
 from .illumination import ShadingConstants
 
@@ -83,6 +83,7 @@ RGB_WAVELENGTHS_NM = (612.0, 549.0, 465.0)  # where the rgb method reads an IOR 
 _SRGB = colour.RGB_COLOURSPACES["sRGB"]
 _PROBE_SIZE = 24  # pixels per side of the scene probe that auto measures errors on
 _PROBE_COSINES = (1.0, 0.5, 0.05)  # angles of incidence at which auto checks Fresnel terms
+_DISPERSION_ROWS = 4  # full-resolution image rows through dispersive glass that auto measures adaptive on
 _EXACT_FRESNEL_COST = 12.0  # one complex Fresnel evaluation ≈ this many multiply-adds (measured)
 _TYPICAL_TABLE_SIZE = 250  # cos θ samples of a table to FRESNEL_TABLE_ERROR (65 for metal:Ag to 281 for metal:Al)
 
@@ -688,6 +689,9 @@ class Method:
     hero : whether the sampling is drawn per pixel, ``render.samples`` hero wavelengths.
     tuned_by : the RenderSettings field that sets its accuracy (grid: step_nm; quadrature, hero:
         samples), or "" where none does.
+    refines_dispersion : whether it follows a dispersive refraction's wavelengths on the 1 nm grid
+        (adaptive): auto's only approximate candidate where a dielectric disperses, and no
+        candidate elsewhere (there it is grid).
     """
 
     name: str
@@ -700,6 +704,7 @@ class Method:
     hero: bool = False
     exact_on: Callable[[Scene], str | None] = lambda scene: None
     tuned_by: str = ""
+    refines_dispersion: bool = False
 
     def label(self, scene: Scene) -> str:
         """The method and its settings on ``scene``, e.g. "grid (step 10 nm)"."""
@@ -790,6 +795,33 @@ def _reference_sampling(scene: Scene, keep_spectral: bool) -> tuple[SpectralSamp
     return _grid_sampling(scene, REFERENCE_GRID, keep_spectral)
 
 
+def disperses(scene: Scene) -> bool:
+    """Whether a dielectric of ``scene`` has an n that varies with λ."""
+    return any(m.dispersive for m in scene.materials)
+
+
+def adaptive_nodes(scene: Scene) -> np.ndarray:
+    """The 1 nm samples (indices into REFERENCE_GRID) that adaptive's shared paths are traced at: every
+    render.step nm, rounded to whole nm, and the grid's last."""
+    step = max(1, round(scene.render.step_nm))
+    return np.unique(np.r_[np.arange(0, REFERENCE_GRID.size, step), REFERENCE_GRID.size - 1])
+
+
+def _adaptive_samples(scene: Scene) -> int:
+    """Samples a pixel of adaptive evaluates: its coarse nodes, and where glass disperses the 1 nm paths of one split
+    (every render.dispersion_step nm, and a third as many again for the bisections)."""
+    if not disperses(scene):
+        return grid_for_step(scene.render.step_nm).size
+    return adaptive_nodes(scene).size + (4 * REFERENCE_GRID.size) // (3 * scene.render.dispersion_step_nm)
+
+
+def _adaptive_sampling(scene: Scene, keep_spectral: bool) -> tuple[SpectralSampling, EmittedSpectra]:
+    """The reference grid's, where glass disperses (its coarse nodes and 1 nm paths index it); else grid's."""
+    if disperses(scene):
+        return _reference_sampling(scene, keep_spectral)
+    return _grid_sampling(scene, grid_for_step(scene.render.step_nm), keep_spectral)
+
+
 def _factorized_exactness(scene: Scene) -> str | None:
     if _has_exact_fresnel(scene) or (scene.recursive and scalar_path_weights(scene)):
         return None
@@ -821,6 +853,21 @@ _METHOD_LIST = (
         auto_settings=tuple({"step_nm": step} for step in (40.0, 20.0, 10.0, 5.0, 2.0)),
         sampling=lambda scene, keep: _grid_sampling(scene, grid_for_step(scene.render.step_nm), keep),
         tuned_by="step_nm",
+    ),
+    Method(
+        "adaptive",
+        "grid at render.step on the shared paths; a dispersive refraction's 1 nm paths traced every "
+        "render.dispersion_step nm, bisected where their path changes, interpolated where it does not",
+        True,
+        samples=_adaptive_samples,
+        label_of=lambda scene: f"adaptive (step {max(1, round(scene.render.step_nm))} nm, dispersion every "
+                               f"{scene.render.dispersion_step_nm} nm)" if disperses(scene) else
+                               f"adaptive (grid, step {scene.render.step_nm:g} nm)",
+        auto_settings=tuple({"step_nm": step, "dispersion_step_nm": stride} for step in (10.0, 5.0, 2.0)
+                            for stride in (16, 8, 4)),
+        sampling=_adaptive_sampling,
+        tuned_by="dispersion_step_nm",
+        refines_dispersion=True,
     ),
     Method(
         "quadrature",
@@ -890,6 +937,23 @@ def _probe_scene(scene: Scene) -> Scene:
     return _with_render(scene, width=_PROBE_SIZE, height=_PROBE_SIZE, samples_per_pixel=1)
 
 
+def _single_ray(scene: Scene) -> Scene:
+    return _with_render(scene, samples_per_pixel=1)
+
+
+def dispersion_rows(scene: Scene, count: int = _DISPERSION_ROWS) -> tuple[int, ...]:
+    """Up to ``count`` image rows, spread evenly over those (of every 64th of the height) where a camera ray meets
+    a dispersive dielectric first: where a dispersive refraction's fringes are, at the image's own resolution."""
+    settings = scene.render
+    glass = [m for m, material in enumerate(scene.materials) if material.dispersive]
+    hit = [row for row in range(0, settings.height, max(1, settings.height // 64))
+           if np.isin(trace(scene.camera, scene.objects, scene.lights, settings.width, settings.height, (row, row + 1),
+                            scene.triangle_soup, uv_repeat=scene.uv_repeat).material_id, glass).any()]
+    if not hit:
+        return ()
+    return tuple(int(hit[i]) for i in np.unique(np.linspace(0, len(hit) - 1, count).round().astype(int)))
+
+
 def _term_xyz(scene: Scene, spectra: tuple[SpectralSampling, EmittedSpectra]) -> FloatArray:
     """XYZ of each pure term at full weight: ambient, per light the diffuse and the specular lobe at a few θ,
     each emission and the background."""
@@ -915,14 +979,17 @@ def _term_xyz(scene: Scene, spectra: tuple[SpectralSampling, EmittedSpectra]) ->
     return np.array(terms).reshape(-1, 3)
 
 
-def choose_method(scene: Scene, spectral: bool, probe: Callable[[Scene, str], FloatArray]) -> tuple[Scene, str, str]:
+def choose_method(scene: Scene, spectral: bool, probe: Callable[[Scene, str, tuple[int, ...]], FloatArray]
+                  ) -> tuple[Scene, str, str]:
     """``auto``: the cheapest method whose error bound for ``scene`` is under ``render.tolerance``.
 
     Exact methods (``Method.exact_on``) have bound 0; every other bound is measured: the
     largest ΔE2000 against reference over a 24×24 render of the scene (``probe(scene,
-    method)`` renders one to XYZ) and, for the sampled methods, over each pure term
-    (ambient, each light's diffuse, its lobe at three angles) at full weight. Methods
-    without a spectral image are skipped when one is asked for.
+    method, ())`` renders one to XYZ) and, for the sampled methods, over each pure term
+    (ambient, each light's diffuse, its lobe at three angles) at full weight. Where a
+    dielectric disperses, adaptive is the only approximate candidate, and it is measured on
+    ``dispersion_rows`` of the image too (``probe(scene, method, rows)``). Methods without
+    a spectral image are skipped when one is asked for.
 
     Returns the scene with the chosen method's settings, the method, and why.
     """
@@ -931,15 +998,15 @@ def choose_method(scene: Scene, spectral: bool, probe: Callable[[Scene, str], Fl
     # Where costs tie (rgb and quadrature at 3 samples, quadrature at 12 and a 40 nm grid), the
     # later registry entry is tried first: the sort is stable over the reversed registry.
     # Factorized's products describe a path only where its weights are scalars (scalar_path_weights). A
-    # dispersive refraction images fringes as fine as a pixel at every resolution, which no probe resolves
-    # (the glass scene: grid 2 nm measured 0.197 on the probe and 7.4 at 1 MP), so there only the exact
-    # methods are candidates.
-    dispersive = any(m.dispersive for m in scene.materials)
+    # dispersive refraction images fringes as fine as a pixel at every resolution, which the 24×24 probe
+    # misses (the glass scene: grid 2 nm measured 0.197 on it and 7.4 at 1 MP), so there the candidates are
+    # the exact methods and adaptive, which is measured on full rows through the fringes as well.
+    dispersive = disperses(scene)
     options = [
         (method, _with_render(scene, **settings))
         for method in reversed(METHODS.values())
         if (method.spectral_image or not needs_spectral) and (method.sampling is not None or not scalar_path_weights(scene))
-        and not (dispersive and method.exact_on(scene) is None)
+        and ((method.refines_dispersion or method.exact_on(scene) is not None) if dispersive else not method.refines_dispersion)
         for settings in method.auto_settings
     ]
     options.sort(key=lambda option: option[0].cost(option[1]))
@@ -948,6 +1015,8 @@ def choose_method(scene: Scene, spectral: bool, probe: Callable[[Scene, str], Fl
     white = scene.white_xyz()
     rejected: list[str] = []
     measured: tuple[FloatArray, FloatArray] | None = None
+    rows: tuple[int, ...] = ()
+    measured_rows: FloatArray | None = None
     for method, candidate in options:
         label = method.label(candidate)
         cost = method.cost(candidate) / reference_cost
@@ -956,18 +1025,27 @@ def choose_method(scene: Scene, spectral: bool, probe: Callable[[Scene, str], Fl
             reason = _auto_reason(label, exact, cost, rejected)
             if dispersive:
                 glass = ", ".join(f"'{m.name}'" for m in scene.materials if m.dispersive)
-                reason += f"; the approximate methods are not candidates: the dispersive dielectric {glass} images fringes " \
-                          f"finer than any probe"
+                reason += f"; of the approximate methods only adaptive is a candidate: the dispersive dielectric {glass} " \
+                          f"images fringes finer than the probe"
             return candidate, method.name, reason
         if measured is None:
-            measured = (probe(_probe_scene(scene), reference.name), _term_xyz(scene, spectra_for(scene, reference.name, False)))
-        errors = [float(np.max(delta_e_2000(probe(_probe_scene(candidate), method.name), measured[0], white)))]
+            measured = (probe(_probe_scene(scene), reference.name, ()),
+                        _term_xyz(scene, spectra_for(scene, reference.name, False)))
+        errors = [float(np.max(delta_e_2000(probe(_probe_scene(candidate), method.name, ()), measured[0], white)))]
         if method.sampling is not None:
             # factorized's only error is its Fresnel table's, which the probe render checks.
             errors.append(float(np.max(delta_e_2000(_term_xyz(candidate, method.sampling(candidate, False)), measured[1], white))))
+        where = "on this scene"
+        if method.refines_dispersion and dispersive:
+            if measured_rows is None:
+                rows = dispersion_rows(scene)
+                measured_rows = probe(_single_ray(scene), reference.name, rows) if rows else np.empty((0, 0, 3))
+            if rows:
+                errors.append(float(np.max(delta_e_2000(probe(_single_ray(candidate), method.name, rows), measured_rows, white))))
+                where += f" (and on {len(rows)} full rows through its dispersive glass)"
         error = max(errors)
         if error <= tolerance:
-            return candidate, method.name, _auto_reason(label, f"measured ΔE2000 ≤ {error:.3g} on this scene", cost, rejected)
+            return candidate, method.name, _auto_reason(label, f"measured ΔE2000 ≤ {error:.3g} {where}", cost, rejected)
         rejected.append(f"{label} ΔE2000 {error:.3g}")
     raise AssertionError("reference is always a candidate")  # pragma: no cover
 

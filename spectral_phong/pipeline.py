@@ -120,9 +120,12 @@ def auto_method(scene: Scene, spectral: bool = True) -> tuple[Scene, str, str]:
     return choose_method(scene, spectral, _probe)
 
 
-def _probe(scene: Scene, method: str) -> FloatArray:
-    """XYZ of a small render, for auto's measured error bounds."""
-    return _render(scene, method, "probe", False, False, probe=True).xyz
+def _probe(scene: Scene, method: str, rows: tuple[int, ...]) -> FloatArray:
+    """XYZ of a small render, or of ``rows`` of the image alone (R, W, 3), for auto's measured error bounds."""
+    if not rows:
+        return _render(scene, method, "probe", False, False, probe=True).xyz
+    prepared = prepare_render(scene, method, "probe", False, probe=True)
+    return np.concatenate([render_rows(prepared, row, row + 1).xyz for row in rows])
 
 
 @dataclass

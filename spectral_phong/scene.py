@@ -83,6 +83,9 @@ class RenderSettings:
                                                   "[start, stop] nm of the spectral image's band centres",
                                                   field_default=(380.0, 780.0))
     step_nm: float = rule("step", "number", 5.0, "grid method: sample step in nm", low=1.0, high=100.0)
+    dispersion_step_nm: int = rule("dispersion_step", "integer", 8,
+                                   "adaptive method: a dispersive refraction's 1 nm paths traced every this many nm",
+                                   low=1, high=470)
     samples: int = rule("samples", "integer", 8, "quadrature nodes, or hero wavelengths per pixel", low=1, high=471)
     seed: int = rule("seed", "integer", 0, "hero: seed of the per-pixel random numbers", low=0, high=2**63 - 1)
     exr_compression: str = rule("exr_compression", "choice", DEFAULT_EXR_COMPRESSION,

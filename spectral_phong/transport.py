@@ -9,6 +9,8 @@ What each method's result means then (docs/methods.md, "Recursion"):
 | --- | --- |
 | reference | exact on the 1 nm grid: every λ follows its own path through dispersive glass |
 | grid, quadrature | one path per node, approximate; auto measures them, except where glass disperses |
+| adaptive | grid's shared paths; a dispersive split's 1 nm paths traced every render.dispersion_step nm, bisected |
+|  | where the path changes, interpolated where a midpoint check holds; auto measures it through the fringes |
 | hero | unbiased: secondary wavelengths dropped only where a dispersive refraction is taken |
 | rgb | three paths, refracted at the primaries' dominant wavelengths: biased |
 | factorized | exact where every path weight is a scalar (methods.scalar_path_weights); refused elsewhere |
@@ -30,6 +32,7 @@ from ._jit import in_parallel, serially
 from ._kernels import transport as _transport
 from ._types import FloatArray
 from .geometry import GeometryBuffer, _kernel_scene
+from .grid import REFERENCE_GRID
 from .illumination import ShadingConstants
 from .methods import (
     METHODS,
@@ -38,6 +41,8 @@ from .methods import (
     Illumination,
     SampledIllumination,
     SpectralSampling,
+    adaptive_nodes,
+    disperses,
     hero_cdf,
     output_functionals,
     scalar_path_weights,
@@ -63,7 +68,10 @@ class PathConstants(NamedTuple):
     dielectric's n_λ (1 where none); absorption (M, S) σ_λ per scene unit; emission (M, S) and
     background (S,) the method's EmittedSpectra; radiance_cap (S,)
     the largest radiance a ray can carry (``radiance_cap``); max_depth, min_weight the limits
-    of ``render``; hero_policy where hero drops its secondary wavelengths (HERO_POLICIES).
+    of ``render``; hero_policy where hero drops its secondary wavelengths (HERO_POLICIES);
+    for adaptive (else 0 and empty): dispersion_stride the 1 nm samples between the paths a
+    dispersive split traces first, coarse_sample (C,) int64 the samples its shared paths are
+    traced at and coarse_cmf (C, 3) their XYZ weights (``adaptive_paths``).
     """
 
     materials: FloatArray
@@ -75,6 +83,9 @@ class PathConstants(NamedTuple):
     max_depth: int
     min_weight: float
     hero_policy: int
+    dispersion_stride: int = 0
+    coarse_sample: np.ndarray = np.empty(0, dtype=np.int64)
+    coarse_cmf: FloatArray = np.empty((0, 3))
 
 
 def radiance_cap(scene: Scene, sampling: SpectralSampling, emitted: EmittedSpectra) -> FloatArray:
@@ -311,6 +322,21 @@ def _capped(cap: FloatArray, local: FloatArray, weight: float) -> FloatArray:
     return np.maximum(cap, local / (1.0 - weight))
 
 
+def adaptive_paths(scene: Scene, sampling: SpectralSampling, paths: PathConstants) -> PathConstants:
+    """``paths`` for adaptive on the reference grid's ``sampling``: the shared paths' radiance at the coarse
+    nodes (methods.adaptive_nodes) stands for its linear interpolation onto the 1 nm grid, so their XYZ weights are
+    the 1 nm weights summed through those hats, each channel balanced so that the scene white integrates to its
+    1 nm XYZ (as grid's are)."""
+    nodes = adaptive_nodes(scene)
+    samples = np.arange(sampling.wavelengths.size)
+    hats = np.stack([np.interp(samples, nodes, row) for row in np.eye(nodes.size)], axis=1)
+    weights = hats.T @ sampling.cmf_weights
+    white = scene.white().on_grid(REFERENCE_GRID)
+    weights = weights * ((white @ sampling.cmf_weights) / (white[nodes] @ weights))
+    return paths._replace(dispersion_stride=scene.render.dispersion_step_nm, coarse_sample=nodes.astype(np.int64),
+                          coarse_cmf=weights)
+
+
 def _kernel_tuple(values: tuple[object, ...]) -> tuple[object, ...]:
     """``values`` as a plain tuple with every array C-contiguous and writable: numba compiles a kernel once per
     array layout and flag, so this keeps every method on one compiled transport_pixels (10 s each, cold)."""
@@ -333,14 +359,17 @@ def prepare_transport(scene: Scene, method: str, spectral: bool, hero_policy: st
     sampling = spectra[0]
     hero_samples = scene.render.samples if chosen.hero else 0
     cdf = hero_cdf(sampling.wavelengths) if chosen.hero else np.empty(0)
+    paths = path_constants(scene, spectra, hero_policy)
+    if chosen.refines_dispersion and disperses(scene):
+        paths = adaptive_paths(scene, sampling, paths)
     return TransportIllumination(
         ShadingConstants.of(scene.materials, scene.lights),
         sampling.band_centres,
-        2 * hero_samples or sampling.wavelengths.size,
+        2 * hero_samples or paths.coarse_sample.size or sampling.wavelengths.size,
         maps=texture_maps(scene),
         scene=scene,
         sampling=sampling,
-        paths=path_constants(scene, spectra, hero_policy),
+        paths=paths,
         hero_samples=hero_samples,
         hero_cdf=cdf,
         seed=scene.render.seed,

@@ -9,6 +9,7 @@ from spectral_phong.validation.glass_furnace import furnace
 import spectral_phong as sp
 from spectral_phong.colorimetry import delta_e_2000
 from spectral_phong.fresnel import normal_incidence_reflectance, refractive_index
+from spectral_phong.geometry import trace
 from spectral_phong.methods import METHODS
 from spectral_phong.pipeline import auto_method
 from spectral_phong.scene import builtin_scene_path, load_scene
@@ -171,11 +172,50 @@ def test_factorized_is_refused_on_a_recursive_scene_and_auto_passes_it_over():
     assert chosen.method != "factorized" and "recursion" in chosen.reason
 
 
-def test_auto_takes_an_exact_method_where_glass_disperses_and_measures_the_others_where_it_does_not():
+def test_auto_measures_adaptive_on_rows_through_dispersive_glass_and_the_others_where_it_does_not_disperse():
     _, method, reason = auto_method(glass_scene(16), spectral=False)
-    assert method == "reference" and "dispersive dielectric 'BK7'" in reason
+    assert method == "adaptive" and "full rows through its dispersive glass" in reason
+    _, method, reason = auto_method(glass_scene(16, "render.tolerance=1e-9"), spectral=False)
+    assert method == "reference" and "dispersive dielectric 'BK7'" in reason and "adaptive (step 2 nm" in reason
     _, method, reason = auto_method(glass_scene(16, "materials.BK7.ior=1.52"), spectral=False)
-    assert method != "reference" and "measured ΔE2000" in reason
+    assert method not in ("reference", "adaptive") and "measured ΔE2000" in reason
+
+
+def test_adaptive_at_every_nm_is_reference():
+    scene = glass_scene(40, "render.step=1", "render.dispersion_step=1", "render.spectral_step=5")
+    adaptive, reference = sp.render(scene, "adaptive"), sp.render(scene, "reference")
+    # The same 1 nm paths, the same arithmetic but for the balance of the coarse weights (1 to rounding).
+    np.testing.assert_allclose(adaptive.xyz, reference.xyz, rtol=INTEGRATION_REL, atol=ZERO_ABS)
+    np.testing.assert_allclose(adaptive.spectral, reference.spectral, rtol=1e-5, atol=1e-7)  # float32 bands
+
+
+def test_adaptive_converges_through_the_prism_where_grid_does_not():
+    scene = glass_scene(96, "render.spectral_step=0")
+    reference, white = sp.render(scene, "reference").xyz, scene.white_xyz()
+    dispersive = np.isin(scene_materials_hit(scene), [0])
+
+    def largest_error(method, **settings):
+        xyz = sp.render(replace(scene, render=replace(scene.render, **settings)), method).xyz
+        return float(delta_e_2000(xyz, reference, white)[dispersive].max())
+
+    grid = largest_error("grid", step_nm=2.0)
+    adaptive = [largest_error("adaptive", step_nm=step, dispersion_step_nm=stride) for step, stride in ((5.0, 16), (2.0, 8))]
+    # grid at 2 nm misplaces each fringe's edges by up to a nm; adaptive finds them on the 1 nm grid and interpolates
+    # only where its midpoint check holds, so through the prism it stays under a tenth of auto's default tolerance.
+    assert grid > 0.5 and max(adaptive) < 0.01
+
+
+def test_adaptive_is_grid_where_nothing_disperses():
+    scene = replace(scalar_path_scene(), render=replace(scalar_path_scene().render, step_nm=10.0))
+    np.testing.assert_array_equal(sp.render(scene, "adaptive").xyz, sp.render(scene, "grid").xyz)
+
+
+def scene_materials_hit(scene):
+    """The material each camera ray meets first (-1: none), as an image."""
+    settings = scene.render
+    buffer = trace(scene.camera, scene.objects, scene.lights, settings.width, settings.height, soup=scene.triangle_soup,
+                   uv_repeat=scene.uv_repeat)
+    return buffer.material_id.reshape(settings.height, settings.width)
 
 
 def scalar_path_scene(max_depth=6, size=24):

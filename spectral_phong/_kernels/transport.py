@@ -12,7 +12,8 @@ A pixel's K spectral samples (all of a SpectralSampling's, or hero's 2H blended 
 path entry whose samples share its geometry: the camera ray, mirror rays and rays through
 non-dispersive glass are traced once for all of them. A refraction through a dispersive
 dielectric splits the entry into one entry per sample, each refracted by its own n_λ (hero:
-into its hero's two samples alone, see ``transport_pixels``). Entries sit on a stack and are
+into its hero's two samples alone, see ``transport_pixels``; adaptive: into the 1 nm paths that its
+bisection traces one at a time, see the marker in ``_transport``). Entries sit on a stack and are
 followed depth first; a child whose depth would pass max_depth or whose largest weight is
 under min_weight is not traced, and its weight times the largest radiance any ray can carry
 (``radiance_cap``) bounds what it would have added.
@@ -72,7 +73,7 @@ from .phong import (
     attenuation_factor,
     hero_point,
 )
-from .texture import TEXTURE_RANK, texel_coefficients
+from .texture import TEXTURE_HEIGHT, TEXTURE_RANK, TEXTURE_WIDTH, texel_coefficients
 
 # Columns of a material's path row: k_r, k_t, and flags for a dispersive dielectric (n varies with λ),
 # absorption inside, emission, and any direct Phong term (k_a, k_d or k_s > 0).
@@ -82,6 +83,13 @@ PATH_COLUMNS = 6
 # ray (the renderer's), or as soon as the material is hit (pbrt-v4's, for comparison).
 HERO_DROP_ON_REFRACTION, HERO_DROP_ON_HIT = 0, 1
 _MAX_CROSSINGS = 64  # surfaces a filtered shadow ray passes before it counts as blocked
+_LEAVES = 24  # terms a 1 nm path of an adaptive split records for interpolation
+# What a recorded term's weight multiplies: emission[m] (m ≥ 0), the background, the ambient or light p's spectrum.
+_BACKGROUND, _AMBIENT, _LIGHT = -1, -2, -3
+# An interval of an adaptive split: not yet checked, its midpoint traced for the check, or interpolated.
+_UNCHECKED, _CHECKED, _VERIFIED = 0, 1, 2
+_MIDPOINT_TOLERANCE = 1e-3  # relative error of the interpolated midpoint: a spectrum off by it is ΔE2000 ≲ 0.05
+_SIGNATURE_PRIME = 1000003
 
 
 @jit(inline=True)
@@ -241,7 +249,8 @@ def follow_refraction(scene, mesh, paths, ray, sample, most_surfaces, out):
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
      mesh_uv, light_vectors, light_directional, light_shadows) = borrowed(scene)
     vertices, triangles, order, node_min, node_max, child, leaf = borrowed(mesh)
-    materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy = borrowed(paths)
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf) = borrowed(paths)
     stack = np.empty(_STACK, dtype=np.int64)
     uv = np.zeros((1, 2))
     ox, oy, oz, dx, dy, dz = ray[0], ray[1], ray[2], ray[3], ray[4], ray[5]
@@ -286,6 +295,36 @@ def _leave(dx, dy, dz, gx, gy, gz, lift):
     """How far along the secondary ray d to start it so that it clears its surface (unit normal g) by ``lift``:
     along d, not along g, so that it stays on the line a mirror or an interface puts it on."""
     return lift / max(abs(dx * gx + dy * gy + dz * gz), 0.01)
+
+
+@jit(inline=True)
+def _leaf(leaf_source, leaf_weight, path, n_leaves, interpolable, source, weight):
+    """Records on a 1 nm path of an adaptive split a term ``weight`` × (the spectrum of ``source``); returns the terms
+    recorded and whether the path can still be interpolated (not once it has more than _LEAVES)."""
+    if n_leaves < _LEAVES:
+        leaf_source[path, n_leaves], leaf_weight[path, n_leaves] = source, weight
+        return n_leaves + 1, interpolable
+    return n_leaves, False
+
+
+@jit(inline=True)
+def _interpolated(leaf_source, leaf_weight, n_leaves, low, high, j, emission, background, ambient_spd, light_spd):
+    """The radiance at 1 nm sample j of the terms recorded on the paths at samples low and high (alike), their
+    weights interpolated linearly and each times its spectrum at j."""
+    t = (j - low) / (high - low)
+    value = 0.0
+    for e in range(n_leaves):
+        weight = leaf_weight[low, e] + t * (leaf_weight[high, e] - leaf_weight[low, e])
+        source = leaf_source[low, e]
+        if source >= 0:
+            value += weight * emission[source, j]
+        elif source == _BACKGROUND:
+            value += weight * background[j]
+        elif source == _AMBIENT:
+            value += weight * ambient_spd[j]
+        else:
+            value += weight * light_spd[_LIGHT - source, j]
+    return value
 
 
 @jit(inline=True)
@@ -338,14 +377,21 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
     (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
      texture_basis) = borrowed(sampling)
     layout, texels = borrowed(maps)
-    materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy = borrowed(paths)
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf) = borrowed(paths)
     xyz_out, spectral_out, bound_out = borrowed((xyz_out, spectral_out, bound_out))
     (node_pixel, node_weight, node_material, node_normal, node_to_viewer, node_to_light, node_distance, node_visibility,
      node_uv) = borrowed(nodes)
     count = 0
     n_samples, n_lights = cmf_weights.shape[0], light_vectors.shape[0]
     hero = hero_samples > 0
-    n_entries = 2 * hero_samples if hero else n_samples
+    # adaptive: entries [0, n_coarse) are the coarse nodes coarse_sample of the shared paths, and a dispersive
+    # refraction's 1 nm paths the entries n_coarse + i, i a 1 nm sample; see the marker below.
+    adaptive = dispersion_stride > 0 and not hero
+    n_coarse = coarse_sample.shape[0] if adaptive else 0
+    n_fine = n_samples if adaptive else 0
+    n_entries = 2 * hero_samples if hero else n_coarse + n_fine if adaptive else n_samples
+    shared = n_coarse if adaptive else n_entries
     hero_scale = 1.0 / hero_samples if hero else 1.0
     keep_spectral = spectral_out.shape[1] > 0 and not hero
     capacity = n_entries + 3 * max_depth + 8
@@ -367,6 +413,19 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
         radiance = np.empty(n_entries)
         truncated = np.empty(n_entries)
         sample = np.arange(n_entries) if not hero else np.empty(n_entries, dtype=np.int64)
+        for k in range(n_coarse):
+            sample[k] = coarse_sample[k]
+        for i in range(n_fine):
+            sample[n_coarse + i] = i
+        fine_signature = np.zeros(n_fine, dtype=np.int64)
+        fine_exact = np.zeros(n_fine, dtype=np.bool_)
+        fine_leaves = np.zeros(n_fine, dtype=np.int64)
+        leaf_weight = np.zeros((n_fine, _LEAVES))
+        leaf_source = np.zeros((n_fine, _LEAVES), dtype=np.int64)
+        fine_truncated = np.zeros(n_fine)
+        fine_value = np.zeros(n_fine)
+        fine_parent = np.zeros(n_fine)
+        intervals = np.empty((n_fine + 16, 3), dtype=np.int64)
         share = np.ones(n_entries)
         transmittance = np.empty(n_entries)
         reflectance = np.empty(n_entries)
@@ -381,14 +440,104 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                         lower, t, pdf = hero_point(cdf, hero_u, j, hero_scale, n_samples)
                         sample[2 * j], share[2 * j] = lower, (1.0 - t) / pdf * hero_scale
                         sample[2 * j + 1], share[2 * j + 1] = lower + 1, t / pdf * hero_scale
-                for k in range(n_entries):
+                for k in range(shared):
                     radiance[k], truncated[k], weights[k] = 0.0, 0.0, 1.0
+                split_used = False
+                current, next_fine, previous, n_intervals = -1, 0, -1, 0
+                signature, n_leaves, interpolable, truncated_before, radiance_before = 0, 0, True, 0.0, 0.0
+                split_x = split_y = split_z = split_dx = split_dy = split_dz = split_nx = split_ny = split_nz = 0.0
+                split_gx = split_gy = split_gz = split_cos = split_lift = split_k_t = 0.0
+                split_material, split_depth, split_leaving = 0, 0, False
                 ox, oy, oz, dx, dy, dz = _ray(camera, (column + 0.5) * x_step - half_height * aspect,
                                               half_height - (row + 0.5) * y_step)
-                top = _push(stack_rays, stack_depth, stack_range, stack_weights, 0, ox, oy, oz, dx, dy, dz, 0.0, 0, 0, n_entries,
+                top = _push(stack_rays, stack_depth, stack_range, stack_weights, 0, ox, oy, oz, dx, dy, dz, 0.0, 0, 0, shared,
                             weights, 1.0)
                 while top > 0:
                     top -= 1
+                    if stack_depth[top] < 0:
+                        # An adaptive split's marker: the 1 nm path above it is done; record it, and start the next.
+                        # The paths at every dispersion_stride-th sample come first. Then each interval between two
+                        # traced samples whose paths met the same surfaces in the same order (signature) and the
+                        # same shadows is checked at its midpoint: where the recorded terms' weights interpolated
+                        # linearly predict the traced radiance there to _MIDPOINT_TOLERANCE, both halves are
+                        # interpolated; otherwise both are bisected, down to neighbouring samples.
+                        if current >= 0:
+                            fine_signature[current], fine_leaves[current] = signature, n_leaves
+                            fine_exact[current] = not interpolable
+                            fine_truncated[current] = truncated[n_coarse + current] - truncated_before
+                            fine_value[current] = radiance[n_coarse + current] - radiance_before
+                            current = -1
+                        while current < 0:
+                            if next_fine < n_fine:
+                                i = next_fine
+                                next_fine = n_fine if i == n_fine - 1 else min(i + dispersion_stride, n_fine - 1)
+                                if previous >= 0:
+                                    intervals[n_intervals, 0], intervals[n_intervals, 1], intervals[n_intervals, 2] = \
+                                        previous, i, _UNCHECKED
+                                    n_intervals += 1
+                                previous = i
+                            else:
+                                if n_intervals == 0:
+                                    break
+                                n_intervals -= 1
+                                low, high, state = intervals[n_intervals, 0], intervals[n_intervals, 1], intervals[n_intervals, 2]
+                                if high - low < 2:
+                                    continue
+                                i = (low + high) // 2
+                                alike = not fine_exact[low] and not fine_exact[high] and fine_signature[low] == fine_signature[high] \
+                                    and fine_leaves[low] == fine_leaves[high]
+                                if state == _VERIFIED:
+                                    for j in range(low + 1, high):
+                                        radiance[n_coarse + j] += _interpolated(leaf_source, leaf_weight, fine_leaves[low], low,
+                                                                                high, j, emission, background, ambient_spd,
+                                                                                light_spd)
+                                        t = (j - low) / (high - low)
+                                        truncated[n_coarse + j] += fine_truncated[low] + t * (fine_truncated[high] - fine_truncated[low])
+                                    continue
+                                if state == _CHECKED:
+                                    verified = alike and not fine_exact[i] and fine_signature[i] == fine_signature[low] \
+                                        and fine_leaves[i] == fine_leaves[low] and abs(fine_value[i] - _interpolated(
+                                            leaf_source, leaf_weight, fine_leaves[low], low, high, i, emission, background,
+                                            ambient_spd, light_spd)) <= _MIDPOINT_TOLERANCE * max(
+                                                abs(fine_value[low]), abs(fine_value[high]), abs(fine_value[i]))
+                                    state = _VERIFIED if verified else _UNCHECKED
+                                    intervals[n_intervals, 0], intervals[n_intervals, 1], intervals[n_intervals, 2] = low, i, state
+                                    intervals[n_intervals + 1, 0], intervals[n_intervals + 1, 1] = i, high
+                                    intervals[n_intervals + 1, 2] = state
+                                    n_intervals += 2
+                                    continue
+                                if alike:
+                                    intervals[n_intervals, 0], intervals[n_intervals, 1], intervals[n_intervals, 2] = \
+                                        low, high, _CHECKED
+                                    n_intervals += 1
+                                else:
+                                    intervals[n_intervals, 0], intervals[n_intervals, 1], intervals[n_intervals, 2] = \
+                                        low, i, _UNCHECKED
+                                    intervals[n_intervals + 1, 0], intervals[n_intervals + 1, 1] = i, high
+                                    intervals[n_intervals + 1, 2] = _UNCHECKED
+                                    n_intervals += 2
+                            n = refraction_n[split_material, i]
+                            eta = n if split_leaving else 1.0 / n
+                            f, _ = dielectric_fresnel(split_cos, eta)
+                            weight = fine_parent[i] * split_k_t * (1.0 - f)
+                            fine_leaves[i], fine_truncated[i], fine_exact[i], fine_value[i] = 0, 0.0, False, 0.0
+                            if weight <= 0.0:  # total internal reflection at this λ
+                                fine_signature[i] = 1
+                                continue
+                            if weight < min_weight:
+                                fine_signature[i], fine_truncated[i] = 2, weight
+                                truncated[n_coarse + i] += weight
+                                continue
+                            ex, ey, ez = refracted(split_dx, split_dy, split_dz, split_nx, split_ny, split_nz, split_cos, eta)
+                            step = _leave(ex, ey, ez, split_gx, split_gy, split_gz, split_lift)
+                            stack_depth[top] = -1
+                            weights[n_coarse + i] = weight
+                            top = _push(stack_rays, stack_depth, stack_range, stack_weights, top + 1, split_x + step * ex,
+                                        split_y + step * ey, split_z + step * ez, ex, ey, ez, step, split_depth, n_coarse + i,
+                                        n_coarse + i + 1, weights, 1.0)
+                            current, signature, n_leaves, interpolable = i, 17, 0, True
+                            truncated_before, radiance_before = truncated[n_coarse + i], radiance[n_coarse + i]
+                        continue
                     ox, oy, oz = stack_rays[top, 0], stack_rays[top, 1], stack_rays[top, 2]
                     dx, dy, dz, started = stack_rays[top, 3], stack_rays[top, 4], stack_rays[top, 5], stack_rays[top, 6]
                     depth, first, stop = stack_depth[top], stack_range[top, 0], stack_range[top, 1]
@@ -396,9 +545,15 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                         weights[k] = stack_weights[top, k]
                     t, kind, index, u, v = nearest_hit(ox, oy, oz, dx, dy, dz, math.inf, spheres, planes, vertices, triangles,
                                                        order, node_min, node_max, child, leaf, stack)
+                    fine = adaptive and first >= n_coarse  # on one of an adaptive split's 1 nm paths
+                    if fine:
+                        signature = signature * _SIGNATURE_PRIME + (kind + 2) * 65537 + index + 1
                     if kind == MISS:
                         for k in range(first, stop):
                             radiance[k] += weights[k] * background[sample[k]]
+                        if fine:
+                            n_leaves, interpolable = _leaf(leaf_source, leaf_weight, current, n_leaves, interpolable, _BACKGROUND,
+                                                           weights[first])
                         continue
                     px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
                     gx, gy, gz, nx, ny, nz, m = hit_frame(kind, index, u, v, px, py, pz, spheres, sphere_material, planes,
@@ -423,6 +578,9 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                     if materials[m, PATH_EMISSIVE] > 0.0:
                         for k in range(first, stop):
                             radiance[k] += weights[k] * emission[m, sample[k]]
+                        if fine:
+                            n_leaves, interpolable = _leaf(leaf_source, leaf_weight, current, n_leaves, interpolable, m,
+                                                           weights[first])
                     if materials[m, PATH_LOCAL] > 0.0 and emit_nodes:
                         if count < node_pixel.shape[0]:
                             node_pixel[count], node_weight[count], node_material[count] = pixel, weights[first], m
@@ -449,6 +607,13 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                     elif materials[m, PATH_LOCAL] > 0.0:
                         texture = int(coefficients[m, TEXTURE])
                         if texture >= 0:
+                            if fine and math.isfinite(uv[0, 0]) and math.isfinite(uv[0, 1]):
+                                # the half-texel cell: two paths that land in one agree (the texel coefficients are
+                                # linear in (u, v) there); any that land in different cells are bisected, since the
+                                # texture between them is not known
+                                signature = signature * _SIGNATURE_PRIME + 65537 * int(
+                                    math.floor(2.0 * uv[0, 0] * layout[texture, TEXTURE_WIDTH])) + int(
+                                    math.floor(2.0 * uv[0, 1] * layout[texture, TEXTURE_HEIGHT]))
                             texel_coefficients(layout, texels, texture, uv[0, 0], uv[0, 1], texel, 0)
                             rank = int(layout[texture, TEXTURE_RANK])
                             for k in range(first, stop):
@@ -466,6 +631,9 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                         normalized = coefficients[m, LOBE_MODEL] == MODEL_NORMALIZED
                         for k in range(first, stop):
                             radiance[k] += weights[k] * k_a * ambient_spd[sample[k]] * reflectance[k]
+                        if fine:
+                            n_leaves, interpolable = _leaf(leaf_source, leaf_weight, current, n_leaves, interpolable, _AMBIENT,
+                                                           weights[first] * k_a * reflectance[first])
                         lift = _shadow_lift(px, py, pz)
                         sx, sy, sz = px + lift * gx, py + lift * gy, pz + lift * gz
                         for p in range(n_lights):
@@ -481,6 +649,8 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                                                               child, leaf, mesh_material, stack, transmittance)
                                 if status == 0:
                                     continue
+                            if fine:
+                                signature = signature * _SIGNATURE_PRIME + status
                             scale = attenuation_factor(int(attenuation[p, ATTENUATION_MODEL]), attenuation[p, ATTENUATION_C1],
                                                        attenuation[p, ATTENUATION_C2], attenuation[p, ATTENUATION_C3], distance)
                             rx, ry, rz = 2.0 * n_dot_l * nx - lx, 2.0 * n_dot_l * ny - ly, 2.0 * n_dot_l * nz - lz
@@ -495,10 +665,13 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                                     f = fresnel_schlick(n_dot_l, f0[m, wl]) if mode == SPECULAR_SCHLICK else \
                                         fresnel_exact(n_dot_l, ior_n[m, wl], ior_k[m, wl])
                                 body = 1.0 - f if body_fresnel else 1.0
-                                term = light_spd[p, wl] * (body_weight * reflectance[k] * body + lobe_weight * f)
+                                term = body_weight * reflectance[k] * body + lobe_weight * f
                                 if status == 2:
                                     term *= transmittance[k]
-                                radiance[k] += weights[k] * term
+                                if fine:
+                                    n_leaves, interpolable = _leaf(leaf_source, leaf_weight, current, n_leaves, interpolable,
+                                                                   _LIGHT - p, weights[k] * term)
+                                radiance[k] += weights[k] * light_spd[p, wl] * term
                     k_r, k_t = materials[m, PATH_K_R], materials[m, PATH_K_T]
                     if k_r == 0.0 and k_t == 0.0:
                         continue
@@ -532,7 +705,25 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                             for k in range(first, stop):
                                 truncated[k] += reflected[k]
                     if largest_transmitted > 0.0:
-                        if depth < max_depth and largest_transmitted >= min_weight:
+                        if depth < max_depth and largest_transmitted >= min_weight and adaptive and dispersive and not fine:
+                            # The 1 nm paths of this refraction, traced one at a time above a marker entry (depth -1),
+                            # start from the shared weights interpolated linearly between the coarse nodes.
+                            split_x, split_y, split_z, split_dx, split_dy, split_dz = px, py, pz, dx, dy, dz
+                            split_nx, split_ny, split_nz, split_gx, split_gy, split_gz = nx, ny, nz, gx, gy, gz
+                            split_cos, split_lift, split_k_t = cos_v, lift, k_t
+                            split_material, split_depth, split_leaving = m, depth + 1, leaving
+                            for k in range(n_coarse - 1):
+                                low, high = coarse_sample[k], coarse_sample[k + 1]
+                                for i in range(low, high + 1):
+                                    fine_parent[i] = weights[k] + (i - low) / (high - low) * (weights[k + 1] - weights[k])
+                            if not split_used:
+                                for k in range(n_coarse, n_entries):
+                                    radiance[k], truncated[k] = 0.0, 0.0
+                                split_used = True
+                            current, next_fine, previous, n_intervals = -1, 0, -1, 0
+                            stack_depth[top] = -1
+                            top += 1
+                        elif depth < max_depth and largest_transmitted >= min_weight:
                             split = dispersive and stop - first > 1
                             last = stop
                             scale = 1.0
@@ -552,7 +743,17 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                                 truncated[k] += transmitted[k]
                 x = y = z = 0.0
                 bx = by = bz = 0.0
-                for k in range(n_entries):
+                if adaptive:
+                    for k in range(n_coarse):
+                        x += radiance[k] * coarse_cmf[k, 0]
+                        y += radiance[k] * coarse_cmf[k, 1]
+                        z += radiance[k] * coarse_cmf[k, 2]
+                        if truncated[k] > 0.0:
+                            cap = truncated[k] * radiance_cap[sample[k]]
+                            bx += cap * abs(coarse_cmf[k, 0])
+                            by += cap * abs(coarse_cmf[k, 1])
+                            bz += cap * abs(coarse_cmf[k, 2])
+                for k in range(n_entries if adaptive and not split_used else n_coarse, n_entries):
                     wl = sample[k]
                     contribution = radiance[k] * share[k]
                     x += contribution * cmf_weights[wl, 0]
@@ -568,7 +769,18 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                 if keep_spectral:
                     for c in range(spectral_out.shape[1]):
                         spectral_out[pixel, c] = 0.0
-                    for k in range(n_entries):
-                        if bands[k] >= 0:
-                            spectral_out[pixel, bands[k]] += radiance[k] * band_scale[bands[k]]
+                    if adaptive:
+                        # the coarse nodes' hats on the 1 nm samples, plus the split's 1 nm paths
+                        for k in range(n_coarse - 1):
+                            low, high = coarse_sample[k], coarse_sample[k + 1]
+                            for i in range(low, high + 1 if k == n_coarse - 2 else high):
+                                value = radiance[k] + (i - low) / (high - low) * (radiance[k + 1] - radiance[k])
+                                if split_used:
+                                    value += radiance[n_coarse + i]
+                                if bands[i] >= 0:
+                                    spectral_out[pixel, bands[i]] += value * band_scale[bands[i]]
+                    else:
+                        for k in range(n_entries):
+                            if bands[k] >= 0:
+                                spectral_out[pixel, bands[k]] += radiance[k] * band_scale[bands[k]]
     return count
