@@ -342,3 +342,16 @@ def test_extreme_dielectrics_stay_finite_at_grazing_views(glass):
         assert np.all(np.isfinite(result.xyz)), method
         assert result.spectral is None or np.all(np.isfinite(result.spectral))
         assert np.isfinite(result.truncation_bound) and result.truncation_bound >= 0.0
+
+
+def test_adaptive_interpolates_over_a_texture_only_where_every_texel_between_is_the_same():
+    from spectral_phong._kernels.texture import TEXTURE_COLUMNS, TEXTURE_HEIGHT, TEXTURE_RANK, TEXTURE_WIDTH
+    from spectral_phong._kernels.transport import _uniform_between
+
+    layout = np.zeros((1, TEXTURE_COLUMNS))
+    layout[0, TEXTURE_WIDTH], layout[0, TEXTURE_HEIGHT], layout[0, TEXTURE_RANK] = 8, 8, 2
+    texels = np.zeros((64, 2))
+    texels[np.arange(64) % 8 >= 4] = [0.3, -0.1]  # the right half of every row differs
+    assert _uniform_between(layout, texels, 0, 0.1, 0.2, 0.3, 0.7)  # within the left half, bilinear reach included
+    assert not _uniform_between(layout, texels, 0, 0.1, 0.2, 0.45, 0.2)  # its lookups reach the right half's texels
+    assert not _uniform_between(layout, texels, 0, 0.6, 0.5, 0.6 + 5.0, 0.5)  # five repeats: wraps across both halves

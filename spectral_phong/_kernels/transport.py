@@ -73,7 +73,7 @@ from .phong import (
     attenuation_factor,
     hero_point,
 )
-from .texture import TEXTURE_HEIGHT, TEXTURE_RANK, TEXTURE_WIDTH, texel_coefficients
+from .texture import TEXTURE_HEIGHT, TEXTURE_OFFSET, TEXTURE_RANK, TEXTURE_WIDTH, texel_coefficients
 
 # Columns of a material's path row: k_r, k_t, and flags for a dispersive dielectric (n varies with λ),
 # absorption inside, emission, and any direct Phong term (k_a, k_d or k_s > 0).
@@ -84,6 +84,8 @@ PATH_COLUMNS = 6
 HERO_DROP_ON_REFRACTION, HERO_DROP_ON_HIT = 0, 1
 _MAX_CROSSINGS = 64  # surfaces a filtered shadow ray passes before it counts as blocked
 _LEAVES = 24  # terms a 1 nm path of an adaptive split records for interpolation
+_TEXTURED = 4  # textured surfaces it records where it lands on
+_UNIFORM_TEXELS = 256  # the most texels that _uniform_between compares
 # What a recorded term's weight multiplies: emission[m] (m ≥ 0), the background, the ambient or light p's spectrum.
 _BACKGROUND, _AMBIENT, _LIGHT = -1, -2, -3
 # An interval of an adaptive split: not yet checked, its midpoint traced for the check, or interpolated.
@@ -308,6 +310,30 @@ def _leaf(leaf_source, leaf_weight, path, n_leaves, interpolable, source, weight
 
 
 @jit(inline=True)
+def _uniform_between(layout, texels, texture, u0, v0, u1, v1):
+    """Whether every texel that a bilinear (or nearest) lookup of texture anywhere in the box spanned by (u0, v0) and
+    (u1, v1) reads holds the same coefficients: then the texture is one reflectance along any path between them (and
+    at most _UNIFORM_TEXELS texels are compared: more is not uniform)."""
+    offset, width, height = int(layout[texture, TEXTURE_OFFSET]), int(layout[texture, TEXTURE_WIDTH]), \
+        int(layout[texture, TEXTURE_HEIGHT])
+    rank = int(layout[texture, TEXTURE_RANK])
+    x0, x1 = u0 * width - 0.5, u1 * width - 0.5
+    y0, y1 = (1.0 - v0) * height - 0.5, (1.0 - v1) * height - 0.5
+    left, right = int(math.floor(min(x0, x1))), int(math.floor(max(x0, x1))) + 1
+    top, bottom = int(math.floor(min(y0, y1))), int(math.floor(max(y0, y1))) + 1
+    if (right - left + 1) * (bottom - top + 1) > _UNIFORM_TEXELS:
+        return False
+    first = offset + (top % height) * width + left % width
+    for row in range(top, bottom + 1):
+        for column in range(left, right + 1):
+            texel = offset + (row % height) * width + column % width
+            for k in range(rank):
+                if texels[texel, k] != texels[first, k]:
+                    return False
+    return True
+
+
+@jit(inline=True)
 def _interpolated(leaf_source, leaf_weight, n_leaves, low, high, j, emission, background, ambient_spd, light_spd):
     """The radiance at 1 nm sample j of the terms recorded on the paths at samples low and high (alike), their
     weights interpolated linearly and each times its spectrum at j."""
@@ -424,6 +450,9 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
         leaf_source = np.zeros((n_fine, _LEAVES), dtype=np.int64)
         fine_truncated = np.zeros(n_fine)
         fine_value = np.zeros(n_fine)
+        fine_textured = np.zeros(n_fine, dtype=np.int64)
+        textured_uv = np.zeros((n_fine, _TEXTURED, 2))
+        textured_map = np.zeros((n_fine, _TEXTURED), dtype=np.int64)
         fine_parent = np.zeros(n_fine)
         intervals = np.empty((n_fine + 16, 3), dtype=np.int64)
         share = np.ones(n_entries)
@@ -444,7 +473,7 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                     radiance[k], truncated[k], weights[k] = 0.0, 0.0, 1.0
                 split_used = False
                 current, next_fine, previous, n_intervals = -1, 0, -1, 0
-                signature, n_leaves, interpolable, truncated_before, radiance_before = 0, 0, True, 0.0, 0.0
+                signature, n_leaves, n_textured, interpolable, truncated_before, radiance_before = 0, 0, 0, True, 0.0, 0.0
                 split_x = split_y = split_z = split_dx = split_dy = split_dz = split_nx = split_ny = split_nz = 0.0
                 split_gx = split_gy = split_gz = split_cos = split_lift = split_k_t = 0.0
                 split_material, split_depth, split_leaving = 0, 0, False
@@ -462,7 +491,7 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                         # linearly predict the traced radiance there to _MIDPOINT_TOLERANCE, both halves are
                         # interpolated; otherwise both are bisected, down to neighbouring samples.
                         if current >= 0:
-                            fine_signature[current], fine_leaves[current] = signature, n_leaves
+                            fine_signature[current], fine_leaves[current], fine_textured[current] = signature, n_leaves, n_textured
                             fine_exact[current] = not interpolable
                             fine_truncated[current] = truncated[n_coarse + current] - truncated_before
                             fine_value[current] = radiance[n_coarse + current] - radiance_before
@@ -485,7 +514,11 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                                     continue
                                 i = (low + high) // 2
                                 alike = not fine_exact[low] and not fine_exact[high] and fine_signature[low] == fine_signature[high] \
-                                    and fine_leaves[low] == fine_leaves[high]
+                                    and fine_leaves[low] == fine_leaves[high] and fine_textured[low] == fine_textured[high]
+                                for e in range(fine_textured[low] if alike else 0):
+                                    alike = alike and _uniform_between(layout, texels, textured_map[low, e], textured_uv[low, e, 0],
+                                                                       textured_uv[low, e, 1], textured_uv[high, e, 0],
+                                                                       textured_uv[high, e, 1])
                                 if state == _VERIFIED:
                                     for j in range(low + 1, high):
                                         radiance[n_coarse + j] += _interpolated(leaf_source, leaf_weight, fine_leaves[low], low,
@@ -535,7 +568,7 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                             top = _push(stack_rays, stack_depth, stack_range, stack_weights, top + 1, split_x + step * ex,
                                         split_y + step * ey, split_z + step * ez, ex, ey, ez, step, split_depth, n_coarse + i,
                                         n_coarse + i + 1, weights, 1.0)
-                            current, signature, n_leaves, interpolable = i, 17, 0, True
+                            current, signature, n_leaves, n_textured, interpolable = i, 17, 0, 0, True
                             truncated_before, radiance_before = truncated[n_coarse + i], radiance[n_coarse + i]
                         continue
                     ox, oy, oz = stack_rays[top, 0], stack_rays[top, 1], stack_rays[top, 2]
@@ -607,13 +640,14 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                     elif materials[m, PATH_LOCAL] > 0.0:
                         texture = int(coefficients[m, TEXTURE])
                         if texture >= 0:
-                            if fine and math.isfinite(uv[0, 0]) and math.isfinite(uv[0, 1]):
-                                # the half-texel cell: two paths that land in one agree (the texel coefficients are
-                                # linear in (u, v) there); any that land in different cells are bisected, since the
-                                # texture between them is not known
-                                signature = signature * _SIGNATURE_PRIME + 65537 * int(
-                                    math.floor(2.0 * uv[0, 0] * layout[texture, TEXTURE_WIDTH])) + int(
-                                    math.floor(2.0 * uv[0, 1] * layout[texture, TEXTURE_HEIGHT]))
+                            if fine:
+                                if n_textured < _TEXTURED and math.isfinite(uv[0, 0]) and math.isfinite(uv[0, 1]):
+                                    textured_uv[current, n_textured, 0] = uv[0, 0]
+                                    textured_uv[current, n_textured, 1] = uv[0, 1]
+                                    textured_map[current, n_textured] = texture
+                                    n_textured += 1
+                                else:
+                                    interpolable = False
                             texel_coefficients(layout, texels, texture, uv[0, 0], uv[0, 1], texel, 0)
                             rank = int(layout[texture, TEXTURE_RANK])
                             for k in range(first, stop):
