@@ -206,8 +206,11 @@ def test_adaptive_converges_through_the_prism_where_grid_does_not():
 
 
 def test_adaptive_is_grid_where_nothing_disperses():
-    scene = replace(scalar_path_scene(), render=replace(scalar_path_scene().render, step_nm=10.0))
-    np.testing.assert_array_equal(sp.render(scene, "adaptive").xyz, sp.render(scene, "grid").xyz)
+    for scene in (scalar_path_scene(), load_scene(builtin_scene_path("default"), ["render.width=16", "render.height=16"])):
+        scene = replace(scene, render=replace(scene.render, step_nm=10.0))
+        assert not scene.recursive or not any(m.dispersive for m in scene.materials)
+        np.testing.assert_array_equal(sp.render(scene, "adaptive").xyz, sp.render(scene, "grid").xyz)
+        assert "adaptive" not in auto_method(scene, spectral=False)[1]
 
 
 def scene_materials_hit(scene):
