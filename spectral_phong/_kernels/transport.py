@@ -699,13 +699,16 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                                     f = fresnel_schlick(n_dot_l, f0[m, wl]) if mode == SPECULAR_SCHLICK else \
                                         fresnel_exact(n_dot_l, ior_n[m, wl], ior_k[m, wl])
                                 body = 1.0 - f if body_fresnel else 1.0
-                                term = body_weight * reflectance[k] * body + lobe_weight * f
+                                term = light_spd[p, wl] * (body_weight * reflectance[k] * body + lobe_weight * f)
                                 if status == 2:
                                     term *= transmittance[k]
-                                if fine:
-                                    n_leaves, interpolable = _leaf(leaf_source, leaf_weight, current, n_leaves, interpolable,
-                                                                   _LIGHT - p, weights[k] * term)
-                                radiance[k] += weights[k] * light_spd[p, wl] * term
+                                radiance[k] += weights[k] * term
+                            if fine:  # one sample, whose f and body the loop left: the multiplier of light p's spectrum
+                                multiplier = body_weight * reflectance[first] * body + lobe_weight * f
+                                if status == 2:
+                                    multiplier *= transmittance[first]
+                                n_leaves, interpolable = _leaf(leaf_source, leaf_weight, current, n_leaves, interpolable,
+                                                               _LIGHT - p, weights[first] * multiplier)
                     k_r, k_t = materials[m, PATH_K_R], materials[m, PATH_K_T]
                     if k_r == 0.0 and k_t == 0.0:
                         continue
