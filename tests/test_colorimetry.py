@@ -68,9 +68,10 @@ def test_xyz_to_srgb_equals_colour_science(encode, adapt_from_xy):
     else:
         expected = colour.XYZ_to_sRGB(xyz, illuminant=np.array(adapt_from_xy), chromatic_adaptation_transform="Bradford",
                                       apply_cctf_encoding=encode)
-    # 1e-12 relative: the matrix product summed in another order, and libm's pow against numpy's.
+    # 1e-12 relative: the matrix product summed in another order, and libm's pow against numpy's; 1e-13 absolute
+    # where the product cancels to near 0: its rounding, a few ε Σ|M x| ≈ 5e-15 here, times the encoding's slope 12.92.
     np.testing.assert_allclose(sp.xyz_to_srgb(xyz, encode=encode, adapt_from_xy=adapt_from_xy), expected, rtol=1e-12,
-                               atol=1e-15)
+                               atol=1e-13)
 
 
 def test_srgb_power_is_within_a_few_ulp_of_pow_over_the_whole_float_range():

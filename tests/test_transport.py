@@ -347,14 +347,27 @@ def test_extreme_dielectrics_stay_finite_at_grazing_views(glass):
         assert np.isfinite(result.truncation_bound) and result.truncation_bound >= 0.0
 
 
-def test_adaptive_interpolates_over_a_texture_only_where_every_texel_between_is_the_same():
-    from spectral_phong._kernels.texture import TEXTURE_COLUMNS, TEXTURE_HEIGHT, TEXTURE_RANK, TEXTURE_WIDTH
-    from spectral_phong._kernels.transport import _uniform_between
+def test_adaptive_looks_a_texture_up_where_the_interpolated_path_lands():
+    from spectral_phong._kernels.texture import TEXTURE_COLUMNS, TEXTURE_HEIGHT, TEXTURE_NEAREST, TEXTURE_RANK, TEXTURE_WIDTH
+    from spectral_phong._kernels.transport import _AMBIENT, _LEAVES, _interpolated, _on_chord
 
     layout = np.zeros((1, TEXTURE_COLUMNS))
-    layout[0, TEXTURE_WIDTH], layout[0, TEXTURE_HEIGHT], layout[0, TEXTURE_RANK] = 8, 8, 2
-    texels = np.zeros((64, 2))
-    texels[np.arange(64) % 8 >= 4] = [0.3, -0.1]  # the right half of every row differs
-    assert _uniform_between(layout, texels, 0, 0.1, 0.2, 0.3, 0.7)  # within the left half, bilinear reach included
-    assert not _uniform_between(layout, texels, 0, 0.1, 0.2, 0.45, 0.2)  # its lookups reach the right half's texels
-    assert not _uniform_between(layout, texels, 0, 0.6, 0.5, 0.6 + 5.0, 0.5)  # five repeats: wraps across both halves
+    layout[0, TEXTURE_WIDTH], layout[0, TEXTURE_HEIGHT], layout[0, TEXTURE_RANK], layout[0, TEXTURE_NEAREST] = 8, 8, 1, 1
+    texels = np.where(np.arange(64) % 8 < 4, 1.0, 0.0)[:, None]  # the left half of every row reflects, the right does not
+    n_samples = 17
+    basis, ambient = np.full((1, 1, n_samples), 0.5), np.linspace(1.0, 2.0, n_samples)
+    # One ambient term on the texture, recorded by the paths at samples 0, 8 and 16, landing at u = 0.1, 0.5, 0.9.
+    leaves = (np.full((n_samples, _LEAVES), _AMBIENT), np.zeros((n_samples, _LEAVES)), np.zeros((n_samples, _LEAVES)),
+              np.zeros((n_samples, _LEAVES), dtype=np.int64), np.zeros((n_samples, _LEAVES), dtype=np.int64),
+              np.zeros((n_samples, _LEAVES, 2)))
+    for sample, u in ((0, 0.1), (8, 0.5), (16, 0.9)):
+        leaves[2][sample, 0], leaves[5][sample, 0] = 2.0, (u, 0.5)
+    args = (np.zeros((1, n_samples)), np.zeros(n_samples), ambient, np.zeros((1, n_samples)), np.zeros((1, n_samples)),
+            layout, texels, basis, np.zeros((1, 1)))
+    # Where the path between lands on the left half the term is 2 × 0.5 × ambient, on the right 0: the texture is read
+    # at the interpolated landing, not blended between the endpoints' reflectances (0.875 and 0.125 of it).
+    assert _interpolated(leaves, 1, 0, 8, 16, 2, *args) == pytest.approx(ambient[2])
+    assert _interpolated(leaves, 1, 0, 8, 16, 14, *args) == 0.0
+    assert _on_chord(leaves, 1, 0, 8, 16, layout)
+    leaves[5][8, 0, 0] = 0.5 + 0.05 / 8  # the middle landing 0.05 texels off the chord: not interpolated
+    assert not _on_chord(leaves, 1, 0, 8, 16, layout)

@@ -73,7 +73,7 @@ from .phong import (
     attenuation_factor,
     hero_point,
 )
-from .texture import TEXTURE_HEIGHT, TEXTURE_OFFSET, TEXTURE_RANK, TEXTURE_WIDTH, texel_coefficients
+from .texture import TEXTURE_HEIGHT, TEXTURE_RANK, TEXTURE_WIDTH, texel_coefficients
 
 # Columns of a material's path row: k_r, k_t, and flags for a dispersive dielectric (n varies with λ),
 # absorption inside, emission, and any direct Phong term (k_a, k_d or k_s > 0).
@@ -84,13 +84,14 @@ PATH_COLUMNS = 6
 HERO_DROP_ON_REFRACTION, HERO_DROP_ON_HIT = 0, 1
 _MAX_CROSSINGS = 64  # surfaces a filtered shadow ray passes before it counts as blocked
 _LEAVES = 24  # terms a 1 nm path of an adaptive split records for interpolation
-_TEXTURED = 4  # textured surfaces it records where it lands on
-_UNIFORM_TEXELS = 256  # the most texels that _uniform_between compares
-# What a recorded term's weight multiplies: emission[m] (m ≥ 0), the background, the ambient or light p's spectrum.
+# What a recorded term's weights multiply: emission[m] (m ≥ 0), the background, the ambient or light p's spectrum.
 _BACKGROUND, _AMBIENT, _LIGHT = -1, -2, -3
 # An interval of an adaptive split: not yet checked, its midpoint traced for the check, or interpolated.
 _UNCHECKED, _CHECKED, _VERIFIED = 0, 1, 2
 _MIDPOINT_TOLERANCE = 1e-3  # relative error of the interpolated midpoint: a spectrum off by it is ΔE2000 ≲ 0.05
+# How far (texels) the midpoint's landing on a texture may lie off the chord of its neighbours' landings: a quarter
+# of it is the interpolated landings' error in each half, a bilinear lookup's error at most that times a texel step.
+_CHORD_TEXELS = 0.02
 _SIGNATURE_PRIME = 1000003
 
 
@@ -300,47 +301,71 @@ def _leave(dx, dy, dz, gx, gy, gz, lift):
 
 
 @jit(inline=True)
-def _leaf(leaf_source, leaf_weight, path, n_leaves, interpolable, source, weight):
-    """Records on a 1 nm path of an adaptive split a term ``weight`` × (the spectrum of ``source``); returns the terms
-    recorded and whether the path can still be interpolated (not once it has more than _LEAVES)."""
-    if n_leaves < _LEAVES:
-        leaf_source[path, n_leaves], leaf_weight[path, n_leaves] = source, weight
-        return n_leaves + 1, interpolable
-    return n_leaves, False
+def _leaf(leaves, path, n_leaves, interpolable, source, weight, reflected, material, texture, u, v):
+    """Records on a 1 nm path of an adaptive split a term (``weight`` + ``reflected`` × O_dλ) × (the spectrum of
+    ``source``), O_dλ the diffuse colour of ``material`` (-1: none) or of ``texture`` at (u, v) where it is textured;
+    returns the terms recorded and whether the path can still be interpolated (not once it has more than _LEAVES,
+    or lands on a texture where its coordinates are not finite)."""
+    leaf_source, leaf_weight, leaf_reflected, leaf_material, leaf_texture, leaf_uv = leaves
+    if n_leaves == _LEAVES or (texture >= 0 and not (math.isfinite(u) and math.isfinite(v))):
+        return n_leaves, False
+    leaf_source[path, n_leaves], leaf_weight[path, n_leaves], leaf_reflected[path, n_leaves] = source, weight, reflected
+    leaf_material[path, n_leaves], leaf_texture[path, n_leaves] = material, texture
+    leaf_uv[path, n_leaves, 0], leaf_uv[path, n_leaves, 1] = u, v
+    return n_leaves + 1, interpolable
 
 
 @jit(inline=True)
-def _uniform_between(layout, texels, texture, u0, v0, u1, v1):
-    """Whether every texel that a bilinear (or nearest) lookup of texture anywhere in the box spanned by (u0, v0) and
-    (u1, v1) reads holds the same coefficients: then the texture is one reflectance along any path between them (and
-    at most _UNIFORM_TEXELS texels are compared: more is not uniform)."""
-    offset, width, height = int(layout[texture, TEXTURE_OFFSET]), int(layout[texture, TEXTURE_WIDTH]), \
-        int(layout[texture, TEXTURE_HEIGHT])
-    rank = int(layout[texture, TEXTURE_RANK])
-    x0, x1 = u0 * width - 0.5, u1 * width - 0.5
-    y0, y1 = (1.0 - v0) * height - 0.5, (1.0 - v1) * height - 0.5
-    left, right = int(math.floor(min(x0, x1))), int(math.floor(max(x0, x1))) + 1
-    top, bottom = int(math.floor(min(y0, y1))), int(math.floor(max(y0, y1))) + 1
-    if (right - left + 1) * (bottom - top + 1) > _UNIFORM_TEXELS:
-        return False
-    first = offset + (top % height) * width + left % width
-    for row in range(top, bottom + 1):
-        for column in range(left, right + 1):
-            texel = offset + (row % height) * width + column % width
-            for k in range(rank):
-                if texels[texel, k] != texels[first, k]:
-                    return False
+def _on_chord(leaves, n_leaves, low, middle, high, layout):
+    """Whether every texture landing of the path at sample ``middle`` lies within _CHORD_TEXELS of the line between
+    the landings of the paths at ``low`` and ``high`` (alike) at its place along it."""
+    leaf_texture, leaf_uv = leaves[4], leaves[5]
+    t = (middle - low) / (high - low)
+    for e in range(n_leaves):
+        texture = leaf_texture[low, e]
+        if texture >= 0:
+            du = leaf_uv[middle, e, 0] - (leaf_uv[low, e, 0] + t * (leaf_uv[high, e, 0] - leaf_uv[low, e, 0]))
+            dv = leaf_uv[middle, e, 1] - (leaf_uv[low, e, 1] + t * (leaf_uv[high, e, 1] - leaf_uv[low, e, 1]))
+            if max(abs(du) * layout[texture, TEXTURE_WIDTH], abs(dv) * layout[texture, TEXTURE_HEIGHT]) > _CHORD_TEXELS:
+                return False
     return True
 
 
 @jit(inline=True)
-def _interpolated(leaf_source, leaf_weight, n_leaves, low, high, j, emission, background, ambient_spd, light_spd):
-    """The radiance at 1 nm sample j of the terms recorded on the paths at samples low and high (alike), their
-    weights interpolated linearly and each times its spectrum at j."""
-    t = (j - low) / (high - low)
+def _lagrange(low, middle, high, j):
+    """Weights at j of the values at low, middle and high: the parabola through the three, or with middle < 0 the
+    line through low and high (its middle weight 0)."""
+    if middle < 0:
+        t = (j - low) / (high - low)
+        return 1.0 - t, 0.0, t
+    return ((j - middle) * (j - high) / ((low - middle) * (low - high)), (j - low) * (j - high) / ((middle - low) * (middle - high)),
+            (j - low) * (j - middle) / ((high - low) * (high - middle)))
+
+
+@jit(inline=True)
+def _interpolated(leaves, n_leaves, low, middle, high, j, emission, background, ambient_spd, light_spd, diffuse, layout, texels,
+                  texture_basis, texel):
+    """The radiance at 1 nm sample j of the terms recorded on the paths at samples low, middle and high (alike; middle
+    < 0: none): their weights and texture coordinates interpolated (_lagrange), each term times its spectrum and its
+    O_dλ at j, the texture looked up where the interpolated path lands."""
+    leaf_source, leaf_weight, leaf_reflected, leaf_material, leaf_texture, leaf_uv = leaves
+    a, b, c = _lagrange(low, middle, high, j)
+    mid = max(middle, low)
     value = 0.0
     for e in range(n_leaves):
-        weight = leaf_weight[low, e] + t * (leaf_weight[high, e] - leaf_weight[low, e])
+        weight = a * leaf_weight[low, e] + b * leaf_weight[mid, e] + c * leaf_weight[high, e]
+        material = leaf_material[low, e]
+        if material >= 0:
+            o_d = diffuse[material, j]
+            texture = leaf_texture[low, e]
+            if texture >= 0:
+                texel_coefficients(layout, texels, texture,
+                                   a * leaf_uv[low, e, 0] + b * leaf_uv[mid, e, 0] + c * leaf_uv[high, e, 0],
+                                   a * leaf_uv[low, e, 1] + b * leaf_uv[mid, e, 1] + c * leaf_uv[high, e, 1], texel, 0)
+                o_d = 0.0
+                for r in range(int(layout[texture, TEXTURE_RANK])):
+                    o_d += texel[0, r] * texture_basis[texture, r, j]
+            weight += (a * leaf_reflected[low, e] + b * leaf_reflected[mid, e] + c * leaf_reflected[high, e]) * o_d
         source = leaf_source[low, e]
         if source >= 0:
             value += weight * emission[source, j]
@@ -446,13 +471,11 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
         fine_signature = np.zeros(n_fine, dtype=np.int64)
         fine_exact = np.zeros(n_fine, dtype=np.bool_)
         fine_leaves = np.zeros(n_fine, dtype=np.int64)
-        leaf_weight = np.zeros((n_fine, _LEAVES))
-        leaf_source = np.zeros((n_fine, _LEAVES), dtype=np.int64)
+        leaves = (np.zeros((n_fine, _LEAVES), dtype=np.int64), np.zeros((n_fine, _LEAVES)), np.zeros((n_fine, _LEAVES)),
+                  np.zeros((n_fine, _LEAVES), dtype=np.int64), np.zeros((n_fine, _LEAVES), dtype=np.int64),
+                  np.zeros((n_fine, _LEAVES, 2)))
         fine_truncated = np.zeros(n_fine)
         fine_value = np.zeros(n_fine)
-        fine_textured = np.zeros(n_fine, dtype=np.int64)
-        textured_uv = np.zeros((n_fine, _TEXTURED, 2))
-        textured_map = np.zeros((n_fine, _TEXTURED), dtype=np.int64)
         fine_parent = np.zeros(n_fine)
         intervals = np.empty((n_fine + 16, 3), dtype=np.int64)
         share = np.ones(n_entries)
@@ -473,7 +496,7 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                     radiance[k], truncated[k], weights[k] = 0.0, 0.0, 1.0
                 split_used = False
                 current, next_fine, previous, n_intervals = -1, 0, -1, 0
-                signature, n_leaves, n_textured, interpolable, truncated_before, radiance_before = 0, 0, 0, True, 0.0, 0.0
+                signature, n_leaves, interpolable, truncated_before, radiance_before = 0, 0, True, 0.0, 0.0
                 split_x = split_y = split_z = split_dx = split_dy = split_dz = split_nx = split_ny = split_nz = 0.0
                 split_gx = split_gy = split_gz = split_cos = split_lift = split_k_t = 0.0
                 split_material, split_depth, split_leaving = 0, 0, False
@@ -487,11 +510,12 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                         # An adaptive split's marker: the 1 nm path above it is done; record it, and start the next.
                         # The paths at every dispersion_stride-th sample come first. Then each interval between two
                         # traced samples whose paths met the same surfaces in the same order (signature) and the
-                        # same shadows is checked at its midpoint: where the recorded terms' weights interpolated
-                        # linearly predict the traced radiance there to _MIDPOINT_TOLERANCE, both halves are
-                        # interpolated; otherwise both are bisected, down to neighbouring samples.
+                        # same shadows is checked at its midpoint: where the recorded terms interpolated linearly
+                        # predict the traced radiance there to _MIDPOINT_TOLERANCE, and its texture landings lie on
+                        # the chord (_on_chord), the interval is interpolated by the parabola through the three;
+                        # otherwise both halves are bisected, down to neighbouring samples.
                         if current >= 0:
-                            fine_signature[current], fine_leaves[current], fine_textured[current] = signature, n_leaves, n_textured
+                            fine_signature[current], fine_leaves[current] = signature, n_leaves
                             fine_exact[current] = not interpolable
                             fine_truncated[current] = truncated[n_coarse + current] - truncated_before
                             fine_value[current] = radiance[n_coarse + current] - radiance_before
@@ -514,30 +538,37 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                                     continue
                                 i = (low + high) // 2
                                 alike = not fine_exact[low] and not fine_exact[high] and fine_signature[low] == fine_signature[high] \
-                                    and fine_leaves[low] == fine_leaves[high] and fine_textured[low] == fine_textured[high]
-                                for e in range(fine_textured[low] if alike else 0):
-                                    alike = alike and _uniform_between(layout, texels, textured_map[low, e], textured_uv[low, e, 0],
-                                                                       textured_uv[low, e, 1], textured_uv[high, e, 0],
-                                                                       textured_uv[high, e, 1])
-                                if state == _VERIFIED:
+                                    and fine_leaves[low] == fine_leaves[high]
+                                if state == _VERIFIED:  # the parabola through low, i and high
                                     for j in range(low + 1, high):
-                                        radiance[n_coarse + j] += _interpolated(leaf_source, leaf_weight, fine_leaves[low], low,
-                                                                                high, j, emission, background, ambient_spd,
-                                                                                light_spd)
-                                        t = (j - low) / (high - low)
-                                        truncated[n_coarse + j] += fine_truncated[low] + t * (fine_truncated[high] - fine_truncated[low])
+                                        if j == i:
+                                            continue
+                                        radiance[n_coarse + j] += _interpolated(
+                                            leaves, fine_leaves[low], low, i, high, j, emission, background, ambient_spd,
+                                            light_spd, diffuse, layout, texels, texture_basis, texel)
+                                        a, b, c = _lagrange(low, i, high, j)
+                                        truncated[n_coarse + j] += a * fine_truncated[low] + b * fine_truncated[i] + \
+                                            c * fine_truncated[high]
                                     continue
                                 if state == _CHECKED:
                                     verified = alike and not fine_exact[i] and fine_signature[i] == fine_signature[low] \
-                                        and fine_leaves[i] == fine_leaves[low] and abs(fine_value[i] - _interpolated(
-                                            leaf_source, leaf_weight, fine_leaves[low], low, high, i, emission, background,
-                                            ambient_spd, light_spd)) <= _MIDPOINT_TOLERANCE * max(
-                                                abs(fine_value[low]), abs(fine_value[high]), abs(fine_value[i]))
-                                    state = _VERIFIED if verified else _UNCHECKED
-                                    intervals[n_intervals, 0], intervals[n_intervals, 1], intervals[n_intervals, 2] = low, i, state
-                                    intervals[n_intervals + 1, 0], intervals[n_intervals + 1, 1] = i, high
-                                    intervals[n_intervals + 1, 2] = state
-                                    n_intervals += 2
+                                        and fine_leaves[i] == fine_leaves[low] and _on_chord(leaves, fine_leaves[low], low, i,
+                                                                                             high, layout)
+                                    if verified:
+                                        predicted = _interpolated(leaves, fine_leaves[low], low, -1, high, i, emission,
+                                                                  background, ambient_spd, light_spd, diffuse, layout, texels,
+                                                                  texture_basis, texel)
+                                        verified = abs(fine_value[i] - predicted) <= _MIDPOINT_TOLERANCE * max(
+                                            abs(fine_value[low]), abs(fine_value[high]), abs(fine_value[i]))
+                                    if verified:
+                                        intervals[n_intervals, 2] = _VERIFIED
+                                        n_intervals += 1
+                                    else:
+                                        intervals[n_intervals, 0], intervals[n_intervals, 1] = low, i
+                                        intervals[n_intervals, 2] = _UNCHECKED
+                                        intervals[n_intervals + 1, 0], intervals[n_intervals + 1, 1] = i, high
+                                        intervals[n_intervals + 1, 2] = _UNCHECKED
+                                        n_intervals += 2
                                     continue
                                 if alike:
                                     intervals[n_intervals, 0], intervals[n_intervals, 1], intervals[n_intervals, 2] = \
@@ -568,7 +599,7 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                             top = _push(stack_rays, stack_depth, stack_range, stack_weights, top + 1, split_x + step * ex,
                                         split_y + step * ey, split_z + step * ez, ex, ey, ez, step, split_depth, n_coarse + i,
                                         n_coarse + i + 1, weights, 1.0)
-                            current, signature, n_leaves, n_textured, interpolable = i, 17, 0, 0, True
+                            current, signature, n_leaves, interpolable = i, 17, 0, True
                             truncated_before, radiance_before = truncated[n_coarse + i], radiance[n_coarse + i]
                         continue
                     ox, oy, oz = stack_rays[top, 0], stack_rays[top, 1], stack_rays[top, 2]
@@ -585,8 +616,8 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                         for k in range(first, stop):
                             radiance[k] += weights[k] * background[sample[k]]
                         if fine:
-                            n_leaves, interpolable = _leaf(leaf_source, leaf_weight, current, n_leaves, interpolable, _BACKGROUND,
-                                                           weights[first])
+                            n_leaves, interpolable = _leaf(leaves, current, n_leaves, interpolable, _BACKGROUND, weights[first],
+                                                           0.0, -1, -1, 0.0, 0.0)
                         continue
                     px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
                     gx, gy, gz, nx, ny, nz, m = hit_frame(kind, index, u, v, px, py, pz, spheres, sphere_material, planes,
@@ -612,8 +643,8 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                         for k in range(first, stop):
                             radiance[k] += weights[k] * emission[m, sample[k]]
                         if fine:
-                            n_leaves, interpolable = _leaf(leaf_source, leaf_weight, current, n_leaves, interpolable, m,
-                                                           weights[first])
+                            n_leaves, interpolable = _leaf(leaves, current, n_leaves, interpolable, m, weights[first], 0.0, -1,
+                                                           -1, 0.0, 0.0)
                     if materials[m, PATH_LOCAL] > 0.0 and emit_nodes:
                         if count < node_pixel.shape[0]:
                             node_pixel[count], node_weight[count], node_material[count] = pixel, weights[first], m
@@ -640,14 +671,9 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                     elif materials[m, PATH_LOCAL] > 0.0:
                         texture = int(coefficients[m, TEXTURE])
                         if texture >= 0:
-                            if fine:
-                                if n_textured < _TEXTURED and math.isfinite(uv[0, 0]) and math.isfinite(uv[0, 1]):
-                                    textured_uv[current, n_textured, 0] = uv[0, 0]
-                                    textured_uv[current, n_textured, 1] = uv[0, 1]
-                                    textured_map[current, n_textured] = texture
-                                    n_textured += 1
-                                else:
-                                    interpolable = False
+                            if fine and kind == _SPHERE and spheres[index, SPHERE_REPEAT] > 0.0:  # u wraps at its seam:
+                                # interpolate within a quarter turn
+                                signature = signature * _SIGNATURE_PRIME + int(4.0 * uv[0, 0] / spheres[index, SPHERE_REPEAT])
                             texel_coefficients(layout, texels, texture, uv[0, 0], uv[0, 1], texel, 0)
                             rank = int(layout[texture, TEXTURE_RANK])
                             for k in range(first, stop):
@@ -666,8 +692,8 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                         for k in range(first, stop):
                             radiance[k] += weights[k] * k_a * ambient_spd[sample[k]] * reflectance[k]
                         if fine:
-                            n_leaves, interpolable = _leaf(leaf_source, leaf_weight, current, n_leaves, interpolable, _AMBIENT,
-                                                           weights[first] * k_a * reflectance[first])
+                            n_leaves, interpolable = _leaf(leaves, current, n_leaves, interpolable, _AMBIENT, 0.0,
+                                                           weights[first] * k_a, m, texture, uv[0, 0], uv[0, 1])
                         lift = _shadow_lift(px, py, pz)
                         sx, sy, sz = px + lift * gx, py + lift * gy, pz + lift * gz
                         for p in range(n_lights):
@@ -703,12 +729,11 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                                 if status == 2:
                                     term *= transmittance[k]
                                 radiance[k] += weights[k] * term
-                            if fine:  # one sample, whose f and body the loop left: the multiplier of light p's spectrum
-                                multiplier = body_weight * reflectance[first] * body + lobe_weight * f
-                                if status == 2:
-                                    multiplier *= transmittance[first]
-                                n_leaves, interpolable = _leaf(leaf_source, leaf_weight, current, n_leaves, interpolable,
-                                                               _LIGHT - p, weights[first] * multiplier)
+                            if fine:  # one sample, whose f and body the loop left: what multiplies light p's spectrum
+                                through = weights[first] * (transmittance[first] if status == 2 else 1.0)
+                                n_leaves, interpolable = _leaf(leaves, current, n_leaves, interpolable, _LIGHT - p,
+                                                               through * lobe_weight * f, through * body_weight * body, m, texture,
+                                                               uv[0, 0], uv[0, 1])
                     k_r, k_t = materials[m, PATH_K_R], materials[m, PATH_K_T]
                     if k_r == 0.0 and k_t == 0.0:
                         continue
