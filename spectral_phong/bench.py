@@ -44,7 +44,7 @@ SETTINGS: list[tuple[str, dict[str, float]]] = (
     + [("grid", {"step_nm": s}) for s in (1.0, 2.0, 5.0, 10.0, 20.0, 40.0)]
     + [("quadrature", {"samples": s}) for s in (2, 4, 8, 16, 24, 32)]
     + [("hero", {"samples": s}) for s in (1, 2, 4, 8, 16, 32)]
-    + [("adaptive", {"dispersion_step_nm": d, "step_nm": s}) for s, d in ((10.0, 16), (5.0, 16), (5.0, 8), (2.0, 8))]
+    + [("adaptive", {"dispersion_step_nm": d, "step_nm": s}) for s, d in ((10.0, 32), (10.0, 16), (5.0, 32), (5.0, 16), (2.0, 8))]
 )
 LAMPS = ("D65", "A", "FL2", "FL11", "LED-B1")
 

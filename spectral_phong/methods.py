@@ -864,7 +864,7 @@ _METHOD_LIST = (
                                f"{scene.render.dispersion_step_nm} nm)" if disperses(scene) else
                                f"adaptive (grid, step {scene.render.step_nm:g} nm)",
         auto_settings=tuple({"step_nm": step, "dispersion_step_nm": stride} for step in (10.0, 5.0, 2.0)
-                            for stride in (16, 8, 4)),
+                            for stride in (32, 16, 8, 4)),
         sampling=_adaptive_sampling,
         tuned_by="dispersion_step_nm",
         refines_dispersion=True,
@@ -987,8 +987,8 @@ def choose_method(scene: Scene, spectral: bool, probe: Callable[[Scene, str, tup
     largest ΔE2000 against reference over a 24×24 render of the scene (``probe(scene,
     method, ())`` renders one to XYZ) and, for the sampled methods, over each pure term
     (ambient, each light's diffuse, its lobe at three angles) at full weight. Where a
-    dielectric disperses, adaptive is the only approximate candidate, and it is measured on
-    ``dispersion_rows`` of the image too (``probe(scene, method, rows)``). Methods without
+    dielectric disperses, adaptive is the only approximate candidate, and where it passes the
+    probe it is measured on ``dispersion_rows`` of the image too (``probe(scene, method, rows)``). Methods without
     a spectral image are skipped when one is asked for.
 
     Returns the scene with the chosen method's settings, the method, and why.
@@ -1036,7 +1036,7 @@ def choose_method(scene: Scene, spectral: bool, probe: Callable[[Scene, str, tup
             # factorized's only error is its Fresnel table's, which the probe render checks.
             errors.append(float(np.max(delta_e_2000(_term_xyz(candidate, method.sampling(candidate, False)), measured[1], white))))
         where = "on this scene"
-        if method.refines_dispersion and dispersive:
+        if method.refines_dispersion and dispersive and max(errors) <= tolerance:  # the rows only where it can still pass
             if measured_rows is None:
                 rows = dispersion_rows(scene)
                 measured_rows = probe(_single_ray(scene), reference.name, rows) if rows else np.empty((0, 0, 3))
