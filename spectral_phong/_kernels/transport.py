@@ -89,8 +89,9 @@ _BACKGROUND, _AMBIENT, _LIGHT = -1, -2, -3
 # An interval of an adaptive split: not yet checked, its midpoint traced for the check, or interpolated.
 _UNCHECKED, _CHECKED, _VERIFIED = 0, 1, 2
 _MIDPOINT_TOLERANCE = 1e-3  # relative error of the interpolated midpoint: a spectrum off by it is ΔE2000 ≲ 0.05
-# How far (texels) the midpoint's landing on a texture may lie off the chord of its neighbours' landings: a quarter
-# of it is the interpolated landings' error in each half, a bilinear lookup's error at most that times a texel step.
+# How far (texels) the midpoint's landing on a texture may lie off the chord of its neighbours' landings: its bend,
+# small enough that the parabola through the three lands each interpolated path a small fraction of that off (a
+# bilinear lookup errs by that fraction of a texel step). On the glass scene 0.02 keeps the prism under ΔE2000 0.01.
 _CHORD_TEXELS = 0.02
 _SIGNATURE_PRIME = 1000003
 
