@@ -10,7 +10,8 @@
 - what auto picks on the glass scene and on the same scene with the prism's n constant;
 - with ``--full``: grid at 2 nm's ΔE2000 on auto's 24×24 probe and on the 1333×749 image, and the warm
   times and errors of reference, adaptive and auto there, with the material of each one's worst pixel and its
-  largest error through the dispersive prism (about three minutes).
+  largest error through the dispersive prism, and adaptive's time with the prism's n constant and with
+  render.min_weight 0.01 (about four minutes).
 """
 
 import argparse
@@ -37,7 +38,7 @@ def glass(width: int, *changes: str) -> sp.Scene:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--full", action="store_true", help="also the 1 MP figures (about two minutes)")
+    parser.add_argument("--full", action="store_true", help="also the 1 MP figures (about four minutes)")
     args = parser.parse_args()
 
     scene = glass(48)
@@ -83,6 +84,13 @@ def main() -> None:
             print(f"{name} at 1333×749: {seconds:.1f} s warm ({result.method}; choosing {result.seconds['auto']:.2f} s); "
                   f"largest ΔE2000 {errors.max():.3g} (on '{names[hit[worst]]}'), through the BK7 prism "
                   f"{errors[hit == 0].max():.3g}; {result.reason.split(';')[0]}")
+        # Where auto's adaptive spends its time: the same render without dispersion, and with a coarser recursion.
+        for label, change in (("the prism's n constant", "materials.BK7.ior=1.52"), ("min_weight 0.01", "render.min_weight=0.01")):
+            variant = glass(1333, "render.step=5", "render.dispersion_step=32", change)
+            sp.render(variant, "adaptive", spectral=False)
+            started = time.perf_counter()
+            sp.render(variant, "adaptive", spectral=False)
+            print(f"adaptive (5 nm, 32 nm) at 1333×749, {label}: {time.perf_counter() - started:.1f} s warm")
 
 
 if __name__ == "__main__":
