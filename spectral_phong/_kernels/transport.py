@@ -316,7 +316,7 @@ def _leaf(leaves, path, n_leaves, interpolable, source, weight, reflected, mater
     return n_leaves + 1, interpolable
 
 
-@jit(inline=True)
+@jit
 def _on_chord(leaves, n_leaves, low, middle, high, layout):
     """Whether every texture landing of the path at sample ``middle`` lies within _CHORD_TEXELS of the line between
     the landings of the paths at ``low`` and ``high`` (alike) at its place along it."""
@@ -377,6 +377,29 @@ def _interpolated(leaves, n_leaves, low, middle, high, j, emission, background, 
         else:
             value += weight * light_spd[_LIGHT - source, j]
     return value
+
+
+@jit
+def _interpolate_interval(leaves, n_leaves, low, middle, high, radiance, truncated, offset, fine_truncated, emission,
+                          background, ambient_spd, light_spd, diffuse, layout, texels, texture_basis, texel):
+    """Adds to radiance[offset + j] and truncated[offset + j], low < j < high, j ≠ middle, the parabola through the
+    paths at low, middle and high (alike): _interpolated, and the truncated weights alike. Not inlined: the kernel's
+    size sets its compile time."""
+    for j in range(low + 1, high):
+        if j == middle:
+            continue
+        radiance[offset + j] += _interpolated(leaves, n_leaves, low, middle, high, j, emission, background, ambient_spd,
+                                              light_spd, diffuse, layout, texels, texture_basis, texel)
+        a, b, c = _lagrange(low, middle, high, j)
+        truncated[offset + j] += a * fine_truncated[low] + b * fine_truncated[middle] + c * fine_truncated[high]
+
+
+@jit
+def _linear_prediction(leaves, n_leaves, low, high, j, emission, background, ambient_spd, light_spd, diffuse, layout, texels,
+                       texture_basis, texel):
+    """_interpolated at j on the line through the paths at low and high alone: the midpoint check's prediction."""
+    return _interpolated(leaves, n_leaves, low, -1, high, j, emission, background, ambient_spd, light_spd, diffuse, layout,
+                         texels, texture_basis, texel)
 
 
 @jit(inline=True)
@@ -540,25 +563,19 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                                 i = (low + high) // 2
                                 alike = not fine_exact[low] and not fine_exact[high] and fine_signature[low] == fine_signature[high] \
                                     and fine_leaves[low] == fine_leaves[high]
-                                if state == _VERIFIED:  # the parabola through low, i and high
-                                    for j in range(low + 1, high):
-                                        if j == i:
-                                            continue
-                                        radiance[n_coarse + j] += _interpolated(
-                                            leaves, fine_leaves[low], low, i, high, j, emission, background, ambient_spd,
-                                            light_spd, diffuse, layout, texels, texture_basis, texel)
-                                        a, b, c = _lagrange(low, i, high, j)
-                                        truncated[n_coarse + j] += a * fine_truncated[low] + b * fine_truncated[i] + \
-                                            c * fine_truncated[high]
+                                if state == _VERIFIED:
+                                    _interpolate_interval(leaves, fine_leaves[low], low, i, high, radiance, truncated, n_coarse,
+                                                          fine_truncated, emission, background, ambient_spd, light_spd, diffuse,
+                                                          layout, texels, texture_basis, texel)
                                     continue
                                 if state == _CHECKED:
                                     verified = alike and not fine_exact[i] and fine_signature[i] == fine_signature[low] \
                                         and fine_leaves[i] == fine_leaves[low] and _on_chord(leaves, fine_leaves[low], low, i,
                                                                                              high, layout)
                                     if verified:
-                                        predicted = _interpolated(leaves, fine_leaves[low], low, -1, high, i, emission,
-                                                                  background, ambient_spd, light_spd, diffuse, layout, texels,
-                                                                  texture_basis, texel)
+                                        predicted = _linear_prediction(leaves, fine_leaves[low], low, high, i, emission,
+                                                                       background, ambient_spd, light_spd, diffuse, layout,
+                                                                       texels, texture_basis, texel)
                                         verified = abs(fine_value[i] - predicted) <= _MIDPOINT_TOLERANCE * max(
                                             abs(fine_value[low]), abs(fine_value[high]), abs(fine_value[i]))
                                     if verified:
