@@ -531,14 +531,16 @@ def scalar_path_weights(scene: Scene) -> str:
     return ""
 
 
-def factorized_terms(scene: Scene, keep_spectral: bool = True, base: SpectralSampling | None = None) -> FactorizedTerms:
+def factorized_terms(scene: Scene, keep_spectral: bool = True, base: SpectralSampling | None = None,
+                     fresnel_tables: bool = True) -> FactorizedTerms:
     """Every spectral product's XYZ and band values on the 1 nm grid, or summed over the samples of
-    ``base`` with its weights (the equation is linear in the spectra)."""
+    ``base`` with its weights (the equation is linear in the spectra). Without ``fresnel_tables`` the exact-Fresnel
+    tables are left zero (for a caller that samples exact Fresnel itself)."""
     if base is None:
         base, _ = _grid_sampling(scene, REFERENCE_GRID, keep_spectral)
     functionals = output_functionals(base)
     n_materials, n_lights, n_outputs = base.diffuse.shape[0], base.light_spd.shape[0], functionals.shape[1]
-    exact = [m.exact_fresnel for m in scene.materials]
+    exact = [m.exact_fresnel and fresnel_tables for m in scene.materials]
     intervals = fresnel_table_intervals(base.ior_n[exact], base.ior_k[exact]) if any(exact) else 1
     tables = np.zeros((2, n_materials, n_lights, intervals + 1, n_outputs))
     table_error = 0.0

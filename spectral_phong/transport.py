@@ -43,6 +43,7 @@ from .methods import (
     SpectralSampling,
     adaptive_nodes,
     disperses,
+    factorized_terms,
     hero_cdf,
     output_functionals,
     scalar_path_weights,
@@ -71,7 +72,11 @@ class PathConstants(NamedTuple):
     of ``render``; hero_policy where hero drops its secondary wavelengths (HERO_POLICIES);
     for adaptive (else 0 and empty): dispersion_stride the 1 nm samples between the paths a
     dispersive split traces first, coarse_sample (C,) int64 the samples its shared paths are
-    traced at and coarse_cmf (C, 3) their XYZ weights (``adaptive_paths``).
+    traced at and coarse_cmf (C, 3) their XYZ weights (``adaptive_paths``); for the sampled methods but hero (else
+    empty: every node is shaded sample by sample), emission_outputs (M, C) and background_outputs (C,) the emission
+    and background as the sampling's C = 3 + B output functionals (methods.output_functionals), and cap_outputs (3,)
+    Σ radiance_cap |c̄| per channel: what a path whose weight is one scalar over the samples adds and truncates,
+    summed once (``scalar_outputs``).
     """
 
     materials: FloatArray
@@ -86,6 +91,9 @@ class PathConstants(NamedTuple):
     dispersion_stride: int = 0
     coarse_sample: np.ndarray = np.empty(0, dtype=np.int64)
     coarse_cmf: FloatArray = np.empty((0, 3))
+    emission_outputs: FloatArray = np.empty((0, 0))
+    background_outputs: FloatArray = np.empty(0)
+    cap_outputs: FloatArray = np.empty(0)
 
 
 def radiance_cap(scene: Scene, sampling: SpectralSampling, emitted: EmittedSpectra) -> FloatArray:
@@ -147,6 +155,7 @@ class TransportIllumination(SampledIllumination):
 
     scene: Scene = field(kw_only=True)
     paths: PathConstants = field(kw_only=True)
+    terms: FactorizedTerms = field(kw_only=True)
 
     def illuminate(self, geometry: object, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray,
                    parallel: bool = True) -> None:
@@ -160,13 +169,14 @@ class TransportIllumination(SampledIllumination):
                                         self.scene.triangle_soup, self.scene.uv_repeat)
         (in_parallel if parallel else serially)(
             _transport.transport_pixels, _kernel_tuple(shapes), _kernel_tuple(mesh), self._constants, self._sampling, self._maps,
-            self._paths, self.hero_samples, self._cdf, self.seed, row_start * width, row_start, row_stop, xyz_out, spectral_out,
-            bound_out)
+            self._paths, self._terms, self.hero_samples, self._cdf, self.seed, row_start * width, row_start, row_stop, xyz_out,
+            spectral_out, bound_out)
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self._constants, self._sampling = _kernel_tuple(self.constants), _kernel_tuple(self.sampling)
         self._maps, self._paths = _kernel_tuple(self.maps), _kernel_tuple(self.paths)
+        self._terms = _kernel_tuple(self.terms)
         self._cdf = np.require(self.hero_cdf, np.float64, ["C", "W"])
 
 
@@ -252,8 +262,8 @@ class FactorizedTransport(Illumination):
         while True:
             capacity = nodes.pixel.shape[0]
             count = _transport.transport_nodes(_kernel_tuple(shapes), _kernel_tuple(mesh), self._constants, self._sampling,
-                                               self._maps, self._paths, row_start, row_stop, xyz_out, spectral_out, bound_out,
-                                               tuple(nodes), 0, 1)
+                                               self._maps, self._paths, self._terms, row_start, row_stop, xyz_out, spectral_out,
+                                               bound_out, tuple(nodes), 0, 1)
             if count <= capacity:
                 break
             nodes = PathNodes.empty(count, len(self.scene.lights))
@@ -267,6 +277,7 @@ class FactorizedTransport(Illumination):
     def __post_init__(self) -> None:
         self._constants, self._sampling = _kernel_tuple(self.constants), _kernel_tuple(self.sampling)
         self._maps, self._paths = _kernel_tuple(self.maps), _kernel_tuple(self.paths)
+        self._terms = _kernel_tuple(self.factorized.terms)  # type: ignore[attr-defined]
         self._scratch = threading.local()
 
     def __getstate__(self) -> dict[str, object]:  # sent to a cluster's workers: the per-thread nodes stay
@@ -337,6 +348,14 @@ def adaptive_paths(scene: Scene, sampling: SpectralSampling, paths: PathConstant
                           coarse_cmf=weights)
 
 
+def scalar_outputs(sampling: SpectralSampling, emitted: EmittedSpectra, paths: PathConstants) -> PathConstants:
+    """``paths`` with what a path whose weight is one scalar adds at an emitter or a miss, and bounds where it is
+    truncated, as the C output functionals of ``sampling`` (PathConstants)."""
+    functionals = output_functionals(sampling)
+    return paths._replace(emission_outputs=emitted.emission @ functionals, background_outputs=emitted.background @ functionals,
+                          cap_outputs=paths.radiance_cap @ np.abs(sampling.cmf_weights))
+
+
 def _kernel_tuple(values: tuple[object, ...]) -> tuple[object, ...]:
     """``values`` as a plain tuple with every array C-contiguous and writable: numba compiles a kernel once per
     array layout and flag, so this keeps every method on one compiled transport_pixels (10 s each, cold)."""
@@ -360,6 +379,8 @@ def prepare_transport(scene: Scene, method: str, spectral: bool, hero_policy: st
     hero_samples = scene.render.samples if chosen.hero else 0
     cdf = hero_cdf(sampling.wavelengths) if chosen.hero else np.empty(0)
     paths = path_constants(scene, spectra, hero_policy)
+    if not chosen.hero:
+        paths = scalar_outputs(sampling, spectra[1], paths)
     if chosen.refines_dispersion and disperses(scene):
         paths = adaptive_paths(scene, sampling, paths)
     return TransportIllumination(
@@ -370,6 +391,7 @@ def prepare_transport(scene: Scene, method: str, spectral: bool, hero_policy: st
         scene=scene,
         sampling=sampling,
         paths=paths,
+        terms=factorized_terms(scene, keep, sampling, fresnel_tables=False),
         hero_samples=hero_samples,
         hero_cdf=cdf,
         seed=scene.render.seed,

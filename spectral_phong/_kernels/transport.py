@@ -22,7 +22,8 @@ Inputs as the other kernels' (documented on the Python side): ``scene`` a
 spectral_phong.geometry.TraceScene, ``mesh`` its MeshArrays, ``constants`` the
 ShadingConstants, ``sampling`` a spectral_phong.methods.SpectralSampling, ``maps`` the
 TextureMaps, ``paths`` a spectral_phong.transport.PathConstants (material rows with the
-columns PATH_* below, the recursion limits and the hero policy).
+columns PATH_* below, the recursion limits and the hero policy), ``terms`` the methods.FactorizedTerms of the
+sampling (with which a path whose weight is one scalar over its samples shades its nodes: the same sums, precomputed).
 """
 
 import math
@@ -66,6 +67,7 @@ from .phong import (
     MODEL_NORMALIZED,
     SHININESS,
     SPECULAR_CONSTANT,
+    SPECULAR_EXACT,
     SPECULAR_MODE,
     SPECULAR_SCHLICK,
     TEXTURE,
@@ -254,7 +256,7 @@ def follow_refraction(scene, mesh, paths, ray, sample, most_surfaces, out):
      mesh_uv, light_vectors, light_directional, light_shadows) = borrowed(scene)
     vertices, triangles, order, node_min, node_max, child, leaf = borrowed(mesh)
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
-     dispersion_stride, coarse_sample, coarse_cmf) = borrowed(paths)
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs) = borrowed(paths)
     stack = np.empty(_STACK, dtype=np.int64)
     uv = np.zeros((1, 2))
     ox, oy, oz, dx, dy, dz = ray[0], ray[1], ray[2], ray[3], ray[4], ray[5]
@@ -403,6 +405,65 @@ def _linear_prediction(leaves, n_leaves, low, high, j, emission, background, amb
 
 
 @jit(inline=True)
+def _single_weight(weights, first, stop):
+    """Whether weights[first:stop] are one number: a path whose weight is a scalar over its samples."""
+    for k in range(first + 1, stop):
+        if weights[k] != weights[first]:
+            return False
+    return True
+
+
+@jit(inline=True)
+def _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample, first, stop, reflectance):
+    """O_dλ of material m at entries first ≤ k < stop (samples sample[k]) into reflectance: its texture's basis
+    spectra weighted by the coefficients texel[0] where ``texture`` ≥ 0, else its diffuse spectrum."""
+    if texture >= 0:
+        for k in range(first, stop):
+            o_d = 0.0
+            for j in range(rank):
+                o_d += texel[0, j] * texture_basis[texture, j, sample[k]]
+            reflectance[k] = o_d
+    else:
+        for k in range(first, stop):
+            reflectance[k] = diffuse[m, sample[k]]
+
+
+@jit
+def _scalar_ambient(terms, m, texture, rank, texel, weight, out):
+    """Adds ``weight`` × the C output functionals of I_a O_d of material m (of its texture at the coefficients
+    texel[0] where ``texture`` ≥ 0) to out (C,): the sum over the samples that the sampled loop would make."""
+    (ambient, diffuse, diffuse_schlick, specular, specular_schlick, diffuse_fresnel_table, specular_fresnel_table,
+     band_centres, table_error, texture_ambient, texture_diffuse, texture_diffuse_schlick,
+     texture_diffuse_fresnel_table) = terms
+    for c in range(out.shape[0]):
+        value = ambient[m, c]
+        for j in range(rank):
+            value += texel[0, j] * texture_ambient[texture, j, c]
+        out[c] += weight * value
+
+
+@jit
+def _scalar_light(terms, m, p, texture, rank, texel, body_weight, lobe_weight, n_dot_l, schlick, body_fresnel, out):
+    """Adds body_weight × I_p O_d B + lobe_weight × I_p W of light p at a node of material m to out (C,) through the
+    output functionals, as shade_factorized sums them: W = 1, or Schlick's F0 + (1 − F0) q⁵ with q = 1 − N·L, and
+    B = 1 − W where ``body_fresnel`` (else 1); both linear in F0, so exact. Exact Fresnel is the caller's to sample."""
+    (ambient, diffuse, diffuse_schlick, specular, specular_schlick, diffuse_fresnel_table, specular_fresnel_table,
+     band_centres, table_error, texture_ambient, texture_diffuse, texture_diffuse_schlick,
+     texture_diffuse_fresnel_table) = terms
+    q5 = 0.0
+    if schlick:
+        q = 1.0 - min(max(n_dot_l, 0.0), 1.0)
+        q5 = q * q * q * q * q
+    weighted = schlick and body_fresnel
+    body_scale = 1.0 - q5 if weighted else 1.0
+    for c in range(out.shape[0]):
+        body = diffuse_schlick[m, p, c] if weighted else diffuse[m, p, c]
+        for j in range(rank):
+            body += texel[0, j] * (texture_diffuse_schlick[texture, j, p, c] if weighted else texture_diffuse[texture, j, p, c])
+        out[c] += body_weight * body_scale * body + lobe_weight * (specular[m, p, c] + q5 * specular_schlick[m, p, c])
+
+
+@jit(inline=True)
 def _push(stack_rays, stack_depth, stack_range, stack_weights, top, ox, oy, oz, dx, dy, dz, step, depth, first, stop, weights,
           scale):
     """Puts an entry on the stack with weights[first:stop] × scale, its ray started ``step`` past its surface
@@ -416,33 +477,33 @@ def _push(stack_rays, stack_depth, stack_range, stack_weights, top, ox, oy, oz, 
 
 
 @jit
-def transport_pixels(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf, seed, pixel_offset, row_start, row_stop,
-                     xyz_out, spectral_out, bound_out, worker, workers):
+def transport_pixels(scene, mesh, constants, sampling, maps, paths, terms, hero_samples, cdf, seed, pixel_offset, row_start,
+                     row_stop, xyz_out, spectral_out, bound_out, worker, workers):
     """Rows [row_start, row_stop) of a recursive render: XYZ (N, 3), spectral bands (N, B; none for hero)
     and per pixel the truncation bound (N,), the largest over X, Y, Z of Σ w |c̄| radiance_cap over
     the branches not traced. Hero (hero_samples > 0) takes its samples per pixel as shade_hero does,
     each blending two neighbouring samples, with the policy paths' hero_policy at dispersive glass."""
     no_nodes = (np.empty(0, np.int64), np.empty(0), np.empty(0, np.int32), np.empty((0, 3)), np.empty((0, 3)),
                 np.empty((0, 0, 3)), np.empty((0, 0)), np.empty((0, 0)), np.empty((0, 2)))
-    _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf, seed, pixel_offset, row_start, row_stop, xyz_out,
-               spectral_out, bound_out, no_nodes, worker, workers, False)
+    _transport(scene, mesh, constants, sampling, maps, paths, terms, hero_samples, cdf, seed, pixel_offset, row_start, row_stop,
+               xyz_out, spectral_out, bound_out, no_nodes, worker, workers, False)
 
 
 @jit
-def transport_nodes(scene, mesh, constants, sampling, maps, paths, row_start, row_stop, xyz_out, spectral_out, bound_out, nodes,
-                    worker, workers):
+def transport_nodes(scene, mesh, constants, sampling, maps, paths, terms, row_start, row_stop, xyz_out, spectral_out, bound_out,
+                    nodes, worker, workers):
     """transport_pixels for factorized, whose path weights are scalars: the samples are its C output functionals
     (XYZ, then the bands), and each path node with a direct term is written to ``nodes`` (a
     spectral_phong.transport.PathNodes; up to its capacity) for the factorized kernel to shade, instead of
     being shaded here. Returns the nodes there were (more than the capacity: run again with room for them).
     ``workers`` must be 1: the nodes are numbered in the order they are met."""
-    return _transport(scene, mesh, constants, sampling, maps, paths, 0, np.empty(0), 0, 0, row_start, row_stop, xyz_out,
+    return _transport(scene, mesh, constants, sampling, maps, paths, terms, 0, np.empty(0), 0, 0, row_start, row_stop, xyz_out,
                       spectral_out, bound_out, nodes, worker, workers, True)
 
 
 @jit(inline=True)
-def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf, seed, pixel_offset, row_start, row_stop, xyz_out,
-               spectral_out, bound_out, nodes, worker, workers, emit_nodes):
+def _transport(scene, mesh, constants, sampling, maps, paths, terms, hero_samples, cdf, seed, pixel_offset, row_start, row_stop,
+               xyz_out, spectral_out, bound_out, nodes, worker, workers, emit_nodes):
     """The body of transport_pixels and transport_nodes; ``emit_nodes`` is a constant of each, so that each compiles
     only its own treatment of the direct terms."""
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
@@ -453,8 +514,9 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
      texture_basis) = borrowed(sampling)
     layout, texels = borrowed(maps)
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
-     dispersion_stride, coarse_sample, coarse_cmf) = borrowed(paths)
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs) = borrowed(paths)
     xyz_out, spectral_out, bound_out = borrowed((xyz_out, spectral_out, bound_out))
+    terms = borrowed(terms)
     (node_pixel, node_weight, node_material, node_normal, node_to_viewer, node_to_light, node_distance, node_visibility,
      node_uv) = borrowed(nodes)
     count = 0
@@ -469,6 +531,10 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
     shared = n_coarse if adaptive else n_entries
     hero_scale = 1.0 / hero_samples if hero else 1.0
     keep_spectral = spectral_out.shape[1] > 0 and not hero
+    # A path entry whose weight is one number over its samples shades its nodes through ``terms``: the sums over the
+    # samples precomputed (its C outputs in scalar_out), not sample by sample.
+    scalar_nodes = cap_outputs.shape[0] > 0 and not hero and not emit_nodes
+    n_outputs = background_outputs.shape[0] if scalar_nodes else 0
     capacity = n_entries + 3 * max_depth + 8
     n_pixels = (row_stop - row_start) * width
     half_height, aspect = camera[CAMERA_HALF_HEIGHT], camera[CAMERA_ASPECT]
@@ -505,6 +571,7 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
         share = np.ones(n_entries)
         transmittance = np.empty(n_entries)
         reflectance = np.empty(n_entries)
+        scalar_out = np.zeros(n_outputs)
         uv = np.zeros((1, 2))
         texel = np.zeros((1, max(texels.shape[1], 1)))
         for b in range(task, blocks, tasks):
@@ -518,7 +585,9 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                         sample[2 * j + 1], share[2 * j + 1] = lower + 1, t / pdf * hero_scale
                 for k in range(shared):
                     radiance[k], truncated[k], weights[k] = 0.0, 0.0, 1.0
-                split_used = False
+                for c in range(n_outputs):
+                    scalar_out[c] = 0.0
+                split_used, per_sample, truncated_scalar = False, not scalar_nodes, 0.0
                 current, next_fine, previous, n_intervals = -1, 0, -1, 0
                 signature, n_leaves, interpolable, truncated_before, radiance_before = 0, 0, True, 0.0, 0.0
                 split_x = split_y = split_z = split_dx = split_dy = split_dz = split_nx = split_ny = split_nz = 0.0
@@ -630,9 +699,16 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                     fine = adaptive and first >= n_coarse  # on one of an adaptive split's 1 nm paths
                     if fine:
                         signature = signature * _SIGNATURE_PRIME + (kind + 2) * 65537 + index + 1
+                    scalar = scalar_nodes and stop - first > 1 and _single_weight(weights, first, stop)
+                    if not scalar:
+                        per_sample = True
                     if kind == MISS:
-                        for k in range(first, stop):
-                            radiance[k] += weights[k] * background[sample[k]]
+                        if scalar:
+                            for c in range(n_outputs):
+                                scalar_out[c] += weights[first] * background_outputs[c]
+                        else:
+                            for k in range(first, stop):
+                                radiance[k] += weights[k] * background[sample[k]]
                         if fine:
                             n_leaves, interpolable = _leaf(leaves, current, n_leaves, interpolable, _BACKGROUND, weights[first],
                                                            0.0, -1, -1, 0.0, 0.0)
@@ -649,6 +725,8 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                     if leaving and materials[m, PATH_ABSORBING] > 0.0:
                         for k in range(first, stop):
                             weights[k] *= math.exp(-absorption[m, sample[k]] * (t + started))
+                        if scalar and not _single_weight(weights, first, stop):
+                            scalar, per_sample = False, True
                     dispersive = materials[m, PATH_DISPERSIVE] > 0.0
                     if hero and dispersive and hero_policy == HERO_DROP_ON_HIT and stop - first > 2:
                         # pbrt-v4's policy: the hero's two samples alone go on, carrying the whole estimate.
@@ -658,8 +736,12 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                         weights[1] *= hero_samples
                         stop = 2
                     if materials[m, PATH_EMISSIVE] > 0.0:
-                        for k in range(first, stop):
-                            radiance[k] += weights[k] * emission[m, sample[k]]
+                        if scalar:
+                            for c in range(n_outputs):
+                                scalar_out[c] += weights[first] * emission_outputs[m, c]
+                        else:
+                            for k in range(first, stop):
+                                radiance[k] += weights[k] * emission[m, sample[k]]
                         if fine:
                             n_leaves, interpolable = _leaf(leaves, current, n_leaves, interpolable, m, weights[first], 0.0, -1,
                                                            -1, 0.0, 0.0)
@@ -687,28 +769,27 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                                 node_visibility[count, p] = visible
                         count += 1
                     elif materials[m, PATH_LOCAL] > 0.0:
-                        texture = int(coefficients[m, TEXTURE])
+                        texture, rank = int(coefficients[m, TEXTURE]), 0
                         if texture >= 0:
                             if fine and kind == _SPHERE and spheres[index, SPHERE_REPEAT] > 0.0:  # u wraps at its seam:
                                 # interpolate within a quarter turn
                                 signature = signature * _SIGNATURE_PRIME + int(4.0 * uv[0, 0] / spheres[index, SPHERE_REPEAT])
                             texel_coefficients(layout, texels, texture, uv[0, 0], uv[0, 1], texel, 0)
                             rank = int(layout[texture, TEXTURE_RANK])
-                            for k in range(first, stop):
-                                o_d = 0.0
-                                for j in range(rank):
-                                    o_d += texel[0, j] * texture_basis[texture, j, sample[k]]
-                                reflectance[k] = o_d
-                        else:
-                            for k in range(first, stop):
-                                reflectance[k] = diffuse[m, sample[k]]
+                        sampled_reflectance = not scalar
+                        if sampled_reflectance:
+                            _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample, first, stop, reflectance)
                         k_a, k_d, k_s, shininess = coefficients[m, K_A], coefficients[m, K_D], coefficients[m, K_S], \
                             coefficients[m, SHININESS]
                         mode = int(coefficients[m, SPECULAR_MODE])
                         body_fresnel = coefficients[m, DIFFUSE_FRESNEL] > 0.0
                         normalized = coefficients[m, LOBE_MODEL] == MODEL_NORMALIZED
-                        for k in range(first, stop):
-                            radiance[k] += weights[k] * k_a * ambient_spd[sample[k]] * reflectance[k]
+                        if scalar:
+                            if k_a > 0.0:
+                                _scalar_ambient(terms, m, texture, rank, texel, weights[first] * k_a, scalar_out)
+                        else:
+                            for k in range(first, stop):
+                                radiance[k] += weights[k] * k_a * ambient_spd[sample[k]] * reflectance[k]
                         if fine:
                             n_leaves, interpolable = _leaf(leaves, current, n_leaves, interpolable, _AMBIENT, 0.0,
                                                            weights[first] * k_a, m, texture, uv[0, 0], uv[0, 1])
@@ -736,6 +817,15 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                             if normalized:
                                 lobe *= n_dot_l * (shininess + 2.0) * 0.5
                             body_weight, lobe_weight = scale * k_d * n_dot_l, scale * k_s * lobe
+                            if scalar and status == 1 and mode != SPECULAR_EXACT:
+                                _scalar_light(terms, m, p, texture, rank, texel, weights[first] * body_weight,
+                                              weights[first] * lobe_weight, n_dot_l, mode == SPECULAR_SCHLICK, body_fresnel,
+                                              scalar_out)
+                                continue
+                            if not sampled_reflectance:  # a scalar path's filtered shadow or exact Fresnel: sampled
+                                _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample, first, stop,
+                                                    reflectance)
+                                sampled_reflectance, per_sample = True, True
                             for k in range(first, stop):
                                 wl = sample[k]
                                 f = 1.0
@@ -781,7 +871,10 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                             step = _leave(rx, ry, rz, gx, gy, gz, lift)
                             top = _push(stack_rays, stack_depth, stack_range, stack_weights, top, px + step * rx,
                                         py + step * ry, pz + step * rz, rx, ry, rz, step, depth + 1, first, stop, reflected, 1.0)
+                        elif scalar and _single_weight(reflected, first, stop):
+                            truncated_scalar += reflected[first]
                         else:
+                            per_sample = True
                             for k in range(first, stop):
                                 truncated[k] += reflected[k]
                     if largest_transmitted > 0.0:
@@ -799,7 +892,7 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                             if not split_used:
                                 for k in range(n_coarse, n_entries):
                                     radiance[k], truncated[k] = 0.0, 0.0
-                                split_used = True
+                                split_used, per_sample = True, True
                             current, next_fine, previous, n_intervals = -1, 0, -1, 0
                             stack_depth[top] = -1
                             top += 1
@@ -818,12 +911,15 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                                 top = _push(stack_rays, stack_depth, stack_range, stack_weights, top, px + step * ex,
                                             py + step * ey, pz + step * ez, ex, ey, ez, step, depth + 1, k if split else first,
                                             k + 1 if split else stop, transmitted, scale)
+                        elif scalar and _single_weight(transmitted, first, stop):
+                            truncated_scalar += transmitted[first]
                         else:
+                            per_sample = True
                             for k in range(first, stop):
                                 truncated[k] += transmitted[k]
                 x = y = z = 0.0
                 bx = by = bz = 0.0
-                if adaptive:
+                if adaptive and per_sample:
                     for k in range(n_coarse):
                         x += radiance[k] * coarse_cmf[k, 0]
                         y += radiance[k] * coarse_cmf[k, 1]
@@ -833,7 +929,7 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                             bx += cap * abs(coarse_cmf[k, 0])
                             by += cap * abs(coarse_cmf[k, 1])
                             bz += cap * abs(coarse_cmf[k, 2])
-                for k in range(n_entries if adaptive and not split_used else n_coarse, n_entries):
+                for k in range(n_entries if (adaptive and not split_used) or not per_sample else n_coarse, n_entries):
                     wl = sample[k]
                     contribution = radiance[k] * share[k]
                     x += contribution * cmf_weights[wl, 0]
@@ -844,12 +940,18 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                         bx += cap * abs(cmf_weights[wl, 0])
                         by += cap * abs(cmf_weights[wl, 1])
                         bz += cap * abs(cmf_weights[wl, 2])
+                if scalar_nodes:
+                    x, y, z = x + scalar_out[0], y + scalar_out[1], z + scalar_out[2]
+                    if truncated_scalar > 0.0:
+                        bx += truncated_scalar * cap_outputs[0]
+                        by += truncated_scalar * cap_outputs[1]
+                        bz += truncated_scalar * cap_outputs[2]
                 xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x, y, z
                 bound_out[pixel] = max(bx, by, bz)
                 if keep_spectral:
                     for c in range(spectral_out.shape[1]):
-                        spectral_out[pixel, c] = 0.0
-                    if adaptive:
+                        spectral_out[pixel, c] = scalar_out[3 + c] if scalar_nodes else 0.0
+                    if adaptive and per_sample:
                         # the coarse nodes' hats on the 1 nm samples, plus the split's 1 nm paths
                         for k in range(n_coarse - 1):
                             low, high = coarse_sample[k], coarse_sample[k + 1]
@@ -859,7 +961,7 @@ def _transport(scene, mesh, constants, sampling, maps, paths, hero_samples, cdf,
                                     value += radiance[n_coarse + i]
                                 if bands[i] >= 0:
                                     spectral_out[pixel, bands[i]] += value * band_scale[bands[i]]
-                    else:
+                    elif per_sample:
                         for k in range(n_entries):
                             if bands[k] >= 0:
                                 spectral_out[pixel, bands[k]] += radiance[k] * band_scale[bands[k]]
