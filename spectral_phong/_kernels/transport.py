@@ -93,8 +93,9 @@ _UNCHECKED, _CHECKED, _VERIFIED = 0, 1, 2
 _MIDPOINT_TOLERANCE = 1e-3  # relative error of the interpolated midpoint: a spectrum off by it is ΔE2000 ≲ 0.05
 # How far (texels) the midpoint's landing on a texture may lie off the chord of its neighbours' landings: its bend,
 # small enough that the parabola through the three lands each interpolated path a small fraction of that off (a
-# bilinear lookup errs by that fraction of a texel step). On the glass scene 0.02 keeps the prism under ΔE2000 0.01.
-_CHORD_TEXELS = 0.02
+# bilinear lookup errs by that fraction of a texel step). On the glass scene 0.1 keeps the prism under ΔE2000 0.03 with 51
+# 1 nm paths a prism pixel at a 32 nm dispersion step; 0.02 kept it under 0.01 with 69.
+_CHORD_TEXELS = 0.1
 _SIGNATURE_PRIME = 1000003
 
 
@@ -232,10 +233,18 @@ def shadow_transmittance(px, py, pz, lx, ly, lz, reach, first, stop, sample, pat
         cos_i = min(abs(cosine), 1.0)
         absorbing = leaving and paths[m, PATH_ABSORBING] > 0.0
         inside = travelled + t - entered
-        for k in range(first, stop):
-            n = ior_n_table[m, sample[k]]
+        dispersive = paths[m, PATH_DISPERSIVE] > 0.0
+        through = 0.0
+        if not dispersive:  # one F for every sample
+            n = ior_n_table[m, sample[first]]
             f, _ = dielectric_fresnel(cos_i, n if leaving else 1.0 / n)
-            transmittance[k] *= k_t * (1.0 - f)
+            through = k_t * (1.0 - f)
+        for k in range(first, stop):
+            if dispersive:
+                n = ior_n_table[m, sample[k]]
+                f, _ = dielectric_fresnel(cos_i, n if leaving else 1.0 / n)
+                through = k_t * (1.0 - f)
+            transmittance[k] *= through
             if absorbing:
                 transmittance[k] *= math.exp(-absorption[m, sample[k]] * inside)
         travelled += t
@@ -848,14 +857,17 @@ def _transport(scene, mesh, constants, sampling, maps, paths, terms, hero_sample
                     cos_v = min(max(-(nx * dx + ny * dy + nz * dz), 0.0), 1.0)
                     mirror_mode = int(coefficients[m, SPECULAR_MODE])
                     largest_reflected, largest_transmitted = 0.0, 0.0
+                    same_split = not dispersive and (k_r == 0.0 or mirror_mode == SPECULAR_CONSTANT)  # one W_r, F for all
+                    w_r, f = 1.0, 0.0
+                    if same_split and k_t > 0.0:
+                        n = refraction_n[m, sample[first]]
+                        f, _ = dielectric_fresnel(cos_v, n if leaving else 1.0 / n)
                     for k in range(first, stop):
                         wl = sample[k]
-                        w_r = 1.0
                         if k_r > 0.0 and mirror_mode != SPECULAR_CONSTANT:
                             w_r = fresnel_schlick(cos_v, f0[m, wl]) if mirror_mode == SPECULAR_SCHLICK else \
                                 fresnel_exact(cos_v, ior_n[m, wl], ior_k[m, wl])
-                        f = 0.0
-                        if k_t > 0.0:
+                        if k_t > 0.0 and not same_split:
                             n = refraction_n[m, wl]
                             f, _ = dielectric_fresnel(cos_v, n if leaving else 1.0 / n)
                         reflected[k] = weights[k] * (k_r * w_r + k_t * f)
