@@ -9,11 +9,15 @@ What each method's result means then (docs/methods.md, "Recursion"):
 | --- | --- |
 | reference | exact on the 1 nm grid: every λ follows its own path through dispersive glass |
 | grid, quadrature | one path per node, approximate; auto measures them, except where glass disperses |
-| adaptive | grid's shared paths; a dispersive split's 1 nm paths traced every render.dispersion_step nm, bisected |
+| adaptive | shared paths at coarse nodes; a dispersive split's 1 nm paths traced every render.dispersion_step nm, bisected |
 |  | where the path changes, interpolated where a midpoint check holds; auto measures it through the fringes |
 | hero | unbiased: secondary wavelengths dropped only where a dispersive refraction is taken |
 | rgb | three paths, refracted at the primaries' dominant wavelengths: biased |
 | factorized | exact where every path weight is a scalar (methods.scalar_path_weights); refused elsewhere |
+
+A path whose weight is one scalar over the samples adds each term's precomputed sum over them
+(``methods.factorized_terms`` of the method's sampling) instead of sampling it: for reference,
+grid, quadrature and rgb the same sum in another order, for adaptive exact on the 1 nm grid.
 
 Every render states the bound of stopping at ``render.max_depth`` and ``render.min_weight``:
 the truncated branches' weights times ``radiance_cap``, the largest radiance a ray can carry.

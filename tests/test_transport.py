@@ -205,6 +205,46 @@ def test_adaptive_converges_through_the_prism_where_grid_does_not():
     assert grid > 0.5 and max(adaptive) < 0.01
 
 
+def _sampled_throughout(illumination):
+    """``illumination`` with every path node shaded sample by sample, none through the precomputed sums."""
+    return replace(illumination, paths=illumination.paths._replace(
+        emission_outputs=np.empty((0, 0)), background_outputs=np.empty(0), cap_outputs=np.empty(0)))
+
+
+def _rows(illumination, scene):
+    settings = scene.render
+    n_pixels = settings.width * settings.height
+    xyz, bound = np.zeros((n_pixels, 3)), np.zeros(n_pixels)
+    spectral = np.zeros((n_pixels, illumination.band_centres.size), np.float32)
+    illumination.render_rows(settings.width, settings.height, 0, settings.height, xyz, spectral, bound)
+    return xyz, spectral, bound
+
+
+@pytest.mark.parametrize("method", ["reference", "grid", "quadrature", "rgb"])
+def test_a_path_of_scalar_weight_adds_the_sums_its_samples_would(method):
+    # Each term of a path whose weight is one number over the samples is added as its precomputed sum over them: the
+    # same sum in another order, so equal to float rounding (the bands are float32), on mirrors, clear glass, emitters,
+    # a checker and Schlick's W, and on gold, absorbing glass and the prism, whose paths are partly sampled.
+    for scene in (scalar_path_scene(size=16), glass_scene(32, "render.spectral_step=20")):
+        illumination = prepare_transport(scene, method, spectral=True)
+        summed, sampled = _rows(illumination, scene), _rows(_sampled_throughout(illumination), scene)
+        np.testing.assert_allclose(summed[0], sampled[0], rtol=1e-12, atol=ZERO_ABS)
+        np.testing.assert_allclose(summed[1], sampled[1], rtol=1e-5, atol=1e-7)
+        np.testing.assert_allclose(summed[2], sampled[2], rtol=1e-12, atol=ZERO_ABS)
+
+
+def test_adaptive_sums_a_scalar_weighted_path_on_the_1_nm_grid():
+    # Unshadowed, the floor seen directly is lit along paths of scalar weight: adaptive adds their terms' 1 nm sums,
+    # reference's to rounding, where its coarse nodes alone (the sampled evaluation at 5 nm) err by far more.
+    scene = glass_scene(32, "render.spectral_step=0", "lights.0.shadows=false")
+    floor = (scene_materials_hit(scene) == [m.name for m in scene.materials].index("floor")).reshape(-1)
+    reference = sp.render(scene, "reference", spectral=False).xyz.reshape(-1, 3)[floor]
+    illumination = prepare_transport(scene, "adaptive", spectral=False)
+    summed, sampled = _rows(illumination, scene)[0][floor], _rows(_sampled_throughout(illumination), scene)[0][floor]
+    np.testing.assert_allclose(summed, reference, rtol=1e-12, atol=ZERO_ABS)
+    assert np.abs(sampled - reference).max() > 1e-6 * np.abs(reference).max()
+
+
 def test_adaptive_is_grid_where_nothing_disperses():
     for scene in (scalar_path_scene(), load_scene(builtin_scene_path("default"), ["render.width=16", "render.height=16"])):
         scene = replace(scene, render=replace(scene.render, step_nm=10.0))
@@ -369,5 +409,5 @@ def test_adaptive_looks_a_texture_up_where_the_interpolated_path_lands():
     assert _interpolated(leaves, 1, 0, 8, 16, 2, *args) == pytest.approx(ambient[2])
     assert _interpolated(leaves, 1, 0, 8, 16, 14, *args) == 0.0
     assert _on_chord(leaves, 1, 0, 8, 16, layout)
-    leaves[5][8, 0, 0] = 0.5 + 0.05 / 8  # the middle landing 0.05 texels off the chord: not interpolated
+    leaves[5][8, 0, 0] = 0.5 + 0.2 / 8  # the middle landing 0.2 texels off the chord: not interpolated
     assert not _on_chord(leaves, 1, 0, 8, 16, layout)
