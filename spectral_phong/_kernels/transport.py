@@ -364,6 +364,7 @@ def _interpolated(leaves, n_leaves, low, middle, high, j, emission, background, 
     a, b, c = _lagrange(low, middle, high, j)
     mid = max(middle, low)
     value = 0.0
+    looked_up, looked_u, looked_v, looked_o_d = -1, 0.0, 0.0, 0.0  # a hit's ambient and light terms land alike
     for e in range(n_leaves):
         weight = a * leaf_weight[low, e] + b * leaf_weight[mid, e] + c * leaf_weight[high, e]
         material = leaf_material[low, e]
@@ -371,12 +372,15 @@ def _interpolated(leaves, n_leaves, low, middle, high, j, emission, background, 
             o_d = diffuse[material, j]
             texture = leaf_texture[low, e]
             if texture >= 0:
-                texel_coefficients(layout, texels, texture,
-                                   a * leaf_uv[low, e, 0] + b * leaf_uv[mid, e, 0] + c * leaf_uv[high, e, 0],
-                                   a * leaf_uv[low, e, 1] + b * leaf_uv[mid, e, 1] + c * leaf_uv[high, e, 1], texel, 0)
-                o_d = 0.0
-                for r in range(int(layout[texture, TEXTURE_RANK])):
-                    o_d += texel[0, r] * texture_basis[texture, r, j]
+                u = a * leaf_uv[low, e, 0] + b * leaf_uv[mid, e, 0] + c * leaf_uv[high, e, 0]
+                v = a * leaf_uv[low, e, 1] + b * leaf_uv[mid, e, 1] + c * leaf_uv[high, e, 1]
+                if texture != looked_up or u != looked_u or v != looked_v:
+                    texel_coefficients(layout, texels, texture, u, v, texel, 0)
+                    looked_o_d = 0.0
+                    for r in range(int(layout[texture, TEXTURE_RANK])):
+                        looked_o_d += texel[0, r] * texture_basis[texture, r, j]
+                    looked_up, looked_u, looked_v = texture, u, v
+                o_d = looked_o_d
             weight += (a * leaf_reflected[low, e] + b * leaf_reflected[mid, e] + c * leaf_reflected[high, e]) * o_d
         source = leaf_source[low, e]
         if source >= 0:
