@@ -13,7 +13,7 @@ path entry whose samples share its geometry: the camera ray, mirror rays and ray
 non-dispersive glass are traced once for all of them. A refraction through a dispersive
 dielectric splits the entry into one entry per sample, each refracted by its own n_λ (hero:
 into its hero's two samples alone, see ``transport_pixels``; adaptive: into the 1 nm paths that its
-bisection traces one at a time, see the marker in ``_transport``). Entries sit on a stack and are
+bisection traces one at a time, see the marker in ``_shade_task``). Entries sit on a stack and are
 followed depth first; a child whose depth would pass max_depth or whose largest weight is
 under min_weight is not traced, and its weight times the largest radiance any ray can carry
 (``radiance_cap``) bounds what it would have added.
@@ -417,7 +417,7 @@ def _linear_prediction(leaves, n_leaves, low, high, j, emission, background, amb
                          texels, texture_basis, texel)
 
 
-@jit(inline=True)
+@jit
 def _single_weight(weights, first, stop):
     """Whether weights[first:stop] are one number: a path whose weight is a scalar over its samples."""
     for k in range(first + 1, stop):
@@ -426,7 +426,7 @@ def _single_weight(weights, first, stop):
     return True
 
 
-@jit(inline=True)
+@jit
 def _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample, first, stop, reflectance):
     """O_dλ of material m at entries first ≤ k < stop (samples sample[k]) into reflectance: its texture's basis
     spectra weighted by the coefficients texel[0] where ``texture`` ≥ 0, else its diffuse spectrum."""
@@ -517,8 +517,8 @@ def transport_nodes(scene, mesh, constants, sampling, maps, paths, terms, row_st
 @jit(inline=True)
 def _transport(scene, mesh, constants, sampling, maps, paths, terms, hero_samples, cdf, seed, pixel_offset, row_start, row_stop,
                xyz_out, spectral_out, bound_out, nodes, worker, workers, emit_nodes):
-    """The body of transport_pixels and transport_nodes; ``emit_nodes`` is a constant of each, so that each compiles
-    only its own treatment of the direct terms."""
+    """The body of transport_pixels and transport_nodes: each task's scratch arrays, held here while _shade_task
+    shades its pixels on them."""
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
      mesh_uv, light_vectors, light_directional, light_shadows) = borrowed(scene)
     vertices, triangles, order, node_min, node_max, child, leaf = borrowed(mesh)
@@ -574,9 +574,9 @@ def _transport(scene, mesh, constants, sampling, maps, paths, terms, hero_sample
         fine_signature = np.zeros(n_fine, dtype=np.int64)
         fine_exact = np.zeros(n_fine, dtype=np.bool_)
         fine_leaves = np.zeros(n_fine, dtype=np.int64)
-        leaves = (np.zeros((n_fine, _LEAVES), dtype=np.int64), np.zeros((n_fine, _LEAVES)), np.zeros((n_fine, _LEAVES)),
-                  np.zeros((n_fine, _LEAVES), dtype=np.int64), np.zeros((n_fine, _LEAVES), dtype=np.int64),
-                  np.zeros((n_fine, _LEAVES, 2)))
+        leaf_source, leaf_weight = np.zeros((n_fine, _LEAVES), dtype=np.int64), np.zeros((n_fine, _LEAVES))
+        leaf_reflected, leaf_material = np.zeros((n_fine, _LEAVES)), np.zeros((n_fine, _LEAVES), dtype=np.int64)
+        leaf_texture, leaf_uv = np.zeros((n_fine, _LEAVES), dtype=np.int64), np.zeros((n_fine, _LEAVES, 2))
         fine_truncated = np.zeros(n_fine)
         fine_value = np.zeros(n_fine)
         fine_parent = np.zeros(n_fine)
@@ -587,398 +587,435 @@ def _transport(scene, mesh, constants, sampling, maps, paths, terms, hero_sample
         scalar_out = np.zeros(n_outputs)
         uv = np.zeros((1, 2))
         texel = np.zeros((1, max(texels.shape[1], 1)))
-        for b in range(task, blocks, tasks):
-            for pixel in range(b * block, min((b + 1) * block, n_pixels)):
-                row, column = row_start + pixel // width, pixel % width
-                if hero:
-                    hero_u = _uniform(seed, pixel_offset + pixel)
-                    for j in range(hero_samples):
-                        lower, t, pdf = hero_point(cdf, hero_u, j, hero_scale, n_samples)
-                        sample[2 * j], share[2 * j] = lower, (1.0 - t) / pdf * hero_scale
-                        sample[2 * j + 1], share[2 * j + 1] = lower + 1, t / pdf * hero_scale
-                for k in range(shared):
-                    radiance[k], truncated[k], weights[k] = 0.0, 0.0, 1.0
-                for c in range(n_outputs):
-                    scalar_out[c] = 0.0
-                split_used, per_sample, truncated_scalar = False, not scalar_nodes, 0.0
-                current, next_fine, previous, n_intervals = -1, 0, -1, 0
-                signature, n_leaves, interpolable, truncated_before, radiance_before = 0, 0, True, 0.0, 0.0
-                split_x = split_y = split_z = split_dx = split_dy = split_dz = split_nx = split_ny = split_nz = 0.0
-                split_gx = split_gy = split_gz = split_cos = split_lift = split_k_t = 0.0
-                split_material, split_depth, split_leaving = 0, 0, False
-                ox, oy, oz, dx, dy, dz = _ray(camera, (column + 0.5) * x_step - half_height * aspect,
-                                              half_height - (row + 0.5) * y_step)
-                top = _push(stack_rays, stack_depth, stack_range, stack_weights, 0, ox, oy, oz, dx, dy, dz, 0.0, 0, 0, shared,
-                            weights, 1.0)
-                while top > 0:
-                    top -= 1
-                    if stack_depth[top] < 0:
-                        # An adaptive split's marker: the 1 nm path above it is done; record it, and start the next.
-                        # The paths at every dispersion_stride-th sample come first. Then each interval between two
-                        # traced samples whose paths met the same surfaces in the same order (signature) and the
-                        # same shadows is checked at its midpoint: where the recorded terms interpolated linearly
-                        # predict the traced radiance there to _MIDPOINT_TOLERANCE, and its texture landings lie on
-                        # the chord (_on_chord), the interval is interpolated by the parabola through the three;
-                        # otherwise both halves are bisected, down to neighbouring samples.
-                        if current >= 0:
-                            fine_signature[current], fine_leaves[current] = signature, n_leaves
-                            fine_exact[current] = not interpolable
-                            fine_truncated[current] = truncated[n_coarse + current] - truncated_before
-                            fine_value[current] = radiance[n_coarse + current] - radiance_before
-                            current = -1
-                        while current < 0:
-                            if next_fine < n_fine:
-                                i = next_fine
-                                next_fine = n_fine if i == n_fine - 1 else min(i + dispersion_stride, n_fine - 1)
-                                if previous >= 0:
-                                    intervals[n_intervals, 0], intervals[n_intervals, 1], intervals[n_intervals, 2] = \
-                                        previous, i, _UNCHECKED
-                                    n_intervals += 1
-                                previous = i
-                            else:
-                                if n_intervals == 0:
-                                    break
-                                n_intervals -= 1
-                                low, high, state = intervals[n_intervals, 0], intervals[n_intervals, 1], intervals[n_intervals, 2]
-                                if high - low < 2:
-                                    continue
-                                i = (low + high) // 2
-                                alike = not fine_exact[low] and not fine_exact[high] and fine_signature[low] == fine_signature[high] \
-                                    and fine_leaves[low] == fine_leaves[high]
-                                if state == _VERIFIED:
-                                    _interpolate_interval(leaves, fine_leaves[low], low, i, high, radiance, truncated, n_coarse,
-                                                          fine_truncated, emission, background, ambient_spd, light_spd, diffuse,
-                                                          layout, texels, texture_basis, texel)
-                                    continue
-                                if state == _CHECKED:
-                                    verified = alike and not fine_exact[i] and fine_signature[i] == fine_signature[low] \
-                                        and fine_leaves[i] == fine_leaves[low] and _on_chord(leaves, fine_leaves[low], low, i,
-                                                                                             high, layout)
-                                    if verified:
-                                        predicted = _linear_prediction(leaves, fine_leaves[low], low, high, i, emission,
-                                                                       background, ambient_spd, light_spd, diffuse, layout,
-                                                                       texels, texture_basis, texel)
-                                        verified = abs(fine_value[i] - predicted) <= _MIDPOINT_TOLERANCE * max(
-                                            abs(fine_value[low]), abs(fine_value[high]), abs(fine_value[i]))
-                                    if verified:
-                                        intervals[n_intervals, 2] = _VERIFIED
-                                        n_intervals += 1
-                                    else:
-                                        intervals[n_intervals, 0], intervals[n_intervals, 1] = low, i
-                                        intervals[n_intervals, 2] = _UNCHECKED
-                                        intervals[n_intervals + 1, 0], intervals[n_intervals + 1, 1] = i, high
-                                        intervals[n_intervals + 1, 2] = _UNCHECKED
-                                        n_intervals += 2
-                                    continue
-                                if alike:
-                                    intervals[n_intervals, 0], intervals[n_intervals, 1], intervals[n_intervals, 2] = \
-                                        low, high, _CHECKED
+        scratch = (stack, stack_rays, stack_depth, stack_range, stack_weights, weights, reflected, transmitted, radiance,
+                   truncated, sample, fine_signature, fine_exact, fine_leaves, leaf_source, leaf_weight, leaf_reflected,
+                   leaf_material, leaf_texture, leaf_uv, fine_truncated, fine_value, fine_parent, intervals, share,
+                   transmittance, reflectance, scalar_out, uv, texel)
+        setup = (n_samples, n_lights, hero, adaptive, n_coarse, n_fine, n_entries, shared, hero_scale, keep_spectral,
+                 scalar_nodes, n_outputs, n_pixels, half_height, aspect, x_step, y_step, block, blocks)
+        count = _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_samples, cdf, seed, pixel_offset,
+                            row_start, xyz_out, spectral_out, bound_out, nodes, emit_nodes, scratch, setup, task, tasks, count)
+    return count
+
+
+@jit
+def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_samples, cdf, seed, pixel_offset, row_start, xyz_out,
+                spectral_out, bound_out, nodes, emit_nodes, scratch, setup, task, tasks, count):
+    """The pixels of task ``task`` of ``tasks`` of _transport (``setup`` its derived sizes), on the ``scratch`` arrays it
+    holds while this runs; returns ``count`` plus the path nodes met. Not inlined, and every array borrowed here, so
+    that its helpers' calls count no references and the kernel compiles in a fraction of the time."""
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     mesh_uv, light_vectors, light_directional, light_shadows) = borrowed(scene)
+    vertices, triangles, order, node_min, node_max, child, leaf = borrowed(mesh)
+    coefficients, attenuation = borrowed(constants)
+    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
+     texture_basis) = borrowed(sampling)
+    layout, texels = borrowed(maps)
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs) = borrowed(paths)
+    xyz_out, spectral_out, bound_out = borrowed((xyz_out, spectral_out, bound_out))
+    terms = borrowed(terms)
+    (node_pixel, node_weight, node_material, node_normal, node_to_viewer, node_to_light, node_distance, node_visibility,
+     node_uv) = borrowed(nodes)
+    (n_samples, n_lights, hero, adaptive, n_coarse, n_fine, n_entries, shared, hero_scale, keep_spectral, scalar_nodes,
+     n_outputs, n_pixels, half_height, aspect, x_step, y_step, block, blocks) = setup
+    (stack, stack_rays, stack_depth, stack_range, stack_weights, weights, reflected, transmitted, radiance, truncated,
+     sample, fine_signature, fine_exact, fine_leaves, leaf_source, leaf_weight, leaf_reflected, leaf_material, leaf_texture,
+     leaf_uv, fine_truncated, fine_value, fine_parent, intervals, share, transmittance, reflectance, scalar_out, uv,
+     texel) = borrowed(scratch)
+    leaves = (leaf_source, leaf_weight, leaf_reflected, leaf_material, leaf_texture, leaf_uv)
+    for b in range(task, blocks, tasks):
+        for pixel in range(b * block, min((b + 1) * block, n_pixels)):
+            row, column = row_start + pixel // width, pixel % width
+            if hero:
+                hero_u = _uniform(seed, pixel_offset + pixel)
+                for j in range(hero_samples):
+                    lower, t, pdf = hero_point(cdf, hero_u, j, hero_scale, n_samples)
+                    sample[2 * j], share[2 * j] = lower, (1.0 - t) / pdf * hero_scale
+                    sample[2 * j + 1], share[2 * j + 1] = lower + 1, t / pdf * hero_scale
+            for k in range(shared):
+                radiance[k], truncated[k], weights[k] = 0.0, 0.0, 1.0
+            for c in range(n_outputs):
+                scalar_out[c] = 0.0
+            split_used, per_sample, truncated_scalar = False, not scalar_nodes, 0.0
+            current, next_fine, previous, n_intervals = -1, 0, -1, 0
+            signature, n_leaves, interpolable, truncated_before, radiance_before = 0, 0, True, 0.0, 0.0
+            split_x = split_y = split_z = split_dx = split_dy = split_dz = split_nx = split_ny = split_nz = 0.0
+            split_gx = split_gy = split_gz = split_cos = split_lift = split_k_t = 0.0
+            split_material, split_depth, split_leaving = 0, 0, False
+            ox, oy, oz, dx, dy, dz = _ray(camera, (column + 0.5) * x_step - half_height * aspect,
+                                          half_height - (row + 0.5) * y_step)
+            top = _push(stack_rays, stack_depth, stack_range, stack_weights, 0, ox, oy, oz, dx, dy, dz, 0.0, 0, 0, shared,
+                        weights, 1.0)
+            while top > 0:
+                top -= 1
+                if stack_depth[top] < 0:
+                    # An adaptive split's marker: the 1 nm path above it is done; record it, and start the next.
+                    # The paths at every dispersion_stride-th sample come first. Then each interval between two
+                    # traced samples whose paths met the same surfaces in the same order (signature) and the
+                    # same shadows is checked at its midpoint: where the recorded terms interpolated linearly
+                    # predict the traced radiance there to _MIDPOINT_TOLERANCE, and its texture landings lie on
+                    # the chord (_on_chord), the interval is interpolated by the parabola through the three;
+                    # otherwise both halves are bisected, down to neighbouring samples.
+                    if current >= 0:
+                        fine_signature[current], fine_leaves[current] = signature, n_leaves
+                        fine_exact[current] = not interpolable
+                        fine_truncated[current] = truncated[n_coarse + current] - truncated_before
+                        fine_value[current] = radiance[n_coarse + current] - radiance_before
+                        current = -1
+                    while current < 0:
+                        if next_fine < n_fine:
+                            i = next_fine
+                            next_fine = n_fine if i == n_fine - 1 else min(i + dispersion_stride, n_fine - 1)
+                            if previous >= 0:
+                                intervals[n_intervals, 0], intervals[n_intervals, 1], intervals[n_intervals, 2] = \
+                                    previous, i, _UNCHECKED
+                                n_intervals += 1
+                            previous = i
+                        else:
+                            if n_intervals == 0:
+                                break
+                            n_intervals -= 1
+                            low, high, state = intervals[n_intervals, 0], intervals[n_intervals, 1], intervals[n_intervals, 2]
+                            if high - low < 2:
+                                continue
+                            i = (low + high) // 2
+                            alike = not fine_exact[low] and not fine_exact[high] and fine_signature[low] == fine_signature[high] \
+                                and fine_leaves[low] == fine_leaves[high]
+                            if state == _VERIFIED:
+                                _interpolate_interval(leaves, fine_leaves[low], low, i, high, radiance, truncated, n_coarse,
+                                                      fine_truncated, emission, background, ambient_spd, light_spd, diffuse,
+                                                      layout, texels, texture_basis, texel)
+                                continue
+                            if state == _CHECKED:
+                                verified = alike and not fine_exact[i] and fine_signature[i] == fine_signature[low] \
+                                    and fine_leaves[i] == fine_leaves[low] and _on_chord(leaves, fine_leaves[low], low, i,
+                                                                                         high, layout)
+                                if verified:
+                                    predicted = _linear_prediction(leaves, fine_leaves[low], low, high, i, emission,
+                                                                   background, ambient_spd, light_spd, diffuse, layout,
+                                                                   texels, texture_basis, texel)
+                                    verified = abs(fine_value[i] - predicted) <= _MIDPOINT_TOLERANCE * max(
+                                        abs(fine_value[low]), abs(fine_value[high]), abs(fine_value[i]))
+                                if verified:
+                                    intervals[n_intervals, 2] = _VERIFIED
                                     n_intervals += 1
                                 else:
-                                    intervals[n_intervals, 0], intervals[n_intervals, 1], intervals[n_intervals, 2] = \
-                                        low, i, _UNCHECKED
+                                    intervals[n_intervals, 0], intervals[n_intervals, 1] = low, i
+                                    intervals[n_intervals, 2] = _UNCHECKED
                                     intervals[n_intervals + 1, 0], intervals[n_intervals + 1, 1] = i, high
                                     intervals[n_intervals + 1, 2] = _UNCHECKED
                                     n_intervals += 2
-                            n = refraction_n[split_material, i]
-                            eta = n if split_leaving else 1.0 / n
-                            f, _ = dielectric_fresnel(split_cos, eta)
-                            weight = fine_parent[i] * split_k_t * (1.0 - f)
-                            fine_leaves[i], fine_truncated[i], fine_exact[i], fine_value[i] = 0, 0.0, False, 0.0
-                            if weight <= 0.0:  # total internal reflection at this λ
-                                fine_signature[i] = 1
                                 continue
-                            if weight < min_weight:
-                                fine_signature[i], fine_truncated[i] = 2, weight
-                                truncated[n_coarse + i] += weight
-                                continue
-                            ex, ey, ez = refracted(split_dx, split_dy, split_dz, split_nx, split_ny, split_nz, split_cos, eta)
-                            step = _leave(ex, ey, ez, split_gx, split_gy, split_gz, split_lift)
-                            stack_depth[top] = -1
-                            weights[n_coarse + i] = weight
-                            top = _push(stack_rays, stack_depth, stack_range, stack_weights, top + 1, split_x + step * ex,
-                                        split_y + step * ey, split_z + step * ez, ex, ey, ez, step, split_depth, n_coarse + i,
-                                        n_coarse + i + 1, weights, 1.0)
-                            current, signature, n_leaves, interpolable = i, 17, 0, True
-                            truncated_before, radiance_before = truncated[n_coarse + i], radiance[n_coarse + i]
-                        continue
-                    ox, oy, oz = stack_rays[top, 0], stack_rays[top, 1], stack_rays[top, 2]
-                    dx, dy, dz, started = stack_rays[top, 3], stack_rays[top, 4], stack_rays[top, 5], stack_rays[top, 6]
-                    depth, first, stop = stack_depth[top], stack_range[top, 0], stack_range[top, 1]
-                    for k in range(first, stop):
-                        weights[k] = stack_weights[top, k]
-                    t, kind, index, u, v = nearest_hit(ox, oy, oz, dx, dy, dz, math.inf, spheres, planes, vertices, triangles,
-                                                       order, node_min, node_max, child, leaf, stack)
-                    fine = adaptive and first >= n_coarse  # on one of an adaptive split's 1 nm paths
-                    if fine:
-                        signature = signature * _SIGNATURE_PRIME + (kind + 2) * 65537 + index + 1
-                    scalar = scalar_nodes and stop - first > 1 and _single_weight(weights, first, stop)
-                    if not scalar:
-                        per_sample = True
-                    if kind == MISS:
-                        if scalar:
-                            for c in range(n_outputs):
-                                scalar_out[c] += weights[first] * background_outputs[c]
-                        else:
-                            for k in range(first, stop):
-                                radiance[k] += weights[k] * background[sample[k]]
-                        if fine:
-                            n_leaves, interpolable = _leaf(leaves, current, n_leaves, interpolable, _BACKGROUND, weights[first],
-                                                           0.0, -1, -1, 0.0, 0.0)
-                        continue
-                    px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
-                    gx, gy, gz, nx, ny, nz, m = hit_frame(kind, index, u, v, px, py, pz, spheres, sphere_material, planes,
-                                                          plane_material, vertices, triangles, mesh_normals, mesh_material,
-                                                          mesh_shading, mesh_uv, uv)
-                    leaving = gx * dx + gy * dy + gz * dz > 0.0
-                    if leaving:  # from here on g and n face the ray
-                        gx, gy, gz, nx, ny, nz = -gx, -gy, -gz, -nx, -ny, -nz
-                    if nx * gx + ny * gy + nz * gz <= 0.0:
-                        nx, ny, nz = gx, gy, gz
-                    if leaving and materials[m, PATH_ABSORBING] > 0.0:
+                            if alike:
+                                intervals[n_intervals, 0], intervals[n_intervals, 1], intervals[n_intervals, 2] = \
+                                    low, high, _CHECKED
+                                n_intervals += 1
+                            else:
+                                intervals[n_intervals, 0], intervals[n_intervals, 1], intervals[n_intervals, 2] = \
+                                    low, i, _UNCHECKED
+                                intervals[n_intervals + 1, 0], intervals[n_intervals + 1, 1] = i, high
+                                intervals[n_intervals + 1, 2] = _UNCHECKED
+                                n_intervals += 2
+                        n = refraction_n[split_material, i]
+                        eta = n if split_leaving else 1.0 / n
+                        f, _ = dielectric_fresnel(split_cos, eta)
+                        weight = fine_parent[i] * split_k_t * (1.0 - f)
+                        fine_leaves[i], fine_truncated[i], fine_exact[i], fine_value[i] = 0, 0.0, False, 0.0
+                        if weight <= 0.0:  # total internal reflection at this λ
+                            fine_signature[i] = 1
+                            continue
+                        if weight < min_weight:
+                            fine_signature[i], fine_truncated[i] = 2, weight
+                            truncated[n_coarse + i] += weight
+                            continue
+                        ex, ey, ez = refracted(split_dx, split_dy, split_dz, split_nx, split_ny, split_nz, split_cos, eta)
+                        step = _leave(ex, ey, ez, split_gx, split_gy, split_gz, split_lift)
+                        stack_depth[top] = -1
+                        weights[n_coarse + i] = weight
+                        top = _push(stack_rays, stack_depth, stack_range, stack_weights, top + 1, split_x + step * ex,
+                                    split_y + step * ey, split_z + step * ez, ex, ey, ez, step, split_depth, n_coarse + i,
+                                    n_coarse + i + 1, weights, 1.0)
+                        current, signature, n_leaves, interpolable = i, 17, 0, True
+                        truncated_before, radiance_before = truncated[n_coarse + i], radiance[n_coarse + i]
+                    continue
+                ox, oy, oz = stack_rays[top, 0], stack_rays[top, 1], stack_rays[top, 2]
+                dx, dy, dz, started = stack_rays[top, 3], stack_rays[top, 4], stack_rays[top, 5], stack_rays[top, 6]
+                depth, first, stop = stack_depth[top], stack_range[top, 0], stack_range[top, 1]
+                for k in range(first, stop):
+                    weights[k] = stack_weights[top, k]
+                t, kind, index, u, v = nearest_hit(ox, oy, oz, dx, dy, dz, math.inf, spheres, planes, vertices, triangles,
+                                                   order, node_min, node_max, child, leaf, stack)
+                fine = adaptive and first >= n_coarse  # on one of an adaptive split's 1 nm paths
+                if fine:
+                    signature = signature * _SIGNATURE_PRIME + (kind + 2) * 65537 + index + 1
+                scalar = scalar_nodes and stop - first > 1 and _single_weight(weights, first, stop)
+                if not scalar:
+                    per_sample = True
+                if kind == MISS:
+                    if scalar:
+                        for c in range(n_outputs):
+                            scalar_out[c] += weights[first] * background_outputs[c]
+                    else:
                         for k in range(first, stop):
-                            weights[k] *= math.exp(-absorption[m, sample[k]] * (t + started))
-                        if scalar and not _single_weight(weights, first, stop):
-                            scalar, per_sample = False, True
-                    dispersive = materials[m, PATH_DISPERSIVE] > 0.0
-                    if hero and dispersive and hero_policy == HERO_DROP_ON_HIT and stop - first > 2:
-                        # pbrt-v4's policy: the hero's two samples alone go on, carrying the whole estimate.
-                        for k in range(2, stop):
-                            weights[k] = 0.0
-                        weights[0] *= hero_samples
-                        weights[1] *= hero_samples
-                        stop = 2
-                    if materials[m, PATH_EMISSIVE] > 0.0:
-                        if scalar:
-                            for c in range(n_outputs):
-                                scalar_out[c] += weights[first] * emission_outputs[m, c]
-                        else:
-                            for k in range(first, stop):
-                                radiance[k] += weights[k] * emission[m, sample[k]]
-                        if fine:
-                            n_leaves, interpolable = _leaf(leaves, current, n_leaves, interpolable, m, weights[first], 0.0, -1,
-                                                           -1, 0.0, 0.0)
-                    if materials[m, PATH_LOCAL] > 0.0 and emit_nodes:
-                        if count < node_pixel.shape[0]:
-                            node_pixel[count], node_weight[count], node_material[count] = pixel, weights[first], m
-                            node_normal[count, 0], node_normal[count, 1], node_normal[count, 2] = nx, ny, nz
-                            node_to_viewer[count, 0], node_to_viewer[count, 1], node_to_viewer[count, 2] = -dx, -dy, -dz
-                            node_uv[count, 0], node_uv[count, 1] = uv[0, 0], uv[0, 1]
-                            lift = _shadow_lift(px, py, pz)
-                            sx, sy, sz = px + lift * gx, py + lift * gy, pz + lift * gz
-                            for p in range(n_lights):
-                                lx, ly, lz, distance = _to_light(light_vectors, light_directional, p, px, py, pz)
-                                node_to_light[count, p, 0], node_to_light[count, p, 1], node_to_light[count, p, 2] = lx, ly, lz
-                                node_distance[count, p] = distance
-                                visible = 0.0
-                                if nx * lx + ny * ly + nz * lz > 0.0 and gx * lx + gy * ly + gz * lz > 0.0:
-                                    visible = 1.0
-                                    if light_shadows[p]:
-                                        status = shadow_transmittance(sx, sy, sz, lx, ly, lz, distance, first, first + 1, sample,
-                                                                      materials, refraction_n, absorption, spheres, sphere_material,
-                                                                      planes, plane_material, vertices, triangles, order, node_min,
-                                                                      node_max, child, leaf, mesh_material, stack, transmittance)
-                                        visible = 0.0 if status == 0 else (transmittance[first] if status == 2 else 1.0)
-                                node_visibility[count, p] = visible
-                        count += 1
-                    elif materials[m, PATH_LOCAL] > 0.0:
-                        texture, rank = int(coefficients[m, TEXTURE]), 0
-                        if texture >= 0:
-                            if fine and kind == _SPHERE and spheres[index, SPHERE_REPEAT] > 0.0:  # u wraps at its seam:
-                                # interpolate within a quarter turn
-                                signature = signature * _SIGNATURE_PRIME + int(4.0 * uv[0, 0] / spheres[index, SPHERE_REPEAT])
-                            texel_coefficients(layout, texels, texture, uv[0, 0], uv[0, 1], texel, 0)
-                            rank = int(layout[texture, TEXTURE_RANK])
-                        sampled_reflectance = not scalar
-                        if sampled_reflectance:
-                            _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample, first, stop, reflectance)
-                        k_a, k_d, k_s, shininess = coefficients[m, K_A], coefficients[m, K_D], coefficients[m, K_S], \
-                            coefficients[m, SHININESS]
-                        mode = int(coefficients[m, SPECULAR_MODE])
-                        body_fresnel = coefficients[m, DIFFUSE_FRESNEL] > 0.0
-                        normalized = coefficients[m, LOBE_MODEL] == MODEL_NORMALIZED
-                        if scalar:
-                            if k_a > 0.0:
-                                _scalar_ambient(terms, m, texture, rank, texel, weights[first] * k_a, scalar_out)
-                        else:
-                            for k in range(first, stop):
-                                radiance[k] += weights[k] * k_a * ambient_spd[sample[k]] * reflectance[k]
-                        if fine:
-                            n_leaves, interpolable = _leaf(leaves, current, n_leaves, interpolable, _AMBIENT, 0.0,
-                                                           weights[first] * k_a, m, texture, uv[0, 0], uv[0, 1])
+                            radiance[k] += weights[k] * background[sample[k]]
+                    if fine:
+                        n_leaves, interpolable = _leaf(leaves, current, n_leaves, interpolable, _BACKGROUND, weights[first],
+                                                       0.0, -1, -1, 0.0, 0.0)
+                    continue
+                px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
+                gx, gy, gz, nx, ny, nz, m = hit_frame(kind, index, u, v, px, py, pz, spheres, sphere_material, planes,
+                                                      plane_material, vertices, triangles, mesh_normals, mesh_material,
+                                                      mesh_shading, mesh_uv, uv)
+                leaving = gx * dx + gy * dy + gz * dz > 0.0
+                if leaving:  # from here on g and n face the ray
+                    gx, gy, gz, nx, ny, nz = -gx, -gy, -gz, -nx, -ny, -nz
+                if nx * gx + ny * gy + nz * gz <= 0.0:
+                    nx, ny, nz = gx, gy, gz
+                if leaving and materials[m, PATH_ABSORBING] > 0.0:
+                    for k in range(first, stop):
+                        weights[k] *= math.exp(-absorption[m, sample[k]] * (t + started))
+                    if scalar and not _single_weight(weights, first, stop):
+                        scalar, per_sample = False, True
+                dispersive = materials[m, PATH_DISPERSIVE] > 0.0
+                if hero and dispersive and hero_policy == HERO_DROP_ON_HIT and stop - first > 2:
+                    # pbrt-v4's policy: the hero's two samples alone go on, carrying the whole estimate.
+                    for k in range(2, stop):
+                        weights[k] = 0.0
+                    weights[0] *= hero_samples
+                    weights[1] *= hero_samples
+                    stop = 2
+                if materials[m, PATH_EMISSIVE] > 0.0:
+                    if scalar:
+                        for c in range(n_outputs):
+                            scalar_out[c] += weights[first] * emission_outputs[m, c]
+                    else:
+                        for k in range(first, stop):
+                            radiance[k] += weights[k] * emission[m, sample[k]]
+                    if fine:
+                        n_leaves, interpolable = _leaf(leaves, current, n_leaves, interpolable, m, weights[first], 0.0, -1,
+                                                       -1, 0.0, 0.0)
+                if materials[m, PATH_LOCAL] > 0.0 and emit_nodes:
+                    if count < node_pixel.shape[0]:
+                        node_pixel[count], node_weight[count], node_material[count] = pixel, weights[first], m
+                        node_normal[count, 0], node_normal[count, 1], node_normal[count, 2] = nx, ny, nz
+                        node_to_viewer[count, 0], node_to_viewer[count, 1], node_to_viewer[count, 2] = -dx, -dy, -dz
+                        node_uv[count, 0], node_uv[count, 1] = uv[0, 0], uv[0, 1]
                         lift = _shadow_lift(px, py, pz)
                         sx, sy, sz = px + lift * gx, py + lift * gy, pz + lift * gz
                         for p in range(n_lights):
                             lx, ly, lz, distance = _to_light(light_vectors, light_directional, p, px, py, pz)
-                            n_dot_l = nx * lx + ny * ly + nz * lz
-                            if n_dot_l <= 0.0 or gx * lx + gy * ly + gz * lz <= 0.0:
-                                continue
-                            status = 1
-                            if light_shadows[p]:
-                                status = shadow_transmittance(sx, sy, sz, lx, ly, lz, distance, first, stop, sample, materials,
-                                                              refraction_n, absorption, spheres, sphere_material, planes,
-                                                              plane_material, vertices, triangles, order, node_min, node_max,
-                                                              child, leaf, mesh_material, stack, transmittance)
-                                if status == 0:
-                                    continue
-                            if fine:
-                                signature = signature * _SIGNATURE_PRIME + status
-                            scale = attenuation_factor(int(attenuation[p, ATTENUATION_MODEL]), attenuation[p, ATTENUATION_C1],
-                                                       attenuation[p, ATTENUATION_C2], attenuation[p, ATTENUATION_C3], distance)
-                            rx, ry, rz = 2.0 * n_dot_l * nx - lx, 2.0 * n_dot_l * ny - ly, 2.0 * n_dot_l * nz - lz
-                            lobe = max(-(rx * dx + ry * dy + rz * dz), 0.0) ** shininess
-                            if normalized:
-                                lobe *= n_dot_l * (shininess + 2.0) * 0.5
-                            body_weight, lobe_weight = scale * k_d * n_dot_l, scale * k_s * lobe
-                            if scalar and status == 1 and mode != SPECULAR_EXACT:
-                                _scalar_light(terms, m, p, texture, rank, texel, weights[first] * body_weight,
-                                              weights[first] * lobe_weight, n_dot_l, mode == SPECULAR_SCHLICK, body_fresnel,
-                                              scalar_out)
-                                continue
-                            if not sampled_reflectance:  # a scalar path's filtered shadow or exact Fresnel: sampled
-                                _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample, first, stop,
-                                                    reflectance)
-                                sampled_reflectance, per_sample = True, True
-                            for k in range(first, stop):
-                                wl = sample[k]
-                                f = 1.0
-                                if mode != SPECULAR_CONSTANT:
-                                    f = fresnel_schlick(n_dot_l, f0[m, wl]) if mode == SPECULAR_SCHLICK else \
-                                        fresnel_exact(n_dot_l, ior_n[m, wl], ior_k[m, wl])
-                                body = 1.0 - f if body_fresnel else 1.0
-                                term = light_spd[p, wl] * (body_weight * reflectance[k] * body + lobe_weight * f)
-                                if status == 2:
-                                    term *= transmittance[k]
-                                radiance[k] += weights[k] * term
-                            if fine:  # one sample, whose f and body the loop left: what multiplies light p's spectrum
-                                through = weights[first] * (transmittance[first] if status == 2 else 1.0)
-                                n_leaves, interpolable = _leaf(leaves, current, n_leaves, interpolable, _LIGHT - p,
-                                                               through * lobe_weight * f, through * body_weight * body, m, texture,
-                                                               uv[0, 0], uv[0, 1])
-                    k_r, k_t = materials[m, PATH_K_R], materials[m, PATH_K_T]
-                    if k_r == 0.0 and k_t == 0.0:
-                        continue
-                    cos_v = min(max(-(nx * dx + ny * dy + nz * dz), 0.0), 1.0)
-                    mirror_mode = int(coefficients[m, SPECULAR_MODE])
-                    largest_reflected, largest_transmitted = 0.0, 0.0
-                    same_split = not dispersive and (k_r == 0.0 or mirror_mode == SPECULAR_CONSTANT)  # one W_r, F for all
-                    w_r, f = 1.0, 0.0
-                    if same_split and k_t > 0.0:
-                        n = refraction_n[m, sample[first]]
-                        f, _ = dielectric_fresnel(cos_v, n if leaving else 1.0 / n)
-                    for k in range(first, stop):
-                        wl = sample[k]
-                        if k_r > 0.0 and mirror_mode != SPECULAR_CONSTANT:
-                            w_r = fresnel_schlick(cos_v, f0[m, wl]) if mirror_mode == SPECULAR_SCHLICK else \
-                                fresnel_exact(cos_v, ior_n[m, wl], ior_k[m, wl])
-                        if k_t > 0.0 and not same_split:
-                            n = refraction_n[m, wl]
-                            f, _ = dielectric_fresnel(cos_v, n if leaving else 1.0 / n)
-                        reflected[k] = weights[k] * (k_r * w_r + k_t * f)
-                        transmitted[k] = weights[k] * k_t * (1.0 - f)
-                        largest_reflected = max(largest_reflected, reflected[k])
-                        largest_transmitted = max(largest_transmitted, transmitted[k])
+                            node_to_light[count, p, 0], node_to_light[count, p, 1], node_to_light[count, p, 2] = lx, ly, lz
+                            node_distance[count, p] = distance
+                            visible = 0.0
+                            if nx * lx + ny * ly + nz * lz > 0.0 and gx * lx + gy * ly + gz * lz > 0.0:
+                                visible = 1.0
+                                if light_shadows[p]:
+                                    status = shadow_transmittance(sx, sy, sz, lx, ly, lz, distance, first, first + 1, sample,
+                                                                  materials, refraction_n, absorption, spheres, sphere_material,
+                                                                  planes, plane_material, vertices, triangles, order, node_min,
+                                                                  node_max, child, leaf, mesh_material, stack, transmittance)
+                                    visible = 0.0 if status == 0 else (transmittance[first] if status == 2 else 1.0)
+                            node_visibility[count, p] = visible
+                    count += 1
+                elif materials[m, PATH_LOCAL] > 0.0:
+                    texture, rank = int(coefficients[m, TEXTURE]), 0
+                    if texture >= 0:
+                        if fine and kind == _SPHERE and spheres[index, SPHERE_REPEAT] > 0.0:  # u wraps at its seam:
+                            # interpolate within a quarter turn
+                            signature = signature * _SIGNATURE_PRIME + int(4.0 * uv[0, 0] / spheres[index, SPHERE_REPEAT])
+                        texel_coefficients(layout, texels, texture, uv[0, 0], uv[0, 1], texel, 0)
+                        rank = int(layout[texture, TEXTURE_RANK])
+                    sampled_reflectance = not scalar
+                    if sampled_reflectance:
+                        _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample, first, stop, reflectance)
+                    k_a, k_d, k_s, shininess = coefficients[m, K_A], coefficients[m, K_D], coefficients[m, K_S], \
+                        coefficients[m, SHININESS]
+                    mode = int(coefficients[m, SPECULAR_MODE])
+                    body_fresnel = coefficients[m, DIFFUSE_FRESNEL] > 0.0
+                    normalized = coefficients[m, LOBE_MODEL] == MODEL_NORMALIZED
+                    if scalar:
+                        if k_a > 0.0:
+                            _scalar_ambient(terms, m, texture, rank, texel, weights[first] * k_a, scalar_out)
+                    else:
+                        for k in range(first, stop):
+                            radiance[k] += weights[k] * k_a * ambient_spd[sample[k]] * reflectance[k]
+                    if fine:
+                        n_leaves, interpolable = _leaf(leaves, current, n_leaves, interpolable, _AMBIENT, 0.0,
+                                                       weights[first] * k_a, m, texture, uv[0, 0], uv[0, 1])
                     lift = _shadow_lift(px, py, pz)
-                    if largest_reflected > 0.0:
-                        if depth < max_depth and largest_reflected >= min_weight:
-                            rx, ry, rz = dx + 2.0 * cos_v * nx, dy + 2.0 * cos_v * ny, dz + 2.0 * cos_v * nz
-                            length = math.sqrt(rx * rx + ry * ry + rz * rz)
-                            rx, ry, rz = rx / length, ry / length, rz / length
-                            step = _leave(rx, ry, rz, gx, gy, gz, lift)
-                            top = _push(stack_rays, stack_depth, stack_range, stack_weights, top, px + step * rx,
-                                        py + step * ry, pz + step * rz, rx, ry, rz, step, depth + 1, first, stop, reflected, 1.0)
-                        elif scalar and _single_weight(reflected, first, stop):
-                            truncated_scalar += reflected[first]
-                        else:
-                            per_sample = True
-                            for k in range(first, stop):
-                                truncated[k] += reflected[k]
-                    if largest_transmitted > 0.0:
-                        if depth < max_depth and largest_transmitted >= min_weight and adaptive and dispersive and not fine:
-                            # The 1 nm paths of this refraction, traced one at a time above a marker entry (depth -1),
-                            # start from the shared weights interpolated linearly between the coarse nodes.
-                            split_x, split_y, split_z, split_dx, split_dy, split_dz = px, py, pz, dx, dy, dz
-                            split_nx, split_ny, split_nz, split_gx, split_gy, split_gz = nx, ny, nz, gx, gy, gz
-                            split_cos, split_lift, split_k_t = cos_v, lift, k_t
-                            split_material, split_depth, split_leaving = m, depth + 1, leaving
-                            for k in range(n_coarse - 1):
-                                low, high = coarse_sample[k], coarse_sample[k + 1]
-                                for i in range(low, high + 1):
-                                    fine_parent[i] = weights[k] + (i - low) / (high - low) * (weights[k + 1] - weights[k])
-                            if not split_used:
-                                for k in range(n_coarse, n_entries):
-                                    radiance[k], truncated[k] = 0.0, 0.0
-                                split_used, per_sample = True, True
-                            current, next_fine, previous, n_intervals = -1, 0, -1, 0
-                            stack_depth[top] = -1
-                            top += 1
-                        elif depth < max_depth and largest_transmitted >= min_weight:
-                            split = dispersive and stop - first > 1
-                            last = stop
-                            scale = 1.0
-                            if split and hero and hero_policy == HERO_DROP_ON_REFRACTION:
-                                last, scale = 2, float(hero_samples)  # the hero's two samples carry the refracted estimate
-                            for k in range(first, last if split else first + 1):
-                                if transmitted[k] == 0.0:
-                                    continue
-                                n = refraction_n[m, sample[k]]
-                                ex, ey, ez = refracted(dx, dy, dz, nx, ny, nz, cos_v, n if leaving else 1.0 / n)
-                                step = _leave(ex, ey, ez, gx, gy, gz, lift)
-                                top = _push(stack_rays, stack_depth, stack_range, stack_weights, top, px + step * ex,
-                                            py + step * ey, pz + step * ez, ex, ey, ez, step, depth + 1, k if split else first,
-                                            k + 1 if split else stop, transmitted, scale)
-                        elif scalar and _single_weight(transmitted, first, stop):
-                            truncated_scalar += transmitted[first]
-                        else:
-                            per_sample = True
-                            for k in range(first, stop):
-                                truncated[k] += transmitted[k]
-                x = y = z = 0.0
-                bx = by = bz = 0.0
-                if adaptive and per_sample:
-                    for k in range(n_coarse):
-                        x += radiance[k] * coarse_cmf[k, 0]
-                        y += radiance[k] * coarse_cmf[k, 1]
-                        z += radiance[k] * coarse_cmf[k, 2]
-                        if truncated[k] > 0.0:
-                            cap = truncated[k] * radiance_cap[sample[k]]
-                            bx += cap * abs(coarse_cmf[k, 0])
-                            by += cap * abs(coarse_cmf[k, 1])
-                            bz += cap * abs(coarse_cmf[k, 2])
-                for k in range(n_entries if (adaptive and not split_used) or not per_sample else n_coarse, n_entries):
+                    sx, sy, sz = px + lift * gx, py + lift * gy, pz + lift * gz
+                    for p in range(n_lights):
+                        lx, ly, lz, distance = _to_light(light_vectors, light_directional, p, px, py, pz)
+                        n_dot_l = nx * lx + ny * ly + nz * lz
+                        if n_dot_l <= 0.0 or gx * lx + gy * ly + gz * lz <= 0.0:
+                            continue
+                        status = 1
+                        if light_shadows[p]:
+                            status = shadow_transmittance(sx, sy, sz, lx, ly, lz, distance, first, stop, sample, materials,
+                                                          refraction_n, absorption, spheres, sphere_material, planes,
+                                                          plane_material, vertices, triangles, order, node_min, node_max,
+                                                          child, leaf, mesh_material, stack, transmittance)
+                            if status == 0:
+                                continue
+                        if fine:
+                            signature = signature * _SIGNATURE_PRIME + status
+                        scale = attenuation_factor(int(attenuation[p, ATTENUATION_MODEL]), attenuation[p, ATTENUATION_C1],
+                                                   attenuation[p, ATTENUATION_C2], attenuation[p, ATTENUATION_C3], distance)
+                        rx, ry, rz = 2.0 * n_dot_l * nx - lx, 2.0 * n_dot_l * ny - ly, 2.0 * n_dot_l * nz - lz
+                        lobe = max(-(rx * dx + ry * dy + rz * dz), 0.0) ** shininess
+                        if normalized:
+                            lobe *= n_dot_l * (shininess + 2.0) * 0.5
+                        body_weight, lobe_weight = scale * k_d * n_dot_l, scale * k_s * lobe
+                        if scalar and status == 1 and mode != SPECULAR_EXACT:
+                            _scalar_light(terms, m, p, texture, rank, texel, weights[first] * body_weight,
+                                          weights[first] * lobe_weight, n_dot_l, mode == SPECULAR_SCHLICK, body_fresnel,
+                                          scalar_out)
+                            continue
+                        if not sampled_reflectance:  # a scalar path's filtered shadow or exact Fresnel: sampled
+                            _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample, first, stop,
+                                                reflectance)
+                            sampled_reflectance, per_sample = True, True
+                        for k in range(first, stop):
+                            wl = sample[k]
+                            f = 1.0
+                            if mode != SPECULAR_CONSTANT:
+                                f = fresnel_schlick(n_dot_l, f0[m, wl]) if mode == SPECULAR_SCHLICK else \
+                                    fresnel_exact(n_dot_l, ior_n[m, wl], ior_k[m, wl])
+                            body = 1.0 - f if body_fresnel else 1.0
+                            term = light_spd[p, wl] * (body_weight * reflectance[k] * body + lobe_weight * f)
+                            if status == 2:
+                                term *= transmittance[k]
+                            radiance[k] += weights[k] * term
+                        if fine:  # one sample, whose f and body the loop left: what multiplies light p's spectrum
+                            through = weights[first] * (transmittance[first] if status == 2 else 1.0)
+                            n_leaves, interpolable = _leaf(leaves, current, n_leaves, interpolable, _LIGHT - p,
+                                                           through * lobe_weight * f, through * body_weight * body, m, texture,
+                                                           uv[0, 0], uv[0, 1])
+                k_r, k_t = materials[m, PATH_K_R], materials[m, PATH_K_T]
+                if k_r == 0.0 and k_t == 0.0:
+                    continue
+                cos_v = min(max(-(nx * dx + ny * dy + nz * dz), 0.0), 1.0)
+                mirror_mode = int(coefficients[m, SPECULAR_MODE])
+                largest_reflected, largest_transmitted = 0.0, 0.0
+                same_split = not dispersive and (k_r == 0.0 or mirror_mode == SPECULAR_CONSTANT)  # one W_r, F for all
+                w_r, f = 1.0, 0.0
+                if same_split and k_t > 0.0:
+                    n = refraction_n[m, sample[first]]
+                    f, _ = dielectric_fresnel(cos_v, n if leaving else 1.0 / n)
+                for k in range(first, stop):
                     wl = sample[k]
-                    contribution = radiance[k] * share[k]
-                    x += contribution * cmf_weights[wl, 0]
-                    y += contribution * cmf_weights[wl, 1]
-                    z += contribution * cmf_weights[wl, 2]
-                    if truncated[k] > 0.0:
-                        cap = truncated[k] * share[k] * radiance_cap[wl]
-                        bx += cap * abs(cmf_weights[wl, 0])
-                        by += cap * abs(cmf_weights[wl, 1])
-                        bz += cap * abs(cmf_weights[wl, 2])
-                if scalar_nodes:
-                    x, y, z = x + scalar_out[0], y + scalar_out[1], z + scalar_out[2]
-                    if truncated_scalar > 0.0:
-                        bx += truncated_scalar * cap_outputs[0]
-                        by += truncated_scalar * cap_outputs[1]
-                        bz += truncated_scalar * cap_outputs[2]
-                xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x, y, z
-                bound_out[pixel] = max(bx, by, bz)
-                if keep_spectral:
-                    for c in range(spectral_out.shape[1]):
-                        spectral_out[pixel, c] = scalar_out[3 + c] if scalar_nodes else 0.0
-                    if adaptive and per_sample:
-                        # the coarse nodes' hats on the 1 nm samples, plus the split's 1 nm paths
+                    if k_r > 0.0 and mirror_mode != SPECULAR_CONSTANT:
+                        w_r = fresnel_schlick(cos_v, f0[m, wl]) if mirror_mode == SPECULAR_SCHLICK else \
+                            fresnel_exact(cos_v, ior_n[m, wl], ior_k[m, wl])
+                    if k_t > 0.0 and not same_split:
+                        n = refraction_n[m, wl]
+                        f, _ = dielectric_fresnel(cos_v, n if leaving else 1.0 / n)
+                    reflected[k] = weights[k] * (k_r * w_r + k_t * f)
+                    transmitted[k] = weights[k] * k_t * (1.0 - f)
+                    largest_reflected = max(largest_reflected, reflected[k])
+                    largest_transmitted = max(largest_transmitted, transmitted[k])
+                lift = _shadow_lift(px, py, pz)
+                if largest_reflected > 0.0:
+                    if depth < max_depth and largest_reflected >= min_weight:
+                        rx, ry, rz = dx + 2.0 * cos_v * nx, dy + 2.0 * cos_v * ny, dz + 2.0 * cos_v * nz
+                        length = math.sqrt(rx * rx + ry * ry + rz * rz)
+                        rx, ry, rz = rx / length, ry / length, rz / length
+                        step = _leave(rx, ry, rz, gx, gy, gz, lift)
+                        top = _push(stack_rays, stack_depth, stack_range, stack_weights, top, px + step * rx,
+                                    py + step * ry, pz + step * rz, rx, ry, rz, step, depth + 1, first, stop, reflected, 1.0)
+                    elif scalar and _single_weight(reflected, first, stop):
+                        truncated_scalar += reflected[first]
+                    else:
+                        per_sample = True
+                        for k in range(first, stop):
+                            truncated[k] += reflected[k]
+                if largest_transmitted > 0.0:
+                    if depth < max_depth and largest_transmitted >= min_weight and adaptive and dispersive and not fine:
+                        # The 1 nm paths of this refraction, traced one at a time above a marker entry (depth -1),
+                        # start from the shared weights interpolated linearly between the coarse nodes.
+                        split_x, split_y, split_z, split_dx, split_dy, split_dz = px, py, pz, dx, dy, dz
+                        split_nx, split_ny, split_nz, split_gx, split_gy, split_gz = nx, ny, nz, gx, gy, gz
+                        split_cos, split_lift, split_k_t = cos_v, lift, k_t
+                        split_material, split_depth, split_leaving = m, depth + 1, leaving
                         for k in range(n_coarse - 1):
                             low, high = coarse_sample[k], coarse_sample[k + 1]
-                            for i in range(low, high + 1 if k == n_coarse - 2 else high):
-                                value = radiance[k] + (i - low) / (high - low) * (radiance[k + 1] - radiance[k])
-                                if split_used:
-                                    value += radiance[n_coarse + i]
-                                if bands[i] >= 0:
-                                    spectral_out[pixel, bands[i]] += value * band_scale[bands[i]]
-                    elif per_sample:
-                        for k in range(n_entries):
-                            if bands[k] >= 0:
-                                spectral_out[pixel, bands[k]] += radiance[k] * band_scale[bands[k]]
+                            for i in range(low, high + 1):
+                                fine_parent[i] = weights[k] + (i - low) / (high - low) * (weights[k + 1] - weights[k])
+                        if not split_used:
+                            for k in range(n_coarse, n_entries):
+                                radiance[k], truncated[k] = 0.0, 0.0
+                            split_used, per_sample = True, True
+                        current, next_fine, previous, n_intervals = -1, 0, -1, 0
+                        stack_depth[top] = -1
+                        top += 1
+                    elif depth < max_depth and largest_transmitted >= min_weight:
+                        split = dispersive and stop - first > 1
+                        last = stop
+                        scale = 1.0
+                        if split and hero and hero_policy == HERO_DROP_ON_REFRACTION:
+                            last, scale = 2, float(hero_samples)  # the hero's two samples carry the refracted estimate
+                        for k in range(first, last if split else first + 1):
+                            if transmitted[k] == 0.0:
+                                continue
+                            n = refraction_n[m, sample[k]]
+                            ex, ey, ez = refracted(dx, dy, dz, nx, ny, nz, cos_v, n if leaving else 1.0 / n)
+                            step = _leave(ex, ey, ez, gx, gy, gz, lift)
+                            top = _push(stack_rays, stack_depth, stack_range, stack_weights, top, px + step * ex,
+                                        py + step * ey, pz + step * ez, ex, ey, ez, step, depth + 1, k if split else first,
+                                        k + 1 if split else stop, transmitted, scale)
+                    elif scalar and _single_weight(transmitted, first, stop):
+                        truncated_scalar += transmitted[first]
+                    else:
+                        per_sample = True
+                        for k in range(first, stop):
+                            truncated[k] += transmitted[k]
+            x = y = z = 0.0
+            bx = by = bz = 0.0
+            if adaptive and per_sample:
+                for k in range(n_coarse):
+                    x += radiance[k] * coarse_cmf[k, 0]
+                    y += radiance[k] * coarse_cmf[k, 1]
+                    z += radiance[k] * coarse_cmf[k, 2]
+                    if truncated[k] > 0.0:
+                        cap = truncated[k] * radiance_cap[sample[k]]
+                        bx += cap * abs(coarse_cmf[k, 0])
+                        by += cap * abs(coarse_cmf[k, 1])
+                        bz += cap * abs(coarse_cmf[k, 2])
+            for k in range(n_entries if (adaptive and not split_used) or not per_sample else n_coarse, n_entries):
+                wl = sample[k]
+                contribution = radiance[k] * share[k]
+                x += contribution * cmf_weights[wl, 0]
+                y += contribution * cmf_weights[wl, 1]
+                z += contribution * cmf_weights[wl, 2]
+                if truncated[k] > 0.0:
+                    cap = truncated[k] * share[k] * radiance_cap[wl]
+                    bx += cap * abs(cmf_weights[wl, 0])
+                    by += cap * abs(cmf_weights[wl, 1])
+                    bz += cap * abs(cmf_weights[wl, 2])
+            if scalar_nodes:
+                x, y, z = x + scalar_out[0], y + scalar_out[1], z + scalar_out[2]
+                if truncated_scalar > 0.0:
+                    bx += truncated_scalar * cap_outputs[0]
+                    by += truncated_scalar * cap_outputs[1]
+                    bz += truncated_scalar * cap_outputs[2]
+            xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x, y, z
+            bound_out[pixel] = max(bx, by, bz)
+            if keep_spectral:
+                for c in range(spectral_out.shape[1]):
+                    spectral_out[pixel, c] = scalar_out[3 + c] if scalar_nodes else 0.0
+                if adaptive and per_sample:
+                    # the coarse nodes' hats on the 1 nm samples, plus the split's 1 nm paths
+                    for k in range(n_coarse - 1):
+                        low, high = coarse_sample[k], coarse_sample[k + 1]
+                        for i in range(low, high + 1 if k == n_coarse - 2 else high):
+                            value = radiance[k] + (i - low) / (high - low) * (radiance[k + 1] - radiance[k])
+                            if split_used:
+                                value += radiance[n_coarse + i]
+                            if bands[i] >= 0:
+                                spectral_out[pixel, bands[i]] += value * band_scale[bands[i]]
+                elif per_sample:
+                    for k in range(n_entries):
+                        if bands[k] >= 0:
+                            spectral_out[pixel, bands[k]] += radiance[k] * band_scale[bands[k]]
     return count
