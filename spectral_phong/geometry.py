@@ -9,7 +9,6 @@ Row 0 is the top of the image. Lengths are in scene units, angles in degrees.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -197,7 +196,6 @@ class TriangleSoup:
     vertex_mesh: np.ndarray
     uv: FloatArray
     bvh: tuple[np.ndarray, ...]
-    build_seconds: float
 
     @classmethod
     def from_objects(cls, objects: tuple[Sphere | Plane | Mesh, ...]) -> TriangleSoup:
@@ -213,12 +211,11 @@ class TriangleSoup:
         vertex_material = np.concatenate([np.full(len(m.vertices), m.material) for m in meshes] + [np.zeros(0)]).astype(np.int32)
         vertex_mesh = np.concatenate([np.full(len(m.vertices), i) for i, m in enumerate(meshes)] + [np.zeros(0)]).astype(np.int64)
         uv = np.concatenate([m.uv if len(m.uv) else np.zeros((len(m.vertices), 2)) for m in meshes] + [np.zeros((0, 2))])
-        started = time.perf_counter()
         if len(triangles):
             bvh = _bvh.build_bvh(np.ascontiguousarray(vertices), np.ascontiguousarray(triangles))
         else:
             bvh = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2), np.int64), np.zeros((0, 2), np.int64))
-        return cls(vertices, normals, triangles, material, shading, vertex_material, vertex_mesh, uv, bvh, time.perf_counter() - started)
+        return cls(vertices, normals, triangles, material, shading, vertex_material, vertex_mesh, uv, bvh)
 
     def kernel_mesh(self) -> MeshArrays:
         return MeshArrays(self.vertices, self.triangles, *self.bvh)

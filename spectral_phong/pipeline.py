@@ -164,8 +164,9 @@ def prepare_render(scene: Scene, method: str, reason: str, spectral: bool, probe
     centres = illumination.band_centres
     seconds = {"setup": time.perf_counter() - tick}
     supersample = int(round(np.sqrt(settings.samples_per_pixel)))
-    soup = scene.triangle_soup
-    seconds["bvh"] = soup.build_seconds
+    tick = time.perf_counter()
+    soup = scene.triangle_soup  # built by the first render of these objects in this process, then shared
+    seconds["bvh"] = time.perf_counter() - tick
     gouraud_vertices = soup.gouraud_vertices
     vertex_xyz = np.zeros((soup.vertices.shape[0] if gouraud_vertices.size else 0, 3))
     vertex_spectral = np.zeros((vertex_xyz.shape[0], centres.size), dtype=np.float32)

@@ -181,3 +181,18 @@ def test_factorized_equals_reference_on_the_mesh_scene():
     reference, factorized = sp.render(scene, "reference"), sp.render(scene, "factorized")
     np.testing.assert_allclose(factorized.xyz, reference.xyz, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(factorized.spectral, reference.spectral, rtol=1e-4, atol=1e-7)
+
+
+def test_a_render_counts_only_the_bvh_time_it_spent():
+    # The BVH of a scene's objects is built by the first render of them and then shared: a later render reports the
+    # moment it took to fetch it, not the first one's build again, so that its stages add up to what it took.
+    from dataclasses import replace
+
+    from spectral_phong.geometry import triangle_soup
+    from spectral_phong.scene import builtin_scene_path
+
+    scene = sp.load_scene(builtin_scene_path("meshes"))
+    scene = replace(scene, render=replace(scene.render, width=16, height=10))
+    triangle_soup.cache_clear()
+    built, shared = sp.render(scene, "factorized"), sp.render(scene, "factorized")
+    assert 0.0 <= shared.seconds["bvh"] < built.seconds["bvh"]
