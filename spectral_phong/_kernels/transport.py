@@ -603,7 +603,7 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                 spectral_out, bound_out, nodes, emit_nodes, scratch, setup, task, tasks, count):
     """The pixels of task ``task`` of ``tasks`` of _transport (``setup`` its derived sizes), on the ``scratch`` arrays it
     holds while this runs; returns ``count`` plus the path nodes met. Not inlined, and every array borrowed here, so
-    that its helpers' calls count no references and the kernel compiles in a fraction of the time."""
+    that calls to helpers kept out of line (which shortens the kernel's compile) count no references."""
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
      mesh_uv, light_vectors, light_directional, light_shadows) = borrowed(scene)
     vertices, triangles, order, node_min, node_max, child, leaf = borrowed(mesh)
