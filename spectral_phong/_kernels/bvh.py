@@ -8,10 +8,11 @@ import math
 
 import numpy as np
 
-from .._jit import jit
+from .._jit import bits_float, float_bits, jit
 
 LEAF_SIZE = 4
-_STACK = 128  # traversal stack; the build caps the depth below it
+_STACK = 256  # traversal stack: nearest_triangle keeps two entries a level, and the build caps the levels below half
+_MAX_LEVEL = 120
 _MEDIAN_DEPTH = 48  # past this depth every split is at the median: ≤ 48 + log2(n) levels
 
 
@@ -39,7 +40,7 @@ def build_bvh(vertices, triangles):
     node_max = np.empty((capacity, 3))
     child = np.full((capacity, 2), -1, dtype=np.int64)
     leaf = np.zeros((capacity, 2), dtype=np.int64)
-    stack = np.empty((_STACK, 4), dtype=np.int64)
+    stack = np.empty((_MAX_LEVEL + 8, 4), dtype=np.int64)
     stack[0, 0], stack[0, 1], stack[0, 2], stack[0, 3] = 0, 0, n, 0
     depth, n_nodes = 1, 1
     while depth > 0:
@@ -57,7 +58,7 @@ def build_bvh(vertices, triangles):
                 c_min[axis] = min(c_min[axis], centroid[t, axis])
                 c_max[axis] = max(c_max[axis], centroid[t, axis])
         count = stop - start
-        if count <= LEAF_SIZE or level >= _STACK - 8:
+        if count <= LEAF_SIZE or level >= _MAX_LEVEL:
             leaf[node, 0], leaf[node, 1] = start, count
             continue
         axis = 0
@@ -128,31 +129,42 @@ def intersect_triangle(ox, oy, oz, dx, dy, dz, vertices, triangles, t, t_min):
 
 @jit
 def nearest_triangle(ox, oy, oz, dx, dy, dz, t_max, vertices, triangles, order, node_min, node_max, child, leaf, stack):
-    """(t, triangle, u, v) of the nearest hit before t_max; triangle -1 on a miss."""
+    """(t, triangle, u, v) of the nearest hit before t_max; triangle -1 on a miss. Front to back, each box tested
+    once: of a node's two children the nearer box is entered at once and the farther kept on the stack (pairs of
+    node and entry distance), then skipped if a hit nearer than its entry has been found by the time it is reached."""
     if child.shape[0] == 0:
         return t_max, -1, 0.0, 0.0
     ix, iy, iz = _inverse(dx), _inverse(dy), _inverse(dz)
     best, hit, best_u, best_v = t_max, -1, 0.0, 0.0
-    stack[0] = 0
-    depth = 1
-    while depth > 0:
-        depth -= 1
-        node = stack[depth]
-        if _slab(ox, oy, oz, ix, iy, iz, node_min, node_max, node, best) == math.inf:
-            continue
+    if _slab(ox, oy, oz, ix, iy, iz, node_min, node_max, 0, best) == math.inf:
+        return best, hit, best_u, best_v
+    node, depth = 0, 0
+    while True:
         if child[node, 0] < 0:
             for i in range(leaf[node, 0], leaf[node, 0] + leaf[node, 1]):
                 t, u, v = intersect_triangle(ox, oy, oz, dx, dy, dz, vertices, triangles, order[i], 0.0)
                 if t < best:
                     best, hit, best_u, best_v = t, order[i], u, v
-            continue
-        near, far = child[node, 0], child[node, 1]
-        if _slab(ox, oy, oz, ix, iy, iz, node_min, node_max, near, best) > _slab(ox, oy, oz, ix, iy, iz, node_min, node_max, far, best):
-            near, far = far, near
-        stack[depth] = far
-        stack[depth + 1] = near
-        depth += 2
-    return best, hit, best_u, best_v
+        else:
+            near, far = child[node, 0], child[node, 1]
+            t_near = _slab(ox, oy, oz, ix, iy, iz, node_min, node_max, near, best)
+            t_far = _slab(ox, oy, oz, ix, iy, iz, node_min, node_max, far, best)
+            if t_far < t_near:
+                near, far, t_near, t_far = far, near, t_far, t_near
+            if t_near < math.inf:
+                if t_far < math.inf:
+                    stack[2 * depth], stack[2 * depth + 1] = far, float_bits(t_far)
+                    depth += 1
+                node = near
+                continue
+        node = -1
+        while depth > 0:
+            depth -= 1
+            if bits_float(np.uint64(stack[2 * depth + 1])) < best:
+                node = stack[2 * depth]
+                break
+        if node < 0:
+            return best, hit, best_u, best_v
 
 
 @jit
