@@ -24,7 +24,7 @@ def fresnel_exact(cos_i, n, k):
     cos_t = cmath.sqrt(1.0 - (1.0 - cos_i * cos_i) / (eta * eta))
     r_s = (cos_i - eta * cos_t) / (cos_i + eta * cos_t)
     r_p = (eta * cos_i - cos_t) / (eta * cos_i + cos_t)
-    return 0.5 * (abs(r_s) ** 2 + abs(r_p) ** 2)
+    return 0.5 * (r_s.real * r_s.real + r_s.imag * r_s.imag + r_p.real * r_p.real + r_p.imag * r_p.imag)  # |r|² without hypot
 
 
 @jit

@@ -432,10 +432,10 @@ def _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample,
     spectra weighted by the coefficients texel[0] where ``texture`` ≥ 0, else its diffuse spectrum."""
     if texture >= 0:
         for k in range(first, stop):
-            o_d = 0.0
-            for j in range(rank):
-                o_d += texel[0, j] * texture_basis[texture, j, sample[k]]
-            reflectance[k] = o_d
+            reflectance[k] = 0.0
+        for j in range(rank):  # basis function by basis function: each one's samples lie together
+            for k in range(first, stop):
+                reflectance[k] += texel[0, j] * texture_basis[texture, j, sample[k]]
     else:
         for k in range(first, stop):
             reflectance[k] = diffuse[m, sample[k]]
@@ -862,10 +862,12 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                             signature = signature * _SIGNATURE_PRIME + status
                         scale = attenuation_factor(int(attenuation[p, ATTENUATION_MODEL]), attenuation[p, ATTENUATION_C1],
                                                    attenuation[p, ATTENUATION_C2], attenuation[p, ATTENUATION_C3], distance)
-                        rx, ry, rz = 2.0 * n_dot_l * nx - lx, 2.0 * n_dot_l * ny - ly, 2.0 * n_dot_l * nz - lz
-                        lobe = max(-(rx * dx + ry * dy + rz * dz), 0.0) ** shininess
-                        if normalized:
-                            lobe *= n_dot_l * (shininess + 2.0) * 0.5
+                        lobe = 0.0
+                        if k_s > 0.0:  # without a lobe, no pow to pay for
+                            rx, ry, rz = 2.0 * n_dot_l * nx - lx, 2.0 * n_dot_l * ny - ly, 2.0 * n_dot_l * nz - lz
+                            lobe = max(-(rx * dx + ry * dy + rz * dz), 0.0) ** shininess
+                            if normalized:
+                                lobe *= n_dot_l * (shininess + 2.0) * 0.5
                         body_weight, lobe_weight = scale * k_d * n_dot_l, scale * k_s * lobe
                         if scalar and status == 1 and mode != SPECULAR_EXACT:
                             _scalar_light(terms, m, p, texture, rank, texel, weights[first] * body_weight,
