@@ -478,15 +478,34 @@ def _scalar_light(terms, m, p, texture, rank, texel, body_weight, lobe_weight, n
 
 @jit(inline=True)
 def _push(stack_rays, stack_depth, stack_range, stack_weights, top, ox, oy, oz, dx, dy, dz, step, depth, first, stop, weights,
-          scale):
+          scale, uniform):
     """Puts an entry on the stack with weights[first:stop] × scale, its ray started ``step`` past its surface
-    (that length counts towards absorption); returns the new top."""
+    (that length counts towards absorption); ``uniform``: the weights are all weights[first], which alone is kept
+    (stack_range[top, 2] = 1). Returns the new top."""
     stack_rays[top, 0], stack_rays[top, 1], stack_rays[top, 2] = ox, oy, oz
     stack_rays[top, 3], stack_rays[top, 4], stack_rays[top, 5], stack_rays[top, 6] = dx, dy, dz, step
-    stack_depth[top], stack_range[top, 0], stack_range[top, 1] = depth, first, stop
-    for k in range(first, stop):
+    stack_depth[top], stack_range[top, 0], stack_range[top, 1], stack_range[top, 2] = depth, first, stop, int(uniform)
+    for k in range(first, first + 1 if uniform else stop):
         stack_weights[top, k] = weights[k] * scale
     return top + 1
+
+
+@jit(inline=True)
+def _filled(weights, first, stop):
+    """weights[first:stop] all set to weights[first], as a uniform entry's stand for (_push); returns False."""
+    for k in range(first + 1, stop):
+        weights[k] = weights[first]
+    return False
+
+
+@jit(inline=True)
+def _sampled(per_sample, radiance, truncated, shared):
+    """True, with the shared entries' radiance and truncated weights zeroed if none had been written to yet
+    (``per_sample`` False: a pixel whose paths so far had scalar weights adds to scalar_out alone)."""
+    if not per_sample:
+        for k in range(shared):
+            radiance[k], truncated[k] = 0.0, 0.0
+    return True
 
 
 @jit
@@ -559,7 +578,7 @@ def _transport(scene, mesh, constants, sampling, maps, paths, terms, hero_sample
         stack = np.empty(_STACK, dtype=np.int64)
         stack_rays = np.empty((capacity, 7))
         stack_depth = np.empty(capacity, dtype=np.int64)
-        stack_range = np.empty((capacity, 2), dtype=np.int64)
+        stack_range = np.empty((capacity, 3), dtype=np.int64)
         stack_weights = np.empty((capacity, n_entries))
         weights = np.empty(n_entries)
         reflected = np.empty(n_entries)
@@ -633,8 +652,11 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                     lower, t, pdf = hero_point(cdf, hero_u, j, hero_scale, n_samples)
                     sample[2 * j], share[2 * j] = lower, (1.0 - t) / pdf * hero_scale
                     sample[2 * j + 1], share[2 * j + 1] = lower + 1, t / pdf * hero_scale
-            for k in range(shared):
-                radiance[k], truncated[k], weights[k] = 0.0, 0.0, 1.0
+            for k in range(1 if scalar_nodes else shared):
+                weights[k] = 1.0
+            if not scalar_nodes:
+                for k in range(shared):
+                    radiance[k], truncated[k] = 0.0, 0.0
             for c in range(n_outputs):
                 scalar_out[c] = 0.0
             split_used, per_sample, truncated_scalar = False, not scalar_nodes, 0.0
@@ -646,7 +668,7 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
             ox, oy, oz, dx, dy, dz = _ray(camera, (column + 0.5) * x_step - half_height * aspect,
                                           half_height - (row + 0.5) * y_step)
             top = _push(stack_rays, stack_depth, stack_range, stack_weights, 0, ox, oy, oz, dx, dy, dz, 0.0, 0, 0, shared,
-                        weights, 1.0)
+                        weights, 1.0, scalar_nodes)
             while top > 0:
                 top -= 1
                 if stack_depth[top] < 0:
@@ -735,23 +757,24 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                         weights[n_coarse + i] = weight
                         top = _push(stack_rays, stack_depth, stack_range, stack_weights, top + 1, split_x + step * ex,
                                     split_y + step * ey, split_z + step * ez, ex, ey, ez, step, split_depth, n_coarse + i,
-                                    n_coarse + i + 1, weights, 1.0)
+                                    n_coarse + i + 1, weights, 1.0, False)
                         current, signature, n_leaves, interpolable = i, 17, 0, True
                         truncated_before, radiance_before = truncated[n_coarse + i], radiance[n_coarse + i]
                     continue
                 ox, oy, oz = stack_rays[top, 0], stack_rays[top, 1], stack_rays[top, 2]
                 dx, dy, dz, started = stack_rays[top, 3], stack_rays[top, 4], stack_rays[top, 5], stack_rays[top, 6]
                 depth, first, stop = stack_depth[top], stack_range[top, 0], stack_range[top, 1]
-                for k in range(first, stop):
+                uniform = stack_range[top, 2] > 0  # weights[first] alone is set: _filled before a loop over samples
+                for k in range(first, first + 1 if uniform else stop):
                     weights[k] = stack_weights[top, k]
                 t, kind, index, u, v = nearest_hit(ox, oy, oz, dx, dy, dz, math.inf, spheres, planes, vertices, triangles,
                                                    order, node_min, node_max, child, leaf, stack)
                 fine = adaptive and first >= n_coarse  # on one of an adaptive split's 1 nm paths
                 if fine:
                     signature = signature * _SIGNATURE_PRIME + (kind + 2) * 65537 + index + 1
-                scalar = scalar_nodes and stop - first > 1 and _single_weight(weights, first, stop)
+                scalar = scalar_nodes and stop - first > 1 and (uniform or _single_weight(weights, first, stop))
                 if not scalar:
-                    per_sample = True
+                    per_sample = _sampled(per_sample, radiance, truncated, shared)
                 if kind == MISS:
                     if scalar:
                         for c in range(n_outputs):
@@ -773,10 +796,12 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                 if nx * gx + ny * gy + nz * gz <= 0.0:
                     nx, ny, nz = gx, gy, gz
                 if leaving and materials[m, PATH_ABSORBING] > 0.0:
+                    if uniform:
+                        uniform = _filled(weights, first, stop)
                     for k in range(first, stop):
                         weights[k] *= math.exp(-absorption[m, sample[k]] * (t + started))
                     if scalar and not _single_weight(weights, first, stop):
-                        scalar, per_sample = False, True
+                        scalar, per_sample = False, _sampled(per_sample, radiance, truncated, shared)
                 dispersive = materials[m, PATH_DISPERSIVE] > 0.0
                 if hero and dispersive and hero_policy == HERO_DROP_ON_HIT and stop - first > 2:
                     # pbrt-v4's policy: the hero's two samples alone go on, carrying the whole estimate.
@@ -877,7 +902,9 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                         if not sampled_reflectance:  # a scalar path's filtered shadow or exact Fresnel: sampled
                             _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample, first, stop,
                                                 reflectance)
-                            sampled_reflectance, per_sample = True, True
+                            sampled_reflectance, per_sample = True, _sampled(per_sample, radiance, truncated, shared)
+                        if uniform:
+                            uniform = _filled(weights, first, stop)
                         for k in range(first, stop):
                             wl = sample[k]
                             f = 1.0
@@ -905,7 +932,9 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                 if same_split and k_t > 0.0:
                     n = refraction_n[m, sample[first]]
                     f, _ = dielectric_fresnel(cos_v, n if leaving else 1.0 / n)
-                for k in range(first, stop):
+                if uniform and not same_split:
+                    uniform = _filled(weights, first, stop)
+                for k in range(first, first + 1 if uniform else stop):  # a uniform entry splits alike at every sample
                     wl = sample[k]
                     if k_r > 0.0 and mirror_mode != SPECULAR_CONSTANT:
                         w_r = fresnel_schlick(cos_v, f0[m, wl]) if mirror_mode == SPECULAR_SCHLICK else \
@@ -925,11 +954,12 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                         rx, ry, rz = rx / length, ry / length, rz / length
                         step = _leave(rx, ry, rz, gx, gy, gz, lift)
                         top = _push(stack_rays, stack_depth, stack_range, stack_weights, top, px + step * rx,
-                                    py + step * ry, pz + step * rz, rx, ry, rz, step, depth + 1, first, stop, reflected, 1.0)
-                    elif scalar and _single_weight(reflected, first, stop):
+                                    py + step * ry, pz + step * rz, rx, ry, rz, step, depth + 1, first, stop, reflected, 1.0,
+                                    uniform)
+                    elif scalar and (uniform or _single_weight(reflected, first, stop)):
                         truncated_scalar += reflected[first]
                     else:
-                        per_sample = True
+                        per_sample = _sampled(per_sample, radiance, truncated, shared)
                         for k in range(first, stop):
                             truncated[k] += reflected[k]
                 if largest_transmitted > 0.0:
@@ -947,7 +977,7 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                         if not split_used:
                             for k in range(n_coarse, n_entries):
                                 radiance[k], truncated[k] = 0.0, 0.0
-                            split_used, per_sample = True, True
+                            split_used, per_sample = True, _sampled(per_sample, radiance, truncated, shared)
                         current, next_fine, previous, n_intervals = -1, 0, -1, 0
                         stack_depth[top] = -1
                         top += 1
@@ -965,11 +995,11 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                             step = _leave(ex, ey, ez, gx, gy, gz, lift)
                             top = _push(stack_rays, stack_depth, stack_range, stack_weights, top, px + step * ex,
                                         py + step * ey, pz + step * ez, ex, ey, ez, step, depth + 1, k if split else first,
-                                        k + 1 if split else stop, transmitted, scale)
-                    elif scalar and _single_weight(transmitted, first, stop):
+                                        k + 1 if split else stop, transmitted, scale, uniform)
+                    elif scalar and (uniform or _single_weight(transmitted, first, stop)):
                         truncated_scalar += transmitted[first]
                     else:
-                        per_sample = True
+                        per_sample = _sampled(per_sample, radiance, truncated, shared)
                         for k in range(first, stop):
                             truncated[k] += transmitted[k]
             x = y = z = 0.0
