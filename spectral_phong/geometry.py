@@ -171,7 +171,9 @@ class MeshArrays(NamedTuple):
 
     vertices (V, 3) world space; triangles (T, 3) vertex indices; order (T,) triangle
     indices in leaf order; node_min, node_max (K, 3) node bounds; child (K, 2) the
-    children of an inner node; leaf (K, 2) the first entry of ``order`` and count of a leaf.
+    children of an inner node; leaf (K, 2) the first entry of ``order`` and count of a leaf;
+    edges (T, 9) each triangle's vertex a and edges b − a, c − a in leaf order (what the
+    intersection test reads).
     """
 
     vertices: FloatArray
@@ -181,6 +183,7 @@ class MeshArrays(NamedTuple):
     node_max: FloatArray
     child: np.ndarray
     leaf: np.ndarray
+    edges: FloatArray
 
 
 @dataclass(frozen=True, eq=False)
@@ -214,7 +217,8 @@ class TriangleSoup:
         if len(triangles):
             bvh = _bvh.build_bvh(np.ascontiguousarray(vertices), np.ascontiguousarray(triangles))
         else:
-            bvh = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2), np.int64), np.zeros((0, 2), np.int64))
+            bvh = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2), np.int64), np.zeros((0, 2), np.int64),
+                   np.zeros((0, 9)))
         return cls(vertices, normals, triangles, material, shading, vertex_material, vertex_mesh, uv, bvh)
 
     def kernel_mesh(self) -> MeshArrays:

@@ -127,13 +127,14 @@ def test_bvh_hits_equal_brute_force(tmp_path):
     scene = sphere_scene([{"type": "mesh", "path": str(path), "material": "m", "scale": 0.3, "rotate": [-60, 0, 20]}], size=48)
     soup = scene.triangle_soup
     g = trace(scene.camera, scene.objects, (), 48, 48, soup=soup)
-    from spectral_phong._kernels.bvh import intersect_triangle
+    from spectral_phong._kernels.bvh import edges_records, intersect_triangle
     from tests.reference.raycast import camera_rays
 
     origins, directions = camera_rays(scene.camera.position, scene.camera.look_at, scene.camera.up, 24.0, 48, 48)
+    every = edges_records(soup.vertices, soup.triangles, np.arange(len(soup.triangles)))  # no BVH: each triangle
     for pixel in range(0, 48 * 48, 7):
         o, d = origins.reshape(-1, 3)[pixel], directions.reshape(-1, 3)[pixel]
-        ts = [intersect_triangle(*o, *d, soup.vertices, soup.triangles, t, 0.0)[0] for t in range(len(soup.triangles))]
+        ts = [intersect_triangle(*o, *d, every, t, 0.0)[0] for t in range(len(soup.triangles))]
         assert (g.material_id[pixel] != MISS) == np.isfinite(min(ts)), pixel
 
 

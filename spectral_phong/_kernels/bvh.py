@@ -1,7 +1,8 @@
 """Bounding-volume hierarchy over triangles: build, nearest hit, any hit.
 
 Notation: o ray origin, d unit direction, inv 1/d per axis; (u, v) barycentric
-weights of vertices 1 and 2 (vertex 0 has 1 − u − v).
+weights of vertices 1 and 2 (vertex 0 has 1 − u − v); a triangle's edges record: its vertex a and
+its edges b − a and c − a, nine numbers, one row per entry of the leaf order.
 """
 
 import math
@@ -21,8 +22,8 @@ def build_bvh(vertices, triangles):
     """Top-down BVH, split at the midpoint of the longest centroid axis (median if degenerate).
 
     Serves mesh.build_scene_bvh; oracle: brute-force intersection in tests. Returns the
-    triangle order and per node its box (min, max), its two children (-1: leaf) and its
-    leaf range (start, count) into the order.
+    triangle order, per node its box (min, max), its two children (-1: leaf) and its
+    leaf range (start, count) into the order, and the triangles' edges records in that order.
     """
     n = triangles.shape[0]
     lower = np.empty((n, 3))
@@ -84,7 +85,22 @@ def build_bvh(vertices, triangles):
         stack[depth, 0], stack[depth, 1], stack[depth, 2], stack[depth, 3] = left, start, middle, level + 1
         stack[depth + 1, 0], stack[depth + 1, 1], stack[depth + 1, 2], stack[depth + 1, 3] = right, middle, stop, level + 1
         depth += 2
-    return order, node_min[:n_nodes].copy(), node_max[:n_nodes].copy(), child[:n_nodes].copy(), leaf[:n_nodes].copy()
+    return (order, node_min[:n_nodes].copy(), node_max[:n_nodes].copy(), child[:n_nodes].copy(), leaf[:n_nodes].copy(),
+            edges_records(vertices, triangles, order))
+
+
+@jit
+def edges_records(vertices, triangles, order):
+    """(T, 9) the edges record of triangle order[i] in row i: what intersect_triangle reads, in the order a leaf
+    reads it, without the vertex indices."""
+    records = np.empty((order.shape[0], 9))
+    for i in range(order.shape[0]):
+        a, b, c = triangles[order[i], 0], triangles[order[i], 1], triangles[order[i], 2]
+        for axis in range(3):
+            records[i, axis] = vertices[a, axis]
+            records[i, 3 + axis] = vertices[b, axis] - vertices[a, axis]
+            records[i, 6 + axis] = vertices[c, axis] - vertices[a, axis]
+    return records
 
 
 @jit(inline=True)
@@ -105,17 +121,17 @@ def _slab(ox, oy, oz, ix, iy, iz, node_min, node_max, node, t_max):
 
 
 @jit(inline=True)
-def intersect_triangle(ox, oy, oz, dx, dy, dz, vertices, triangles, t, t_min):
-    """Möller–Trumbore [MollerTrumbore1997]: (t, u, v) of the hit, t = inf on a miss."""
-    a, b, c = triangles[t, 0], triangles[t, 1], triangles[t, 2]
-    e1x, e1y, e1z = vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1], vertices[b, 2] - vertices[a, 2]
-    e2x, e2y, e2z = vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1], vertices[c, 2] - vertices[a, 2]
+def intersect_triangle(ox, oy, oz, dx, dy, dz, edges, i, t_min):
+    """Möller–Trumbore [MollerTrumbore1997] on edges record i: (t, u, v) of the hit, t = inf on a miss."""
+    ax, ay, az = edges[i, 0], edges[i, 1], edges[i, 2]
+    e1x, e1y, e1z = edges[i, 3], edges[i, 4], edges[i, 5]
+    e2x, e2y, e2z = edges[i, 6], edges[i, 7], edges[i, 8]
     px, py, pz = dy * e2z - dz * e2y, dz * e2x - dx * e2z, dx * e2y - dy * e2x
     det = e1x * px + e1y * py + e1z * pz
     if abs(det) < 1e-300:
         return math.inf, 0.0, 0.0
     inv = 1.0 / det
-    sx, sy, sz = ox - vertices[a, 0], oy - vertices[a, 1], oz - vertices[a, 2]
+    sx, sy, sz = ox - ax, oy - ay, oz - az
     u = (sx * px + sy * py + sz * pz) * inv
     if u < 0.0 or u > 1.0:
         return math.inf, 0.0, 0.0
@@ -128,7 +144,7 @@ def intersect_triangle(ox, oy, oz, dx, dy, dz, vertices, triangles, t, t_min):
 
 
 @jit
-def nearest_triangle(ox, oy, oz, dx, dy, dz, t_max, vertices, triangles, order, node_min, node_max, child, leaf, stack):
+def nearest_triangle(ox, oy, oz, dx, dy, dz, t_max, edges, order, node_min, node_max, child, leaf, stack):
     """(t, triangle, u, v) of the nearest hit before t_max; triangle -1 on a miss. Front to back, each box tested
     once: of a node's two children the nearer box is entered at once and the farther kept on the stack (pairs of
     node and entry distance), then skipped if a hit nearer than its entry has been found by the time it is reached."""
@@ -142,7 +158,7 @@ def nearest_triangle(ox, oy, oz, dx, dy, dz, t_max, vertices, triangles, order, 
     while True:
         if child[node, 0] < 0:
             for i in range(leaf[node, 0], leaf[node, 0] + leaf[node, 1]):
-                t, u, v = intersect_triangle(ox, oy, oz, dx, dy, dz, vertices, triangles, order[i], 0.0)
+                t, u, v = intersect_triangle(ox, oy, oz, dx, dy, dz, edges, i, 0.0)
                 if t < best:
                     best, hit, best_u, best_v = t, order[i], u, v
         else:
@@ -168,7 +184,7 @@ def nearest_triangle(ox, oy, oz, dx, dy, dz, t_max, vertices, triangles, order, 
 
 
 @jit
-def any_triangle(ox, oy, oz, dx, dy, dz, t_max, vertices, triangles, order, node_min, node_max, child, leaf, stack):
+def any_triangle(ox, oy, oz, dx, dy, dz, t_max, edges, order, node_min, node_max, child, leaf, stack):
     """True if any triangle is hit in (0, t_max): the shadow-ray test."""
     if child.shape[0] == 0:
         return False
@@ -182,7 +198,7 @@ def any_triangle(ox, oy, oz, dx, dy, dz, t_max, vertices, triangles, order, node
             continue
         if child[node, 0] < 0:
             for i in range(leaf[node, 0], leaf[node, 0] + leaf[node, 1]):
-                if intersect_triangle(ox, oy, oz, dx, dy, dz, vertices, triangles, order[i], 0.0)[0] < t_max:
+                if intersect_triangle(ox, oy, oz, dx, dy, dz, edges, i, 0.0)[0] < t_max:
                     return True
             continue
         stack[depth] = child[node, 0]

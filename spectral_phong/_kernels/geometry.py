@@ -74,7 +74,7 @@ def _shadow_lift(px, py, pz):
 @jit(inline=True)
 def _shadow_rays(
     points, n_points, point_pixels, light_vectors, light_directional, light_shadows, spheres, shadow_candidates,
-    shadow_counts, planes, vertices, triangles, order, node_min, node_max, child, leaf, has_mesh, stack, rays, reach,
+    shadow_counts, planes, edges, order, node_min, node_max, child, leaf, has_mesh, stack, rays, reach,
     lit, to_light, light_distance, visibility,
 ):
     """Per light: unit vector to it, distance (inf if directional) and shadow factor S at each of
@@ -120,8 +120,8 @@ def _shadow_rays(
                 and lit[i] > 0.0
                 and reach[1, i] > 0.0
                 and any_triangle(
-                    rays[0, i], rays[1, i], rays[2, i], rays[3, i], rays[4, i], rays[5, i], reach[1, i], vertices,
-                    triangles, order, node_min, node_max, child, leaf, stack,
+                    rays[0, i], rays[1, i], rays[2, i], rays[3, i], rays[4, i], rays[5, i], reach[1, i], edges,
+                    order, node_min, node_max, child, leaf, stack,
                 )
             ):
                 lit[i] = 0.0
@@ -439,7 +439,7 @@ def _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, has_mes
         camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material,
         mesh_shading, mesh_uv, light_vectors, light_directional, light_shadows,
     ) = borrowed(scene)
-    vertices, triangles, order, node_min, node_max, child, leaf = borrowed(mesh)
+    vertices, triangles, order, node_min, node_max, child, leaf, edges = borrowed(mesh)
     material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv = borrowed(out)
     n_spheres, n_lights = spheres.shape[0], light_vectors.shape[0]
     tiles = ((row_stop - row_start + _TILE - 1) // _TILE) * ((width + _TILE - 1) // _TILE)
@@ -479,8 +479,8 @@ def _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, has_mes
                     t, kind, hit_index, u, v = nearest_t[k], nearest_kind[k], nearest_index[k], 0.0, 0.0
                     if has_mesh:
                         t_mesh, hit, u_mesh, v_mesh = nearest_triangle(
-                            rays[0, k], rays[1, k], rays[2, k], rays[3, k], rays[4, k], rays[5, k], t, vertices,
-                            triangles, order, node_min, node_max, child, leaf, stack,
+                            rays[0, k], rays[1, k], rays[2, k], rays[3, k], rays[4, k], rays[5, k], t, edges,
+                            order, node_min, node_max, child, leaf, stack,
                         )
                         if hit >= 0:
                             t, kind, hit_index, u, v = t_mesh, _TRIANGLE, hit, u_mesh, v_mesh
@@ -495,7 +495,7 @@ def _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, has_mes
                 _shadow_candidates(hits, n_hits, light_vectors, light_directional, spheres, shadow_candidates, shadow_counts)
                 _shadow_rays(
                     hits, n_hits, hit_pixels, light_vectors, light_directional, light_shadows, spheres,
-                    shadow_candidates, shadow_counts, planes, vertices, triangles, order, node_min, node_max, child,
+                    shadow_candidates, shadow_counts, planes, edges, order, node_min, node_max, child,
                     leaf, has_mesh, stack, rays, reach, lit, to_light, light_distance, visibility,
                 )
 
@@ -507,7 +507,7 @@ def trace_points(scene, mesh, points, point_normals, out, worker, workers):
     _TILE_PIXELS points with every sphere a shadow candidate."""
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
      mesh_uv, light_vectors, light_directional, light_shadows) = borrowed(scene)
-    vertices, triangles, order, node_min, node_max, child, leaf = borrowed(mesh)
+    vertices, triangles, order, node_min, node_max, child, leaf, edges = borrowed(mesh)
     material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv = borrowed(out)
     points, point_normals = borrowed((points, point_normals))
     orthographic = camera[CAMERA_ORTHOGRAPHIC] > 0.5
@@ -544,6 +544,6 @@ def trace_points(scene, mesh, points, point_normals, out, worker, workers):
             point_index[i] = point
         _shadow_rays(
             surface, count, point_index, light_vectors, light_directional, light_shadows, spheres, every_sphere,
-            every_count, planes, vertices, triangles, order, node_min, node_max, child, leaf, has_mesh, stack, rays,
+            every_count, planes, edges, order, node_min, node_max, child, leaf, has_mesh, stack, rays,
             reach, lit, to_light, light_distance, visibility,
         )

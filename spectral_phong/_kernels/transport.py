@@ -125,7 +125,7 @@ def refracted(dx, dy, dz, nx, ny, nz, cos_i, eta):
 
 
 @jit(inline=True)
-def nearest_hit(ox, oy, oz, dx, dy, dz, t_max, spheres, planes, vertices, triangles, order, node_min, node_max, child, leaf,
+def nearest_hit(ox, oy, oz, dx, dy, dz, t_max, spheres, planes, edges, order, node_min, node_max, child, leaf,
                 stack):
     """(t, kind, index, u, v) of the nearest surface the ray meets before t_max (kind MISS: none)."""
     t, kind, index, u, v = t_max, MISS, MISS, 0.0, 0.0
@@ -139,7 +139,7 @@ def nearest_hit(ox, oy, oz, dx, dy, dz, t_max, spheres, planes, vertices, triang
         if candidate < t:
             t, kind, index = candidate, _PLANE, s
     if child.shape[0] > 0:
-        candidate, hit, hit_u, hit_v = nearest_triangle(ox, oy, oz, dx, dy, dz, t, vertices, triangles, order, node_min,
+        candidate, hit, hit_u, hit_v = nearest_triangle(ox, oy, oz, dx, dy, dz, t, edges, order, node_min,
                                                         node_max, child, leaf, stack)
         if hit >= 0:
             t, kind, index, u, v = candidate, _TRIANGLE, hit, hit_u, hit_v
@@ -195,8 +195,8 @@ def hit_frame(kind, index, u, v, px, py, pz, spheres, sphere_material, planes, p
 
 @jit(inline=True)
 def shadow_transmittance(px, py, pz, lx, ly, lz, reach, first, stop, sample, paths, ior_n_table, absorption, spheres,
-                         sphere_material, planes, plane_material, vertices, triangles, order, node_min, node_max, child, leaf,
-                         mesh_material, stack, transmittance):
+                         sphere_material, planes, plane_material, vertices, triangles, edges, order, node_min, node_max, child,
+                         leaf, mesh_material, stack, transmittance):
     """Straight-line transmittance of the shadow ray from p (already lifted off its surface) along unit l to
     distance ``reach``: 0 if an opaque surface blocks it, 1 if nothing does, else 2 with the product of
     k_t (1 − F) at every crossing and e^(−σ_λ d) through every dielectric written to transmittance[k],
@@ -205,8 +205,8 @@ def shadow_transmittance(px, py, pz, lx, ly, lz, reach, first, stop, sample, pat
     travelled, entered = 0.0, 0.0
     ox, oy, oz = px, py, pz
     for _ in range(_MAX_CROSSINGS):
-        t, kind, index, _, _ = nearest_hit(ox, oy, oz, lx, ly, lz, reach - travelled, spheres, planes, vertices, triangles,
-                                           order, node_min, node_max, child, leaf, stack)
+        t, kind, index, _, _ = nearest_hit(ox, oy, oz, lx, ly, lz, reach - travelled, spheres, planes, edges, order,
+                                           node_min, node_max, child, leaf, stack)
         if kind == MISS:
             return status
         hx, hy, hz = ox + t * lx, oy + t * ly, oz + t * lz
@@ -263,14 +263,14 @@ def follow_refraction(scene, mesh, paths, ray, sample, most_surfaces, out):
     returns their count (a surface that is not a dielectric, or total internal reflection, ends it)."""
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
      mesh_uv, light_vectors, light_directional, light_shadows) = borrowed(scene)
-    vertices, triangles, order, node_min, node_max, child, leaf = borrowed(mesh)
+    vertices, triangles, order, node_min, node_max, child, leaf, edges = borrowed(mesh)
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs) = borrowed(paths)
     stack = np.empty(_STACK, dtype=np.int64)
     uv = np.zeros((1, 2))
     ox, oy, oz, dx, dy, dz = ray[0], ray[1], ray[2], ray[3], ray[4], ray[5]
     for i in range(most_surfaces):
-        t, kind, index, u, v = nearest_hit(ox, oy, oz, dx, dy, dz, math.inf, spheres, planes, vertices, triangles, order,
+        t, kind, index, u, v = nearest_hit(ox, oy, oz, dx, dy, dz, math.inf, spheres, planes, edges, order,
                                            node_min, node_max, child, leaf, stack)
         if kind == MISS:
             return i
@@ -540,7 +540,7 @@ def _transport(scene, mesh, constants, sampling, maps, paths, terms, hero_sample
     shades its pixels on them."""
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
      mesh_uv, light_vectors, light_directional, light_shadows) = borrowed(scene)
-    vertices, triangles, order, node_min, node_max, child, leaf = borrowed(mesh)
+    vertices, triangles, order, node_min, node_max, child, leaf, edges = borrowed(mesh)
     coefficients, attenuation = borrowed(constants)
     (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
      texture_basis) = borrowed(sampling)
@@ -625,7 +625,7 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
     that calls to helpers kept out of line (which shortens the kernel's compile) count no references."""
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
      mesh_uv, light_vectors, light_directional, light_shadows) = borrowed(scene)
-    vertices, triangles, order, node_min, node_max, child, leaf = borrowed(mesh)
+    vertices, triangles, order, node_min, node_max, child, leaf, edges = borrowed(mesh)
     coefficients, attenuation = borrowed(constants)
     (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
      texture_basis) = borrowed(sampling)
@@ -767,8 +767,8 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                 uniform = stack_range[top, 2] > 0  # weights[first] alone is set: _filled before a loop over samples
                 for k in range(first, first + 1 if uniform else stop):
                     weights[k] = stack_weights[top, k]
-                t, kind, index, u, v = nearest_hit(ox, oy, oz, dx, dy, dz, math.inf, spheres, planes, vertices, triangles,
-                                                   order, node_min, node_max, child, leaf, stack)
+                t, kind, index, u, v = nearest_hit(ox, oy, oz, dx, dy, dz, math.inf, spheres, planes, edges, order,
+                                                   node_min, node_max, child, leaf, stack)
                 fine = adaptive and first >= n_coarse  # on one of an adaptive split's 1 nm paths
                 if fine:
                     signature = signature * _SIGNATURE_PRIME + (kind + 2) * 65537 + index + 1
@@ -838,8 +838,8 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                                 if light_shadows[p]:
                                     status = shadow_transmittance(sx, sy, sz, lx, ly, lz, distance, first, first + 1, sample,
                                                                   materials, refraction_n, absorption, spheres, sphere_material,
-                                                                  planes, plane_material, vertices, triangles, order, node_min,
-                                                                  node_max, child, leaf, mesh_material, stack, transmittance)
+                                                                  planes, plane_material, vertices, triangles, edges, order,
+                                                                  node_min, node_max, child, leaf, mesh_material, stack, transmittance)
                                     visible = 0.0 if status == 0 else (transmittance[first] if status == 2 else 1.0)
                             node_visibility[count, p] = visible
                     count += 1
@@ -879,8 +879,8 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                         if light_shadows[p]:
                             status = shadow_transmittance(sx, sy, sz, lx, ly, lz, distance, first, stop, sample, materials,
                                                           refraction_n, absorption, spheres, sphere_material, planes,
-                                                          plane_material, vertices, triangles, order, node_min, node_max,
-                                                          child, leaf, mesh_material, stack, transmittance)
+                                                          plane_material, vertices, triangles, edges, order, node_min,
+                                                          node_max, child, leaf, mesh_material, stack, transmittance)
                             if status == 0:
                                 continue
                         if fine:
