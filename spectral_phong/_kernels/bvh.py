@@ -13,7 +13,7 @@ from .._jit import bits_float, float_bits, jit
 
 LEAF_SIZE = 4
 _STACK = 256  # traversal stack: nearest_triangle keeps two entries a level, and the build caps the levels below half
-_MAX_LEVEL = 120
+_MAX_LEVEL = 120  # levels the build makes at most (a leaf below); ≤ 48 + log2(n) in practice
 _MEDIAN_DEPTH = 48  # past this depth every split is at the median: ≤ 48 + log2(n) levels
 
 

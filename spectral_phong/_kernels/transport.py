@@ -491,11 +491,10 @@ def _push(stack_rays, stack_depth, stack_range, stack_weights, top, ox, oy, oz, 
 
 
 @jit(inline=True)
-def _filled(weights, first, stop):
-    """weights[first:stop] all set to weights[first], as a uniform entry's stand for (_push); returns False."""
+def _fill(weights, first, stop):
+    """weights[first:stop] all set to weights[first]: what a uniform entry stands for (_push)."""
     for k in range(first + 1, stop):
         weights[k] = weights[first]
-    return False
 
 
 @jit(inline=True)
@@ -764,7 +763,7 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                 ox, oy, oz = stack_rays[top, 0], stack_rays[top, 1], stack_rays[top, 2]
                 dx, dy, dz, started = stack_rays[top, 3], stack_rays[top, 4], stack_rays[top, 5], stack_rays[top, 6]
                 depth, first, stop = stack_depth[top], stack_range[top, 0], stack_range[top, 1]
-                uniform = stack_range[top, 2] > 0  # weights[first] alone is set: _filled before a loop over samples
+                uniform = stack_range[top, 2] > 0  # weights[first] alone is set: _fill before a loop over samples
                 for k in range(first, first + 1 if uniform else stop):
                     weights[k] = stack_weights[top, k]
                 t, kind, index, u, v = nearest_hit(ox, oy, oz, dx, dy, dz, math.inf, spheres, planes, edges, order,
@@ -797,7 +796,8 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                     nx, ny, nz = gx, gy, gz
                 if leaving and materials[m, PATH_ABSORBING] > 0.0:
                     if uniform:
-                        uniform = _filled(weights, first, stop)
+                        _fill(weights, first, stop)
+                        uniform = False
                     for k in range(first, stop):
                         weights[k] *= math.exp(-absorption[m, sample[k]] * (t + started))
                     if scalar and not _single_weight(weights, first, stop):
@@ -904,7 +904,8 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                                                 reflectance)
                             sampled_reflectance, per_sample = True, _sampled(per_sample, radiance, truncated, shared)
                         if uniform:
-                            uniform = _filled(weights, first, stop)
+                            _fill(weights, first, stop)
+                            uniform = False
                         for k in range(first, stop):
                             wl = sample[k]
                             f = 1.0
@@ -933,7 +934,8 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                     n = refraction_n[m, sample[first]]
                     f, _ = dielectric_fresnel(cos_v, n if leaving else 1.0 / n)
                 if uniform and not same_split:
-                    uniform = _filled(weights, first, stop)
+                    _fill(weights, first, stop)
+                    uniform = False
                 for k in range(first, first + 1 if uniform else stop):  # a uniform entry splits alike at every sample
                     wl = sample[k]
                     if k_r > 0.0 and mirror_mode != SPECULAR_CONSTANT:
