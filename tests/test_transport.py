@@ -389,7 +389,7 @@ def test_extreme_dielectrics_stay_finite_at_grazing_views(glass):
 
 def test_adaptive_looks_a_texture_up_where_the_interpolated_path_lands():
     from spectral_phong._kernels.texture import TEXTURE_COLUMNS, TEXTURE_HEIGHT, TEXTURE_NEAREST, TEXTURE_RANK, TEXTURE_WIDTH
-    from spectral_phong._kernels.transport import _AMBIENT, _LEAVES, _interpolated, _on_chord
+    from spectral_phong._kernels.transport import _AMBIENT, _CHORD_TEXELS, _LEAVES, _interpolated, _on_chord
 
     layout = np.zeros((1, TEXTURE_COLUMNS))
     layout[0, TEXTURE_WIDTH], layout[0, TEXTURE_HEIGHT], layout[0, TEXTURE_RANK], layout[0, TEXTURE_NEAREST] = 8, 8, 1, 1
@@ -409,5 +409,7 @@ def test_adaptive_looks_a_texture_up_where_the_interpolated_path_lands():
     assert _interpolated(leaves, 1, 0, 8, 16, 2, *args) == pytest.approx(ambient[2])
     assert _interpolated(leaves, 1, 0, 8, 16, 14, *args) == 0.0
     assert _on_chord(leaves, 1, 0, 8, 16, layout)
-    leaves[5][8, 0, 0] = 0.5 + 0.2 / 8  # the middle landing 0.2 texels off the chord: not interpolated
+    leaves[5][8, 0, 0] = 0.5 + 0.5 * _CHORD_TEXELS / 8  # the middle landing half the allowed bend off the chord
+    assert _on_chord(leaves, 1, 0, 8, 16, layout)
+    leaves[5][8, 0, 0] = 0.5 + 2.0 * _CHORD_TEXELS / 8  # twice the allowed bend: not interpolated
     assert not _on_chord(leaves, 1, 0, 8, 16, layout)

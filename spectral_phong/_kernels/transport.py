@@ -90,12 +90,14 @@ _LEAVES = 24  # terms a 1 nm path of an adaptive split records for interpolation
 _BACKGROUND, _AMBIENT, _LIGHT = -1, -2, -3
 # An interval of an adaptive split: not yet checked, its midpoint traced for the check, or interpolated.
 _UNCHECKED, _CHECKED, _VERIFIED = 0, 1, 2
-_MIDPOINT_TOLERANCE = 1e-3  # relative error of the interpolated midpoint: a spectrum off by it is ΔE2000 ≲ 0.05
-# How far (texels) the midpoint's landing on a texture may lie off the chord of its neighbours' landings: its bend,
-# small enough that the parabola through the three lands each interpolated path a small fraction of that off (a
-# bilinear lookup errs by that fraction of a texel step). On the glass scene 0.1 keeps the prism under ΔE2000 0.03 with 51
-# 1 nm paths a prism pixel at a 32 nm dispersion step; 0.02 kept it under 0.01 with 69.
-_CHORD_TEXELS = 0.1
+# The midpoint check: how far (relative) the ends' terms interpolated linearly may miss the midpoint's traced radiance,
+# and how far (texels) the midpoint's landing on a texture may lie off the chord of the ends' landings. Both bound the
+# bend that the parabola through the three then takes up, so the interpolated paths err by a fraction of them (a
+# bilinear lookup by that fraction of a texel step). On the glass scene at 1333×749 (5 nm, 32 nm dispersion step)
+# 2.5e-3 and 0.25 texels keep the prism under ΔE2000 0.034 against reference; 1e-3 and 0.1 kept it under 0.028 and
+# took 6% longer (benchmarks/compare_revisions.py, interleaved).
+_MIDPOINT_TOLERANCE = 2.5e-3
+_CHORD_TEXELS = 0.25
 _SIGNATURE_PRIME = 1000003
 
 
