@@ -56,7 +56,8 @@ class Texture:
 
     name : where it came from; basis : (R,) spectra B_k, the most significant first;
     coefficients : (H, W, R) c_k of each texel, row 0 the top; distinct : flat indices of the texels
-    where errors are measured (one of each distinct texel, or all of them); nearest : nearest-texel lookup
+    where errors are measured (one of each distinct texel, or all of them); distinct_index : (H × W,) each
+    texel's position in ``distinct`` (its value's: the kernels' palette, ``transport.texture_palette``); nearest : nearest-texel lookup
     instead of bilinear; plane_repeat, surface_repeat : copies of the texture per unit of a
     plane's, and of a sphere's or mesh's, texture coordinates (a checker's squares).
     """
@@ -65,6 +66,7 @@ class Texture:
     basis: tuple[Spectrum, ...]
     coefficients: FloatArray
     distinct: np.ndarray
+    distinct_index: np.ndarray
     nearest: bool = False
     plane_repeat: float = 1.0
     surface_repeat: float = 1.0
@@ -140,7 +142,8 @@ def _decompose(name: str, texels: FloatArray, channels: FloatArray, wavelengths:
     basis = tuple(Spectrum(wavelengths, values, name=f"{name} basis {k}") for k, values in enumerate(basis_values))
     full = np.ascontiguousarray((coefficients if inverse is None else coefficients[inverse.ravel()]).reshape(*shape, rank))
     full.setflags(write=False)
-    return Texture(name, basis, full, first)
+    index = np.arange(texels.shape[0]) if inverse is None else inverse.ravel()
+    return Texture(name, basis, full, first, index)
 
 
 def _read_image(path: Path) -> np.ndarray:
@@ -239,7 +242,7 @@ def checker_texture(first: Spectrum, second: Spectrum, scale: float) -> Texture:
     pattern = np.array([[[0.0, 1.0], [1.0, 0.0]], [[1.0, 0.0], [0.0, 1.0]]])
     pattern.setflags(write=False)
     return Texture(f"checker {first.name or 'inline'} / {second.name or 'inline'}", (first, second), pattern,
-                   np.array([0, 1]), nearest=True, plane_repeat=1.0 / (2.0 * scale), surface_repeat=scale / 2.0)
+                   np.array([0, 1]), np.array([0, 1, 1, 0]), nearest=True, plane_repeat=1.0 / (2.0 * scale), surface_repeat=scale / 2.0)
 
 
 def texture_file(path: str | Path) -> Texture:

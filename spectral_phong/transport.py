@@ -60,10 +60,11 @@ if TYPE_CHECKING:
     from .scene import Scene
 
 __all__ = ["HERO_POLICIES", "FactorizedTransport", "PathConstants", "PathNodes", "TransportIllumination", "follow_refraction",
-           "path_constants", "prepare_transport", "radiance_cap"]
+           "path_constants", "prepare_transport", "radiance_cap", "texture_palette"]
 
 HERO_POLICIES = {"refraction": _transport.HERO_DROP_ON_REFRACTION, "hit": _transport.HERO_DROP_ON_HIT}
 _UNBOUNDED = 1e300  # radiance_cap where no finite bound exists (kept finite so that 0 × cap stays 0)
+_PALETTE_TEXELS = 4096  # distinct texels of a texture up to which it gets a palette: at most 4096 × 471 × 8 B = 15 MB
 
 
 class PathConstants(NamedTuple):
@@ -80,7 +81,9 @@ class PathConstants(NamedTuple):
     empty: every node is shaded sample by sample), emission_outputs (M, C) and background_outputs (C,) the emission
     and background as the sampling's C = 3 + B output functionals (methods.output_functionals), and cap_outputs (3,)
     Σ radiance_cap |c̄| per channel: what a path whose weight is one scalar over the samples adds and truncates,
-    summed once (``scalar_outputs``).
+    summed once (``scalar_outputs``); texel_palette (N,) int64 per texel of the TextureMaps its row of palette (P, S),
+    the O_dλ of each distinct texel at the samples, for textures with few distinct texels (else -1, or both empty;
+    ``texture_palette``).
     """
 
     materials: FloatArray
@@ -98,6 +101,29 @@ class PathConstants(NamedTuple):
     emission_outputs: FloatArray = np.empty((0, 0))
     background_outputs: FloatArray = np.empty(0)
     cap_outputs: FloatArray = np.empty(0)
+    texel_palette: np.ndarray = np.empty(0, dtype=np.int64)
+    palette: FloatArray = np.empty((0, 0))
+
+
+def texture_palette(scene: Scene, sampling: SpectralSampling) -> tuple[np.ndarray, FloatArray]:
+    """PathConstants' texel_palette and palette of ``scene``'s textures (texture_maps at full rank) on ``sampling``.
+
+    Where a texture has at most _PALETTE_TEXELS distinct texels (a chart's patches, a checker), the kernel blends
+    the reflectances of its four texels at each sample (4 reads) instead of their rank K coefficients and then
+    the K basis spectra (5K): the same bilinear blend of the same reflectances, in another order."""
+    textures = scene.textures
+    texel_palette = np.full(sum(t.shape[0] * t.shape[1] for t in textures), -1, dtype=np.int64)
+    rows, offset, count = [], 0, 0
+    for t, texture in enumerate(textures):
+        size = texture.shape[0] * texture.shape[1]
+        if texture.distinct.size <= _PALETTE_TEXELS:
+            distinct = texture.coefficients.reshape(-1, texture.rank)[texture.distinct]
+            rows.append(distinct @ sampling.texture_basis[t, :texture.rank])
+            texel_palette[offset:offset + size] = count + texture.distinct_index
+            count += texture.distinct.size
+        offset += size
+    palette = np.concatenate(rows) if rows else np.empty((0, sampling.wavelengths.size))
+    return texel_palette, palette
 
 
 def radiance_cap(scene: Scene, sampling: SpectralSampling, emitted: EmittedSpectra) -> FloatArray:
@@ -147,9 +173,10 @@ def path_constants(scene: Scene, spectra: tuple[SpectralSampling, EmittedSpectra
             row[_transport.PATH_ABSORBING] = float(np.any(absorption[m] > 0.0))
         row[_transport.PATH_EMISSIVE] = float(material.emits)
         row[_transport.PATH_LOCAL] = float(material.k_a > 0.0 or material.k_d > 0.0 or material.k_s > 0.0)
+    texel_palette, palette = texture_palette(scene, sampling)
     return PathConstants(materials, refraction_n, absorption, emitted.emission, emitted.background,
                          radiance_cap(scene, sampling, emitted), scene.render.max_depth, scene.render.min_weight,
-                         HERO_POLICIES[hero_policy])
+                         HERO_POLICIES[hero_policy], texel_palette=texel_palette, palette=palette)
 
 
 @dataclass

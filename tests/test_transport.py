@@ -393,7 +393,8 @@ def test_adaptive_looks_a_texture_up_where_the_interpolated_path_lands():
 
     layout = np.zeros((1, TEXTURE_COLUMNS))
     layout[0, TEXTURE_WIDTH], layout[0, TEXTURE_HEIGHT], layout[0, TEXTURE_RANK], layout[0, TEXTURE_NEAREST] = 8, 8, 1, 1
-    texels = np.where(np.arange(64) % 8 < 4, 1.0, 0.0)[:, None]  # the left half of every row reflects, the right does not
+    reflects = np.arange(64) % 8 < 4  # the left half of every row reflects, the right does not
+    texels = np.where(reflects, 1.0, 0.0)[:, None]
     n_samples = 17
     basis, ambient = np.full((1, 1, n_samples), 0.5), np.linspace(1.0, 2.0, n_samples)
     # One ambient term on the texture, recorded by the paths at samples 0, 8 and 16, landing at u = 0.1, 0.5, 0.9.
@@ -402,14 +403,58 @@ def test_adaptive_looks_a_texture_up_where_the_interpolated_path_lands():
               np.zeros((n_samples, _LEAVES, 2)))
     for sample, u in ((0, 0.1), (8, 0.5), (16, 0.9)):
         leaves[2][sample, 0], leaves[5][sample, 0] = 2.0, (u, 0.5)
-    args = (np.zeros((1, n_samples)), np.zeros(n_samples), ambient, np.zeros((1, n_samples)), np.zeros((1, n_samples)),
-            layout, texels, basis, np.zeros((1, 1)))
-    # Where the path between lands on the left half the term is 2 × 0.5 × ambient, on the right 0: the texture is read
-    # at the interpolated landing, not blended between the endpoints' reflectances (0.875 and 0.125 of it).
-    assert _interpolated(leaves, 1, 0, 8, 16, 2, *args) == pytest.approx(ambient[2])
-    assert _interpolated(leaves, 1, 0, 8, 16, 14, *args) == 0.0
+    spectra = (np.zeros((1, n_samples)), np.zeros(n_samples), ambient, np.zeros((1, n_samples)), np.zeros((1, n_samples)),
+               layout, texels, basis, np.zeros((1, 1)))
+    # through the coefficients, and through a palette of the two distinct texels' reflectances (0 and 0.5)
+    palettes = ((np.empty(0, dtype=np.int64), np.empty((0, 0))),
+                (np.where(reflects, 1, 0).astype(np.int64), np.stack([np.zeros(n_samples), np.full(n_samples, 0.5)])))
+    for texel_palette, palette in palettes:
+        out = np.zeros(n_samples)
+        _interpolated(leaves, 1, 0, 8, 16, 1, 16, *spectra, texel_palette, palette, out, 0)
+        # Where the path between lands on the left half the term is 2 × 0.5 × ambient, on the right 0: the texture is
+        # read at the interpolated landing, not blended between the endpoints' reflectances (0.875 and 0.125 of it).
+        assert out[2] == pytest.approx(ambient[2]) and out[14] == 0.0
+        assert out[8] == 0.0  # the middle path's own sample is left to it
     assert _on_chord(leaves, 1, 0, 8, 16, layout)
     leaves[5][8, 0, 0] = 0.5 + 0.5 * _CHORD_TEXELS / 8  # the middle landing half the allowed bend off the chord
     assert _on_chord(leaves, 1, 0, 8, 16, layout)
     leaves[5][8, 0, 0] = 0.5 + 2.0 * _CHORD_TEXELS / 8  # twice the allowed bend: not interpolated
     assert not _on_chord(leaves, 1, 0, 8, 16, layout)
+
+
+def test_a_textures_palette_holds_each_texels_reflectance_at_the_methods_samples(monkeypatch):
+    # The ColorChecker floor (an EXR of 25 distinct texels) and a checker: each texel's palette row is its
+    # reflectance (Texture.reflectance: its coefficients times its basis read at the wavelengths) to rounding.
+    from spectral_phong import transport
+
+    for scene in (glass_scene(16), scalar_path_scene(size=8)):
+        sampling = METHODS["reference"].sampling(scene, False)[0]
+        texel_palette, palette = transport.texture_palette(scene, sampling)
+        offset = 0
+        for texture in scene.textures:
+            height, width = texture.shape
+            rows = texel_palette[offset:offset + height * width]
+            assert np.unique(rows).size == texture.distinct.size < height * width
+            for flat in range(0, height * width, 7):
+                np.testing.assert_allclose(palette[rows[flat]], texture.reflectance(*divmod(flat, width), sampling.wavelengths),
+                                           rtol=1e-12, atol=ZERO_ABS)
+            offset += height * width
+        monkeypatch.setattr(transport, "_PALETTE_TEXELS", 1)  # too many distinct texels: none
+        texel_palette, palette = transport.texture_palette(scene, sampling)
+        assert np.all(texel_palette == -1) and palette.shape == (0, sampling.wavelengths.size)
+        monkeypatch.undo()
+
+
+@pytest.mark.parametrize("method", ["reference", "adaptive", "hero"])
+def test_a_render_through_the_palette_is_one_through_the_coefficients(method):
+    # The palette blends the four texels' reflectances where the coefficients path blends their coefficients and then
+    # sums the basis: the same products in another order, equal to rounding (the bands are float32).
+    scene = glass_scene(32, "render.spectral_step=20", "render.samples=4")
+    illumination = prepare_transport(scene, method, spectral=True)
+    assert illumination.paths.palette.shape[0] > 0
+    without = replace(illumination, paths=illumination.paths._replace(texel_palette=np.empty(0, dtype=np.int64),
+                                                                      palette=np.empty((0, 0))))
+    paletted, coefficients = _rows(illumination, scene), _rows(without, scene)
+    np.testing.assert_allclose(paletted[0], coefficients[0], rtol=1e-12, atol=ZERO_ABS)
+    np.testing.assert_allclose(paletted[1], coefficients[1], rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(paletted[2], coefficients[2], rtol=1e-12, atol=ZERO_ABS)

@@ -75,7 +75,7 @@ from .phong import (
     attenuation_factor,
     hero_point,
 )
-from .texture import TEXTURE_HEIGHT, TEXTURE_RANK, TEXTURE_WIDTH, texel_coefficients
+from .texture import TEXTURE_HEIGHT, TEXTURE_NEAREST, TEXTURE_OFFSET, TEXTURE_RANK, TEXTURE_WIDTH, texel_coefficients, texel_corners
 
 # Columns of a material's path row: k_r, k_t, and flags for a dispersive dielectric (n varies with λ),
 # absorption inside, emission, and any direct Phong term (k_a, k_d or k_s > 0).
@@ -267,7 +267,8 @@ def follow_refraction(scene, mesh, paths, ray, sample, most_surfaces, out):
      mesh_uv, light_vectors, light_directional, light_shadows) = borrowed(scene)
     vertices, triangles, order, node_min, node_max, child, leaf, edges = borrowed(mesh)
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
-     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs) = borrowed(paths)
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette) = borrowed(paths)
     stack = np.empty(_STACK, dtype=np.int64)
     uv = np.zeros((1, 2))
     ox, oy, oz, dx, dy, dz = ray[0], ray[1], ray[2], ray[3], ray[4], ray[5]
@@ -357,66 +358,83 @@ def _lagrange(low, middle, high, j):
 
 
 @jit(inline=True)
-def _interpolated(leaves, n_leaves, low, middle, high, j, emission, background, ambient_spd, light_spd, diffuse, layout, texels,
-                  texture_basis, texel):
-    """The radiance at 1 nm sample j of the terms recorded on the paths at samples low, middle and high (alike; middle
-    < 0: none): their weights and texture coordinates interpolated (_lagrange), each term times its spectrum and its
-    O_dλ at j, the texture looked up where the interpolated path lands."""
+def _interpolated(leaves, n_leaves, low, middle, high, j_first, j_stop, emission, background, ambient_spd, light_spd, diffuse,
+                  layout, texels, texture_basis, texel, texel_palette, palette, out, offset):
+    """Adds to out[offset + j], j_first ≤ j < j_stop but j ≠ middle, the radiance at 1 nm sample j of the terms recorded
+    on the paths at samples low, middle and high (alike; middle < 0: none): their weights and texture coordinates
+    interpolated (_lagrange), each term times its spectrum and its O_dλ at j, the texture looked up where the
+    interpolated path lands, from its palette where it has one (texel_palette ≥ 0). The loop over j is inside and its
+    helpers take no arrays: an inlined call's array arguments cost a reference count each."""
     leaf_source, leaf_weight, leaf_reflected, leaf_material, leaf_texture, leaf_uv = leaves
-    a, b, c = _lagrange(low, middle, high, j)
     mid = max(middle, low)
-    value = 0.0
-    looked_up, looked_u, looked_v, looked_o_d = -1, 0.0, 0.0, 0.0  # a hit's ambient and light terms land alike
-    for e in range(n_leaves):
-        weight = a * leaf_weight[low, e] + b * leaf_weight[mid, e] + c * leaf_weight[high, e]
-        material = leaf_material[low, e]
-        if material >= 0:
-            o_d = diffuse[material, j]
-            texture = leaf_texture[low, e]
-            if texture >= 0:
-                u = a * leaf_uv[low, e, 0] + b * leaf_uv[mid, e, 0] + c * leaf_uv[high, e, 0]
-                v = a * leaf_uv[low, e, 1] + b * leaf_uv[mid, e, 1] + c * leaf_uv[high, e, 1]
-                if texture != looked_up or u != looked_u or v != looked_v:
-                    texel_coefficients(layout, texels, texture, u, v, texel, 0)
-                    looked_o_d = 0.0
-                    for r in range(int(layout[texture, TEXTURE_RANK])):
-                        looked_o_d += texel[0, r] * texture_basis[texture, r, j]
-                    looked_up, looked_u, looked_v = texture, u, v
-                o_d = looked_o_d
-            weight += (a * leaf_reflected[low, e] + b * leaf_reflected[mid, e] + c * leaf_reflected[high, e]) * o_d
-        source = leaf_source[low, e]
-        if source >= 0:
-            value += weight * emission[source, j]
-        elif source == _BACKGROUND:
-            value += weight * background[j]
-        elif source == _AMBIENT:
-            value += weight * ambient_spd[j]
-        else:
-            value += weight * light_spd[_LIGHT - source, j]
-    return value
+    for j in range(j_first, j_stop):
+        if j == middle:
+            continue
+        a, b, c = _lagrange(low, middle, high, j)
+        value = 0.0
+        looked_up, looked_u, looked_v, looked_o_d = -1, 0.0, 0.0, 0.0  # a hit's ambient and light terms land alike
+        for e in range(n_leaves):
+            weight = a * leaf_weight[low, e] + b * leaf_weight[mid, e] + c * leaf_weight[high, e]
+            material = leaf_material[low, e]
+            if material >= 0:
+                o_d = diffuse[material, j]
+                texture = leaf_texture[low, e]
+                if texture >= 0:
+                    u = a * leaf_uv[low, e, 0] + b * leaf_uv[mid, e, 0] + c * leaf_uv[high, e, 0]
+                    v = a * leaf_uv[low, e, 1] + b * leaf_uv[mid, e, 1] + c * leaf_uv[high, e, 1]
+                    if texture != looked_up or u != looked_u or v != looked_v:
+                        offset_t = int(layout[texture, TEXTURE_OFFSET])
+                        if texel_palette.shape[0] > 0 and texel_palette[offset_t] >= 0:
+                            i00, i01, i10, i11, tx, ty = texel_corners(
+                                offset_t, int(layout[texture, TEXTURE_WIDTH]), int(layout[texture, TEXTURE_HEIGHT]),
+                                layout[texture, TEXTURE_NEAREST] > 0.0, u, v)
+                            upper = palette[texel_palette[i00], j] * (1.0 - tx) + palette[texel_palette[i01], j] * tx
+                            lower = palette[texel_palette[i10], j] * (1.0 - tx) + palette[texel_palette[i11], j] * tx
+                            looked_o_d = upper * (1.0 - ty) + lower * ty
+                        else:
+                            texel_coefficients(layout, texels, texture, u, v, texel, 0)
+                            looked_o_d = 0.0
+                            for r in range(int(layout[texture, TEXTURE_RANK])):
+                                looked_o_d += texel[0, r] * texture_basis[texture, r, j]
+                        looked_up, looked_u, looked_v = texture, u, v
+                    o_d = looked_o_d
+                weight += (a * leaf_reflected[low, e] + b * leaf_reflected[mid, e] + c * leaf_reflected[high, e]) * o_d
+            source = leaf_source[low, e]
+            if source >= 0:
+                value += weight * emission[source, j]
+            elif source == _BACKGROUND:
+                value += weight * background[j]
+            elif source == _AMBIENT:
+                value += weight * ambient_spd[j]
+            else:
+                value += weight * light_spd[_LIGHT - source, j]
+        out[offset + j] += value
 
 
 @jit
 def _interpolate_interval(leaves, n_leaves, low, middle, high, radiance, truncated, offset, fine_truncated, emission,
-                          background, ambient_spd, light_spd, diffuse, layout, texels, texture_basis, texel):
+                          background, ambient_spd, light_spd, diffuse, layout, texels, texture_basis, texel, texel_palette,
+                          palette):
     """Adds to radiance[offset + j] and truncated[offset + j], low < j < high, j ≠ middle, the parabola through the
     paths at low, middle and high (alike): _interpolated, and the truncated weights alike. Not inlined: the kernel's
     size sets its compile time."""
+    _interpolated(leaves, n_leaves, low, middle, high, low + 1, high, emission, background, ambient_spd, light_spd, diffuse,
+                  layout, texels, texture_basis, texel, texel_palette, palette, radiance, offset)
     for j in range(low + 1, high):
-        if j == middle:
-            continue
-        radiance[offset + j] += _interpolated(leaves, n_leaves, low, middle, high, j, emission, background, ambient_spd,
-                                              light_spd, diffuse, layout, texels, texture_basis, texel)
-        a, b, c = _lagrange(low, middle, high, j)
-        truncated[offset + j] += a * fine_truncated[low] + b * fine_truncated[middle] + c * fine_truncated[high]
+        if j != middle:
+            a, b, c = _lagrange(low, middle, high, j)
+            truncated[offset + j] += a * fine_truncated[low] + b * fine_truncated[middle] + c * fine_truncated[high]
 
 
 @jit
 def _linear_prediction(leaves, n_leaves, low, high, j, emission, background, ambient_spd, light_spd, diffuse, layout, texels,
-                       texture_basis, texel):
-    """_interpolated at j on the line through the paths at low and high alone: the midpoint check's prediction."""
-    return _interpolated(leaves, n_leaves, low, -1, high, j, emission, background, ambient_spd, light_spd, diffuse, layout,
-                         texels, texture_basis, texel)
+                       texture_basis, texel, texel_palette, palette, prediction):
+    """_interpolated at j on the line through the paths at low and high alone (in ``prediction``, (1,) scratch): the
+    midpoint check's prediction."""
+    prediction[0] = 0.0
+    _interpolated(leaves, n_leaves, low, -1, high, j, j + 1, emission, background, ambient_spd, light_spd, diffuse, layout,
+                  texels, texture_basis, texel, texel_palette, palette, prediction, -j)
+    return prediction[0]
 
 
 @jit
@@ -428,11 +446,29 @@ def _single_weight(weights, first, stop):
     return True
 
 
+@jit(inline=True)
+def _has_palette(layout, texel_palette, texture):
+    """Whether ``texture`` has a palette (PathConstants.texel_palette)."""
+    return texel_palette.shape[0] > 0 and texel_palette[int(layout[texture, TEXTURE_OFFSET])] >= 0
+
+
 @jit
-def _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample, first, stop, reflectance):
-    """O_dλ of material m at entries first ≤ k < stop (samples sample[k]) into reflectance: its texture's basis
-    spectra weighted by the coefficients texel[0] where ``texture`` ≥ 0, else its diffuse spectrum."""
-    if texture >= 0:
+def _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample, first, stop, reflectance, layout,
+                        texel_palette, palette, u, v):
+    """O_dλ of material m at entries first ≤ k < stop (samples sample[k]) into reflectance: where ``texture`` ≥ 0 its
+    palette's reflectances blended at (u, v), or its basis spectra weighted by the coefficients texel[0] (texel_coefficients
+    at (u, v)); else its diffuse spectrum."""
+    if texture >= 0 and _has_palette(layout, texel_palette, texture):
+        i00, i01, i10, i11, tx, ty = texel_corners(int(layout[texture, TEXTURE_OFFSET]), int(layout[texture, TEXTURE_WIDTH]),
+                                                   int(layout[texture, TEXTURE_HEIGHT]), layout[texture, TEXTURE_NEAREST] > 0.0,
+                                                   u, v)
+        p00, p01, p10, p11 = texel_palette[i00], texel_palette[i01], texel_palette[i10], texel_palette[i11]
+        for k in range(first, stop):
+            s = sample[k]
+            upper = palette[p00, s] * (1.0 - tx) + palette[p01, s] * tx
+            lower = palette[p10, s] * (1.0 - tx) + palette[p11, s] * tx
+            reflectance[k] = upper * (1.0 - ty) + lower * ty
+    elif texture >= 0:
         for k in range(first, stop):
             reflectance[k] = 0.0
         for j in range(rank):  # basis function by basis function: each one's samples lie together
@@ -547,7 +583,8 @@ def _transport(scene, mesh, constants, sampling, maps, paths, terms, hero_sample
      texture_basis) = borrowed(sampling)
     layout, texels = borrowed(maps)
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
-     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs) = borrowed(paths)
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette) = borrowed(paths)
     xyz_out, spectral_out, bound_out = borrowed((xyz_out, spectral_out, bound_out))
     terms = borrowed(terms)
     (node_pixel, node_weight, node_material, node_normal, node_to_viewer, node_to_light, node_distance, node_visibility,
@@ -607,10 +644,11 @@ def _transport(scene, mesh, constants, sampling, maps, paths, terms, hero_sample
         scalar_out = np.zeros(n_outputs)
         uv = np.zeros((1, 2))
         texel = np.zeros((1, max(texels.shape[1], 1)))
+        prediction = np.zeros(1)
         scratch = (stack, stack_rays, stack_depth, stack_range, stack_weights, weights, reflected, transmitted, radiance,
                    truncated, sample, fine_signature, fine_exact, fine_leaves, leaf_source, leaf_weight, leaf_reflected,
                    leaf_material, leaf_texture, leaf_uv, fine_truncated, fine_value, fine_parent, intervals, share,
-                   transmittance, reflectance, scalar_out, uv, texel)
+                   transmittance, reflectance, scalar_out, uv, texel, prediction)
         setup = (n_samples, n_lights, hero, adaptive, n_coarse, n_fine, n_entries, shared, hero_scale, keep_spectral,
                  scalar_nodes, n_outputs, n_pixels, half_height, aspect, x_step, y_step, block, blocks)
         count = _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_samples, cdf, seed, pixel_offset,
@@ -632,7 +670,8 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
      texture_basis) = borrowed(sampling)
     layout, texels = borrowed(maps)
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
-     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs) = borrowed(paths)
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette) = borrowed(paths)
     xyz_out, spectral_out, bound_out = borrowed((xyz_out, spectral_out, bound_out))
     terms = borrowed(terms)
     (node_pixel, node_weight, node_material, node_normal, node_to_viewer, node_to_light, node_distance, node_visibility,
@@ -642,7 +681,7 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
     (stack, stack_rays, stack_depth, stack_range, stack_weights, weights, reflected, transmitted, radiance, truncated,
      sample, fine_signature, fine_exact, fine_leaves, leaf_source, leaf_weight, leaf_reflected, leaf_material, leaf_texture,
      leaf_uv, fine_truncated, fine_value, fine_parent, intervals, share, transmittance, reflectance, scalar_out, uv,
-     texel) = borrowed(scratch)
+     texel, prediction) = borrowed(scratch)
     leaves = (leaf_source, leaf_weight, leaf_reflected, leaf_material, leaf_texture, leaf_uv)
     for b in range(task, blocks, tasks):
         for pixel in range(b * block, min((b + 1) * block, n_pixels)):
@@ -708,7 +747,7 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                             if state == _VERIFIED:
                                 _interpolate_interval(leaves, fine_leaves[low], low, i, high, radiance, truncated, n_coarse,
                                                       fine_truncated, emission, background, ambient_spd, light_spd, diffuse,
-                                                      layout, texels, texture_basis, texel)
+                                                      layout, texels, texture_basis, texel, texel_palette, palette)
                                 continue
                             if state == _CHECKED:
                                 verified = alike and not fine_exact[i] and fine_signature[i] == fine_signature[low] \
@@ -717,7 +756,8 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                                 if verified:
                                     predicted = _linear_prediction(leaves, fine_leaves[low], low, high, i, emission,
                                                                    background, ambient_spd, light_spd, diffuse, layout,
-                                                                   texels, texture_basis, texel)
+                                                                   texels, texture_basis, texel, texel_palette, palette,
+                                                                   prediction)
                                     verified = abs(fine_value[i] - predicted) <= _MIDPOINT_TOLERANCE * max(
                                         abs(fine_value[low]), abs(fine_value[high]), abs(fine_value[i]))
                                 if verified:
@@ -851,11 +891,13 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                         if fine and kind == _SPHERE and spheres[index, SPHERE_REPEAT] > 0.0:  # u wraps at its seam:
                             # interpolate within a quarter turn
                             signature = signature * _SIGNATURE_PRIME + int(4.0 * uv[0, 0] / spheres[index, SPHERE_REPEAT])
-                        texel_coefficients(layout, texels, texture, uv[0, 0], uv[0, 1], texel, 0)
                         rank = int(layout[texture, TEXTURE_RANK])
+                        if scalar or not _has_palette(layout, texel_palette, texture):  # the coefficients are read
+                            texel_coefficients(layout, texels, texture, uv[0, 0], uv[0, 1], texel, 0)
                     sampled_reflectance = not scalar
                     if sampled_reflectance:
-                        _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample, first, stop, reflectance)
+                        _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample, first, stop, reflectance,
+                                            layout, texel_palette, palette, uv[0, 0], uv[0, 1])
                     k_a, k_d, k_s, shininess = coefficients[m, K_A], coefficients[m, K_D], coefficients[m, K_S], \
                         coefficients[m, SHININESS]
                     mode = int(coefficients[m, SPECULAR_MODE])
@@ -903,7 +945,7 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_sampl
                             continue
                         if not sampled_reflectance:  # a scalar path's filtered shadow or exact Fresnel: sampled
                             _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample, first, stop,
-                                                reflectance)
+                                                reflectance, layout, texel_palette, palette, uv[0, 0], uv[0, 1])
                             sampled_reflectance, per_sample = True, _sampled(per_sample, radiance, truncated, shared)
                         if uniform:
                             _fill(weights, first, stop)
