@@ -245,6 +245,9 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
     # At least _BANDS_PER_WORKER bands a worker where the image allows, so that uneven bands balance.
     threads = workers()
     rows_per_band = band_rows(width, supersample, min(band_pixels, width * (last - first) // (_BANDS_PER_WORKER * threads)))
+    recursive = isinstance(illumination, (TransportIllumination, FactorizedTransport))
+    # Fewer bands than threads (auto's single rows through the glass): each band's pixels are shared out instead.
+    share_bands = recursive and -(-(last - first) // rows_per_band) < threads
     starts = iter(range(first, last, rows_per_band))
     next_lock, failed = threading.Lock(), threading.Event()
     stage_seconds = np.zeros((threads, 2))  # per worker: geometry, illumination
@@ -270,7 +273,7 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
                 illumination.render_rows(width, height, row_start, row_stop,
                                          xyz[row_start - first:row_stop - first].reshape(n_band, 3),
                                          spectral_image[row_start - first:row_stop - first].reshape(n_band, centres.size), bound,
-                                         parallel=False)
+                                         parallel=share_bands)
                 bounds[worker] = max(bounds[worker], float(bound.max()))
                 stage_seconds[worker, 1] += time.perf_counter() - tick
                 bar.update()
@@ -304,7 +307,10 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
               leave=False) as bar:
         tick = time.perf_counter()
         try:
-            in_threads(transport if isinstance(illumination, (TransportIllumination, FactorizedTransport)) else work)
+            if share_bands:
+                transport(0)
+            else:
+                in_threads(transport if recursive else work)
         except BaseException:
             failed.set()  # an interruption while waiting for the others: they stop after their band
             raise

@@ -458,3 +458,18 @@ def test_a_render_through_the_palette_is_one_through_the_coefficients(method):
     np.testing.assert_allclose(paletted[0], coefficients[0], rtol=1e-12, atol=ZERO_ABS)
     np.testing.assert_allclose(paletted[1], coefficients[1], rtol=1e-5, atol=1e-7)
     np.testing.assert_allclose(paletted[2], coefficients[2], rtol=1e-12, atol=ZERO_ABS)
+
+
+@pytest.mark.parametrize("method", ["adaptive", "hero"])
+def test_a_single_row_shared_out_over_the_threads_is_that_row_of_the_whole_render(method):
+    # A range of fewer bands than threads (auto's rows through the glass) shares each band's pixels out instead of
+    # giving each thread whole bands: the same arithmetic per pixel, so the same bits.
+    from spectral_phong.pipeline import prepare_render, render_rows
+
+    scene = glass_scene(48, "render.spectral_step=20")
+    prepared = prepare_render(scene, method, "test", True)
+    whole = render_rows(prepared, 0, scene.render.height)
+    for row in (0, scene.render.height // 2, scene.render.height - 1):
+        alone = render_rows(prepared, row, row + 1)
+        np.testing.assert_array_equal(alone.xyz[0], whole.xyz[row])
+        np.testing.assert_array_equal(alone.spectral[0], whole.spectral[row])

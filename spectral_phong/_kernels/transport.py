@@ -573,8 +573,8 @@ def transport_nodes(scene, mesh, constants, sampling, maps, paths, terms, row_st
 @jit(inline=True)
 def _transport(scene, mesh, constants, sampling, maps, paths, terms, hero_samples, cdf, seed, pixel_offset, row_start, row_stop,
                xyz_out, spectral_out, bound_out, nodes, worker, workers, emit_nodes):
-    """The body of transport_pixels and transport_nodes: each task's scratch arrays, held here while _shade_task
-    shades its pixels on them."""
+    """The body of transport_pixels and transport_nodes: the scratch arrays, allocated once for this worker's tasks
+    (a pixel resets what it reads) and held here while _shade_task shades each task's pixels on them."""
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
      mesh_uv, light_vectors, light_directional, light_shadows) = borrowed(scene)
     vertices, triangles, order, node_min, node_max, child, leaf, edges = borrowed(mesh)
@@ -612,45 +612,45 @@ def _transport(scene, mesh, constants, sampling, maps, paths, terms, hero_sample
     block = 16
     blocks = (n_pixels + block - 1) // block
     tasks = min(blocks, PARALLEL_TASKS)
-    for task in range(worker, tasks, workers):
-        stack = np.empty(_STACK, dtype=np.int64)
-        stack_rays = np.empty((capacity, 7))
-        stack_depth = np.empty(capacity, dtype=np.int64)
-        stack_range = np.empty((capacity, 3), dtype=np.int64)
-        stack_weights = np.empty((capacity, n_entries))
-        weights = np.empty(n_entries)
-        reflected = np.empty(n_entries)
-        transmitted = np.empty(n_entries)
-        radiance = np.empty(n_entries)
-        truncated = np.empty(n_entries)
-        sample = np.arange(n_entries) if not hero else np.empty(n_entries, dtype=np.int64)
-        for k in range(n_coarse):
-            sample[k] = coarse_sample[k]
-        for i in range(n_fine):
-            sample[n_coarse + i] = i
-        fine_signature = np.zeros(n_fine, dtype=np.int64)
-        fine_exact = np.zeros(n_fine, dtype=np.bool_)
-        fine_leaves = np.zeros(n_fine, dtype=np.int64)
-        leaf_source, leaf_weight = np.zeros((n_fine, _LEAVES), dtype=np.int64), np.zeros((n_fine, _LEAVES))
-        leaf_reflected, leaf_material = np.zeros((n_fine, _LEAVES)), np.zeros((n_fine, _LEAVES), dtype=np.int64)
-        leaf_texture, leaf_uv = np.zeros((n_fine, _LEAVES), dtype=np.int64), np.zeros((n_fine, _LEAVES, 2))
-        fine_truncated = np.zeros(n_fine)
-        fine_value = np.zeros(n_fine)
-        fine_parent = np.zeros(n_fine)
-        intervals = np.empty((n_fine + 16, 3), dtype=np.int64)
-        share = np.ones(n_entries)
-        transmittance = np.empty(n_entries)
-        reflectance = np.empty(n_entries)
-        scalar_out = np.zeros(n_outputs)
-        uv = np.zeros((1, 2))
-        texel = np.zeros((1, max(texels.shape[1], 1)))
-        prediction = np.zeros(1)
-        scratch = (stack, stack_rays, stack_depth, stack_range, stack_weights, weights, reflected, transmitted, radiance,
-                   truncated, sample, fine_signature, fine_exact, fine_leaves, leaf_source, leaf_weight, leaf_reflected,
-                   leaf_material, leaf_texture, leaf_uv, fine_truncated, fine_value, fine_parent, intervals, share,
-                   transmittance, reflectance, scalar_out, uv, texel, prediction)
-        setup = (n_samples, n_lights, hero, adaptive, n_coarse, n_fine, n_entries, shared, hero_scale, keep_spectral,
-                 scalar_nodes, n_outputs, n_pixels, half_height, aspect, x_step, y_step, block, blocks)
+    stack = np.empty(_STACK, dtype=np.int64)
+    stack_rays = np.empty((capacity, 7))
+    stack_depth = np.empty(capacity, dtype=np.int64)
+    stack_range = np.empty((capacity, 3), dtype=np.int64)
+    stack_weights = np.empty((capacity, n_entries))
+    weights = np.empty(n_entries)
+    reflected = np.empty(n_entries)
+    transmitted = np.empty(n_entries)
+    radiance = np.empty(n_entries)
+    truncated = np.empty(n_entries)
+    sample = np.arange(n_entries) if not hero else np.empty(n_entries, dtype=np.int64)
+    for k in range(n_coarse):
+        sample[k] = coarse_sample[k]
+    for i in range(n_fine):
+        sample[n_coarse + i] = i
+    fine_signature = np.zeros(n_fine, dtype=np.int64)
+    fine_exact = np.zeros(n_fine, dtype=np.bool_)
+    fine_leaves = np.zeros(n_fine, dtype=np.int64)
+    leaf_source, leaf_weight = np.zeros((n_fine, _LEAVES), dtype=np.int64), np.zeros((n_fine, _LEAVES))
+    leaf_reflected, leaf_material = np.zeros((n_fine, _LEAVES)), np.zeros((n_fine, _LEAVES), dtype=np.int64)
+    leaf_texture, leaf_uv = np.zeros((n_fine, _LEAVES), dtype=np.int64), np.zeros((n_fine, _LEAVES, 2))
+    fine_truncated = np.zeros(n_fine)
+    fine_value = np.zeros(n_fine)
+    fine_parent = np.zeros(n_fine)
+    intervals = np.empty((n_fine + 16, 3), dtype=np.int64)
+    share = np.ones(n_entries)
+    transmittance = np.empty(n_entries)
+    reflectance = np.empty(n_entries)
+    scalar_out = np.zeros(n_outputs)
+    uv = np.zeros((1, 2))
+    texel = np.zeros((1, max(texels.shape[1], 1)))
+    prediction = np.zeros(1)
+    scratch = (stack, stack_rays, stack_depth, stack_range, stack_weights, weights, reflected, transmitted, radiance,
+               truncated, sample, fine_signature, fine_exact, fine_leaves, leaf_source, leaf_weight, leaf_reflected,
+               leaf_material, leaf_texture, leaf_uv, fine_truncated, fine_value, fine_parent, intervals, share,
+               transmittance, reflectance, scalar_out, uv, texel, prediction)
+    setup = (n_samples, n_lights, hero, adaptive, n_coarse, n_fine, n_entries, shared, hero_scale, keep_spectral,
+             scalar_nodes, n_outputs, n_pixels, half_height, aspect, x_step, y_step, block, blocks)
+    for task in range(worker, tasks, workers):  # one set of scratch arrays for all this worker's tasks
         count = _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_samples, cdf, seed, pixel_offset,
                             row_start, xyz_out, spectral_out, bound_out, nodes, emit_nodes, scratch, setup, task, tasks, count)
     return count
