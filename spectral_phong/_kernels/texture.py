@@ -21,7 +21,9 @@ def texel_corners(offset, width, height, nearest, u, v):
     height and nearest flag, as scalars: an inlined helper's array arguments cost a reference count each call)
     blends at (u, v), wrapped into [0, 1)², and the blend's tx, ty: the value there is
     (1 − ty) ((1 − tx) x00 + tx x01) + ty ((1 − tx) x10 + tx x11), bilinear between the four nearest texel
-    centres; nearest-texel lookup gives that texel four times, tx = ty = 0. v = 1 is the top row (row 0)."""
+    centres; nearest-texel lookup gives that texel four times, tx = ty = 0. v = 1 is the top row (row 0). The
+    same texels and weights as texel_coefficients, which keeps its own copy of the arithmetic: routed through this
+    function the direct-light kernels ran 4.7% slower on the textured scene (compare_revisions, interleaved)."""
     u = u if math.isfinite(u) else 0.0
     v = v if math.isfinite(v) else 0.0
     x, y = (u - math.floor(u)) * width, (1.0 - (v - math.floor(v))) * height
@@ -39,16 +41,26 @@ def texel_corners(offset, width, height, nearest, u, v):
 
 @jit(inline=True)
 def texel_coefficients(layout, texels, t, u, v, out, i):
-    """out[i, :rank] = the coefficients of texture t at (u, v) (texel_corners)."""
-    nearest = layout[t, TEXTURE_NEAREST] > 0.0
-    i00, i01, i10, i11, tx, ty = texel_corners(int(layout[t, TEXTURE_OFFSET]), int(layout[t, TEXTURE_WIDTH]),
-                                               int(layout[t, TEXTURE_HEIGHT]), nearest, u, v)
+    """out[i, :rank] = the coefficients of texture t at (u, v), wrapped into [0, 1)²: bilinear between the
+    four nearest texel centres, or the nearest texel's. v = 1 is the top row (row 0), v = 0 the bottom."""
+    offset, width, height = int(layout[t, TEXTURE_OFFSET]), int(layout[t, TEXTURE_WIDTH]), int(layout[t, TEXTURE_HEIGHT])
     rank = int(layout[t, TEXTURE_RANK])
-    if nearest:
+    u = u if math.isfinite(u) else 0.0
+    v = v if math.isfinite(v) else 0.0
+    x, y = (u - math.floor(u)) * width, (1.0 - (v - math.floor(v))) * height
+    if layout[t, TEXTURE_NEAREST] > 0.0:
+        column, row = min(int(x), width - 1), min(int(y), height - 1)
+        first = offset + row * width + column
         for k in range(rank):
-            out[i, k] = texels[i00, k]
+            out[i, k] = texels[first, k]
         return
+    x, y = x - 0.5, y - 0.5
+    left, top = math.floor(x), math.floor(y)
+    tx, ty = x - left, y - top
+    column0, row0 = int(left) % width, int(top) % height
+    column1, row1 = (column0 + 1) % width, (row0 + 1) % height
+    a, b = offset + row0 * width, offset + row1 * width
     for k in range(rank):
-        upper = texels[i00, k] * (1.0 - tx) + texels[i01, k] * tx
-        lower = texels[i10, k] * (1.0 - tx) + texels[i11, k] * tx
+        upper = texels[a + column0, k] * (1.0 - tx) + texels[a + column1, k] * tx
+        lower = texels[b + column0, k] * (1.0 - tx) + texels[b + column1, k] * tx
         out[i, k] = upper * (1.0 - ty) + lower * ty
