@@ -11,7 +11,7 @@
 - with ``--full``: grid at 2 nm's ΔE2000 on auto's 24×24 probe and on the 1333×749 image, and the warm
   times and errors of reference, adaptive and auto there, with the material of each one's worst pixel and its
   largest error through the dispersive prism, and adaptive's time with the prism's n constant and with
-  render.min_weight 0.01 (about four minutes).
+  render.min_weight 0.01, each of the faster ones the median of five renders (about four minutes).
 """
 
 import argparse
@@ -29,6 +29,8 @@ from spectral_phong.colorimetry import delta_e_2000  # noqa: E402
 from spectral_phong.pipeline import auto_method  # noqa: E402
 from spectral_phong.scene import builtin_scene_path, load_scene  # noqa: E402
 from tests.test_transport import _hero_seeds, scalar_path_scene, scene_materials_hit  # noqa: E402
+
+_REPEATS = 5  # timed renders of the faster methods at 1 MP: this machine's times swing by tens of percent
 
 
 def glass(width: int, *changes: str) -> sp.Scene:
@@ -69,11 +71,9 @@ def main() -> None:
         probe_reference = replace(big, render=replace(big.render, width=24, height=24))
         on_probe = delta_e_2000(sp.render(probe, "grid").xyz, sp.render(probe_reference, "reference").xyz, big.white_xyz())
         timed = {}
-        for name, method, each in (("reference", "reference", big), ("grid 2 nm", "grid", grid), ("adaptive", "adaptive", big),
-                                   ("auto", None, big)):
-            sp.render(each, method, spectral=False)
-            started = time.perf_counter()
-            timed[name] = (sp.render(each, method, spectral=False), time.perf_counter() - started)
+        for name, method, each, repeats in (("reference", "reference", big, 1), ("grid 2 nm", "grid", grid, 1),
+                                            ("adaptive", "adaptive", big, _REPEATS), ("auto", None, big, _REPEATS)):
+            timed[name] = warm(each, method, repeats)
         full = delta_e_2000(timed["grid 2 nm"][0].xyz, timed["reference"][0].xyz, big.white_xyz())
         print(f"grid 2 nm: largest ΔE2000 {on_probe.max():.3g} on the 24×24 probe, {full.max():.3g} at 1333×749")
         hit = scene_materials_hit(big)
@@ -81,17 +81,30 @@ def main() -> None:
         for name, (result, seconds) in timed.items():
             errors = delta_e_2000(result.xyz, timed["reference"][0].xyz, big.white_xyz())
             worst = np.unravel_index(errors.argmax(), errors.shape)
-            print(f"{name} at 1333×749: {seconds:.1f} s warm ({result.method}; choosing {result.seconds['auto']:.2f} s); "
+            print(f"{name} at 1333×749: {spread(seconds)} warm ({result.method}; choosing {result.seconds['auto']:.2f} s); "
                   f"largest ΔE2000 {errors.max():.3g} (on '{names[hit[worst]]}'), through the BK7 prism "
                   f"{errors[hit == 0].max():.3g}; {result.reason.split(';')[0]}")
         # Where auto's adaptive spends its time: the same render without dispersion, and with a coarser recursion.
         for label, change in (("the prism's n constant", "materials.BK7.ior=1.52"), ("min_weight 0.01", "render.min_weight=0.01")):
             variant = glass(1333, "render.step=5", "render.dispersion_step=32", change)
-            sp.render(variant, "adaptive", spectral=False)
-            started = time.perf_counter()
-            sp.render(variant, "adaptive", spectral=False)
-            print(f"adaptive (5 nm, 32 nm) at 1333×749, {label}: {time.perf_counter() - started:.1f} s warm")
+            print(f"adaptive (5 nm, 32 nm) at 1333×749, {label}: {spread(warm(variant, 'adaptive', _REPEATS)[1])} warm")
 
+
+def warm(scene: sp.Scene, method: str | None, repeats: int) -> tuple[sp.RenderResult, list[float]]:
+    """The last of ``repeats`` timed renders after one untimed (compilation, caches), and each one's seconds."""
+    sp.render(scene, method, spectral=False)
+    seconds = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        result = sp.render(scene, method, spectral=False)
+        seconds.append(time.perf_counter() - started)
+    return result, seconds
+
+
+def spread(seconds: list[float]) -> str:
+    if len(seconds) == 1:
+        return f"{seconds[0]:.1f} s"
+    return f"{np.median(seconds):.2f} s (median of {len(seconds)}, {min(seconds):.2f}–{max(seconds):.2f})"
 
 if __name__ == "__main__":
     main()
