@@ -41,6 +41,12 @@ def texel_corners(offset, width, height, nearest, u, v):
 
 
 @jit(inline=True)
+def bilinear(x00, x01, x10, x11, tx, ty):
+    """The blend texel_corners describes of the values x00, x01, x10, x11 at its four texels."""
+    return (x00 * (1.0 - tx) + x01 * tx) * (1.0 - ty) + (x10 * (1.0 - tx) + x11 * tx) * ty
+
+
+@jit(inline=True)
 def texel_coefficients(layout, texels, t, u, v, out, i):
     """out[i, :rank] = the coefficients of texture t at (u, v), wrapped into [0, 1)²: bilinear between the
     four nearest texel centres, or the nearest texel's. v = 1 is the top row (row 0), v = 0 the bottom."""

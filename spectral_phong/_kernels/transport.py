@@ -75,7 +75,16 @@ from .phong import (
     attenuation_factor,
     hero_point,
 )
-from .texture import TEXTURE_HEIGHT, TEXTURE_NEAREST, TEXTURE_OFFSET, TEXTURE_RANK, TEXTURE_WIDTH, texel_coefficients, texel_corners
+from .texture import (
+    TEXTURE_HEIGHT,
+    TEXTURE_NEAREST,
+    TEXTURE_OFFSET,
+    TEXTURE_RANK,
+    TEXTURE_WIDTH,
+    bilinear,
+    texel_coefficients,
+    texel_corners,
+)
 
 # Columns of a material's path row: k_r, k_t, and flags for a dispersive dielectric (n varies with λ),
 # absorption inside, emission, and any direct Phong term (k_a, k_d or k_s > 0).
@@ -388,9 +397,8 @@ def _interpolated(leaves, n_leaves, low, middle, high, j_first, j_stop, emission
                             i00, i01, i10, i11, tx, ty = texel_corners(
                                 offset_t, int(layout[texture, TEXTURE_WIDTH]), int(layout[texture, TEXTURE_HEIGHT]),
                                 layout[texture, TEXTURE_NEAREST] > 0.0, u, v)
-                            upper = palette[texel_palette[i00], j] * (1.0 - tx) + palette[texel_palette[i01], j] * tx
-                            lower = palette[texel_palette[i10], j] * (1.0 - tx) + palette[texel_palette[i11], j] * tx
-                            looked_o_d = upper * (1.0 - ty) + lower * ty
+                            looked_o_d = bilinear(palette[texel_palette[i00], j], palette[texel_palette[i01], j],
+                                                  palette[texel_palette[i10], j], palette[texel_palette[i11], j], tx, ty)
                         else:
                             texel_coefficients(layout, texels, texture, u, v, texel, 0)
                             looked_o_d = 0.0
@@ -465,9 +473,7 @@ def _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample,
         p00, p01, p10, p11 = texel_palette[i00], texel_palette[i01], texel_palette[i10], texel_palette[i11]
         for k in range(first, stop):
             s = sample[k]
-            upper = palette[p00, s] * (1.0 - tx) + palette[p01, s] * tx
-            lower = palette[p10, s] * (1.0 - tx) + palette[p11, s] * tx
-            reflectance[k] = upper * (1.0 - ty) + lower * ty
+            reflectance[k] = bilinear(palette[p00, s], palette[p01, s], palette[p10, s], palette[p11, s], tx, ty)
     elif texture >= 0:
         for k in range(first, stop):
             reflectance[k] = 0.0
