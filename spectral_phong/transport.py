@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from ._jit import in_parallel, serially
+from ._kernels import texture as _texture
 from ._kernels import transport as _transport
 from ._types import FloatArray
 from .geometry import GeometryBuffer, _kernel_scene
@@ -111,17 +112,16 @@ def texture_palette(scene: Scene, sampling: SpectralSampling) -> tuple[np.ndarra
     Where a texture has at most _PALETTE_TEXELS distinct texels (a chart's patches, a checker), the kernel blends
     the reflectances of its four texels at each sample (4 reads) instead of their rank K coefficients and then
     the K basis spectra (5K): the same bilinear blend of the same reflectances, in another order."""
-    textures = scene.textures
-    texel_palette = np.full(sum(t.shape[0] * t.shape[1] for t in textures), -1, dtype=np.int64)
-    rows, offset, count = [], 0, 0
-    for t, texture in enumerate(textures):
-        size = texture.shape[0] * texture.shape[1]
+    layout, texels = texture_maps(scene)
+    texel_palette = np.full(texels.shape[0], -1, dtype=np.int64)
+    rows, count = [], 0
+    for t, texture in enumerate(scene.textures):
         if texture.distinct.size <= _PALETTE_TEXELS:
             distinct = texture.coefficients.reshape(-1, texture.rank)[texture.distinct]
             rows.append(distinct @ sampling.texture_basis[t, :texture.rank])
-            texel_palette[offset:offset + size] = count + texture.distinct_index
+            offset = int(layout[t, _texture.TEXTURE_OFFSET])
+            texel_palette[offset:offset + texture.distinct_index.size] = count + texture.distinct_index
             count += texture.distinct.size
-        offset += size
     palette = np.concatenate(rows) if rows else np.empty((0, sampling.wavelengths.size))
     return texel_palette, palette
 
