@@ -10,16 +10,64 @@ every workers-th of their tasks; ``in_parallel`` calls one on every worker threa
 rather than numba's parallel=True: the parfor lowering doubled each kernel's compile
 time (a cold render of the default scene compiled for 26 s, 15 s without it), and a
 Python thread per core costs tens of microseconds a call.
+
+A cached kernel is keyed by every kernel source, not by its own file alone: numba checks only
+the file that defines a function, while our kernels inline helpers from their neighbours, so an
+edit to one helper (or an upgrade of the package) would otherwise leave the callers' cached
+code in use.
 """
 
+import hashlib
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Callable
 
 import numba
-from numba.core import cgutils, types
+import numpy as np
+from numba.core import caching, cgutils, types
+from numba.core.config import DISABLE_JIT
 from numba.extending import intrinsic
+
+_PACKAGE = os.path.dirname(os.path.abspath(__file__))
+
+
+def kernel_sources_digest() -> str:
+    """SHA-256 of this module and every module in _kernels/: the source stamp of every cached kernel."""
+    digest = hashlib.sha256()
+    kernels = os.path.join(_PACKAGE, "_kernels")
+    for path in [os.path.abspath(__file__)] + sorted(os.path.join(kernels, name) for name in os.listdir(kernels)
+                                                      if name.endswith(".py")):
+        with open(path, "rb") as source:
+            digest.update(os.path.basename(path).encode() + b"\0" + source.read() + b"\0")
+    return digest.hexdigest()
+
+
+_SOURCES_DIGEST = kernel_sources_digest()
+
+
+class _StampedByEveryKernelSource:
+    """A numba cache locator for this package's files whose source stamp is kernel_sources_digest(): any kernel
+    edit invalidates every cached kernel. Files outside the package fall through to numba's own locators."""
+
+    def get_source_stamp(self):  # type: ignore[no-untyped-def]
+        return _SOURCES_DIGEST
+
+    @classmethod
+    def from_function(cls, py_func, py_file):  # type: ignore[no-untyped-def]
+        if not os.path.abspath(py_file).startswith(_PACKAGE + os.sep):
+            return None
+        return super().from_function(py_func, py_file)
+
+
+def _numba_class(module, name):  # type: ignore[no-untyped-def]
+    """numba's class ``name`` (underscored before numba 0.68)."""
+    return getattr(module, name, None) or getattr(module, "_" + name)
+
+
+_LOCATORS = [type(f"Stamped{name}", (_StampedByEveryKernelSource, _numba_class(caching, name)), {})
+             for name in ("UserProvidedCacheLocator", "InTreeCacheLocator", "UserWideCacheLocator")]
+_numba_class(caching, "CacheImpl")._locator_classes[:0] = _LOCATORS
 
 _OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy", "fastmath": False}
 
@@ -72,6 +120,18 @@ def bits_float(typingctx, bits):  # type: ignore[no-untyped-def]
         return None
     return types.float64(types.uint64), lambda context, builder, signature, args: builder.bitcast(
         args[0], context.get_value_type(types.float64))
+
+
+if DISABLE_JIT:  # NUMBA_DISABLE_JIT=1 runs the kernels as Python, where an intrinsic cannot be called: the same
+    # operations in numpy (the coverage and debugging run of the kernels).
+    def borrowed(arrays):  # type: ignore[no-redef]
+        return arrays
+
+    def float_bits(value):  # type: ignore[no-redef]
+        return np.float64(value).view(np.uint64)
+
+    def bits_float(bits):  # type: ignore[no-redef]
+        return np.uint64(bits).view(np.float64)
 
 
 # Threads of in_parallel: NUMBA_NUM_THREADS where set, else one per core this process may use.
