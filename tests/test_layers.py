@@ -12,7 +12,7 @@ VALIDATION = Path(__file__).resolve().parents[1] / "validation"
 LAYERS = ["_types", "_jit", "_kernels", "_provenance", "schema", "scenes", "grid", "spectra", "colorimetry", "texture",
           "fresnel", "illumination", "geometry", "mesh", "methods", "transport", "scene", "pipeline", "output", "cube", "distributed",
           "sweep", "validation", "bench", "report", "scene_report", "view", "cli", "__init__"]
-KERNEL_IMPORTS = {"numpy", "math", "cmath", "numba"}
+KERNEL_IMPORTS = {"numpy", "math", "cmath", "numba", "typing"}  # typing: the NamedTuples of a kernel's own state
 
 
 def runtime_imports(path: Path) -> list[ast.ImportFrom]:
@@ -78,12 +78,15 @@ def test_a_second_method_list_is_detected(tmp_path):
 def kernel_unpackings():
     """(kernel file, argument, names) of every ``a, b, … = argument`` (or ``= borrowed(argument)``) unpacking
     of a kernel input."""
+    from spectral_phong._kernels.transport import FineLeaves
     from spectral_phong.geometry import GeometryBuffer, MeshArrays, TraceScene
     from spectral_phong.illumination import ShadingConstants
-    from spectral_phong.methods import FactorizedTerms, SpectralSampling
+    from spectral_phong.methods import FactorizedTerms, SpectralSampling, TextureMaps
+    from spectral_phong.transport import PathConstants, PathNodes
 
     inputs = {"scene": TraceScene, "mesh": MeshArrays, "out": GeometryBuffer, "geometry": GeometryBuffer,
-              "constants": ShadingConstants, "sampling": SpectralSampling, "terms": FactorizedTerms}
+              "constants": ShadingConstants, "sampling": SpectralSampling, "terms": FactorizedTerms, "maps": TextureMaps,
+              "paths": PathConstants, "nodes": PathNodes, "leaves": FineLeaves}
     found = []
     for path in sorted((PACKAGE / "_kernels").glob("*.py")):
         for node in ast.walk(ast.parse(path.read_text())):
@@ -102,6 +105,6 @@ def test_kernels_unpack_their_inputs_under_the_field_names():
     # Kernels receive the named tuples as plain ones: the names at the unpacking are the contract.
     unpackings = kernel_unpackings()
     assert {argument for _, argument, _, _ in unpackings} == {"scene", "mesh", "out", "geometry", "constants", "sampling",
-                                                               "terms"}
+                                                               "terms", "maps", "paths", "nodes", "leaves"}
     for path, argument, names, fields in unpackings:
         assert names == fields, (path, argument)

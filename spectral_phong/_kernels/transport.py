@@ -8,12 +8,20 @@ w          a path's weight per sample: the product of the weights above along it
 
     I_λ = E_λ + [Phong terms] + k_r W_r I_λ(R_v) + k_t [F I_λ(R_v) + (1 − F) e^(−σ_λ d) I_λ(T_v(λ))]
 
+The kernel runs in named stages, each a function below: camera ray (_shade_task) → nearest hit (nearest_hit)
+→ hit frame (hit_frame) → shade the hit (_add_emitted, _shade_local: ambient and each light with its filtered
+shadow, shadow_transmittance) → split (_split: mirror, Fresnel reflect and transmit, the method's wavelength policy
+at a dispersive dielectric) → push and pop the path stack (_push, _follow_entry) → accumulate the pixel
+(_accumulate_pixel). Methods are strategies over these stages, chosen by their inputs (TransportSetup): the samples a
+path carries (all of a SpectralSampling's, or hero's), adaptive's bisection of a dispersive split
+(_next_fine_path), and scalar-weight paths summed through precomputed output functionals.
+
 A pixel's K spectral samples (all of a SpectralSampling's, or hero's 2H blended ones) start as one
 path entry whose samples share its geometry: the camera ray, mirror rays and rays through
 non-dispersive glass are traced once for all of them. A refraction through a dispersive
 dielectric splits the entry into one entry per sample, each refracted by its own n_λ (hero:
 into its hero's two samples alone, see ``transport_pixels``; adaptive: into the 1 nm paths that its
-bisection traces one at a time, see the marker in ``_shade_task``). Entries sit on a stack and are
+bisection traces one at a time, see ``_next_fine_path``). Entries sit on a stack and are
 followed depth first; a child whose depth would pass max_depth or whose largest weight is
 under min_weight is not traced, and its weight times the largest radiance any ray can carry
 (``radiance_cap``) bounds what it would have added.
@@ -27,6 +35,7 @@ sampling (with which a path whose weight is one scalar over its samples shades i
 """
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -93,6 +102,35 @@ PATH_COLUMNS = 6
 # Hero policies at a dispersive dielectric: drop the secondary wavelengths only on the refracted
 # ray (the renderer's), or as soon as the material is hit (pbrt-v4's, for comparison).
 HERO_DROP_ON_REFRACTION, HERO_DROP_ON_HIT = 0, 1
+# A path entry on the stack: its ray (origin, unit direction, and how far past its surface it was started: that
+# length counts towards absorption), and its entries first ≤ k < stop, uniform when its weights are all weights[first].
+RAY_OX, RAY_OY, RAY_OZ, RAY_DX, RAY_DY, RAY_DZ, RAY_STARTED = range(7)
+RAY_COLUMNS = 7
+RANGE_FIRST, RANGE_STOP, RANGE_UNIFORM = range(3)
+RANGE_COLUMNS = 3
+MARKER_DEPTH = -1  # the depth of adaptive's marker entry, which starts the next 1 nm path when it is popped
+# A pixel's flags and adaptive's bisection (TransportScratch.pixel): whether its shared entries hold per-sample
+# radiance (else scalar_out alone), whether a split used the 1 nm entries; the 1 nm path being traced (-1: none), the
+# next sample of the first pass, the last it traced, the intervals waiting, and the traced path's signature, terms
+# and whether it can still be interpolated; the split's material, the depth of its paths, whether they leave it.
+(PIXEL_PER_SAMPLE, PIXEL_SPLIT_USED, FINE_CURRENT, FINE_NEXT, FINE_PREVIOUS, FINE_INTERVALS, FINE_SIGNATURE, FINE_LEAVES,
+ FINE_INTERPOLABLE, SPLIT_MATERIAL, SPLIT_DEPTH, SPLIT_LEAVING) = range(12)
+PIXEL_COLUMNS = 12
+# A pixel's sums (TransportScratch.pixel_sums): the weight truncated on scalar-weight paths, the traced 1 nm path's
+# truncated weight and radiance when it started; the split's point, ray direction, shading and geometric normals
+# facing the ray, cos θ_v, lift off the surface and k_t.
+(SUM_TRUNCATED_SCALAR, SUM_TRUNCATED_BEFORE, SUM_RADIANCE_BEFORE, SPLIT_PX, SPLIT_PY, SPLIT_PZ, SPLIT_DX, SPLIT_DY, SPLIT_DZ,
+ SPLIT_NX, SPLIT_NY, SPLIT_NZ, SPLIT_GX, SPLIT_GY, SPLIT_GZ, SPLIT_COS, SPLIT_LIFT, SPLIT_K_T) = range(18)
+SUM_COLUMNS = 18
+# What shadow_transmittance found between a point and a light.
+SHADOW_BLOCKED, SHADOW_CLEAR, SHADOW_FILTERED = 0, 1, 2
+# A 1 nm path's signature hashes the surfaces it met and the shadows it saw (_mix), so that two paths are alike
+# when theirs are equal. Paths that end at the split have fixed ones.
+SIGNATURE_START = 17  # a traced path before its first event
+SIGNATURE_TOTAL_REFLECTION, SIGNATURE_TOO_WEAK = 1, 2  # not traced: reflected whole at its λ, or under min_weight
+_SIGNATURE_PRIME = 1000003
+_SIGNATURE_KIND = 65537  # mixes a hit's kind with its index
+_SIGNATURE_MASK = (1 << 63) - 1  # the hash wraps in 63 bits, alike compiled and under NUMBA_DISABLE_JIT
 _MAX_CROSSINGS = 64  # surfaces a filtered shadow ray passes before it counts as blocked
 _LEAVES = 24  # terms a 1 nm path of an adaptive split records for interpolation
 # What a recorded term's weights multiply: emission[m] (m ≥ 0), the background, the ambient or light p's spectrum.
@@ -102,12 +140,11 @@ _UNCHECKED, _CHECKED, _VERIFIED = 0, 1, 2
 # The midpoint check: how far (relative) the ends' terms interpolated linearly may miss the midpoint's traced radiance,
 # and how far (texels) the midpoint's landing on a texture may lie off the chord of the ends' landings. Both bound the
 # bend that the parabola through the three then takes up, so the interpolated paths err by a fraction of them (a
-# bilinear lookup by that fraction of a texel step). On the glass scene at 1333×749 (5 nm, 32 nm dispersion step)
-# 2.5e-3 and 0.25 texels keep the prism under ΔE2000 0.034 against reference; 1e-3 and 0.1 kept it under 0.028 and
-# took 6% longer (benchmarks/compare_revisions.py, interleaved).
+# bilinear lookup by that fraction of a texel step); what they cost and save on the glass scene is charted in
+# reports/benchmark.md (its adaptive rows).
 _MIDPOINT_TOLERANCE = 2.5e-3
 _CHORD_TEXELS = 0.25
-_SIGNATURE_PRIME = 1000003
+_PIXEL_BLOCK = 16  # pixels dealt to a task at a time: heavy work in round-robin blocks balances the threads
 
 
 @jit(inline=True)
@@ -136,9 +173,11 @@ def refracted(dx, dy, dz, nx, ny, nz, cos_i, eta):
 
 
 @jit(inline=True)
-def nearest_hit(ox, oy, oz, dx, dy, dz, t_max, spheres, planes, edges, order, node_min, node_max, child, leaf,
-                stack):
-    """(t, kind, index, u, v) of the nearest surface the ray meets before t_max (kind MISS: none)."""
+def nearest_hit(ox, oy, oz, dx, dy, dz, t_max, scene, mesh, stack):
+    """(t, kind, index, u, v) of the nearest surface of ``scene`` the ray meets before t_max (kind MISS: none)."""
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     mesh_uv, light_vectors, light_directional, light_shadows) = scene
+    vertices, triangles, order, node_min, node_max, child, leaf, edges = mesh
     t, kind, index, u, v = t_max, MISS, MISS, 0.0, 0.0
     for s in range(spheres.shape[0]):
         candidate = _sphere_t(ox, oy, oz, dx, dy, dz, spheres[s, SPHERE_CENTRE], spheres[s, SPHERE_CENTRE + 1],
@@ -168,10 +207,12 @@ def _winding_normal(vertices, a, b, c):
 
 
 @jit(inline=True)
-def hit_frame(kind, index, u, v, px, py, pz, spheres, sphere_material, planes, plane_material, vertices, triangles,
-              mesh_normals, mesh_material, mesh_shading, mesh_uv, uv):
+def hit_frame(kind, index, u, v, px, py, pz, scene, mesh, uv):
     """Outward unit geometric normal g, unit shading normal, material and texture coordinates (written to
     uv[0]) of the hit at p (a triangle's g follows its winding, which the scene makes outward for dielectrics)."""
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     mesh_uv, light_vectors, light_directional, light_shadows) = scene
+    vertices, triangles, order, node_min, node_max, child, leaf, edges = mesh
     if kind == _SPHERE:
         r = spheres[index, SPHERE_RADIUS]
         gx = (px - spheres[index, SPHERE_CENTRE]) / r
@@ -205,54 +246,61 @@ def hit_frame(kind, index, u, v, px, py, pz, spheres, sphere_material, planes, p
 
 
 @jit(inline=True)
-def shadow_transmittance(px, py, pz, lx, ly, lz, reach, first, stop, sample, paths, ior_n_table, absorption, spheres,
-                         sphere_material, planes, plane_material, vertices, triangles, edges, order, node_min, node_max, child,
-                         leaf, mesh_material, stack, transmittance):
+def _crossing_cosine(kind, index, hx, hy, hz, lx, ly, lz, scene, mesh):
+    """(material, cos between l and the outward geometric normal) of the surface the shadow ray crosses at h."""
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     mesh_uv, light_vectors, light_directional, light_shadows) = scene
+    vertices, triangles, order, node_min, node_max, child, leaf, edges = mesh
+    if kind == _SPHERE:
+        r = spheres[index, SPHERE_RADIUS]
+        return sphere_material[index], ((hx - spheres[index, SPHERE_CENTRE]) * lx + (hy - spheres[index, SPHERE_CENTRE + 1]) * ly
+                                        + (hz - spheres[index, SPHERE_CENTRE + 2]) * lz) / r
+    if kind == _PLANE:
+        return plane_material[index], (planes[index, PLANE_NORMAL] * lx + planes[index, PLANE_NORMAL + 1] * ly
+                                       + planes[index, PLANE_NORMAL + 2] * lz)
+    gx, gy, gz = _winding_normal(vertices, triangles[index, 0], triangles[index, 1], triangles[index, 2])
+    return mesh_material[index], gx * lx + gy * ly + gz * lz
+
+
+@jit(inline=True)
+def shadow_transmittance(px, py, pz, lx, ly, lz, reach, first, stop, scene, mesh, paths, scratch):
     """Straight-line transmittance of the shadow ray from p (already lifted off its surface) along unit l to
     distance ``reach``: 0 if an opaque surface blocks it, 1 if nothing does, else 2 with the product of
-    k_t (1 − F) at every crossing and e^(−σ_λ d) through every dielectric written to transmittance[k],
-    first ≤ k < stop (entries sample[k]). A filtered shadow, without refraction: no caustics."""
-    status = 1
+    k_t (1 − F) at every crossing and e^(−σ_λ d) through every dielectric written to scratch.transmittance[k],
+    first ≤ k < stop (entries scratch.sample[k]). A filtered shadow, without refraction: no caustics."""
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette) = paths
+    sample, transmittance = scratch.sample, scratch.transmittance
+    status = SHADOW_CLEAR
     travelled, entered = 0.0, 0.0
     ox, oy, oz = px, py, pz
     for _ in range(_MAX_CROSSINGS):
-        t, kind, index, _, _ = nearest_hit(ox, oy, oz, lx, ly, lz, reach - travelled, spheres, planes, edges, order,
-                                           node_min, node_max, child, leaf, stack)
+        t, kind, index, _, _ = nearest_hit(ox, oy, oz, lx, ly, lz, reach - travelled, scene, mesh, scratch.bvh)
         if kind == MISS:
             return status
         hx, hy, hz = ox + t * lx, oy + t * ly, oz + t * lz
-        if kind == _SPHERE:
-            m = sphere_material[index]
-            r = spheres[index, SPHERE_RADIUS]
-            cosine = ((hx - spheres[index, SPHERE_CENTRE]) * lx + (hy - spheres[index, SPHERE_CENTRE + 1]) * ly
-                      + (hz - spheres[index, SPHERE_CENTRE + 2]) * lz) / r
-        elif kind == _PLANE:
-            m = plane_material[index]
-            cosine = planes[index, PLANE_NORMAL] * lx + planes[index, PLANE_NORMAL + 1] * ly + planes[index, PLANE_NORMAL + 2] * lz
-        else:
-            m = mesh_material[index]
-            gx, gy, gz = _winding_normal(vertices, triangles[index, 0], triangles[index, 1], triangles[index, 2])
-            cosine = gx * lx + gy * ly + gz * lz
-        k_t = paths[m, PATH_K_T]
+        m, cosine = _crossing_cosine(kind, index, hx, hy, hz, lx, ly, lz, scene, mesh)
+        k_t = materials[m, PATH_K_T]
         if k_t == 0.0:
-            return 0
-        if status == 1:
+            return SHADOW_BLOCKED
+        if status == SHADOW_CLEAR:
             for k in range(first, stop):
                 transmittance[k] = 1.0
-            status = 2
+            status = SHADOW_FILTERED
         leaving = cosine > 0.0  # l along the outward normal: the ray leaves the dielectric here
         cos_i = min(abs(cosine), 1.0)
-        absorbing = leaving and paths[m, PATH_ABSORBING] > 0.0
+        absorbing = leaving and materials[m, PATH_ABSORBING] > 0.0
         inside = travelled + t - entered
-        dispersive = paths[m, PATH_DISPERSIVE] > 0.0
+        dispersive = materials[m, PATH_DISPERSIVE] > 0.0
         through = 0.0
         if not dispersive:  # one F for every sample
-            n = ior_n_table[m, sample[first]]
+            n = refraction_n[m, sample[first]]
             f, _ = dielectric_fresnel(cos_i, n if leaving else 1.0 / n)
             through = k_t * (1.0 - f)
         for k in range(first, stop):
             if dispersive:
-                n = ior_n_table[m, sample[k]]
+                n = refraction_n[m, sample[k]]
                 f, _ = dielectric_fresnel(cos_i, n if leaving else 1.0 / n)
                 through = k_t * (1.0 - f)
             transmittance[k] *= through
@@ -264,7 +312,7 @@ def shadow_transmittance(px, py, pz, lx, ly, lz, reach, first, stop, sample, pat
         lift = _shadow_lift(hx, hy, hz)
         ox, oy, oz = hx + lift * lx, hy + lift * ly, hz + lift * lz
         travelled += lift
-    return 0
+    return SHADOW_BLOCKED
 
 
 @jit
@@ -272,23 +320,19 @@ def follow_refraction(scene, mesh, paths, ray, sample, most_surfaces, out):
     """The transmitted branch alone of the ray (origin, unit direction) at sample ``sample``, through at most
     ``most_surfaces`` surfaces: writes out[i] = (hit point, direction after it) per surface passed and
     returns their count (a surface that is not a dielectric, or total internal reflection, ends it)."""
-    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
-     mesh_uv, light_vectors, light_directional, light_shadows) = borrowed(scene)
-    vertices, triangles, order, node_min, node_max, child, leaf, edges = borrowed(mesh)
+    scene, mesh, paths = borrowed(scene), borrowed(mesh), borrowed(paths)
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = borrowed(paths)
+     palette) = paths
     stack = np.empty(_STACK, dtype=np.int64)
     uv = np.zeros((1, 2))
     ox, oy, oz, dx, dy, dz = ray[0], ray[1], ray[2], ray[3], ray[4], ray[5]
     for i in range(most_surfaces):
-        t, kind, index, u, v = nearest_hit(ox, oy, oz, dx, dy, dz, math.inf, spheres, planes, edges, order,
-                                           node_min, node_max, child, leaf, stack)
+        t, kind, index, u, v = nearest_hit(ox, oy, oz, dx, dy, dz, math.inf, scene, mesh, stack)
         if kind == MISS:
             return i
         px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
-        gx, gy, gz, nx, ny, nz, m = hit_frame(kind, index, u, v, px, py, pz, spheres, sphere_material, planes, plane_material,
-                                              vertices, triangles, mesh_normals, mesh_material, mesh_shading, mesh_uv, uv)
+        gx, gy, gz, nx, ny, nz, m = hit_frame(kind, index, u, v, px, py, pz, scene, mesh, uv)
         leaving = gx * dx + gy * dy + gz * dz > 0.0
         if leaving:
             gx, gy, gz, nx, ny, nz = -gx, -gy, -gz, -nx, -ny, -nz
@@ -303,6 +347,132 @@ def follow_refraction(scene, mesh, paths, ray, sample, most_surfaces, out):
         ox, oy, oz = px + step * dx, py + step * dy, pz + step * dz
         out[i, 0], out[i, 1], out[i, 2], out[i, 3], out[i, 4], out[i, 5] = px, py, pz, dx, dy, dz
     return most_surfaces
+
+
+class FineLeaves(NamedTuple):
+    """The terms each 1 nm path of an adaptive split records (_leaf), (n_fine, _LEAVES) each: what a term's weights
+    multiply (leaf_source: emission[m] for m ≥ 0, _BACKGROUND, _AMBIENT, _LIGHT − p), its weight and its weight times
+    O_dλ (leaf_reflected), the material and texture (-1: none) whose O_dλ that is, and where it landed on the texture."""
+
+    leaf_source: np.ndarray
+    leaf_weight: np.ndarray
+    leaf_reflected: np.ndarray
+    leaf_material: np.ndarray
+    leaf_texture: np.ndarray
+    leaf_uv: np.ndarray
+
+
+class TransportScratch(NamedTuple):
+    """A worker's scratch arrays (each pixel resets what it reads). The path stack, depth first: entry_ray (capacity,
+    RAY_COLUMNS), entry_depth (capacity,) (MARKER_DEPTH: adaptive's marker), entry_range (capacity, RANGE_COLUMNS),
+    entry_weights (capacity, K); per entry k of a pixel: weights, reflected, transmitted, radiance, truncated,
+    sample (its spectral sample), share (its pdf-weighted share: hero), transmittance (a filtered shadow's),
+    reflectance (O_dλ); scalar_out (C,) the output functionals of the scalar-weight paths; pixel (PIXEL_COLUMNS,)
+    int64 and pixel_sums (SUM_COLUMNS,) a pixel's flags, adaptive's bisection and its split; pixel_xyz (6,) its XYZ
+    and their bounds; bvh (_STACK,) the BVH walk's stack; uv (1, 2); texel (1, rank) a texel's coefficients; and
+    adaptive's 1 nm paths (n_fine,): their signature, whether they must be traced (exact), truncated weight,
+    radiance and starting weight (parent), the intervals (n_fine + 16, 3) of the bisection, prediction (1,), and
+    their terms (leaf_*, the fields of FineLeaves)."""
+
+    bvh: np.ndarray
+    entry_ray: np.ndarray
+    entry_depth: np.ndarray
+    entry_range: np.ndarray
+    entry_weights: np.ndarray
+    weights: np.ndarray
+    reflected: np.ndarray
+    transmitted: np.ndarray
+    radiance: np.ndarray
+    truncated: np.ndarray
+    sample: np.ndarray
+    share: np.ndarray
+    transmittance: np.ndarray
+    reflectance: np.ndarray
+    scalar_out: np.ndarray
+    pixel: np.ndarray
+    pixel_sums: np.ndarray
+    pixel_xyz: np.ndarray
+    uv: np.ndarray
+    texel: np.ndarray
+    fine_signature: np.ndarray
+    fine_exact: np.ndarray
+    fine_leaves: np.ndarray
+    fine_truncated: np.ndarray
+    fine_value: np.ndarray
+    fine_parent: np.ndarray
+    intervals: np.ndarray
+    prediction: np.ndarray
+    leaf_source: np.ndarray
+    leaf_weight: np.ndarray
+    leaf_reflected: np.ndarray
+    leaf_material: np.ndarray
+    leaf_texture: np.ndarray
+    leaf_uv: np.ndarray
+
+
+class TransportSetup(NamedTuple):
+    """What a call of transport_pixels or transport_nodes derives once from its inputs: the strategy (hero's samples
+    per pixel, adaptive, scalar_nodes: scalar-weight paths summed through the FactorizedTerms, emit_nodes: the
+    path nodes written out for factorized), the entries per pixel (n_entries; the first ``shared`` start the
+    camera path; adaptive's n_coarse coarse nodes then its n_fine 1 nm paths), and the rows' pixels and steps."""
+
+    hero_samples: int
+    seed: int
+    pixel_offset: int
+    row_start: int
+    n_samples: int
+    n_lights: int
+    hero: bool
+    adaptive: bool
+    emit_nodes: bool
+    scalar_nodes: bool
+    n_coarse: int
+    n_fine: int
+    n_entries: int
+    shared: int
+    n_outputs: int
+    hero_scale: float
+    keep_spectral: bool
+    n_pixels: int
+    half_height: float
+    aspect: float
+    x_step: float
+    y_step: float
+    blocks: int
+
+
+class TransportImages(NamedTuple):
+    """What transport_pixels writes for its N pixels: xyz (N, 3), spectral (N, B) bands (B = 0: none kept) and
+    bound (N,) the truncation bound."""
+
+    xyz: np.ndarray
+    spectral: np.ndarray
+    bound: np.ndarray
+
+
+class Hit(NamedTuple):
+    """Where a path entry's ray meets a surface: the point p, the unit geometric and shading normals g and n facing
+    the ray, the ray's unit direction d, the material m, whether the ray leaves m's inside, the entry's depth and its
+    entries [first, stop), and fine: it is one of an adaptive split's 1 nm paths."""
+
+    px: float
+    py: float
+    pz: float
+    gx: float
+    gy: float
+    gz: float
+    nx: float
+    ny: float
+    nz: float
+    dx: float
+    dy: float
+    dz: float
+    material: int
+    leaving: bool
+    depth: int
+    first: int
+    stop: int
+    fine: bool
 
 
 @jit(inline=True)
@@ -325,25 +495,35 @@ def _leave(dx, dy, dz, gx, gy, gz, lift):
 
 
 @jit(inline=True)
-def _leaf(leaves, path, n_leaves, interpolable, source, weight, reflected, material, texture, u, v):
-    """Records on a 1 nm path of an adaptive split a term (``weight`` + ``reflected`` × O_dλ) × (the spectrum of
-    ``source``), O_dλ the diffuse colour of ``material`` (-1: none) or of ``texture`` at (u, v) where it is textured;
-    returns the terms recorded and whether the path can still be interpolated (not once it has more than _LEAVES,
-    or lands on a texture where its coordinates are not finite)."""
-    leaf_source, leaf_weight, leaf_reflected, leaf_material, leaf_texture, leaf_uv = leaves
+def _mix(signature, event):
+    """The signature of a 1 nm path after one more event (wrapping in 64 bits, as the kernel's integers do)."""
+    return (signature * _SIGNATURE_PRIME + event) & _SIGNATURE_MASK
+
+
+@jit(inline=True)
+def _leaf(scratch, leaves, source, weight, reflected, material, texture, u, v):
+    """Records on the 1 nm path being traced (pixel[FINE_CURRENT]) a term (``weight`` + ``reflected`` × O_dλ) × (the
+    spectrum of ``source``), O_dλ the diffuse colour of ``material`` (-1: none) or of ``texture`` at (u, v) where it
+    is textured; a path with more than _LEAVES terms, or landing on a texture where its coordinates are not finite,
+    can no longer be interpolated."""
+    pixel = scratch.pixel
+    n_leaves = pixel[FINE_LEAVES]
     if n_leaves == _LEAVES or (texture >= 0 and not (math.isfinite(u) and math.isfinite(v))):
-        return n_leaves, False
-    leaf_source[path, n_leaves], leaf_weight[path, n_leaves], leaf_reflected[path, n_leaves] = source, weight, reflected
-    leaf_material[path, n_leaves], leaf_texture[path, n_leaves] = material, texture
-    leaf_uv[path, n_leaves, 0], leaf_uv[path, n_leaves, 1] = u, v
-    return n_leaves + 1, interpolable
+        pixel[FINE_INTERPOLABLE] = 0
+        return
+    path = pixel[FINE_CURRENT]
+    leaves.leaf_source[path, n_leaves], leaves.leaf_weight[path, n_leaves] = source, weight
+    leaves.leaf_reflected[path, n_leaves] = reflected
+    leaves.leaf_material[path, n_leaves], leaves.leaf_texture[path, n_leaves] = material, texture
+    leaves.leaf_uv[path, n_leaves, 0], leaves.leaf_uv[path, n_leaves, 1] = u, v
+    pixel[FINE_LEAVES] = n_leaves + 1
 
 
 @jit
 def _on_chord(leaves, n_leaves, low, middle, high, layout):
     """Whether every texture landing of the path at sample ``middle`` lies within _CHORD_TEXELS of the line between
     the landings of the paths at ``low`` and ``high`` (alike) at its place along it."""
-    leaf_texture, leaf_uv = leaves[4], leaves[5]
+    leaf_source, leaf_weight, leaf_reflected, leaf_material, leaf_texture, leaf_uv = leaves
     t = (middle - low) / (high - low)
     for e in range(n_leaves):
         texture = leaf_texture[low, e]
@@ -521,16 +701,18 @@ def _scalar_light(terms, m, p, texture, rank, texel, body_weight, lobe_weight, n
 
 
 @jit(inline=True)
-def _push(stack_rays, stack_depth, stack_range, stack_weights, top, ox, oy, oz, dx, dy, dz, step, depth, first, stop, weights,
-          scale, uniform):
+def _push(scratch, top, ox, oy, oz, dx, dy, dz, step, depth, first, stop, weights, scale, uniform):
     """Puts an entry on the stack with weights[first:stop] × scale, its ray started ``step`` past its surface
-    (that length counts towards absorption); ``uniform``: the weights are all weights[first], which alone is kept
-    (stack_range[top, 2] = 1). Returns the new top."""
-    stack_rays[top, 0], stack_rays[top, 1], stack_rays[top, 2] = ox, oy, oz
-    stack_rays[top, 3], stack_rays[top, 4], stack_rays[top, 5], stack_rays[top, 6] = dx, dy, dz, step
-    stack_depth[top], stack_range[top, 0], stack_range[top, 1], stack_range[top, 2] = depth, first, stop, int(uniform)
+    (that length counts towards absorption); ``uniform``: the weights are all weights[first], which alone is kept.
+    Returns the new top."""
+    ray = scratch.entry_ray
+    ray[top, RAY_OX], ray[top, RAY_OY], ray[top, RAY_OZ] = ox, oy, oz
+    ray[top, RAY_DX], ray[top, RAY_DY], ray[top, RAY_DZ], ray[top, RAY_STARTED] = dx, dy, dz, step
+    scratch.entry_depth[top] = depth
+    scratch.entry_range[top, RANGE_FIRST], scratch.entry_range[top, RANGE_STOP] = first, stop
+    scratch.entry_range[top, RANGE_UNIFORM] = int(uniform)
     for k in range(first, first + 1 if uniform else stop):
-        stack_weights[top, k] = weights[k] * scale
+        scratch.entry_weights[top, k] = weights[k] * scale
     return top + 1
 
 
@@ -542,26 +724,766 @@ def _fill(weights, first, stop):
 
 
 @jit(inline=True)
-def _sampled(per_sample, radiance, truncated, shared):
-    """True, with the shared entries' radiance and truncated weights zeroed if none had been written to yet
-    (``per_sample`` False: a pixel whose paths so far had scalar weights adds to scalar_out alone)."""
-    if not per_sample:
-        for k in range(shared):
-            radiance[k], truncated[k] = 0.0, 0.0
+def _per_sample(scratch, setup):
+    """From here on the pixel's shared entries hold per-sample radiance and truncated weights: zeroed the first time
+    (before, a pixel whose paths had scalar weights added to scalar_out alone)."""
+    if scratch.pixel[PIXEL_PER_SAMPLE] == 0:
+        for k in range(setup.shared):
+            scratch.radiance[k], scratch.truncated[k] = 0.0, 0.0
+        scratch.pixel[PIXEL_PER_SAMPLE] = 1
+
+
+@jit(inline=True)
+def _start_pixel(sampling, scratch, setup, cdf, pixel):
+    """Resets the pixel's entries, sums and flags; hero draws its samples (as shade_hero does: each blends two
+    neighbouring samples, with its share of the estimate)."""
+    if setup.hero:
+        hero_u = _uniform(setup.seed, setup.pixel_offset + pixel)
+        for j in range(setup.hero_samples):
+            lower, t, pdf = hero_point(cdf, hero_u, j, setup.hero_scale, setup.n_samples)
+            scratch.sample[2 * j], scratch.share[2 * j] = lower, (1.0 - t) / pdf * setup.hero_scale
+            scratch.sample[2 * j + 1], scratch.share[2 * j + 1] = lower + 1, t / pdf * setup.hero_scale
+    for k in range(1 if setup.scalar_nodes else setup.shared):
+        scratch.weights[k] = 1.0
+    if not setup.scalar_nodes:
+        for k in range(setup.shared):
+            scratch.radiance[k], scratch.truncated[k] = 0.0, 0.0
+    for c in range(setup.n_outputs):
+        scratch.scalar_out[c] = 0.0
+    scratch.pixel[:] = 0
+    scratch.pixel_sums[:] = 0.0
+    scratch.pixel[PIXEL_PER_SAMPLE] = 0 if setup.scalar_nodes else 1
+    scratch.pixel[FINE_CURRENT], scratch.pixel[FINE_PREVIOUS], scratch.pixel[FINE_INTERPOLABLE] = -1, -1, 1
+
+
+@jit
+def _add_emitted(spectrum, outputs, source, scratch, leaves, first, stop, scalar, fine):
+    """Adds the entry's weights × an emitted ``spectrum`` (S,) (through its output functionals ``outputs`` (C,) where
+    its weight is one scalar) and records it on a 1 nm path as the term of ``source``."""
+    weights = scratch.weights
+    if scalar:
+        for c in range(outputs.shape[0]):
+            scratch.scalar_out[c] += weights[first] * outputs[c]
+    else:
+        for k in range(first, stop):
+            scratch.radiance[k] += weights[k] * spectrum[scratch.sample[k]]
+    if fine:
+        _leaf(scratch, leaves, source, weights[first], 0.0, -1, -1, 0.0, 0.0)
+
+
+@jit
+def _emit_node(scene, mesh, paths, nodes, scratch, hit, pixel_index, count):
+    """Writes the hit as path node ``count`` (up to the capacity of ``nodes``, a PathNodes) for the factorized
+    kernel to shade, with its straight-line visibility of each light; returns count + 1."""
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     mesh_uv, light_vectors, light_directional, light_shadows) = scene
+    pixel, weight, material_id, normal, to_viewer, to_light, light_distance, visibility, uv = nodes
+    if count >= pixel.shape[0]:
+        return count + 1
+    px, py, pz, gx, gy, gz, nx, ny, nz = hit.px, hit.py, hit.pz, hit.gx, hit.gy, hit.gz, hit.nx, hit.ny, hit.nz
+    pixel[count], weight[count], material_id[count] = pixel_index, scratch.weights[hit.first], hit.material
+    normal[count, 0], normal[count, 1], normal[count, 2] = nx, ny, nz
+    to_viewer[count, 0], to_viewer[count, 1], to_viewer[count, 2] = -hit.dx, -hit.dy, -hit.dz
+    uv[count, 0], uv[count, 1] = scratch.uv[0, 0], scratch.uv[0, 1]
+    lift = _shadow_lift(px, py, pz)
+    sx, sy, sz = px + lift * gx, py + lift * gy, pz + lift * gz
+    for p in range(light_vectors.shape[0]):
+        lx, ly, lz, distance = _to_light(light_vectors, light_directional, p, px, py, pz)
+        to_light[count, p, 0], to_light[count, p, 1], to_light[count, p, 2] = lx, ly, lz
+        light_distance[count, p] = distance
+        visible = 0.0
+        if nx * lx + ny * ly + nz * lz > 0.0 and gx * lx + gy * ly + gz * lz > 0.0:
+            visible = 1.0
+            if light_shadows[p]:
+                status = shadow_transmittance(sx, sy, sz, lx, ly, lz, distance, hit.first, hit.first + 1, scene, mesh, paths,
+                                              scratch)
+                visible = 0.0 if status == SHADOW_BLOCKED else (scratch.transmittance[hit.first] if status == SHADOW_FILTERED
+                                                                 else 1.0)
+        visibility[count, p] = visible
+    return count + 1
+
+
+@jit(inline=True)
+def _hit_texture(constants, maps, paths, scratch, hit, scalar, sphere_repeat):
+    """(texture, rank) of the hit's material (-1, 0: untextured), with the texel coefficients at the hit read into
+    scratch.texel where the shading reads them; a 1 nm path mixes into its signature the quarter turn of a sphere's
+    u where it lands (u wraps at the seam: paths are interpolated within a quarter turn)."""
+    coefficients, attenuation = constants
+    layout, texels = maps
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette) = paths
+    texture, rank = int(coefficients[hit.material, TEXTURE]), 0
+    if texture >= 0:
+        uv = scratch.uv
+        if hit.fine and sphere_repeat > 0.0:
+            scratch.pixel[FINE_SIGNATURE] = _mix(scratch.pixel[FINE_SIGNATURE], int(4.0 * uv[0, 0] / sphere_repeat))
+        rank = int(layout[texture, TEXTURE_RANK])
+        if scalar or not _has_palette(layout, texel_palette, texture):  # the coefficients are read
+            texel_coefficients(layout, texels, texture, uv[0, 0], uv[0, 1], scratch.texel, 0)
+    return texture, rank
+
+
+@jit(inline=True)
+def _light_weights(constants, hit, p, n_dot_l, lx, ly, lz, distance):
+    """(body, lobe) weights of light p at the hit: f_att k_d (N·L) and f_att k_s (R·V)^n (the normalised model's
+    lobe × (N·L)(n + 2)/2), the spectra and W(θ, λ) left out."""
+    coefficients, attenuation = constants
+    m = hit.material
+    k_d, k_s, shininess = coefficients[m, K_D], coefficients[m, K_S], coefficients[m, SHININESS]
+    scale = attenuation_factor(int(attenuation[p, ATTENUATION_MODEL]), attenuation[p, ATTENUATION_C1],
+                               attenuation[p, ATTENUATION_C2], attenuation[p, ATTENUATION_C3], distance)
+    lobe = 0.0
+    if k_s > 0.0:  # without a lobe, no pow to pay for
+        nx, ny, nz = hit.nx, hit.ny, hit.nz
+        rx, ry, rz = 2.0 * n_dot_l * nx - lx, 2.0 * n_dot_l * ny - ly, 2.0 * n_dot_l * nz - lz
+        lobe = max(-(rx * hit.dx + ry * hit.dy + rz * hit.dz), 0.0) ** shininess
+        if coefficients[m, LOBE_MODEL] == MODEL_NORMALIZED:
+            lobe *= n_dot_l * (shininess + 2.0) * 0.5
+    return scale * k_d * n_dot_l, scale * k_s * lobe
+
+
+@jit(inline=True)
+def _add_light_samples(sampling, scratch, hit, p, mode, body_fresnel, n_dot_l, body_weight, lobe_weight, status):
+    """Adds light p's term at every entry of the hit, W(θ, λ) sampled (eq. of docs/equation.md: I_p [k_d O_d (N·L)
+    B + W (R·V)^n], B = 1 − F where the body is Fresnel-weighted), through the filtered shadow's transmittance;
+    returns the last sample's (F, B), which a 1 nm path records."""
+    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
+     texture_basis) = sampling
+    m = hit.material
+    f, body = 1.0, 1.0
+    for k in range(hit.first, hit.stop):
+        wl = scratch.sample[k]
+        f = 1.0
+        if mode != SPECULAR_CONSTANT:
+            f = fresnel_schlick(n_dot_l, f0[m, wl]) if mode == SPECULAR_SCHLICK else fresnel_exact(n_dot_l, ior_n[m, wl],
+                                                                                                    ior_k[m, wl])
+        body = 1.0 - f if body_fresnel else 1.0
+        term = light_spd[p, wl] * (body_weight * scratch.reflectance[k] * body + lobe_weight * f)
+        if status == SHADOW_FILTERED:
+            term *= scratch.transmittance[k]
+        scratch.radiance[k] += scratch.weights[k] * term
+    return f, body
+
+
+@jit
+def _shade_local(scene, mesh, constants, sampling, maps, paths, terms, scratch, leaves, setup, hit, scalar, uniform,
+                 sphere_repeat):
+    """Shade the hit: the direct Phong terms of its material, ambient and each light with its (filtered) shadow, added
+    to the entries' radiance (or, for a scalar-weight path, to scalar_out through the FactorizedTerms); returns
+    whether the entry's weights are still kept as one number (uniform)."""
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     mesh_uv, light_vectors, light_directional, light_shadows) = scene
+    coefficients, attenuation = constants
+    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
+     texture_basis) = sampling
+    layout, texels = maps
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette) = paths
+    m, first, stop, fine, uv, weights = hit.material, hit.first, hit.stop, hit.fine, scratch.uv, scratch.weights
+    texture, rank = _hit_texture(constants, maps, paths, scratch, hit, scalar, sphere_repeat)
+    sampled_reflectance = not scalar
+    if sampled_reflectance:
+        _sample_reflectance(m, texture, rank, scratch.texel, texture_basis, diffuse, scratch.sample, first, stop,
+                            scratch.reflectance, layout, texel_palette, palette, uv[0, 0], uv[0, 1])
+    k_a = coefficients[m, K_A]
+    mode = int(coefficients[m, SPECULAR_MODE])
+    body_fresnel = coefficients[m, DIFFUSE_FRESNEL] > 0.0
+    if scalar:
+        if k_a > 0.0:
+            _scalar_ambient(terms, m, texture, rank, scratch.texel, weights[first] * k_a, scratch.scalar_out)
+    else:
+        for k in range(first, stop):
+            scratch.radiance[k] += weights[k] * k_a * ambient_spd[scratch.sample[k]] * scratch.reflectance[k]
+    if fine:
+        _leaf(scratch, leaves, _AMBIENT, 0.0, weights[first] * k_a, m, texture, uv[0, 0], uv[0, 1])
+    px, py, pz, gx, gy, gz, nx, ny, nz = hit.px, hit.py, hit.pz, hit.gx, hit.gy, hit.gz, hit.nx, hit.ny, hit.nz
+    lift = _shadow_lift(px, py, pz)
+    sx, sy, sz = px + lift * gx, py + lift * gy, pz + lift * gz
+    for p in range(setup.n_lights):
+        lx, ly, lz, distance = _to_light(light_vectors, light_directional, p, px, py, pz)
+        n_dot_l = nx * lx + ny * ly + nz * lz
+        if n_dot_l <= 0.0 or gx * lx + gy * ly + gz * lz <= 0.0:
+            continue
+        status = SHADOW_CLEAR
+        if light_shadows[p]:
+            status = shadow_transmittance(sx, sy, sz, lx, ly, lz, distance, first, stop, scene, mesh, paths, scratch)
+            if status == SHADOW_BLOCKED:
+                continue
+        if fine:
+            scratch.pixel[FINE_SIGNATURE] = _mix(scratch.pixel[FINE_SIGNATURE], status)
+        body_weight, lobe_weight = _light_weights(constants, hit, p, n_dot_l, lx, ly, lz, distance)
+        if scalar and status == SHADOW_CLEAR and mode != SPECULAR_EXACT:
+            _scalar_light(terms, m, p, texture, rank, scratch.texel, weights[first] * body_weight, weights[first] * lobe_weight,
+                          n_dot_l, mode == SPECULAR_SCHLICK, body_fresnel, scratch.scalar_out)
+            continue
+        if not sampled_reflectance:  # a scalar path's filtered shadow or exact Fresnel: sampled
+            _sample_reflectance(m, texture, rank, scratch.texel, texture_basis, diffuse, scratch.sample, first, stop,
+                                scratch.reflectance, layout, texel_palette, palette, uv[0, 0], uv[0, 1])
+            sampled_reflectance = True
+            _per_sample(scratch, setup)
+        if uniform:
+            _fill(weights, first, stop)
+            uniform = False
+        f, body = _add_light_samples(sampling, scratch, hit, p, mode, body_fresnel, n_dot_l, body_weight, lobe_weight, status)
+        if fine:  # one sample, whose f and body the loop left: what multiplies light p's spectrum
+            through = weights[first] * (scratch.transmittance[first] if status == SHADOW_FILTERED else 1.0)
+            _leaf(scratch, leaves, _LIGHT - p, through * lobe_weight * f, through * body_weight * body, m, texture, uv[0, 0],
+                  uv[0, 1])
+    return uniform
+
+
+@jit(inline=True)
+def _split_weights(constants, sampling, paths, scratch, hit, cos_v, k_r, k_t, uniform):
+    """The reflected k_r W_r + k_t F and transmitted k_t (1 − F) weights of each entry (scratch.reflected,
+    scratch.transmitted; entry first alone where the weights are one number); returns the largest of each and
+    whether the weights are still one number."""
+    coefficients, attenuation = constants
+    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
+     texture_basis) = sampling
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette) = paths
+    m, first, stop, weights = hit.material, hit.first, hit.stop, scratch.weights
+    dispersive = materials[m, PATH_DISPERSIVE] > 0.0
+    mirror_mode = int(coefficients[m, SPECULAR_MODE])
+    largest_reflected, largest_transmitted = 0.0, 0.0
+    same_split = not dispersive and (k_r == 0.0 or mirror_mode == SPECULAR_CONSTANT)  # one W_r, F for all
+    w_r, f = 1.0, 0.0
+    if same_split and k_t > 0.0:
+        n = refraction_n[m, scratch.sample[first]]
+        f, _ = dielectric_fresnel(cos_v, n if hit.leaving else 1.0 / n)
+    if uniform and not same_split:
+        _fill(weights, first, stop)
+        uniform = False
+    for k in range(first, first + 1 if uniform else stop):  # a uniform entry splits alike at every sample
+        wl = scratch.sample[k]
+        if k_r > 0.0 and mirror_mode != SPECULAR_CONSTANT:
+            w_r = fresnel_schlick(cos_v, f0[m, wl]) if mirror_mode == SPECULAR_SCHLICK else fresnel_exact(cos_v, ior_n[m, wl],
+                                                                                                           ior_k[m, wl])
+        if k_t > 0.0 and not same_split:
+            n = refraction_n[m, wl]
+            f, _ = dielectric_fresnel(cos_v, n if hit.leaving else 1.0 / n)
+        scratch.reflected[k] = weights[k] * (k_r * w_r + k_t * f)
+        scratch.transmitted[k] = weights[k] * k_t * (1.0 - f)
+        largest_reflected = max(largest_reflected, scratch.reflected[k])
+        largest_transmitted = max(largest_transmitted, scratch.transmitted[k])
+    return largest_reflected, largest_transmitted, uniform
+
+
+@jit(inline=True)
+def _truncate(scratch, setup, branch, first, stop, uniform, scalar):
+    """A branch not traced (past max_depth or under min_weight): its weights (``branch``) count towards the bound."""
+    if scalar and (uniform or _single_weight(branch, first, stop)):
+        scratch.pixel_sums[SUM_TRUNCATED_SCALAR] += branch[first]
+    else:
+        _per_sample(scratch, setup)
+        for k in range(first, stop):
+            scratch.truncated[k] += branch[k]
+
+
+@jit(inline=True)
+def _start_adaptive_split(paths, scratch, setup, hit, cos_v, lift, k_t, top):
+    """Adaptive at a dispersive refraction: records the split (its 1 nm paths start from the shared weights
+    interpolated linearly between the coarse nodes) and pushes the marker entry that traces them one at a time
+    (_next_fine_path); returns the new top."""
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette) = paths
+    sums, pixel, weights = scratch.pixel_sums, scratch.pixel, scratch.weights
+    sums[SPLIT_PX], sums[SPLIT_PY], sums[SPLIT_PZ], sums[SPLIT_DX], sums[SPLIT_DY], sums[SPLIT_DZ] = \
+        hit.px, hit.py, hit.pz, hit.dx, hit.dy, hit.dz
+    sums[SPLIT_NX], sums[SPLIT_NY], sums[SPLIT_NZ], sums[SPLIT_GX], sums[SPLIT_GY], sums[SPLIT_GZ] = \
+        hit.nx, hit.ny, hit.nz, hit.gx, hit.gy, hit.gz
+    sums[SPLIT_COS], sums[SPLIT_LIFT], sums[SPLIT_K_T] = cos_v, lift, k_t
+    pixel[SPLIT_MATERIAL], pixel[SPLIT_DEPTH], pixel[SPLIT_LEAVING] = hit.material, hit.depth + 1, int(hit.leaving)
+    for k in range(setup.n_coarse - 1):
+        low, high = coarse_sample[k], coarse_sample[k + 1]
+        for i in range(low, high + 1):
+            scratch.fine_parent[i] = weights[k] + (i - low) / (high - low) * (weights[k + 1] - weights[k])
+    if pixel[PIXEL_SPLIT_USED] == 0:
+        for k in range(setup.n_coarse, setup.n_entries):
+            scratch.radiance[k], scratch.truncated[k] = 0.0, 0.0
+        pixel[PIXEL_SPLIT_USED] = 1
+        _per_sample(scratch, setup)
+    pixel[FINE_CURRENT], pixel[FINE_NEXT], pixel[FINE_PREVIOUS], pixel[FINE_INTERVALS] = -1, 0, -1, 0
+    scratch.entry_depth[top] = MARKER_DEPTH
+    return top + 1
+
+
+@jit(inline=True)
+def _push_refracted(paths, scratch, setup, hit, cos_v, lift, uniform, top):
+    """Pushes the refracted entries: one for all samples through a non-dispersive dielectric, else one per sample,
+    each refracted by its own n_λ (hero, dropping on refraction: its hero's two samples alone, which then carry
+    the estimate); returns the new top."""
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette) = paths
+    m, first, stop = hit.material, hit.first, hit.stop
+    split = materials[m, PATH_DISPERSIVE] > 0.0 and stop - first > 1
+    last = stop
+    scale = 1.0
+    if split and setup.hero and hero_policy == HERO_DROP_ON_REFRACTION:
+        last, scale = 2, float(setup.hero_samples)
+    for k in range(first, last if split else first + 1):
+        if scratch.transmitted[k] == 0.0:
+            continue
+        n = refraction_n[m, scratch.sample[k]]
+        ex, ey, ez = refracted(hit.dx, hit.dy, hit.dz, hit.nx, hit.ny, hit.nz, cos_v, n if hit.leaving else 1.0 / n)
+        step = _leave(ex, ey, ez, hit.gx, hit.gy, hit.gz, lift)
+        top = _push(scratch, top, hit.px + step * ex, hit.py + step * ey, hit.pz + step * ez, ex, ey, ez, step, hit.depth + 1,
+                    k if split else first, k + 1 if split else stop, scratch.transmitted, scale, uniform)
+    return top
+
+
+@jit
+def _split(constants, sampling, paths, scratch, setup, hit, scalar, uniform, top):
+    """Continue the path past the hit: the mirror and Fresnel-reflected branch along R_v, the transmitted branch
+    along T_v(λ) (the wavelength policy of the method at a dispersive dielectric), each traced while its depth is
+    within max_depth and its largest weight at least min_weight, else counted in the bound; returns the new top."""
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette) = paths
+    m, first, stop = hit.material, hit.first, hit.stop
+    k_r, k_t = materials[m, PATH_K_R], materials[m, PATH_K_T]
+    nx, ny, nz, dx, dy, dz = hit.nx, hit.ny, hit.nz, hit.dx, hit.dy, hit.dz
+    cos_v = min(max(-(nx * dx + ny * dy + nz * dz), 0.0), 1.0)
+    largest_reflected, largest_transmitted, uniform = _split_weights(constants, sampling, paths, scratch, hit, cos_v, k_r, k_t,
+                                                                      uniform)
+    lift = _shadow_lift(hit.px, hit.py, hit.pz)
+    deeper = hit.depth < max_depth
+    if largest_reflected > 0.0:
+        if deeper and largest_reflected >= min_weight:
+            rx, ry, rz = dx + 2.0 * cos_v * nx, dy + 2.0 * cos_v * ny, dz + 2.0 * cos_v * nz
+            length = math.sqrt(rx * rx + ry * ry + rz * rz)
+            rx, ry, rz = rx / length, ry / length, rz / length
+            step = _leave(rx, ry, rz, hit.gx, hit.gy, hit.gz, lift)
+            top = _push(scratch, top, hit.px + step * rx, hit.py + step * ry, hit.pz + step * rz, rx, ry, rz, step, hit.depth + 1,
+                        first, stop, scratch.reflected, 1.0, uniform)
+        else:
+            _truncate(scratch, setup, scratch.reflected, first, stop, uniform, scalar)
+    if largest_transmitted > 0.0:
+        if deeper and largest_transmitted >= min_weight and setup.adaptive and materials[m, PATH_DISPERSIVE] > 0.0 \
+                and not hit.fine:
+            top = _start_adaptive_split(paths, scratch, setup, hit, cos_v, lift, k_t, top)
+        elif deeper and largest_transmitted >= min_weight:
+            top = _push_refracted(paths, scratch, setup, hit, cos_v, lift, uniform, top)
+        else:
+            _truncate(scratch, setup, scratch.transmitted, first, stop, uniform, scalar)
+    return top
+
+
+@jit(inline=True)
+def _push_interval(intervals, n, low, high, state):
+    """Puts the interval [low, high] in ``state`` on the bisection's list of n; returns n + 1."""
+    intervals[n, 0], intervals[n, 1], intervals[n, 2] = low, high, state
+    return n + 1
+
+
+@jit(inline=True)
+def _alike(scratch, low, high):
+    """Whether the traced 1 nm paths at low and high met the same surfaces in the same order and the same shadows
+    (signature) with as many terms, and can be interpolated."""
+    return not scratch.fine_exact[low] and not scratch.fine_exact[high] \
+        and scratch.fine_signature[low] == scratch.fine_signature[high] and scratch.fine_leaves[low] == scratch.fine_leaves[high]
+
+
+@jit
+def _midpoint_verified(paths, sampling, maps, scratch, leaves, low, middle, high):
+    """The midpoint check of the interval [low, high]: the path at ``middle`` is alike theirs, its texture landings
+    lie on the chord (_on_chord), and the ends' terms interpolated linearly predict its traced radiance to
+    _MIDPOINT_TOLERANCE."""
+    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
+     texture_basis) = sampling
+    layout, texels = maps
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette) = paths
+    n_leaves, value = scratch.fine_leaves[low], scratch.fine_value
+    if not (_alike(scratch, low, high) and _alike(scratch, middle, low) and _on_chord(leaves, n_leaves, low, middle, high,
+                                                                                        layout)):
+        return False
+    predicted = _linear_prediction(leaves, n_leaves, low, high, middle, emission, background, ambient_spd, light_spd, diffuse,
+                                   layout, texels, texture_basis, scratch.texel, texel_palette, palette, scratch.prediction)
+    return abs(value[middle] - predicted) <= _MIDPOINT_TOLERANCE * max(abs(value[low]), abs(value[high]), abs(value[middle]))
+
+
+@jit
+def _next_fine_sample(paths, sampling, maps, scratch, leaves, setup):
+    """The next 1 nm sample adaptive's split must trace, or -1 once there is none. First every dispersion_stride-th
+    sample; then each interval between two traced samples is bisected: an interval whose ends are alike is
+    checked at its midpoint (traced for the check), and where it passes (_midpoint_verified) interpolated by the
+    parabola through the three; otherwise both halves are bisected, down to neighbouring samples."""
+    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
+     texture_basis) = sampling
+    layout, texels = maps
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette) = paths
+    pixel, intervals, n_fine = scratch.pixel, scratch.intervals, setup.n_fine
+    while True:
+        if pixel[FINE_NEXT] < n_fine:
+            i = pixel[FINE_NEXT]
+            pixel[FINE_NEXT] = n_fine if i == n_fine - 1 else min(i + dispersion_stride, n_fine - 1)
+            if pixel[FINE_PREVIOUS] >= 0:
+                pixel[FINE_INTERVALS] = _push_interval(intervals, pixel[FINE_INTERVALS], pixel[FINE_PREVIOUS], i, _UNCHECKED)
+            pixel[FINE_PREVIOUS] = i
+            return i
+        if pixel[FINE_INTERVALS] == 0:
+            return -1
+        n = pixel[FINE_INTERVALS] - 1
+        low, high, state = intervals[n, 0], intervals[n, 1], intervals[n, 2]
+        pixel[FINE_INTERVALS] = n
+        if high - low < 2:
+            continue
+        i = (low + high) // 2
+        if state == _VERIFIED:
+            _interpolate_interval(leaves, scratch.fine_leaves[low], low, i, high, scratch.radiance, scratch.truncated,
+                                  setup.n_coarse, scratch.fine_truncated, emission, background, ambient_spd, light_spd, diffuse,
+                                  layout, texels, texture_basis, scratch.texel, texel_palette, palette)
+            continue
+        if state == _CHECKED:
+            if _midpoint_verified(paths, sampling, maps, scratch, leaves, low, i, high):
+                pixel[FINE_INTERVALS] = _push_interval(intervals, n, low, high, _VERIFIED)
+            else:
+                n = _push_interval(intervals, n, low, i, _UNCHECKED)
+                pixel[FINE_INTERVALS] = _push_interval(intervals, n, i, high, _UNCHECKED)
+            continue
+        if _alike(scratch, low, high):
+            pixel[FINE_INTERVALS] = _push_interval(intervals, n, low, high, _CHECKED)
+        else:
+            n = _push_interval(intervals, n, low, i, _UNCHECKED)
+            pixel[FINE_INTERVALS] = _push_interval(intervals, n, i, high, _UNCHECKED)
+        return i
+
+
+@jit(inline=True)
+def _record_fine_path(scratch, setup):
+    """The 1 nm path being traced is done: its signature, terms, truncated weight and radiance are recorded."""
+    pixel, sums = scratch.pixel, scratch.pixel_sums
+    current, entry = pixel[FINE_CURRENT], setup.n_coarse + pixel[FINE_CURRENT]
+    scratch.fine_signature[current], scratch.fine_leaves[current] = pixel[FINE_SIGNATURE], pixel[FINE_LEAVES]
+    scratch.fine_exact[current] = pixel[FINE_INTERPOLABLE] == 0
+    scratch.fine_truncated[current] = scratch.truncated[entry] - sums[SUM_TRUNCATED_BEFORE]
+    scratch.fine_value[current] = scratch.radiance[entry] - sums[SUM_RADIANCE_BEFORE]
+    pixel[FINE_CURRENT] = -1
+
+
+@jit(inline=True)
+def _start_fine_path(paths, scratch, setup, i, top):
+    """Starts the split's 1 nm path at sample i, refracted by its own n_λ, above the marker at ``top``; returns
+    whether it was pushed (a total internal reflection at this λ, or a weight under min_weight, ends it at once)."""
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette) = paths
+    pixel, sums, entry = scratch.pixel, scratch.pixel_sums, setup.n_coarse + i
+    n = refraction_n[pixel[SPLIT_MATERIAL], i]
+    eta = n if pixel[SPLIT_LEAVING] else 1.0 / n
+    f, _ = dielectric_fresnel(sums[SPLIT_COS], eta)
+    weight = scratch.fine_parent[i] * sums[SPLIT_K_T] * (1.0 - f)
+    scratch.fine_leaves[i], scratch.fine_truncated[i], scratch.fine_exact[i], scratch.fine_value[i] = 0, 0.0, False, 0.0
+    if weight <= 0.0:  # total internal reflection at this λ
+        scratch.fine_signature[i] = SIGNATURE_TOTAL_REFLECTION
+        return False
+    if weight < min_weight:
+        scratch.fine_signature[i], scratch.fine_truncated[i] = SIGNATURE_TOO_WEAK, weight
+        scratch.truncated[entry] += weight
+        return False
+    ex, ey, ez = refracted(sums[SPLIT_DX], sums[SPLIT_DY], sums[SPLIT_DZ], sums[SPLIT_NX], sums[SPLIT_NY], sums[SPLIT_NZ],
+                           sums[SPLIT_COS], eta)
+    step = _leave(ex, ey, ez, sums[SPLIT_GX], sums[SPLIT_GY], sums[SPLIT_GZ], sums[SPLIT_LIFT])
+    scratch.entry_depth[top] = MARKER_DEPTH
+    scratch.weights[entry] = weight
+    _push(scratch, top + 1, sums[SPLIT_PX] + step * ex, sums[SPLIT_PY] + step * ey, sums[SPLIT_PZ] + step * ez, ex, ey, ez, step,
+          pixel[SPLIT_DEPTH], entry, entry + 1, scratch.weights, 1.0, False)
+    pixel[FINE_CURRENT], pixel[FINE_SIGNATURE], pixel[FINE_LEAVES], pixel[FINE_INTERPOLABLE] = i, SIGNATURE_START, 0, 1
+    sums[SUM_TRUNCATED_BEFORE], sums[SUM_RADIANCE_BEFORE] = scratch.truncated[entry], scratch.radiance[entry]
     return True
+
+
+@jit
+def _next_fine_path(paths, sampling, maps, scratch, leaves, setup, top):
+    """Adaptive's marker entry came back to the top of the stack at ``top``: the 1 nm path above it is done; records
+    it and starts the next that the bisection needs, one path at a time. Returns the new top (``top``: none left,
+    the marker is dropped)."""
+    if scratch.pixel[FINE_CURRENT] >= 0:
+        _record_fine_path(scratch, setup)
+    while True:
+        i = _next_fine_sample(paths, sampling, maps, scratch, leaves, setup)
+        if i < 0:
+            return top
+        if _start_fine_path(paths, scratch, setup, i, top):
+            return top + 2
+
+
+@jit
+def _follow_entry(scene, mesh, constants, sampling, maps, paths, terms, nodes, scratch, leaves, setup, pixel, top, count):
+    """Follows the path entry at ``top`` (popped): nearest hit, hit frame, absorption on the way, emission, the
+    direct terms (or a path node for factorized), then the split. Returns the new top and node count."""
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     mesh_uv, light_vectors, light_directional, light_shadows) = scene
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette) = paths
+    ray, weights = scratch.entry_ray, scratch.weights
+    ox, oy, oz = ray[top, RAY_OX], ray[top, RAY_OY], ray[top, RAY_OZ]
+    dx, dy, dz, started = ray[top, RAY_DX], ray[top, RAY_DY], ray[top, RAY_DZ], ray[top, RAY_STARTED]
+    depth, first, stop = scratch.entry_depth[top], scratch.entry_range[top, RANGE_FIRST], scratch.entry_range[top, RANGE_STOP]
+    uniform = scratch.entry_range[top, RANGE_UNIFORM] > 0  # weights[first] alone is set: _fill before a loop over samples
+    for k in range(first, first + 1 if uniform else stop):
+        weights[k] = scratch.entry_weights[top, k]
+    t, kind, index, u, v = nearest_hit(ox, oy, oz, dx, dy, dz, math.inf, scene, mesh, scratch.bvh)
+    fine = setup.adaptive and first >= setup.n_coarse  # on one of an adaptive split's 1 nm paths
+    if fine:
+        scratch.pixel[FINE_SIGNATURE] = _mix(scratch.pixel[FINE_SIGNATURE], (kind + 2) * _SIGNATURE_KIND + index + 1)
+    scalar = setup.scalar_nodes and stop - first > 1 and (uniform or _single_weight(weights, first, stop))
+    if not scalar:
+        _per_sample(scratch, setup)
+    if kind == MISS:
+        _add_emitted(background, background_outputs, _BACKGROUND, scratch, leaves, first, stop, scalar, fine)
+        return top, count
+    px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
+    gx, gy, gz, nx, ny, nz, m = hit_frame(kind, index, u, v, px, py, pz, scene, mesh, scratch.uv)
+    leaving = gx * dx + gy * dy + gz * dz > 0.0
+    if leaving:  # from here on g and n face the ray
+        gx, gy, gz, nx, ny, nz = -gx, -gy, -gz, -nx, -ny, -nz
+    if nx * gx + ny * gy + nz * gz <= 0.0:
+        nx, ny, nz = gx, gy, gz
+    if leaving and materials[m, PATH_ABSORBING] > 0.0:  # Beer–Lambert over the length travelled inside
+        if uniform:
+            _fill(weights, first, stop)
+            uniform = False
+        for k in range(first, stop):
+            weights[k] *= math.exp(-absorption[m, scratch.sample[k]] * (t + started))
+        if scalar and not _single_weight(weights, first, stop):
+            scalar = False
+            _per_sample(scratch, setup)
+    if setup.hero and hero_policy == HERO_DROP_ON_HIT and materials[m, PATH_DISPERSIVE] > 0.0 and stop - first > 2:
+        # pbrt-v4's policy: the hero's two samples alone go on, carrying the whole estimate.
+        for k in range(2, stop):
+            weights[k] = 0.0
+        weights[0] *= setup.hero_samples
+        weights[1] *= setup.hero_samples
+        stop = 2
+    hit = Hit(px=px, py=py, pz=pz, gx=gx, gy=gy, gz=gz, nx=nx, ny=ny, nz=nz, dx=dx, dy=dy, dz=dz, material=m, leaving=leaving,
+              depth=depth, first=first, stop=stop, fine=fine)
+    if materials[m, PATH_EMISSIVE] > 0.0:
+        _add_emitted(emission[m], emission_outputs[m] if scalar else background_outputs, m, scratch, leaves, first, stop,
+                     scalar, fine)  # the outputs are read for a scalar-weight path alone
+    if materials[m, PATH_LOCAL] > 0.0 and setup.emit_nodes:
+        count = _emit_node(scene, mesh, paths, nodes, scratch, hit, pixel, count)
+    elif materials[m, PATH_LOCAL] > 0.0:
+        sphere_repeat = spheres[index, SPHERE_REPEAT] if kind == _SPHERE else 0.0
+        uniform = _shade_local(scene, mesh, constants, sampling, maps, paths, terms, scratch, leaves, setup, hit, scalar, uniform,
+                               sphere_repeat)
+    if materials[m, PATH_K_R] == 0.0 and materials[m, PATH_K_T] == 0.0:
+        return top, count
+    return _split(constants, sampling, paths, scratch, setup, hit, scalar, uniform, top), count
+
+
+@jit(inline=True)
+def _add_xyz(value, truncated, cap, cmf, row, sums):
+    """sums (X, Y, Z, then their bounds) += value c̄ and, where a weight was truncated, truncated × cap |c̄|, with
+    c̄ = cmf[row]."""
+    sums[0] += value * cmf[row, 0]
+    sums[1] += value * cmf[row, 1]
+    sums[2] += value * cmf[row, 2]
+    if truncated > 0.0:
+        bound = truncated * cap
+        sums[3] += bound * abs(cmf[row, 0])
+        sums[4] += bound * abs(cmf[row, 1])
+        sums[5] += bound * abs(cmf[row, 2])
+
+
+@jit
+def _accumulate_pixel(sampling, paths, scratch, setup, images, pixel):
+    """Writes the pixel's XYZ, its truncation bound (the largest over X, Y, Z of Σ w |c̄| radiance_cap over the
+    branches not traced) and its spectral bands: its entries' radiance contracted with their CMF weights (adaptive:
+    the coarse nodes' own weights, and its 1 nm paths'), plus scalar_out where paths had scalar weights."""
+    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
+     texture_basis) = sampling
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette) = paths
+    radiance, truncated, sample, share = scratch.radiance, scratch.truncated, scratch.sample, scratch.share
+    per_sample, split_used = scratch.pixel[PIXEL_PER_SAMPLE] > 0, scratch.pixel[PIXEL_SPLIT_USED] > 0
+    sums = scratch.pixel_xyz
+    sums[:] = 0.0
+    if setup.adaptive and per_sample:
+        for k in range(setup.n_coarse):
+            _add_xyz(radiance[k], truncated[k], radiance_cap[sample[k]], coarse_cmf, k, sums)
+    n_entries = setup.n_entries
+    for k in range(n_entries if (setup.adaptive and not split_used) or not per_sample else setup.n_coarse, n_entries):
+        wl = sample[k]
+        _add_xyz(radiance[k] * share[k], truncated[k] * share[k], radiance_cap[wl], cmf_weights, wl, sums)
+    x, y, z, bx, by, bz = sums[0], sums[1], sums[2], sums[3], sums[4], sums[5]
+    if setup.scalar_nodes:
+        x, y, z = x + scratch.scalar_out[0], y + scratch.scalar_out[1], z + scratch.scalar_out[2]
+        truncated_scalar = scratch.pixel_sums[SUM_TRUNCATED_SCALAR]
+        if truncated_scalar > 0.0:
+            bx += truncated_scalar * cap_outputs[0]
+            by += truncated_scalar * cap_outputs[1]
+            bz += truncated_scalar * cap_outputs[2]
+    images.xyz[pixel, 0], images.xyz[pixel, 1], images.xyz[pixel, 2] = x, y, z
+    images.bound[pixel] = max(bx, by, bz)
+    if setup.keep_spectral:
+        _pixel_bands(sampling, paths, scratch, setup, images.spectral, pixel, per_sample, split_used)
+
+
+@jit(inline=True)
+def _pixel_bands(sampling, paths, scratch, setup, spectral_out, pixel, per_sample, split_used):
+    """The pixel's spectral bands: scalar_out's band functionals, plus its entries' radiance box-averaged into the
+    bands (adaptive: the coarse nodes' hats on the 1 nm samples, plus the split's 1 nm paths)."""
+    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
+     texture_basis) = sampling
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette) = paths
+    radiance, n_coarse = scratch.radiance, setup.n_coarse
+    for c in range(spectral_out.shape[1]):
+        spectral_out[pixel, c] = scratch.scalar_out[3 + c] if setup.scalar_nodes else 0.0
+    if setup.adaptive and per_sample:
+        for k in range(n_coarse - 1):
+            low, high = coarse_sample[k], coarse_sample[k + 1]
+            for i in range(low, high + 1 if k == n_coarse - 2 else high):
+                value = radiance[k] + (i - low) / (high - low) * (radiance[k + 1] - radiance[k])
+                if split_used:
+                    value += radiance[n_coarse + i]
+                if bands[i] >= 0:
+                    spectral_out[pixel, bands[i]] += value * band_scale[bands[i]]
+    elif per_sample:
+        for k in range(setup.n_entries):
+            if bands[k] >= 0:
+                spectral_out[pixel, bands[k]] += radiance[k] * band_scale[bands[k]]
+
+
+@jit
+def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, cdf, images, nodes, scratch, setup, task, tasks, count):
+    """The pixels of task ``task`` of ``tasks`` of _transport on the ``scratch`` arrays it holds while this runs: each
+    pixel's camera ray, its path entries followed depth first off the stack (adaptive's marker entries start the
+    next 1 nm path), then its sums. Returns ``count`` plus the path nodes met. Every input is borrowed here, so that
+    the stages (kept out of line: the kernel's size sets its compile time) count no references."""
+    scene, mesh, constants, sampling, maps = borrowed(scene), borrowed(mesh), borrowed(constants), borrowed(sampling), borrowed(maps)
+    paths, terms, images, nodes = borrowed(paths), borrowed(terms), borrowed(images), borrowed(nodes)
+    scratch = borrowed(scratch)
+    leaves = borrowed(FineLeaves(leaf_source=scratch.leaf_source, leaf_weight=scratch.leaf_weight,
+                                 leaf_reflected=scratch.leaf_reflected, leaf_material=scratch.leaf_material,
+                                 leaf_texture=scratch.leaf_texture, leaf_uv=scratch.leaf_uv))
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     mesh_uv, light_vectors, light_directional, light_shadows) = scene
+    half_height, aspect = setup.half_height, setup.aspect
+    for b in range(task, setup.blocks, tasks):
+        for pixel in range(b * _PIXEL_BLOCK, min((b + 1) * _PIXEL_BLOCK, setup.n_pixels)):
+            _start_pixel(sampling, scratch, setup, cdf, pixel)
+            row, column = setup.row_start + pixel // width, pixel % width
+            ox, oy, oz, dx, dy, dz = _ray(camera, (column + 0.5) * setup.x_step - half_height * aspect,
+                                          half_height - (row + 0.5) * setup.y_step)
+            top = _push(scratch, 0, ox, oy, oz, dx, dy, dz, 0.0, 0, 0, setup.shared, scratch.weights, 1.0, setup.scalar_nodes)
+            while top > 0:
+                top -= 1
+                if scratch.entry_depth[top] == MARKER_DEPTH:
+                    top = _next_fine_path(paths, sampling, maps, scratch, leaves, setup, top)
+                else:
+                    top, count = _follow_entry(scene, mesh, constants, sampling, maps, paths, terms, nodes, scratch, leaves, setup,
+                                               pixel, top, count)
+            _accumulate_pixel(sampling, paths, scratch, setup, images, pixel)
+    return count
+
+
+@jit(inline=True)
+def _transport_setup(scene, sampling, paths, hero_samples, seed, pixel_offset, row_start, row_stop, spectral_out, emit_nodes):
+    """The TransportSetup of a call (the strategy its inputs select, its entries and pixels)."""
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     mesh_uv, light_vectors, light_directional, light_shadows) = scene
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette) = paths
+    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
+     texture_basis) = sampling
+    n_samples = cmf_weights.shape[0]
+    hero = hero_samples > 0
+    # adaptive: entries [0, n_coarse) are the coarse nodes coarse_sample of the shared paths, and a dispersive
+    # refraction's 1 nm paths the entries n_coarse + i, i a 1 nm sample.
+    adaptive = dispersion_stride > 0 and not hero
+    n_coarse = coarse_sample.shape[0] if adaptive else 0
+    n_fine = n_samples if adaptive else 0
+    n_entries = 2 * hero_samples if hero else n_coarse + n_fine if adaptive else n_samples
+    # A path entry whose weight is one number over its samples shades its nodes through ``terms``: the sums over the
+    # samples precomputed (its C outputs in scalar_out), not sample by sample.
+    scalar_nodes = cap_outputs.shape[0] > 0 and not hero and not emit_nodes
+    n_pixels = (row_stop - row_start) * width
+    half_height, aspect = camera[CAMERA_HALF_HEIGHT], camera[CAMERA_ASPECT]
+    shared = n_coarse if adaptive else n_entries
+    n_outputs = background_outputs.shape[0] if scalar_nodes else 0
+    hero_scale = 1.0 / hero_samples if hero else 1.0
+    keep_spectral = spectral_out.shape[1] > 0 and not hero
+    return TransportSetup(hero_samples=hero_samples, seed=seed, pixel_offset=pixel_offset, row_start=row_start,
+                          n_samples=n_samples, n_lights=light_vectors.shape[0], hero=hero, adaptive=adaptive,
+                          emit_nodes=emit_nodes, scalar_nodes=scalar_nodes, n_coarse=n_coarse, n_fine=n_fine,
+                          n_entries=n_entries, shared=shared, n_outputs=n_outputs, hero_scale=hero_scale,
+                          keep_spectral=keep_spectral, n_pixels=n_pixels, half_height=half_height, aspect=aspect,
+                          x_step=2.0 * half_height * aspect / width, y_step=2.0 * half_height / height,
+                          blocks=(n_pixels + _PIXEL_BLOCK - 1) // _PIXEL_BLOCK)
+
+
+@jit(inline=True)
+def _transport_scratch(setup, paths, maps):
+    """A worker's TransportScratch for the call described by ``setup``."""
+    layout, texels = maps
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette) = paths
+    n_entries, n_fine, n_coarse = setup.n_entries, setup.n_fine, setup.n_coarse
+    capacity = n_entries + 3 * max_depth + 8
+    sample = np.arange(n_entries) if not setup.hero else np.empty(n_entries, dtype=np.int64)
+    for k in range(n_coarse):
+        sample[k] = coarse_sample[k]
+    for i in range(n_fine):
+        sample[n_coarse + i] = i
+    return TransportScratch(
+        bvh=np.empty(_STACK, dtype=np.int64), entry_ray=np.empty((capacity, RAY_COLUMNS)),
+        entry_depth=np.empty(capacity, dtype=np.int64), entry_range=np.empty((capacity, RANGE_COLUMNS), dtype=np.int64),
+        entry_weights=np.empty((capacity, n_entries)), weights=np.empty(n_entries), reflected=np.empty(n_entries),
+        transmitted=np.empty(n_entries), radiance=np.empty(n_entries), truncated=np.empty(n_entries), sample=sample,
+        share=np.ones(n_entries), transmittance=np.empty(n_entries), reflectance=np.empty(n_entries),
+        scalar_out=np.zeros(setup.n_outputs), pixel=np.zeros(PIXEL_COLUMNS, dtype=np.int64), pixel_sums=np.zeros(SUM_COLUMNS),
+        pixel_xyz=np.zeros(6), uv=np.zeros((1, 2)), texel=np.zeros((1, max(texels.shape[1], 1))),
+        fine_signature=np.zeros(n_fine, dtype=np.int64), fine_exact=np.zeros(n_fine, dtype=np.bool_),
+        fine_leaves=np.zeros(n_fine, dtype=np.int64), fine_truncated=np.zeros(n_fine), fine_value=np.zeros(n_fine),
+        fine_parent=np.zeros(n_fine), intervals=np.empty((n_fine + 16, 3), dtype=np.int64), prediction=np.zeros(1),
+        leaf_source=np.zeros((n_fine, _LEAVES), dtype=np.int64), leaf_weight=np.zeros((n_fine, _LEAVES)),
+        leaf_reflected=np.zeros((n_fine, _LEAVES)), leaf_material=np.zeros((n_fine, _LEAVES), dtype=np.int64),
+        leaf_texture=np.zeros((n_fine, _LEAVES), dtype=np.int64), leaf_uv=np.zeros((n_fine, _LEAVES, 2)))
+
+
+@jit(inline=True)
+def _transport(scene, mesh, constants, sampling, maps, paths, terms, hero_samples, cdf, seed, pixel_offset, row_start, row_stop,
+               images, nodes, worker, workers, emit_nodes):
+    """The body of transport_pixels and transport_nodes: the scratch arrays, allocated once for this worker's tasks
+    (a pixel resets what it reads) and held here while _shade_task shades each task's pixels on them."""
+    setup = _transport_setup(scene, sampling, paths, hero_samples, seed, pixel_offset, row_start, row_stop, images.spectral,
+                             emit_nodes)
+    scratch = _transport_scratch(setup, paths, maps)
+    tasks = min(setup.blocks, PARALLEL_TASKS)
+    count = 0
+    for task in range(worker, tasks, workers):  # one set of scratch arrays for all this worker's tasks
+        count = _shade_task(scene, mesh, constants, sampling, maps, paths, terms, cdf, images, nodes, scratch, setup, task, tasks,
+                            count)
+    return count
 
 
 @jit
 def transport_pixels(scene, mesh, constants, sampling, maps, paths, terms, hero_samples, cdf, seed, pixel_offset, row_start,
                      row_stop, xyz_out, spectral_out, bound_out, worker, workers):
     """Rows [row_start, row_stop) of a recursive render: XYZ (N, 3), spectral bands (N, B; none for hero)
-    and per pixel the truncation bound (N,), the largest over X, Y, Z of Σ w |c̄| radiance_cap over
-    the branches not traced. Hero (hero_samples > 0) takes its samples per pixel as shade_hero does,
+    and per pixel the truncation bound (N,), the largest over X, Y, Z of Σ w |c̄| radiance_cap over the
+    branches not traced. Hero (hero_samples > 0) takes its samples per pixel as shade_hero does,
     each blending two neighbouring samples, with the policy paths' hero_policy at dispersive glass."""
     no_nodes = (np.empty(0, np.int64), np.empty(0), np.empty(0, np.int32), np.empty((0, 3)), np.empty((0, 3)),
                 np.empty((0, 0, 3)), np.empty((0, 0)), np.empty((0, 0)), np.empty((0, 2)))
     _transport(scene, mesh, constants, sampling, maps, paths, terms, hero_samples, cdf, seed, pixel_offset, row_start, row_stop,
-               xyz_out, spectral_out, bound_out, no_nodes, worker, workers, False)
+               TransportImages(xyz=xyz_out, spectral=spectral_out, bound=bound_out), no_nodes, worker, workers, False)
 
 
 @jit
@@ -572,534 +1494,5 @@ def transport_nodes(scene, mesh, constants, sampling, maps, paths, terms, row_st
     spectral_phong.transport.PathNodes; up to its capacity) for the factorized kernel to shade, instead of
     being shaded here. Returns the nodes there were (more than the capacity: run again with room for them).
     ``workers`` must be 1: the nodes are numbered in the order they are met."""
-    return _transport(scene, mesh, constants, sampling, maps, paths, terms, 0, np.empty(0), 0, 0, row_start, row_stop, xyz_out,
-                      spectral_out, bound_out, nodes, worker, workers, True)
-
-
-@jit(inline=True)
-def _transport(scene, mesh, constants, sampling, maps, paths, terms, hero_samples, cdf, seed, pixel_offset, row_start, row_stop,
-               xyz_out, spectral_out, bound_out, nodes, worker, workers, emit_nodes):
-    """The body of transport_pixels and transport_nodes: the scratch arrays, allocated once for this worker's tasks
-    (a pixel resets what it reads) and held here while _shade_task shades each task's pixels on them."""
-    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
-     mesh_uv, light_vectors, light_directional, light_shadows) = borrowed(scene)
-    vertices, triangles, order, node_min, node_max, child, leaf, edges = borrowed(mesh)
-    coefficients, attenuation = borrowed(constants)
-    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
-     texture_basis) = borrowed(sampling)
-    layout, texels = borrowed(maps)
-    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
-     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = borrowed(paths)
-    xyz_out, spectral_out, bound_out = borrowed((xyz_out, spectral_out, bound_out))
-    terms = borrowed(terms)
-    (node_pixel, node_weight, node_material, node_normal, node_to_viewer, node_to_light, node_distance, node_visibility,
-     node_uv) = borrowed(nodes)
-    count = 0
-    n_samples, n_lights = cmf_weights.shape[0], light_vectors.shape[0]
-    hero = hero_samples > 0
-    # adaptive: entries [0, n_coarse) are the coarse nodes coarse_sample of the shared paths, and a dispersive
-    # refraction's 1 nm paths the entries n_coarse + i, i a 1 nm sample; see the marker below.
-    adaptive = dispersion_stride > 0 and not hero
-    n_coarse = coarse_sample.shape[0] if adaptive else 0
-    n_fine = n_samples if adaptive else 0
-    n_entries = 2 * hero_samples if hero else n_coarse + n_fine if adaptive else n_samples
-    shared = n_coarse if adaptive else n_entries
-    hero_scale = 1.0 / hero_samples if hero else 1.0
-    keep_spectral = spectral_out.shape[1] > 0 and not hero
-    # A path entry whose weight is one number over its samples shades its nodes through ``terms``: the sums over the
-    # samples precomputed (its C outputs in scalar_out), not sample by sample.
-    scalar_nodes = cap_outputs.shape[0] > 0 and not hero and not emit_nodes
-    n_outputs = background_outputs.shape[0] if scalar_nodes else 0
-    capacity = n_entries + 3 * max_depth + 8
-    n_pixels = (row_stop - row_start) * width
-    half_height, aspect = camera[CAMERA_HALF_HEIGHT], camera[CAMERA_ASPECT]
-    x_step, y_step = 2.0 * half_height * aspect / width, 2.0 * half_height / height
-    block = 16
-    blocks = (n_pixels + block - 1) // block
-    tasks = min(blocks, PARALLEL_TASKS)
-    stack = np.empty(_STACK, dtype=np.int64)
-    stack_rays = np.empty((capacity, 7))
-    stack_depth = np.empty(capacity, dtype=np.int64)
-    stack_range = np.empty((capacity, 3), dtype=np.int64)
-    stack_weights = np.empty((capacity, n_entries))
-    weights = np.empty(n_entries)
-    reflected = np.empty(n_entries)
-    transmitted = np.empty(n_entries)
-    radiance = np.empty(n_entries)
-    truncated = np.empty(n_entries)
-    sample = np.arange(n_entries) if not hero else np.empty(n_entries, dtype=np.int64)
-    for k in range(n_coarse):
-        sample[k] = coarse_sample[k]
-    for i in range(n_fine):
-        sample[n_coarse + i] = i
-    fine_signature = np.zeros(n_fine, dtype=np.int64)
-    fine_exact = np.zeros(n_fine, dtype=np.bool_)
-    fine_leaves = np.zeros(n_fine, dtype=np.int64)
-    leaf_source, leaf_weight = np.zeros((n_fine, _LEAVES), dtype=np.int64), np.zeros((n_fine, _LEAVES))
-    leaf_reflected, leaf_material = np.zeros((n_fine, _LEAVES)), np.zeros((n_fine, _LEAVES), dtype=np.int64)
-    leaf_texture, leaf_uv = np.zeros((n_fine, _LEAVES), dtype=np.int64), np.zeros((n_fine, _LEAVES, 2))
-    fine_truncated = np.zeros(n_fine)
-    fine_value = np.zeros(n_fine)
-    fine_parent = np.zeros(n_fine)
-    intervals = np.empty((n_fine + 16, 3), dtype=np.int64)
-    share = np.ones(n_entries)
-    transmittance = np.empty(n_entries)
-    reflectance = np.empty(n_entries)
-    scalar_out = np.zeros(n_outputs)
-    uv = np.zeros((1, 2))
-    texel = np.zeros((1, max(texels.shape[1], 1)))
-    prediction = np.zeros(1)
-    scratch = (stack, stack_rays, stack_depth, stack_range, stack_weights, weights, reflected, transmitted, radiance,
-               truncated, sample, fine_signature, fine_exact, fine_leaves, leaf_source, leaf_weight, leaf_reflected,
-               leaf_material, leaf_texture, leaf_uv, fine_truncated, fine_value, fine_parent, intervals, share,
-               transmittance, reflectance, scalar_out, uv, texel, prediction)
-    setup = (n_samples, n_lights, hero, adaptive, n_coarse, n_fine, n_entries, shared, hero_scale, keep_spectral,
-             scalar_nodes, n_outputs, n_pixels, half_height, aspect, x_step, y_step, block, blocks)
-    for task in range(worker, tasks, workers):  # one set of scratch arrays for all this worker's tasks
-        count = _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_samples, cdf, seed, pixel_offset,
-                            row_start, xyz_out, spectral_out, bound_out, nodes, emit_nodes, scratch, setup, task, tasks, count)
-    return count
-
-
-@jit
-def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, hero_samples, cdf, seed, pixel_offset, row_start, xyz_out,
-                spectral_out, bound_out, nodes, emit_nodes, scratch, setup, task, tasks, count):
-    """The pixels of task ``task`` of ``tasks`` of _transport (``setup`` its derived sizes), on the ``scratch`` arrays it
-    holds while this runs; returns ``count`` plus the path nodes met. Not inlined, and every array borrowed here, so
-    that calls to helpers kept out of line (which shortens the kernel's compile) count no references."""
-    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
-     mesh_uv, light_vectors, light_directional, light_shadows) = borrowed(scene)
-    vertices, triangles, order, node_min, node_max, child, leaf, edges = borrowed(mesh)
-    coefficients, attenuation = borrowed(constants)
-    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
-     texture_basis) = borrowed(sampling)
-    layout, texels = borrowed(maps)
-    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
-     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = borrowed(paths)
-    xyz_out, spectral_out, bound_out = borrowed((xyz_out, spectral_out, bound_out))
-    terms = borrowed(terms)
-    (node_pixel, node_weight, node_material, node_normal, node_to_viewer, node_to_light, node_distance, node_visibility,
-     node_uv) = borrowed(nodes)
-    (n_samples, n_lights, hero, adaptive, n_coarse, n_fine, n_entries, shared, hero_scale, keep_spectral, scalar_nodes,
-     n_outputs, n_pixels, half_height, aspect, x_step, y_step, block, blocks) = setup
-    (stack, stack_rays, stack_depth, stack_range, stack_weights, weights, reflected, transmitted, radiance, truncated,
-     sample, fine_signature, fine_exact, fine_leaves, leaf_source, leaf_weight, leaf_reflected, leaf_material, leaf_texture,
-     leaf_uv, fine_truncated, fine_value, fine_parent, intervals, share, transmittance, reflectance, scalar_out, uv,
-     texel, prediction) = borrowed(scratch)
-    leaves = (leaf_source, leaf_weight, leaf_reflected, leaf_material, leaf_texture, leaf_uv)
-    for b in range(task, blocks, tasks):
-        for pixel in range(b * block, min((b + 1) * block, n_pixels)):
-            row, column = row_start + pixel // width, pixel % width
-            if hero:
-                hero_u = _uniform(seed, pixel_offset + pixel)
-                for j in range(hero_samples):
-                    lower, t, pdf = hero_point(cdf, hero_u, j, hero_scale, n_samples)
-                    sample[2 * j], share[2 * j] = lower, (1.0 - t) / pdf * hero_scale
-                    sample[2 * j + 1], share[2 * j + 1] = lower + 1, t / pdf * hero_scale
-            for k in range(1 if scalar_nodes else shared):
-                weights[k] = 1.0
-            if not scalar_nodes:
-                for k in range(shared):
-                    radiance[k], truncated[k] = 0.0, 0.0
-            for c in range(n_outputs):
-                scalar_out[c] = 0.0
-            split_used, per_sample, truncated_scalar = False, not scalar_nodes, 0.0
-            current, next_fine, previous, n_intervals = -1, 0, -1, 0
-            signature, n_leaves, interpolable, truncated_before, radiance_before = 0, 0, True, 0.0, 0.0
-            split_x = split_y = split_z = split_dx = split_dy = split_dz = split_nx = split_ny = split_nz = 0.0
-            split_gx = split_gy = split_gz = split_cos = split_lift = split_k_t = 0.0
-            split_material, split_depth, split_leaving = 0, 0, False
-            ox, oy, oz, dx, dy, dz = _ray(camera, (column + 0.5) * x_step - half_height * aspect,
-                                          half_height - (row + 0.5) * y_step)
-            top = _push(stack_rays, stack_depth, stack_range, stack_weights, 0, ox, oy, oz, dx, dy, dz, 0.0, 0, 0, shared,
-                        weights, 1.0, scalar_nodes)
-            while top > 0:
-                top -= 1
-                if stack_depth[top] < 0:
-                    # An adaptive split's marker: the 1 nm path above it is done; record it, and start the next.
-                    # The paths at every dispersion_stride-th sample come first. Then each interval between two
-                    # traced samples whose paths met the same surfaces in the same order (signature) and the
-                    # same shadows is checked at its midpoint: where the recorded terms interpolated linearly
-                    # predict the traced radiance there to _MIDPOINT_TOLERANCE, and its texture landings lie on
-                    # the chord (_on_chord), the interval is interpolated by the parabola through the three;
-                    # otherwise both halves are bisected, down to neighbouring samples.
-                    if current >= 0:
-                        fine_signature[current], fine_leaves[current] = signature, n_leaves
-                        fine_exact[current] = not interpolable
-                        fine_truncated[current] = truncated[n_coarse + current] - truncated_before
-                        fine_value[current] = radiance[n_coarse + current] - radiance_before
-                        current = -1
-                    while current < 0:
-                        if next_fine < n_fine:
-                            i = next_fine
-                            next_fine = n_fine if i == n_fine - 1 else min(i + dispersion_stride, n_fine - 1)
-                            if previous >= 0:
-                                intervals[n_intervals, 0], intervals[n_intervals, 1], intervals[n_intervals, 2] = \
-                                    previous, i, _UNCHECKED
-                                n_intervals += 1
-                            previous = i
-                        else:
-                            if n_intervals == 0:
-                                break
-                            n_intervals -= 1
-                            low, high, state = intervals[n_intervals, 0], intervals[n_intervals, 1], intervals[n_intervals, 2]
-                            if high - low < 2:
-                                continue
-                            i = (low + high) // 2
-                            alike = not fine_exact[low] and not fine_exact[high] and fine_signature[low] == fine_signature[high] \
-                                and fine_leaves[low] == fine_leaves[high]
-                            if state == _VERIFIED:
-                                _interpolate_interval(leaves, fine_leaves[low], low, i, high, radiance, truncated, n_coarse,
-                                                      fine_truncated, emission, background, ambient_spd, light_spd, diffuse,
-                                                      layout, texels, texture_basis, texel, texel_palette, palette)
-                                continue
-                            if state == _CHECKED:
-                                verified = alike and not fine_exact[i] and fine_signature[i] == fine_signature[low] \
-                                    and fine_leaves[i] == fine_leaves[low] and _on_chord(leaves, fine_leaves[low], low, i,
-                                                                                         high, layout)
-                                if verified:
-                                    predicted = _linear_prediction(leaves, fine_leaves[low], low, high, i, emission,
-                                                                   background, ambient_spd, light_spd, diffuse, layout,
-                                                                   texels, texture_basis, texel, texel_palette, palette,
-                                                                   prediction)
-                                    verified = abs(fine_value[i] - predicted) <= _MIDPOINT_TOLERANCE * max(
-                                        abs(fine_value[low]), abs(fine_value[high]), abs(fine_value[i]))
-                                if verified:
-                                    intervals[n_intervals, 2] = _VERIFIED
-                                    n_intervals += 1
-                                else:
-                                    intervals[n_intervals, 0], intervals[n_intervals, 1] = low, i
-                                    intervals[n_intervals, 2] = _UNCHECKED
-                                    intervals[n_intervals + 1, 0], intervals[n_intervals + 1, 1] = i, high
-                                    intervals[n_intervals + 1, 2] = _UNCHECKED
-                                    n_intervals += 2
-                                continue
-                            if alike:
-                                intervals[n_intervals, 0], intervals[n_intervals, 1], intervals[n_intervals, 2] = \
-                                    low, high, _CHECKED
-                                n_intervals += 1
-                            else:
-                                intervals[n_intervals, 0], intervals[n_intervals, 1], intervals[n_intervals, 2] = \
-                                    low, i, _UNCHECKED
-                                intervals[n_intervals + 1, 0], intervals[n_intervals + 1, 1] = i, high
-                                intervals[n_intervals + 1, 2] = _UNCHECKED
-                                n_intervals += 2
-                        n = refraction_n[split_material, i]
-                        eta = n if split_leaving else 1.0 / n
-                        f, _ = dielectric_fresnel(split_cos, eta)
-                        weight = fine_parent[i] * split_k_t * (1.0 - f)
-                        fine_leaves[i], fine_truncated[i], fine_exact[i], fine_value[i] = 0, 0.0, False, 0.0
-                        if weight <= 0.0:  # total internal reflection at this λ
-                            fine_signature[i] = 1
-                            continue
-                        if weight < min_weight:
-                            fine_signature[i], fine_truncated[i] = 2, weight
-                            truncated[n_coarse + i] += weight
-                            continue
-                        ex, ey, ez = refracted(split_dx, split_dy, split_dz, split_nx, split_ny, split_nz, split_cos, eta)
-                        step = _leave(ex, ey, ez, split_gx, split_gy, split_gz, split_lift)
-                        stack_depth[top] = -1
-                        weights[n_coarse + i] = weight
-                        top = _push(stack_rays, stack_depth, stack_range, stack_weights, top + 1, split_x + step * ex,
-                                    split_y + step * ey, split_z + step * ez, ex, ey, ez, step, split_depth, n_coarse + i,
-                                    n_coarse + i + 1, weights, 1.0, False)
-                        current, signature, n_leaves, interpolable = i, 17, 0, True
-                        truncated_before, radiance_before = truncated[n_coarse + i], radiance[n_coarse + i]
-                    continue
-                ox, oy, oz = stack_rays[top, 0], stack_rays[top, 1], stack_rays[top, 2]
-                dx, dy, dz, started = stack_rays[top, 3], stack_rays[top, 4], stack_rays[top, 5], stack_rays[top, 6]
-                depth, first, stop = stack_depth[top], stack_range[top, 0], stack_range[top, 1]
-                uniform = stack_range[top, 2] > 0  # weights[first] alone is set: _fill before a loop over samples
-                for k in range(first, first + 1 if uniform else stop):
-                    weights[k] = stack_weights[top, k]
-                t, kind, index, u, v = nearest_hit(ox, oy, oz, dx, dy, dz, math.inf, spheres, planes, edges, order,
-                                                   node_min, node_max, child, leaf, stack)
-                fine = adaptive and first >= n_coarse  # on one of an adaptive split's 1 nm paths
-                if fine:
-                    signature = signature * _SIGNATURE_PRIME + (kind + 2) * 65537 + index + 1
-                scalar = scalar_nodes and stop - first > 1 and (uniform or _single_weight(weights, first, stop))
-                if not scalar:
-                    per_sample = _sampled(per_sample, radiance, truncated, shared)
-                if kind == MISS:
-                    if scalar:
-                        for c in range(n_outputs):
-                            scalar_out[c] += weights[first] * background_outputs[c]
-                    else:
-                        for k in range(first, stop):
-                            radiance[k] += weights[k] * background[sample[k]]
-                    if fine:
-                        n_leaves, interpolable = _leaf(leaves, current, n_leaves, interpolable, _BACKGROUND, weights[first],
-                                                       0.0, -1, -1, 0.0, 0.0)
-                    continue
-                px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
-                gx, gy, gz, nx, ny, nz, m = hit_frame(kind, index, u, v, px, py, pz, spheres, sphere_material, planes,
-                                                      plane_material, vertices, triangles, mesh_normals, mesh_material,
-                                                      mesh_shading, mesh_uv, uv)
-                leaving = gx * dx + gy * dy + gz * dz > 0.0
-                if leaving:  # from here on g and n face the ray
-                    gx, gy, gz, nx, ny, nz = -gx, -gy, -gz, -nx, -ny, -nz
-                if nx * gx + ny * gy + nz * gz <= 0.0:
-                    nx, ny, nz = gx, gy, gz
-                if leaving and materials[m, PATH_ABSORBING] > 0.0:
-                    if uniform:
-                        _fill(weights, first, stop)
-                        uniform = False
-                    for k in range(first, stop):
-                        weights[k] *= math.exp(-absorption[m, sample[k]] * (t + started))
-                    if scalar and not _single_weight(weights, first, stop):
-                        scalar, per_sample = False, _sampled(per_sample, radiance, truncated, shared)
-                dispersive = materials[m, PATH_DISPERSIVE] > 0.0
-                if hero and dispersive and hero_policy == HERO_DROP_ON_HIT and stop - first > 2:
-                    # pbrt-v4's policy: the hero's two samples alone go on, carrying the whole estimate.
-                    for k in range(2, stop):
-                        weights[k] = 0.0
-                    weights[0] *= hero_samples
-                    weights[1] *= hero_samples
-                    stop = 2
-                if materials[m, PATH_EMISSIVE] > 0.0:
-                    if scalar:
-                        for c in range(n_outputs):
-                            scalar_out[c] += weights[first] * emission_outputs[m, c]
-                    else:
-                        for k in range(first, stop):
-                            radiance[k] += weights[k] * emission[m, sample[k]]
-                    if fine:
-                        n_leaves, interpolable = _leaf(leaves, current, n_leaves, interpolable, m, weights[first], 0.0, -1,
-                                                       -1, 0.0, 0.0)
-                if materials[m, PATH_LOCAL] > 0.0 and emit_nodes:
-                    if count < node_pixel.shape[0]:
-                        node_pixel[count], node_weight[count], node_material[count] = pixel, weights[first], m
-                        node_normal[count, 0], node_normal[count, 1], node_normal[count, 2] = nx, ny, nz
-                        node_to_viewer[count, 0], node_to_viewer[count, 1], node_to_viewer[count, 2] = -dx, -dy, -dz
-                        node_uv[count, 0], node_uv[count, 1] = uv[0, 0], uv[0, 1]
-                        lift = _shadow_lift(px, py, pz)
-                        sx, sy, sz = px + lift * gx, py + lift * gy, pz + lift * gz
-                        for p in range(n_lights):
-                            lx, ly, lz, distance = _to_light(light_vectors, light_directional, p, px, py, pz)
-                            node_to_light[count, p, 0], node_to_light[count, p, 1], node_to_light[count, p, 2] = lx, ly, lz
-                            node_distance[count, p] = distance
-                            visible = 0.0
-                            if nx * lx + ny * ly + nz * lz > 0.0 and gx * lx + gy * ly + gz * lz > 0.0:
-                                visible = 1.0
-                                if light_shadows[p]:
-                                    status = shadow_transmittance(sx, sy, sz, lx, ly, lz, distance, first, first + 1, sample,
-                                                                  materials, refraction_n, absorption, spheres, sphere_material,
-                                                                  planes, plane_material, vertices, triangles, edges, order,
-                                                                  node_min, node_max, child, leaf, mesh_material, stack, transmittance)
-                                    visible = 0.0 if status == 0 else (transmittance[first] if status == 2 else 1.0)
-                            node_visibility[count, p] = visible
-                    count += 1
-                elif materials[m, PATH_LOCAL] > 0.0:
-                    texture, rank = int(coefficients[m, TEXTURE]), 0
-                    if texture >= 0:
-                        if fine and kind == _SPHERE and spheres[index, SPHERE_REPEAT] > 0.0:  # u wraps at its seam:
-                            # interpolate within a quarter turn
-                            signature = signature * _SIGNATURE_PRIME + int(4.0 * uv[0, 0] / spheres[index, SPHERE_REPEAT])
-                        rank = int(layout[texture, TEXTURE_RANK])
-                        if scalar or not _has_palette(layout, texel_palette, texture):  # the coefficients are read
-                            texel_coefficients(layout, texels, texture, uv[0, 0], uv[0, 1], texel, 0)
-                    sampled_reflectance = not scalar
-                    if sampled_reflectance:
-                        _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample, first, stop, reflectance,
-                                            layout, texel_palette, palette, uv[0, 0], uv[0, 1])
-                    k_a, k_d, k_s, shininess = coefficients[m, K_A], coefficients[m, K_D], coefficients[m, K_S], \
-                        coefficients[m, SHININESS]
-                    mode = int(coefficients[m, SPECULAR_MODE])
-                    body_fresnel = coefficients[m, DIFFUSE_FRESNEL] > 0.0
-                    normalized = coefficients[m, LOBE_MODEL] == MODEL_NORMALIZED
-                    if scalar:
-                        if k_a > 0.0:
-                            _scalar_ambient(terms, m, texture, rank, texel, weights[first] * k_a, scalar_out)
-                    else:
-                        for k in range(first, stop):
-                            radiance[k] += weights[k] * k_a * ambient_spd[sample[k]] * reflectance[k]
-                    if fine:
-                        n_leaves, interpolable = _leaf(leaves, current, n_leaves, interpolable, _AMBIENT, 0.0,
-                                                       weights[first] * k_a, m, texture, uv[0, 0], uv[0, 1])
-                    lift = _shadow_lift(px, py, pz)
-                    sx, sy, sz = px + lift * gx, py + lift * gy, pz + lift * gz
-                    for p in range(n_lights):
-                        lx, ly, lz, distance = _to_light(light_vectors, light_directional, p, px, py, pz)
-                        n_dot_l = nx * lx + ny * ly + nz * lz
-                        if n_dot_l <= 0.0 or gx * lx + gy * ly + gz * lz <= 0.0:
-                            continue
-                        status = 1
-                        if light_shadows[p]:
-                            status = shadow_transmittance(sx, sy, sz, lx, ly, lz, distance, first, stop, sample, materials,
-                                                          refraction_n, absorption, spheres, sphere_material, planes,
-                                                          plane_material, vertices, triangles, edges, order, node_min,
-                                                          node_max, child, leaf, mesh_material, stack, transmittance)
-                            if status == 0:
-                                continue
-                        if fine:
-                            signature = signature * _SIGNATURE_PRIME + status
-                        scale = attenuation_factor(int(attenuation[p, ATTENUATION_MODEL]), attenuation[p, ATTENUATION_C1],
-                                                   attenuation[p, ATTENUATION_C2], attenuation[p, ATTENUATION_C3], distance)
-                        lobe = 0.0
-                        if k_s > 0.0:  # without a lobe, no pow to pay for
-                            rx, ry, rz = 2.0 * n_dot_l * nx - lx, 2.0 * n_dot_l * ny - ly, 2.0 * n_dot_l * nz - lz
-                            lobe = max(-(rx * dx + ry * dy + rz * dz), 0.0) ** shininess
-                            if normalized:
-                                lobe *= n_dot_l * (shininess + 2.0) * 0.5
-                        body_weight, lobe_weight = scale * k_d * n_dot_l, scale * k_s * lobe
-                        if scalar and status == 1 and mode != SPECULAR_EXACT:
-                            _scalar_light(terms, m, p, texture, rank, texel, weights[first] * body_weight,
-                                          weights[first] * lobe_weight, n_dot_l, mode == SPECULAR_SCHLICK, body_fresnel,
-                                          scalar_out)
-                            continue
-                        if not sampled_reflectance:  # a scalar path's filtered shadow or exact Fresnel: sampled
-                            _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample, first, stop,
-                                                reflectance, layout, texel_palette, palette, uv[0, 0], uv[0, 1])
-                            sampled_reflectance, per_sample = True, _sampled(per_sample, radiance, truncated, shared)
-                        if uniform:
-                            _fill(weights, first, stop)
-                            uniform = False
-                        for k in range(first, stop):
-                            wl = sample[k]
-                            f = 1.0
-                            if mode != SPECULAR_CONSTANT:
-                                f = fresnel_schlick(n_dot_l, f0[m, wl]) if mode == SPECULAR_SCHLICK else \
-                                    fresnel_exact(n_dot_l, ior_n[m, wl], ior_k[m, wl])
-                            body = 1.0 - f if body_fresnel else 1.0
-                            term = light_spd[p, wl] * (body_weight * reflectance[k] * body + lobe_weight * f)
-                            if status == 2:
-                                term *= transmittance[k]
-                            radiance[k] += weights[k] * term
-                        if fine:  # one sample, whose f and body the loop left: what multiplies light p's spectrum
-                            through = weights[first] * (transmittance[first] if status == 2 else 1.0)
-                            n_leaves, interpolable = _leaf(leaves, current, n_leaves, interpolable, _LIGHT - p,
-                                                           through * lobe_weight * f, through * body_weight * body, m, texture,
-                                                           uv[0, 0], uv[0, 1])
-                k_r, k_t = materials[m, PATH_K_R], materials[m, PATH_K_T]
-                if k_r == 0.0 and k_t == 0.0:
-                    continue
-                cos_v = min(max(-(nx * dx + ny * dy + nz * dz), 0.0), 1.0)
-                mirror_mode = int(coefficients[m, SPECULAR_MODE])
-                largest_reflected, largest_transmitted = 0.0, 0.0
-                same_split = not dispersive and (k_r == 0.0 or mirror_mode == SPECULAR_CONSTANT)  # one W_r, F for all
-                w_r, f = 1.0, 0.0
-                if same_split and k_t > 0.0:
-                    n = refraction_n[m, sample[first]]
-                    f, _ = dielectric_fresnel(cos_v, n if leaving else 1.0 / n)
-                if uniform and not same_split:
-                    _fill(weights, first, stop)
-                    uniform = False
-                for k in range(first, first + 1 if uniform else stop):  # a uniform entry splits alike at every sample
-                    wl = sample[k]
-                    if k_r > 0.0 and mirror_mode != SPECULAR_CONSTANT:
-                        w_r = fresnel_schlick(cos_v, f0[m, wl]) if mirror_mode == SPECULAR_SCHLICK else \
-                            fresnel_exact(cos_v, ior_n[m, wl], ior_k[m, wl])
-                    if k_t > 0.0 and not same_split:
-                        n = refraction_n[m, wl]
-                        f, _ = dielectric_fresnel(cos_v, n if leaving else 1.0 / n)
-                    reflected[k] = weights[k] * (k_r * w_r + k_t * f)
-                    transmitted[k] = weights[k] * k_t * (1.0 - f)
-                    largest_reflected = max(largest_reflected, reflected[k])
-                    largest_transmitted = max(largest_transmitted, transmitted[k])
-                lift = _shadow_lift(px, py, pz)
-                if largest_reflected > 0.0:
-                    if depth < max_depth and largest_reflected >= min_weight:
-                        rx, ry, rz = dx + 2.0 * cos_v * nx, dy + 2.0 * cos_v * ny, dz + 2.0 * cos_v * nz
-                        length = math.sqrt(rx * rx + ry * ry + rz * rz)
-                        rx, ry, rz = rx / length, ry / length, rz / length
-                        step = _leave(rx, ry, rz, gx, gy, gz, lift)
-                        top = _push(stack_rays, stack_depth, stack_range, stack_weights, top, px + step * rx,
-                                    py + step * ry, pz + step * rz, rx, ry, rz, step, depth + 1, first, stop, reflected, 1.0,
-                                    uniform)
-                    elif scalar and (uniform or _single_weight(reflected, first, stop)):
-                        truncated_scalar += reflected[first]
-                    else:
-                        per_sample = _sampled(per_sample, radiance, truncated, shared)
-                        for k in range(first, stop):
-                            truncated[k] += reflected[k]
-                if largest_transmitted > 0.0:
-                    if depth < max_depth and largest_transmitted >= min_weight and adaptive and dispersive and not fine:
-                        # The 1 nm paths of this refraction, traced one at a time above a marker entry (depth -1),
-                        # start from the shared weights interpolated linearly between the coarse nodes.
-                        split_x, split_y, split_z, split_dx, split_dy, split_dz = px, py, pz, dx, dy, dz
-                        split_nx, split_ny, split_nz, split_gx, split_gy, split_gz = nx, ny, nz, gx, gy, gz
-                        split_cos, split_lift, split_k_t = cos_v, lift, k_t
-                        split_material, split_depth, split_leaving = m, depth + 1, leaving
-                        for k in range(n_coarse - 1):
-                            low, high = coarse_sample[k], coarse_sample[k + 1]
-                            for i in range(low, high + 1):
-                                fine_parent[i] = weights[k] + (i - low) / (high - low) * (weights[k + 1] - weights[k])
-                        if not split_used:
-                            for k in range(n_coarse, n_entries):
-                                radiance[k], truncated[k] = 0.0, 0.0
-                            split_used, per_sample = True, _sampled(per_sample, radiance, truncated, shared)
-                        current, next_fine, previous, n_intervals = -1, 0, -1, 0
-                        stack_depth[top] = -1
-                        top += 1
-                    elif depth < max_depth and largest_transmitted >= min_weight:
-                        split = dispersive and stop - first > 1
-                        last = stop
-                        scale = 1.0
-                        if split and hero and hero_policy == HERO_DROP_ON_REFRACTION:
-                            last, scale = 2, float(hero_samples)  # the hero's two samples carry the refracted estimate
-                        for k in range(first, last if split else first + 1):
-                            if transmitted[k] == 0.0:
-                                continue
-                            n = refraction_n[m, sample[k]]
-                            ex, ey, ez = refracted(dx, dy, dz, nx, ny, nz, cos_v, n if leaving else 1.0 / n)
-                            step = _leave(ex, ey, ez, gx, gy, gz, lift)
-                            top = _push(stack_rays, stack_depth, stack_range, stack_weights, top, px + step * ex,
-                                        py + step * ey, pz + step * ez, ex, ey, ez, step, depth + 1, k if split else first,
-                                        k + 1 if split else stop, transmitted, scale, uniform)
-                    elif scalar and (uniform or _single_weight(transmitted, first, stop)):
-                        truncated_scalar += transmitted[first]
-                    else:
-                        per_sample = _sampled(per_sample, radiance, truncated, shared)
-                        for k in range(first, stop):
-                            truncated[k] += transmitted[k]
-            x = y = z = 0.0
-            bx = by = bz = 0.0
-            if adaptive and per_sample:
-                for k in range(n_coarse):
-                    x += radiance[k] * coarse_cmf[k, 0]
-                    y += radiance[k] * coarse_cmf[k, 1]
-                    z += radiance[k] * coarse_cmf[k, 2]
-                    if truncated[k] > 0.0:
-                        cap = truncated[k] * radiance_cap[sample[k]]
-                        bx += cap * abs(coarse_cmf[k, 0])
-                        by += cap * abs(coarse_cmf[k, 1])
-                        bz += cap * abs(coarse_cmf[k, 2])
-            for k in range(n_entries if (adaptive and not split_used) or not per_sample else n_coarse, n_entries):
-                wl = sample[k]
-                contribution = radiance[k] * share[k]
-                x += contribution * cmf_weights[wl, 0]
-                y += contribution * cmf_weights[wl, 1]
-                z += contribution * cmf_weights[wl, 2]
-                if truncated[k] > 0.0:
-                    cap = truncated[k] * share[k] * radiance_cap[wl]
-                    bx += cap * abs(cmf_weights[wl, 0])
-                    by += cap * abs(cmf_weights[wl, 1])
-                    bz += cap * abs(cmf_weights[wl, 2])
-            if scalar_nodes:
-                x, y, z = x + scalar_out[0], y + scalar_out[1], z + scalar_out[2]
-                if truncated_scalar > 0.0:
-                    bx += truncated_scalar * cap_outputs[0]
-                    by += truncated_scalar * cap_outputs[1]
-                    bz += truncated_scalar * cap_outputs[2]
-            xyz_out[pixel, 0], xyz_out[pixel, 1], xyz_out[pixel, 2] = x, y, z
-            bound_out[pixel] = max(bx, by, bz)
-            if keep_spectral:
-                for c in range(spectral_out.shape[1]):
-                    spectral_out[pixel, c] = scalar_out[3 + c] if scalar_nodes else 0.0
-                if adaptive and per_sample:
-                    # the coarse nodes' hats on the 1 nm samples, plus the split's 1 nm paths
-                    for k in range(n_coarse - 1):
-                        low, high = coarse_sample[k], coarse_sample[k + 1]
-                        for i in range(low, high + 1 if k == n_coarse - 2 else high):
-                            value = radiance[k] + (i - low) / (high - low) * (radiance[k + 1] - radiance[k])
-                            if split_used:
-                                value += radiance[n_coarse + i]
-                            if bands[i] >= 0:
-                                spectral_out[pixel, bands[i]] += value * band_scale[bands[i]]
-                elif per_sample:
-                    for k in range(n_entries):
-                        if bands[k] >= 0:
-                            spectral_out[pixel, bands[k]] += radiance[k] * band_scale[bands[k]]
-    return count
+    return _transport(scene, mesh, constants, sampling, maps, paths, terms, 0, np.empty(0), 0, 0, row_start, row_stop,
+                      TransportImages(xyz=xyz_out, spectral=spectral_out, bound=bound_out), nodes, worker, workers, True)
