@@ -1,11 +1,13 @@
 """Numba compile time per kernel of a cold CLI render, at one or more git revisions, interleaved.
 
-    python benchmarks/compile_times.py REV [REV ...] [--repeats K]
+    python benchmarks/compile_times.py REV [REV ...] [--repeats K] [--scene NAME] [ARGS ...]
 
-Each run is a fresh process with an empty numba cache that renders the default scene with
-the revision's own CLI (as ``compare_revisions.py --cold`` does) and reads every kernel's
-``compiler_lock`` timer from numba's compile metadata. Prints, per revision, the median
-seconds of each kernel that compiled, and of the whole run.
+Each run is a fresh process with an empty numba cache that renders a built-in scene (default:
+the default scene) with the revision's own CLI (as ``compare_revisions.py --cold`` does), with
+any further render ARGS (e.g. ``--method reference --size 1333x749``), and reads every kernel's
+``compiler_lock`` timer from numba's compile metadata: a kernel's includes the helpers it
+compiled out of line. Prints, per revision, the median seconds of each kernel that compiled,
+and of the whole run.
 """
 
 import argparse
@@ -28,7 +30,7 @@ name, package, outdir = sys.argv[1:]
 spec = importlib.util.spec_from_file_location(name, package + "/__init__.py", submodule_search_locations=[package])
 sys.modules[name] = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(sys.modules[name])
-importlib.import_module(name + ".cli").main(["render", "-o", outdir, "--quiet"])
+importlib.import_module(name + ".cli").main(["render", "-o", outdir, "--quiet", *sys.argv[4:]])
 seconds = {}
 for module_name, module in list(sys.modules.items()):
     if module_name.startswith(name + "._kernels"):
@@ -46,7 +48,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("revisions", nargs="+")
     parser.add_argument("--repeats", type=int, default=3)
-    args = parser.parse_args()
+    parser.add_argument("--scene", default="default", help="the built-in scene to render (default: default)")
+    args, render_args = parser.parse_known_args()
+    render_args = ["--scene", args.scene, *render_args] if args.scene != "default" else render_args
     samples: dict[str, dict[str, list[float]]] = {revision: defaultdict(list) for revision in args.revisions}
     with tempfile.TemporaryDirectory() as folder:
         (Path(folder) / "spectra").symlink_to(Path(__file__).resolve().parents[1] / "spectra")
@@ -57,7 +61,7 @@ def main() -> None:
             for revision, name in names.items():
                 with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as outdir:
                     started = time.perf_counter()
-                    ran = subprocess.run([sys.executable, "-c", _RUN, name, str(ROOT_OF[name]), outdir], check=True,
+                    ran = subprocess.run([sys.executable, "-c", _RUN, name, str(ROOT_OF[name]), outdir, *render_args], check=True,
                                          capture_output=True, text=True, env=dict(os.environ, NUMBA_CACHE_DIR=cache))
                     samples[revision]["whole run"].append(time.perf_counter() - started)
                     for kernel, seconds in json.loads(ran.stdout.strip().splitlines()[-1]).items():

@@ -9,7 +9,7 @@ and the set-up of a 1024² image texture.
    (texture maps, the basis rank each texture needs, the factorized terms) is inside its time.
 2. Set-up of a 1024² sRGB image: decoding, uplift and basis (``image_texture``), then the choice of
    rank under the scene's lamps (``methods.texture_ranks``) and the kernels' maps
-   (``methods.texture_maps``): for random noise (every texel a new colour: the worst case) and a
+   (``texture.texture_maps``): for random noise (every texel a new colour: the worst case) and a
    smooth gradient. Cold (the first call) and warm (median of 5) separately.
 """
 
@@ -26,9 +26,9 @@ import numpy as np
 
 import spectral_phong as sp
 from spectral_phong.colorimetry import delta_e_2000
-from spectral_phong.methods import texture_maps, texture_ranks
+from spectral_phong.methods import texture_ranks
 from spectral_phong.scenes import builtin_scene_path
-from spectral_phong.texture import image_texture
+from spectral_phong.texture import image_texture, texture_maps
 
 
 def interleaved(functions, rounds):
@@ -99,7 +99,7 @@ def main():
                 "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "m"}]})
             scene = replace(scene, materials=(replace(scene.materials[0], texture=texture),))
             rank_cold = timed(lambda: texture_ranks(scene), repeats=1)[0]  # later calls are cached lookups
-            maps_cold, maps_warm, _ = timed(lambda: texture_maps(scene, texture_ranks(scene)[0]))
+            maps_cold, maps_warm, _ = timed(lambda: texture_maps(scene.textures, texture_ranks(scene)[0]))
             print(f"1024² {name}: image_texture cold {cold:.3f} s, warm {warm:.3f} s; "
                   f"rank choice {rank_cold:.3f} s (rank {texture_ranks(scene)[0][0]} of {texture.rank}); "
                   f"maps {maps_warm:.3f} s; set-up total (cold) {cold + rank_cold + maps_cold:.3f} s")

@@ -29,7 +29,8 @@ import colour
 import numpy as np
 
 import spectral_phong as sp
-from spectral_phong.methods import _fresnel_table, factorized_terms
+from spectral_phong.fresnel import fresnel_table
+from spectral_phong.methods import factorized_terms
 from spectral_phong.output import write_exr, write_png, write_spectral_exr
 from spectral_phong.scene import builtin_scene_path
 
@@ -119,14 +120,14 @@ def exact_fresnel(repeats: int) -> None:
     pairs = len(scene.materials) * len(scene.lights)
 
     def set_up() -> None:
-        _fresnel_table.cache_clear()
+        fresnel_table.cache_clear()
         factorized_terms(scene)
 
     set_up()
     print(f"factorized set-up {median_seconds(set_up, repeats) / pairs * 1e3:.1f} ms per material–light pair ({pairs} pairs)")
     ratios = []
     for _ in range(repeats):
-        _fresnel_table.cache_clear()
+        fresnel_table.cache_clear()
         auto = median_seconds(lambda: sp.render(scene), 1)
         reference = median_seconds(lambda: sp.render(scene, "reference"), 1)
         ratios.append(reference / auto)

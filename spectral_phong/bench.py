@@ -32,20 +32,14 @@ from ._provenance import commit
 from .colorimetry import delta_e_2000, spectral_to_xyz, xyz_to_srgb
 from .geometry import TriangleSoup, trace, trace_bands
 from .grid import REFERENCE_GRID
-from .methods import METHODS, disperses, sampling_for
+from .methods import METHODS, charted, disperses, sampling_for
 from .pipeline import auto_method, band_rows, render
 from .scene import Scene, builtin_scene_path, load_scene
 from .validation.numpy_phong import phong_spectral_radiance
 
 __all__ = ["SETTINGS", "benchmark_scenes", "colorchecker_scene", "mesh_scene_description", "run_benchmark"]
 
-SETTINGS: list[tuple[str, dict[str, float]]] = (
-    [("reference", {}), ("factorized", {}), ("rgb", {})]
-    + [("grid", {"step_nm": s}) for s in (1.0, 2.0, 5.0, 10.0, 20.0, 40.0)]
-    + [("quadrature", {"samples": s}) for s in (2, 4, 8, 16, 24, 32)]
-    + [("hero", {"samples": s}) for s in (1, 2, 4, 8, 16, 32)]
-    + [("adaptive", {"dispersion_step_nm": d, "step_nm": s}) for s, d in ((10.0, 32), (10.0, 16), (5.0, 32), (5.0, 16), (2.0, 8))]
-)
+SETTINGS: list[tuple[str, dict[str, float]]] = charted("benchmark")
 LAMPS = ("D65", "A", "FL2", "FL11", "LED-B1")
 
 
@@ -98,7 +92,7 @@ class Row:
 def _interleaved(functions: list[Any], rounds: int, progress: Any) -> list[tuple[float, Any]]:
     """The median time and last value of each function over ``rounds`` rounds that run every function
     once in turn, after a warm-up of each: drift in the host's load falls on all alike, so their ratios
-    hold (timed one after the other, 2 ms renders swung by ±30% between settings)."""
+    hold (timed one after the other, drift falls on whichever runs during it)."""
     values = [function() for function in functions]  # warm-up: JIT, caches
     times: list[list[float]] = [[] for _ in functions]
     for _ in range(rounds):
@@ -464,7 +458,7 @@ def run_benchmark(outdir: Path, quick: bool = False, progress: bool = True) -> P
     ]
     if not quick:
         lines += [f"| CLI render of the default scene, empty numba cache (JIT included) | {cold:.2f} | target ≤ 15 s |",
-                  f"| the same, numba cache warm | {warm:.2f} | target ≤ 1.5 s (colour-science's import: 0.9 s) |", "",
+                  f"| the same, numba cache warm | {warm:.2f} | target ≤ 1.5 s |", "",
                   *_ratio_lines(repeats)]
     report = outdir / "benchmark.md"
     report.write_text("\n".join(lines) + "\n")

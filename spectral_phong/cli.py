@@ -88,7 +88,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="a spectrum name (illuminant:FL11, blackbody:2700, csv:my_led.csv) that replaces the scene's "
                              "lights; without a scene, the lamp's ColorChecker errors, CRI, TM-30, CCT; repeatable")
     report.add_argument("--methods", default=None, metavar="LIST",
-                        help="approximate methods to compare with reference, e.g. rgb,grid:10,quadrature:16,hero:16 (the default)")
+                        help="approximate methods to compare with reference, as METHOD[:N],... with N the method's setting "
+                             "(grid:10 a 10 nm grid; default: each approximate method at its scene-report setting)")
     report.add_argument("--quick", action="store_true", help="the project's report: three lamps and three methods (CI)")
     report.add_argument("-o", "--outdir", type=Path, default=Path("reports"),
                         help="output folder (default: reports; a scene's or lamp's report goes into a folder named after it)")
@@ -427,7 +428,7 @@ def run() -> None:
     """The ``spectral-phong`` program: main(), then exit without the interpreter's teardown.
 
     Every file is written and renamed and the output flushed by then; tearing down the modules
-    of colour-science, matplotlib and numba took another 0.3 s, after the summary line's total.
+    of colour-science, matplotlib and numba would add time after the summary line's total.
     """
     code = main()
     sys.stdout.flush()

@@ -12,6 +12,7 @@ dispersion formulas are sampled on it at 1 nm.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -27,7 +28,10 @@ from .grid import REFERENCE_GRID, WavelengthGrid
 from .spectra import SpectrumError, data_file, load_spectrum
 
 __all__ = [
+    "FRESNEL_TABLE_ERROR",
     "RefractiveIndex",
+    "fresnel_table",
+    "fresnel_table_intervals",
     "fresnel_reflectance",
     "normal_incidence_reflectance",
     "refractive_index",
@@ -189,3 +193,42 @@ def schlick_error(ior: RefractiveIndex, grid: WavelengthGrid = REFERENCE_GRID, a
     error = schlick_reflectance(cosines, n, k) - fresnel_reflectance(cosines, n, k)
     angle, wavelength = np.unravel_index(int(np.argmax(np.abs(error))), error.shape)
     return float(error[angle, wavelength]), float(np.degrees(np.arccos(cosines[angle, 0]))), float(grid.wavelengths[wavelength])
+
+
+# Largest interpolation error in F of the exact-Fresnel tables: a highlight of Y ≈ 1 moves by at
+# most 1e-4, ΔE2000 ≈ 0.005, a twentieth of auto's default tolerance.
+FRESNEL_TABLE_ERROR = 1e-4
+_COARSE_TABLE_INTERVALS = 64  # the table whose error sets the interval count of the final one
+
+
+@lru_cache(maxsize=64)
+def fresnel_table(n_bytes: bytes, k_bytes: bytes, intervals: int) -> tuple[FloatArray, float]:
+    """(T, L) exact Fresnel reflectance at T = intervals + 1 uniform cos θ in [0, 1] for the IOR n + ik
+    given by its bytes (cached: auto's probes and the render share it), and the table's error bound.
+
+    Linear interpolation errs by h² F''/8 between samples, which the second differences give:
+    max |Δ²F| / 8 undershoots the error at the midpoints by a few percent (the third derivative's
+    share, checked densely on every library IOR by tests/test_methods.py), hence the margin of 1.1.
+    """
+    n, k = np.frombuffer(n_bytes), np.frombuffer(k_bytes)
+    shape = (intervals + 1, n.size)
+    table = np.empty(shape)
+    cosines = np.linspace(0.0, 1.0, intervals + 1)[:, None]
+    c, nn, kk = (np.ascontiguousarray(np.broadcast_to(a, shape)).ravel() for a in (cosines, n, k))
+    in_parallel(_fresnel.fresnel_exact_array, c, nn, kk, table.reshape(-1))
+    error = 1.1 * float(np.max(np.abs(table[2:] - 2.0 * table[1:-1] + table[:-2]))) / 8.0
+    table.setflags(write=False)
+    return table, error
+
+
+def fresnel_table_intervals(ior_n: FloatArray, ior_k: FloatArray) -> int:
+    """Uniform cos θ intervals for an exact-Fresnel table of every (n, k) row to FRESNEL_TABLE_ERROR:
+    the error falls as 1/intervals², from that of a coarse table, checked on the table chosen."""
+    intervals, worst = _COARSE_TABLE_INTERVALS, 0
+    while True:
+        errors = [fresnel_table(n.tobytes(), k.tobytes(), intervals)[1] for n, k in zip(ior_n, ior_k, strict=True)]
+        worst = int(np.argmax(errors))
+        if errors[worst] <= FRESNEL_TABLE_ERROR:
+            return intervals
+        intervals = math.ceil(intervals * 1.02 * math.sqrt(errors[worst] / FRESNEL_TABLE_ERROR))
+        ior_n, ior_k = ior_n[worst:worst + 1], ior_k[worst:worst + 1]  # the others' errors only fall

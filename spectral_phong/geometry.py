@@ -284,7 +284,7 @@ class GeometryBuffer(NamedTuple):
 
 
 class TraceScene(NamedTuple):
-    """The scene as the geometry kernels read it, built once per render (``_kernel_scene``).
+    """The scene as the geometry kernels read it, built once per render (``kernel_scene``).
 
     camera (CAMERA_COLUMNS,) the camera row; width, height image size in pixels;
     spheres (S, SPHERE_COLUMNS) centre, radius and texture frame, sphere_material (S,) int32;
@@ -393,6 +393,7 @@ def trace(
     soup: TriangleSoup | None = None,
     out: GeometryBuffer | None = None,
     uv_repeat: tuple[float, ...] | None = None,
+    parallel: bool = True,
 ) -> GeometryBuffer:
     """Cast one ray through each pixel centre of rows ``rows`` (default: all) and one shadow ray per light.
 
@@ -406,12 +407,13 @@ def trace(
         fresh pages cost more than the tracing itself).
     uv_repeat : per object, the texture repeats per unit of its texture coordinates (0 or None:
         untextured; ``Scene.uv_repeat``).
+    parallel : on every worker thread, or (False) on this one, for a caller that is one of several.
 
     Returns
     -------
     GeometryBuffer for (stop − start)·width pixels, row-major (views into ``out`` if given).
     """
-    scene = _kernel_scene(camera, objects, lights, width, height, soup, uv_repeat)
+    scene = kernel_scene(camera, objects, lights, width, height, soup, uv_repeat)
     row_start, row_stop = rows if rows is not None else (0, height)
     if not 0 <= row_start < row_stop <= height:
         raise ValueError(f"rows must satisfy 0 ≤ start < stop ≤ {height}, got {rows}")
@@ -420,7 +422,7 @@ def trace(
         out = GeometryBuffer.empty(n_pixels, n_lights)
     elif out.material_id.shape[0] < n_pixels or out.to_light.shape[1] != n_lights:
         raise ValueError(f"out holds {out.material_id.shape[0]} pixels × {out.to_light.shape[1]} lights, need {n_pixels} × {n_lights}")
-    return _trace_rows(scene, row_start, row_stop, out)
+    return _trace_rows(scene, row_start, row_stop, out, parallel)
 
 
 # The geometry kernel by (has a mesh, has textures): each compiles only the code it runs.
@@ -428,7 +430,7 @@ _TRACE_KERNELS = {(False, False): _geometry.trace_pixels, (True, False): _geomet
                   (False, True): _geometry.trace_textured_pixels, (True, True): _geometry.trace_textured_mesh_pixels}
 
 
-def _kernel_scene(
+def kernel_scene(
     camera: Camera,
     objects: tuple[Sphere | Plane | Mesh, ...],
     lights: tuple[PointLight | DirectionalLight, ...],
@@ -495,7 +497,7 @@ def trace_bands(
     bands, e.g. an iterator that several threads share), those bands, each on this thread alone,
     ending at row ``stop`` at the latest (default: the image's last).
     """
-    scene = _kernel_scene(camera, objects, lights, width, height, soup, uv_repeat)
+    scene = kernel_scene(camera, objects, lights, width, height, soup, uv_repeat)
     buffer = GeometryBuffer.empty(min(band_rows, height) * width, len(lights))
     for row_start in range(0, height, band_rows) if starts is None else starts:
         row_stop = min(row_start + band_rows, height if stop is None else stop)
@@ -514,7 +516,7 @@ def trace_points(
     count = points.shape[0]
     buffer = GeometryBuffer.empty(count, len(lights))
     buffer.material_id[:], buffer.triangle[:], buffer.barycentric[:], buffer.uv[:] = 0, -1, 0.0, 0.0
-    shapes, mesh, _ = _kernel_scene(camera, objects, lights, 1, 1, soup)
+    shapes, mesh, _ = kernel_scene(camera, objects, lights, 1, 1, soup)
     in_parallel(_geometry.trace_points, tuple(shapes), tuple(mesh), np.ascontiguousarray(points), np.ascontiguousarray(normals),
                 tuple(buffer))
     return buffer

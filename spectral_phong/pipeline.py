@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import NamedTuple
@@ -22,10 +21,10 @@ from tqdm import tqdm
 from ._jit import in_threads, workers
 from ._types import FloatArray
 from .colorimetry import xyz_to_srgb
-from .geometry import TILE, GeometryBuffer, TriangleSoup, trace_bands, trace_points
-from .methods import METHOD_NAMES, METHODS, Illumination, choose_method
+from .geometry import TILE
+from .method_names import METHOD_NAMES
+from .methods import METHODS, Illumination, choose_method
 from .scene import Scene, SceneError
-from .transport import FactorizedTransport, TransportIllumination, prepare_transport
 
 __all__ = ["PreparedRender", "RenderResult", "RenderedRows", "auto_method", "band_rows", "chosen_method", "prepare_render", "render",
            "render_rows", "result_of"]
@@ -132,9 +131,8 @@ def _probe(scene: Scene, method: str, rows: tuple[int, ...]) -> FloatArray:
 class PreparedRender:
     """What every band of rows of one render needs, computed once (and sent once to a cluster's workers).
 
-    illumination : the method's set-up; supersample : k of the k×k samples per pixel; vertex_xyz,
-    vertex_spectral : the Gouraud vertices' shading (empty without Gouraud meshes); seconds : the
-    set-up's stages.
+    illumination : the method's set-up (with the Gouraud vertices' shading, where there are any); supersample : k of
+    the k×k samples per pixel; seconds : the set-up's stages.
     """
 
     scene: Scene
@@ -142,8 +140,6 @@ class PreparedRender:
     reason: str
     illumination: Illumination
     supersample: int
-    vertex_xyz: FloatArray
-    vertex_spectral: np.ndarray
     seconds: dict[str, float]
 
     @property
@@ -155,34 +151,15 @@ def prepare_render(scene: Scene, method: str, reason: str, spectral: bool, probe
     """The set-up of a render with ``method`` (not auto): the method's, then the Gouraud vertices'."""
     settings = scene.render
     tick = time.perf_counter()
-    if scene.recursive:
-        illumination: Illumination = prepare_transport(scene, method, spectral)
-    elif probe:
-        illumination = METHODS[method].prepare_probe(scene)
-    else:
-        illumination = METHODS[method].prepare(scene, spectral)
-    centres = illumination.band_centres
+    illumination = METHODS[method].prepare(scene, spectral, probe)
     seconds = {"setup": time.perf_counter() - tick}
     supersample = int(round(np.sqrt(settings.samples_per_pixel)))
     tick = time.perf_counter()
-    soup = scene.triangle_soup  # built by the first render of these objects in this process, then shared
+    gouraud_vertices = scene.triangle_soup.gouraud_vertices  # the soup is built by the first render of these objects
     seconds["bvh"] = time.perf_counter() - tick
-    gouraud_vertices = soup.gouraud_vertices
-    vertex_xyz = np.zeros((soup.vertices.shape[0] if gouraud_vertices.size else 0, 3))
-    vertex_spectral = np.zeros((vertex_xyz.shape[0], centres.size), dtype=np.float32)
     if gouraud_vertices.size:
-        # Gouraud shading: the illumination model at the vertices, interpolated across each face.
-        tick = time.perf_counter()
-        at_vertices = trace_points(scene.camera, scene.objects, scene.lights, soup.vertices[gouraud_vertices],
-                                   soup.normals[gouraud_vertices], soup)  # a textured mesh is never Gouraud-shaded
-        at_vertices = at_vertices._replace(material_id=soup.vertex_material[gouraud_vertices])
-        xyz_part = np.empty((gouraud_vertices.size, 3))
-        spectral_part = np.empty((gouraud_vertices.size, centres.size), dtype=np.float32)
-        pixels = settings.width * settings.height * supersample**2
-        illumination.illuminate(at_vertices, pixels, xyz_part, spectral_part)
-        vertex_xyz[gouraud_vertices], vertex_spectral[gouraud_vertices] = xyz_part, spectral_part
-        seconds["gouraud vertices"] = time.perf_counter() - tick
-    return PreparedRender(scene, method, reason, illumination, supersample, vertex_xyz, vertex_spectral, seconds)
+        seconds["gouraud vertices"] = illumination.shading_vertices(scene, settings.width * settings.height * supersample**2)
+    return PreparedRender(scene, method, reason, illumination, supersample, seconds)
 
 
 def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bool,
@@ -238,67 +215,36 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
     centres = illumination.band_centres
     width, height = scene.render.width * supersample, scene.render.height * supersample
     first, last = row_start * supersample, row_stop * supersample
-    soup = scene.triangle_soup
-    gouraud = soup.gouraud_vertices.size > 0
     xyz = np.empty((last - first, width, 3))
     spectral_image = np.empty((last - first, width, centres.size), dtype=np.float32)
+    bound = np.empty((last - first, width))
     # At least _BANDS_PER_WORKER bands a worker where the image allows, so that uneven bands balance.
     threads = workers()
     rows_per_band = band_rows(width, supersample, min(band_pixels, width * (last - first) // (_BANDS_PER_WORKER * threads)))
-    recursive = isinstance(illumination, (TransportIllumination, FactorizedTransport))
     # Fewer bands than threads (auto's single rows through the glass): each band's pixels are shared out instead.
-    share_bands = recursive and -(-(last - first) // rows_per_band) < threads
+    share_bands = -(-(last - first) // rows_per_band) < threads
     starts = iter(range(first, last, rows_per_band))
     next_lock, failed = threading.Lock(), threading.Event()
     stage_seconds = np.zeros((threads, 2))  # per worker: geometry, illumination
-    bounds = np.zeros(threads)
-
-    def claimed() -> Iterator[int]:
-        """The bands this worker takes, one at a time from those left, until none are or a worker failed."""
-        while not failed.is_set():
-            with next_lock:
-                row_start = next(starts, None)
-            if row_start is None:
-                return
-            yield row_start
-
-    def transport(worker: int) -> None:
-        """Trace whole bands' path trees on this thread, beside the other workers."""
-        try:
-            for row_start in claimed():
-                tick = time.perf_counter()
-                row_stop = min(row_start + rows_per_band, last)
-                n_band = (row_stop - row_start) * width
-                bound = np.empty(n_band)
-                illumination.render_rows(width, height, row_start, row_stop,
-                                         xyz[row_start - first:row_stop - first].reshape(n_band, 3),
-                                         spectral_image[row_start - first:row_stop - first].reshape(n_band, centres.size), bound,
-                                         parallel=share_bands)
-                bounds[worker] = max(bounds[worker], float(bound.max()))
-                stage_seconds[worker, 1] += time.perf_counter() - tick
-                bar.update()
-        except BaseException:
-            failed.set()
-            raise
 
     def work(worker: int) -> None:
-        """Trace and shade whole bands on this thread (its own geometry buffer), beside the other workers."""
-        bands = trace_bands(scene.camera, scene.objects, scene.lights, width, height, rows_per_band, soup, claimed(), last,
-                            scene.uv_repeat)
-        tick = time.perf_counter()
+        """Render whole bands on this thread, one at a time from those left, beside the other workers, until none are
+        left or a worker failed."""
         try:
-            for row_start, row_stop, g in bands:
-                stage_seconds[worker, 0] += time.perf_counter() - tick  # the band was traced inside the iterator
+            while not failed.is_set():
+                with next_lock:
+                    band_start = next(starts, None)
+                if band_start is None:
+                    return
                 tick = time.perf_counter()
-                n_band = (row_stop - row_start) * width
-                xyz_band = xyz[row_start - first:row_stop - first].reshape(n_band, 3)
-                spectral_band = spectral_image[row_start - first:row_stop - first].reshape(n_band, centres.size)
-                illumination.illuminate(g, row_start * width, xyz_band, spectral_band, parallel=False)
-                if gouraud:
-                    _interpolate_gouraud(g, soup, prepared.vertex_xyz, prepared.vertex_spectral, xyz_band, spectral_band)
-                stage_seconds[worker, 1] += time.perf_counter() - tick
+                band_stop = min(band_start + rows_per_band, last)
+                n_band = (band_stop - band_start) * width
+                rows = slice(band_start - first, band_stop - first)
+                geometry = illumination.render_rows(scene, width, height, band_start, band_stop, xyz[rows].reshape(n_band, 3),
+                                                    spectral_image[rows].reshape(n_band, centres.size),
+                                                    bound[rows].reshape(n_band), parallel=share_bands)
+                stage_seconds[worker] += geometry, time.perf_counter() - tick - geometry
                 bar.update()
-                tick = time.perf_counter()
         except BaseException:
             failed.set()
             raise
@@ -308,9 +254,9 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
         tick = time.perf_counter()
         try:
             if share_bands:
-                transport(0)
+                work(0)
             else:
-                in_threads(transport if recursive else work)
+                in_threads(work)
         except BaseException:
             failed.set()  # an interruption while waiting for the others: they stop after their band
             raise
@@ -321,19 +267,9 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
     if supersample > 1:
         xyz = _box_downsample(xyz, supersample)
         spectral_image = _box_downsample(spectral_image, supersample).astype(np.float32)
-    bound = float(bounds.max())
+    largest = float(bound.max()) if bound.size else 0.0
     return RenderedRows(xyz, spectral_image, {"geometry": geometry, "illumination": shading},
-                        math.inf if bound >= _UNBOUNDED_XYZ else bound)
-
-
-def _interpolate_gouraud(g: GeometryBuffer, soup: TriangleSoup, vertex_xyz: FloatArray, vertex_spectral: np.ndarray,
-                         xyz_band: FloatArray, spectral_band: np.ndarray) -> None:
-    """Gouraud shading: each Gouraud pixel of the band gets its triangle's vertex values, blended barycentrically."""
-    gouraud = np.flatnonzero(g.triangle >= 0)
-    u, v = g.barycentric[gouraud, 0:1], g.barycentric[gouraud, 1:2]
-    corners = soup.triangles[g.triangle[gouraud]]
-    for image, at_corner in ((xyz_band, vertex_xyz), (spectral_band, vertex_spectral)):
-        image[gouraud] = (1.0 - u - v) * at_corner[corners[:, 0]] + u * at_corner[corners[:, 1]] + v * at_corner[corners[:, 2]]
+                        math.inf if largest >= _UNBOUNDED_XYZ else largest)
 
 
 def band_rows(width: int, supersample: int = 1, band_pixels: int = _BAND_PIXELS) -> int:

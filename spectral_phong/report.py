@@ -27,7 +27,7 @@ from .bench import run_benchmark, setting_label
 from .colorimetry import delta_e_2000, xyz_to_srgb
 from .fresnel import METALS
 from .grid import REFERENCE_GRID
-from .methods import grid_for_step
+from .methods import METHODS, charted
 from .pipeline import render
 from .scene import Scene, builtin_scene_path
 from .spectra import data_files
@@ -36,20 +36,10 @@ __all__ = ["ACCURACY_LAMPS", "ACCURACY_METHODS", "html_page", "lamp_accuracy", "
            "patch_xyz", "patches_picture", "png_bytes", "provenance", "run_report"]
 
 ACCURACY_LAMPS = ("D65", "A", "FL2", "FL7", "FL11", "LED-B1", "LED-RGB1", "HP1")
-ACCURACY_METHODS: list[tuple[str, dict[str, float]]] = (
-    [("rgb", {})]
-    + [("grid", {"step_nm": s}) for s in (5.0, 10.0, 20.0, 40.0)]
-    + [("quadrature", {"samples": s}) for s in (4, 8, 16, 32)]
-    + [("hero", {"samples": s}) for s in (4, 16)]
-)
+ACCURACY_METHODS: list[tuple[str, dict[str, float]]] = charted("accuracy")
 CONVERGENCE_LAMPS = ("D65", "A", "FL2", "FL11", "LED-B1")
-# Each approximate method at rising sample counts: grid steps (as samples: the grid's size),
-# quadrature nodes per emitter, hero evaluations per pixel (two per point).
-CONVERGENCE: list[tuple[str, list[tuple[dict[str, float], int]]]] = [
-    ("grid", [({"step_nm": step}, grid_for_step(step).size) for step in (40.0, 20.0, 10.0, 5.0, 2.0)]),
-    ("quadrature", [({"samples": count}, count) for count in (2, 4, 8, 16, 24, 32)]),
-    ("hero", [({"samples": count}, 2 * count) for count in (1, 2, 4, 8, 16, 32)]),  # two samples blended per point
-]
+# Each approximate method at rising sample counts: grid steps, quadrature nodes per emitter, hero wavelengths per pixel.
+CONVERGENCE: list[tuple[str, dict[str, float]]] = charted("convergence")
 ADAPTATIONS = ("Bradford", "CAT02", "CAT16", "Von Kries")
 PATCHES = tuple(colour.SDS_COLOURCHECKERS["ColorChecker N Ohta"])
 _PLANE_PIXELS = 8  # a hero estimate per pixel: ΔE is averaged over the 64 pixels of a patch
@@ -98,7 +88,7 @@ def _adapt(xyz: np.ndarray, white: np.ndarray, transform: str) -> np.ndarray:
 def _accuracy(quick: bool, progress: bool) -> dict[str, dict[str, np.ndarray]]:
     """lamp → {method label → (24,) mean ΔE2000 per patch}, plus "adapted <CAT>" entries for rgb."""
     lamps = ACCURACY_LAMPS[:3] if quick else ACCURACY_LAMPS
-    methods = ACCURACY_METHODS[:2] + ACCURACY_METHODS[5:6] if quick else ACCURACY_METHODS
+    methods = charted("accuracy, quick") if quick else ACCURACY_METHODS
     adaptations = ADAPTATIONS[:1] if quick else ADAPTATIONS
     with tqdm(total=len(lamps) * len(methods), desc="colour accuracy", disable=not progress, leave=False) as bar:
         return {lamp: lamp_accuracy(lamp, methods, adaptations, bar.update) for lamp in lamps}
@@ -126,12 +116,17 @@ def _convergence(quick: bool, progress: bool) -> dict[str, dict[str, list[tuple[
     """lamp → method → [(samples, mean, max ΔE2000 over the patches)] at each of CONVERGENCE's settings."""
     lamps = CONVERGENCE_LAMPS[:2] if quick else CONVERGENCE_LAMPS
     out: dict[str, dict[str, list[tuple[int, float, float]]]] = {}
-    jobs = [(lamp, method, changes, samples) for lamp in lamps for method, settings in CONVERGENCE
-            for changes, samples in (settings[:3] if quick else settings)]
+    per_method: dict[str, list[dict[str, float]]] = {}
+    for method, changes in CONVERGENCE:
+        per_method.setdefault(method, []).append(changes)
+    jobs = [(lamp, method, changes) for lamp in lamps for method, settings in per_method.items()
+            for changes in (settings[:3] if quick else settings)]
     references = {lamp: patch_xyz(lamp, "reference") for lamp in lamps}
-    for lamp, method, changes, samples in tqdm(jobs, desc="convergence", disable=not progress, leave=False):
+    for lamp, method, changes in tqdm(jobs, desc="convergence", disable=not progress, leave=False):
         xyz = patch_xyz(lamp, method, changes)
         errors = delta_e_2000(xyz, np.broadcast_to(references[lamp], xyz.shape), _white(lamp)).mean(axis=1)
+        scene = _patch_scene(lamp, "white", 1, 0)
+        samples = METHODS[method].samples(replace(scene, render=replace(scene.render, **changes)))
         out.setdefault(lamp, {}).setdefault(method, []).append((samples, float(errors.mean()), float(errors.max())))
     return out
 
@@ -157,7 +152,7 @@ def _convergence_chart(convergence: dict[str, dict[str, list[tuple[int, float, f
         axis.tick_params(labelsize=6)
     axes[0][0].set_ylabel("mean ΔE2000, 24 patches", fontsize=7)
     axes[0][0].legend(fontsize=6)
-    figure.suptitle("Convergence: error against sample count (grid: its size; quadrature: nodes per emitter)", fontsize=9)
+    figure.suptitle("Convergence: error against the spectral samples each pixel evaluates", fontsize=9)
     figure.tight_layout()
     data = png_bytes(figure)
     plt.close(figure)
@@ -378,12 +373,7 @@ def _lines_between_samples() -> list[str]:
         )
         reference = render(scene, "reference").xyz
         white = scene.white_xyz()
-        for method, changes in [
-            ("grid", {"step_nm": 5.0}),
-            ("grid", {"step_nm": 10.0}),
-            ("grid", {"step_nm": 20.0}),
-            ("quadrature", {"samples": 8}),
-        ]:
+        for method, changes in charted("line spectra"):
             xyz = render(replace(scene, render=replace(scene.render, **changes)), method).xyz
             rows.append(f"| {light} | {setting_label(method, changes)} | {float(delta_e_2000(xyz, reference, white).max()):.3g} |")
     return rows

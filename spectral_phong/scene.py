@@ -29,7 +29,7 @@ from .geometry import Camera, Mesh, Plane, Sphere, TriangleSoup, triangle_soup
 from .grid import REFERENCE_GRID
 from .illumination import AmbientLight, Attenuation, Background, DirectionalLight, PhongMaterial, PointLight
 from .mesh import MeshError, Transform, load_mesh
-from .methods import METHOD_NAMES
+from .method_names import METHOD_NAMES
 from .scenes import builtin_scene_names, builtin_scene_path
 from .schema import REQUIRED, Rule, RuleError, SceneError, check_fields, field_rules, rule
 from .spectra import Spectrum, SpectrumError, spectrum, srgb_to_reflectance
@@ -120,7 +120,7 @@ class Scene:
     @property
     def recursive(self) -> bool:
         """Whether a path goes beyond direct light: a mirror, a dielectric, an emitter or a background
-        (docs/equation.md, "Recursion"); such scenes are rendered by spectral_phong.transport."""
+        (docs/equation.md, "Recursion"); such scenes are rendered by spectral_phong.methods.transport."""
         return any(m.recursive for m in self.materials) or self.background.intensity > 0.0
 
     @property

@@ -25,7 +25,7 @@ from .bench import setting_label
 from .colorimetry import delta_e_2000, xyz_to_srgb
 from .geometry import MISS, trace
 from .grid import REFERENCE_GRID
-from .methods import METHODS
+from .methods import METHODS, charted
 from .output import atomic_path
 from .pipeline import RenderResult, render
 from .report import (
@@ -45,7 +45,8 @@ from .spectra import Spectrum, SpectrumError, spectrum
 __all__ = ["DEFAULT_METHODS", "MAP_RANGE", "LampQuality", "MethodError", "delta_e_map", "lamp_quality", "method_errors",
            "parse_lamps", "parse_methods", "run_scene_report"]
 
-DEFAULT_METHODS = "rgb,grid:10,quadrature:16,hero:16"
+# The methods a scene report compares with reference unless told, as ``--methods`` writes them ("grid:10").
+DEFAULT_METHODS = ",".join(name + "".join(f":{value:g}" for value in settings.values()) for name, settings in charted("scene report"))
 # The ΔE maps' fixed, logarithmic colour scale: 0.01 (invisible) to 10 (another colour); 1 is about
 # a just-noticeable difference. Fixed so that maps of methods, lamps and scenes compare.
 MAP_RANGE = (0.01, 10.0)

@@ -25,25 +25,30 @@ from __future__ import annotations
 
 import math
 import re
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import NamedTuple
 
 import colour
 import numpy as np
 
+from ._kernels import texture as _texture
 from ._types import FloatArray
 from .colorimetry import delta_e_2000
 from .grid import REFERENCE_GRID
 from .schema import InputError
 from .spectra import Spectrum
 
-__all__ = ["Texture", "TextureError", "checker_texture", "image_texture", "spectral_exr_texture", "texture_file"]
+__all__ = ["Texture", "TextureError", "TextureMaps", "cached_rank", "checker_texture", "image_texture", "spectral_exr_texture",
+           "texture_file", "texture_maps", "texture_palette"]
 
 _REFLECTIVE_CHANNEL = re.compile(r"^T\.(\d+(?:[.,]\d*)?)nm$")
 _RANK_TOLERANCE = 1e-12  # Gram eigenvalues (squared singular values) below this fraction of the largest are rounding
 _WORST_FIRST = 4096  # texels with the largest residuals, checked first when a rank is tried
+_PALETTE_TEXELS = 4096  # distinct texels of a texture up to which it gets a palette: at most 4096 × 471 × 8 B = 15 MB
 
 
 class TextureError(InputError):
@@ -254,3 +259,66 @@ def texture_file(path: str | Path) -> Texture:
     if suffix in (".png", ".jpg", ".jpeg", ".tif", ".tiff"):
         return image_texture(path)
     raise TextureError(f"texture {path}: expected a .png, .jpg, .tif or .exr file, got '{suffix or 'no extension'}'")
+
+
+class TextureMaps(NamedTuple):
+    """Every texture's coefficients, as the kernels read them (_kernels/texture.py): layout (T,
+    TEXTURE_COLUMNS) offset, width, height, basis functions used and nearest flag per texture;
+    texels (N, K) the coefficients of all their texels, zero past a texture's rank."""
+
+    layout: FloatArray
+    texels: FloatArray
+
+
+def texture_maps(textures: tuple[Texture, ...], ranks: tuple[int, ...] | None = None) -> TextureMaps:
+    """The TextureMaps of ``textures``, each with ``ranks`` basis functions (default: all of them)."""
+    return _cached_texture_maps(textures, ranks or tuple(t.rank for t in textures))
+
+
+@lru_cache(maxsize=4)
+def _cached_texture_maps(textures: tuple[Texture, ...], ranks: tuple[int, ...]) -> TextureMaps:
+    """texture_maps, built once: auto's probes and the render share the copy of the texels."""
+    layout = np.zeros((len(textures), _texture.TEXTURE_COLUMNS))
+    texels = np.zeros((sum(t.shape[0] * t.shape[1] for t in textures), max((t.rank for t in textures), default=0)))
+    offset = 0
+    for row, texture, rank in zip(layout, textures, ranks, strict=True):
+        height, width = texture.shape
+        row[_texture.TEXTURE_OFFSET], row[_texture.TEXTURE_WIDTH], row[_texture.TEXTURE_HEIGHT] = offset, width, height
+        row[_texture.TEXTURE_RANK], row[_texture.TEXTURE_NEAREST] = rank, float(texture.nearest)
+        texels[offset:offset + width * height, :texture.rank] = texture.coefficients.reshape(-1, texture.rank)
+        offset += width * height
+    return TextureMaps(layout, texels)  # shared, not to be modified (writable: numba types read-only arrays apart)
+
+
+_RANKS: weakref.WeakKeyDictionary[Texture, dict[tuple[float, bytes, bytes], tuple[int, float]]] = weakref.WeakKeyDictionary()
+
+
+def cached_rank(texture: Texture, key: tuple[float, bytes, bytes], functionals: tuple[FloatArray, ...],
+                white: FloatArray) -> tuple[int, float]:
+    """Texture.rank_for at the tolerance key[0] under ``functionals``, once per texture and lighting (``key``): auto's
+    probes and the render share it."""
+    known = _RANKS.setdefault(texture, {})
+    if key not in known:
+        known[key] = texture.rank_for(key[0], functionals, white)
+    return known[key]
+
+
+def texture_palette(textures: tuple[Texture, ...], texture_basis: FloatArray) -> tuple[np.ndarray, FloatArray]:
+    """The texel palette of ``textures`` (texture_maps at full rank) on a method's samples, whose basis spectra there are
+    ``texture_basis`` (T, K, S): per texel (N,) int64 its row of the palette (P, S) of distinct reflectances, or -1.
+
+    Where a texture has at most _PALETTE_TEXELS distinct texels (a chart's patches, a checker), a kernel blends
+    the reflectances of its four texels at each sample (4 reads) instead of their rank K coefficients and then
+    the K basis spectra (5K): the same bilinear blend of the same reflectances, in another order."""
+    layout, texels = texture_maps(textures)
+    texel_palette = np.full(texels.shape[0], -1, dtype=np.int64)
+    rows, count = [], 0
+    for t, texture in enumerate(textures):
+        if texture.distinct.size <= _PALETTE_TEXELS:
+            distinct = texture.coefficients.reshape(-1, texture.rank)[texture.distinct]
+            rows.append(distinct @ texture_basis[t, :texture.rank])
+            offset = int(layout[t, _texture.TEXTURE_OFFSET])
+            texel_palette[offset:offset + texture.distinct_index.size] = count + texture.distinct_index
+            count += texture.distinct.size
+    palette = np.concatenate(rows) if rows else np.empty((0, texture_basis.shape[2]))
+    return texel_palette, palette

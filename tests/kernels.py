@@ -6,7 +6,8 @@ from spectral_phong._jit import in_parallel
 from spectral_phong._kernels import phong
 from spectral_phong._kernels.texture import TEXTURE_COLUMNS
 from spectral_phong.geometry import GeometryBuffer
-from spectral_phong.methods import SpectralSampling, TextureMaps
+from spectral_phong.methods import SpectralSampling
+from spectral_phong.texture import TextureMaps
 
 
 def shade_points(normal, to_viewer, to_light, light_distance, visibility, coefficients, attenuation, diffuse, f0, ior_n,

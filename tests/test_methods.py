@@ -9,17 +9,15 @@ from hypothesis import strategies as st
 
 import spectral_phong as sp
 from spectral_phong.colorimetry import delta_e_2000
-from spectral_phong.fresnel import RefractiveIndex, fresnel_reflectance, refractive_index
-from spectral_phong.methods import (
+from spectral_phong.fresnel import (
     FRESNEL_TABLE_ERROR,
-    _fresnel_table,
-    emitter_rule,
-    factorized_terms,
+    RefractiveIndex,
+    fresnel_reflectance,
+    fresnel_table,
     fresnel_table_intervals,
-    gauss_rule,
-    grid_for_step,
-    sampling_for,
+    refractive_index,
 )
+from spectral_phong.methods import emitter_rule, factorized_terms, gauss_rule, grid_for_step, sampling_for
 from spectral_phong.pipeline import _render, auto_method
 from spectral_phong.scene import builtin_scene_path
 
@@ -118,7 +116,7 @@ def test_fresnel_tables_are_within_their_stated_error(ior):
     index = refractive_index(ior) if isinstance(ior, str) else RefractiveIndex.constant(*ior)
     n, k = index.on_grid(GRID)
     intervals = fresnel_table_intervals(n[None], k[None])
-    table, stated = _fresnel_table(n.tobytes(), k.tobytes(), intervals)
+    table, stated = fresnel_table(n.tobytes(), k.tobytes(), intervals)
     assert table.shape == (intervals + 1, GRID.size) and stated <= FRESNEL_TABLE_ERROR
     # Against the exact F at 16 points per interval, the interpolant's error is what the table states, or less.
     dense = np.linspace(0.0, 1.0, 16 * intervals + 1)

@@ -11,9 +11,9 @@ from spectral_phong.colorimetry import delta_e_2000
 from spectral_phong.fresnel import normal_incidence_reflectance, refractive_index
 from spectral_phong.geometry import trace
 from spectral_phong.methods import METHODS
+from spectral_phong.methods.strategies import FactorizedStrategy
 from spectral_phong.pipeline import auto_method
 from spectral_phong.scene import builtin_scene_path, load_scene
-from spectral_phong.transport import prepare_transport
 
 from .tolerances import INTEGRATION_REL, ZERO_ABS
 
@@ -32,6 +32,14 @@ def scene_of(materials, objects, **sections):
     data = {"render": {"width": 8, "height": 8, "spectral_step": 0, "white": "illuminant:D65"}, "materials": materials,
             "objects": objects} | sections
     return sp.Scene.from_dict(data, source="test")
+
+
+def prepare_transport(scene, method, spectral, hero_policy="refraction"):
+    """The method's set-up of a recursive render (hero with its dispersion policy)."""
+    chosen = METHODS[method]
+    if method == "hero":
+        chosen = replace(chosen, strategy=replace(chosen.strategy, policy=hero_policy))
+    return chosen.prepare(scene, spectral)
 
 
 def glass_scene(width, *changes):
@@ -216,7 +224,7 @@ def _rows(illumination, scene):
     n_pixels = settings.width * settings.height
     xyz, bound = np.zeros((n_pixels, 3)), np.zeros(n_pixels)
     spectral = np.zeros((n_pixels, illumination.band_centres.size), np.float32)
-    illumination.render_rows(settings.width, settings.height, 0, settings.height, xyz, spectral, bound)
+    illumination.render_rows(scene, settings.width, settings.height, 0, settings.height, xyz, spectral, bound)
     return xyz, spectral, bound
 
 
@@ -324,7 +332,7 @@ def test_grid_at_1_nm_is_the_reference_on_a_recursive_scene():
     np.testing.assert_allclose(grid, reference, rtol=1e-12, atol=ZERO_ABS)
 
 
-@pytest.mark.parametrize("method", [name for name, m in METHODS.items() if m.sampling is not None])
+@pytest.mark.parametrize("method", [name for name, m in METHODS.items() if not isinstance(m.strategy, FactorizedStrategy)])
 def test_every_sampled_method_renders_the_glass_scene_finite(method):
     result = sp.render(glass_scene(24), method)
     assert np.all(np.isfinite(result.xyz)) and np.all(result.xyz[..., 1] >= -ZERO_ABS)
@@ -338,7 +346,7 @@ def _hero_seeds(scene, seeds, policy):
         seeded = replace(scene, render=replace(scene.render, seed=seed, samples=4))
         illumination = prepare_transport(seeded, "hero", False, hero_policy=policy)
         xyz, bound = np.empty((width * height, 3)), np.empty(width * height)
-        illumination.render_rows(width, height, 0, height, xyz, np.empty((width * height, 0), np.float32), bound)
+        illumination.render_rows(seeded, width, height, 0, height, xyz, np.empty((width * height, 0), np.float32), bound)
         images.append(xyz.reshape(height, width, 3))
     return np.array(images)
 
@@ -425,11 +433,11 @@ def test_adaptive_looks_a_texture_up_where_the_interpolated_path_lands():
 def test_a_textures_palette_holds_each_texels_reflectance_at_the_methods_samples(monkeypatch):
     # The ColorChecker floor (an EXR of 25 distinct texels) and a checker: each texel's palette row is its
     # reflectance (Texture.reflectance: its coefficients times its basis read at the wavelengths) to rounding.
-    from spectral_phong import transport
+    from spectral_phong import texture as textures
 
     for scene in (glass_scene(16), scalar_path_scene(size=8)):
-        sampling = METHODS["reference"].sampling(scene, False)[0]
-        texel_palette, palette = transport.texture_palette(scene, sampling)
+        sampling = METHODS["reference"].spectra(scene)[0]
+        texel_palette, palette = textures.texture_palette(scene.textures, sampling.texture_basis)
         offset = 0
         for texture in scene.textures:
             height, width = texture.shape
@@ -439,8 +447,8 @@ def test_a_textures_palette_holds_each_texels_reflectance_at_the_methods_samples
                 np.testing.assert_allclose(palette[rows[flat]], texture.reflectance(*divmod(flat, width), sampling.wavelengths),
                                            rtol=1e-12, atol=ZERO_ABS)
             offset += height * width
-        monkeypatch.setattr(transport, "_PALETTE_TEXELS", 1)  # too many distinct texels: none
-        texel_palette, palette = transport.texture_palette(scene, sampling)
+        monkeypatch.setattr(textures, "_PALETTE_TEXELS", 1)  # too many distinct texels: none
+        texel_palette, palette = textures.texture_palette(scene.textures, sampling.texture_basis)
         assert np.all(texel_palette == -1) and palette.shape == (0, sampling.wavelengths.size)
         monkeypatch.undo()
 

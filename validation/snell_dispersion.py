@@ -8,7 +8,7 @@ import numpy as np
 
 import spectral_phong as sp
 from spectral_phong.geometry import Mesh
-from spectral_phong.transport import follow_refraction
+from spectral_phong.methods import follow_refraction
 
 from ._common import CheckResult, Renderer, cli, reference_renderer, timed_check
 

@@ -26,46 +26,30 @@ the truncated branches' weights times ``radiance_cap``, the largest radiance a r
 from __future__ import annotations
 
 import math
-import threading
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from ._jit import in_parallel, serially
-from ._kernels import texture as _texture
-from ._kernels import transport as _transport
-from ._types import FloatArray
-from .geometry import GeometryBuffer, _kernel_scene
-from .grid import REFERENCE_GRID
-from .illumination import ShadingConstants
-from .methods import (
-    METHODS,
-    EmittedSpectra,
-    FactorizedTerms,
-    Illumination,
-    SampledIllumination,
-    SpectralSampling,
-    adaptive_nodes,
-    disperses,
-    factorized_terms,
-    hero_cdf,
-    output_functionals,
-    scalar_path_weights,
-    spectra_for,
-    texture_maps,
-)
-from .schema import SceneError
+from .._jit import in_parallel, serially
+from .._kernels import transport as _transport
+from .._types import FloatArray
+from ..geometry import GeometryBuffer, kernel_scene
+from ..grid import REFERENCE_GRID
+from ..illumination import ShadingConstants
+from ..texture import texture_maps, texture_palette
+from .factorized import FactorizedTerms, factorized_terms, output_functionals
+from .sampling import EmittedSpectra, SpectralSampling, adaptive_nodes, hero_cdf, reference_sampling
+from .shading import FactorizedIllumination, Illumination
 
 if TYPE_CHECKING:
-    from .scene import Scene
+    from ..scene import Scene
 
 __all__ = ["HERO_POLICIES", "FactorizedTransport", "PathConstants", "PathNodes", "TransportIllumination", "follow_refraction",
-           "path_constants", "prepare_transport", "radiance_cap", "texture_palette"]
+           "path_constants", "radiance_cap"]
 
 HERO_POLICIES = {"refraction": _transport.HERO_DROP_ON_REFRACTION, "hit": _transport.HERO_DROP_ON_HIT}
 _UNBOUNDED = 1e300  # radiance_cap where no finite bound exists (kept finite so that 0 × cap stays 0)
-_PALETTE_TEXELS = 4096  # distinct texels of a texture up to which it gets a palette: at most 4096 × 471 × 8 B = 15 MB
 
 
 class PathConstants(NamedTuple):
@@ -104,26 +88,6 @@ class PathConstants(NamedTuple):
     cap_outputs: FloatArray = np.empty(0)
     texel_palette: np.ndarray = np.empty(0, dtype=np.int64)
     palette: FloatArray = np.empty((0, 0))
-
-
-def texture_palette(scene: Scene, sampling: SpectralSampling) -> tuple[np.ndarray, FloatArray]:
-    """PathConstants' texel_palette and palette of ``scene``'s textures (texture_maps at full rank) on ``sampling``.
-
-    Where a texture has at most _PALETTE_TEXELS distinct texels (a chart's patches, a checker), the kernel blends
-    the reflectances of its four texels at each sample (4 reads) instead of their rank K coefficients and then
-    the K basis spectra (5K): the same bilinear blend of the same reflectances, in another order."""
-    layout, texels = texture_maps(scene)
-    texel_palette = np.full(texels.shape[0], -1, dtype=np.int64)
-    rows, count = [], 0
-    for t, texture in enumerate(scene.textures):
-        if texture.distinct.size <= _PALETTE_TEXELS:
-            distinct = texture.coefficients.reshape(-1, texture.rank)[texture.distinct]
-            rows.append(distinct @ sampling.texture_basis[t, :texture.rank])
-            offset = int(layout[t, _texture.TEXTURE_OFFSET])
-            texel_palette[offset:offset + texture.distinct_index.size] = count + texture.distinct_index
-            count += texture.distinct.size
-    palette = np.concatenate(rows) if rows else np.empty((0, sampling.wavelengths.size))
-    return texel_palette, palette
 
 
 def radiance_cap(scene: Scene, sampling: SpectralSampling, emitted: EmittedSpectra) -> FloatArray:
@@ -173,35 +137,52 @@ def path_constants(scene: Scene, spectra: tuple[SpectralSampling, EmittedSpectra
             row[_transport.PATH_ABSORBING] = float(np.any(absorption[m] > 0.0))
         row[_transport.PATH_EMISSIVE] = float(material.emits)
         row[_transport.PATH_LOCAL] = float(material.k_a > 0.0 or material.k_d > 0.0 or material.k_s > 0.0)
-    texel_palette, palette = texture_palette(scene, sampling)
+    texel_palette, palette = texture_palette(scene.textures, sampling.texture_basis)
     return PathConstants(materials, refraction_n, absorption, emitted.emission, emitted.background,
                          radiance_cap(scene, sampling, emitted), scene.render.max_depth, scene.render.min_weight,
                          HERO_POLICIES[hero_policy], texel_palette=texel_palette, palette=palette)
 
 
 @dataclass
-class TransportIllumination(SampledIllumination):
-    """transport_pixels on a SpectralSampling (hero's where hero_samples > 0): traces its own rays, band by
-    band (``render_rows``)."""
+class TransportIllumination(Illumination):
+    """transport_pixels on a SpectralSampling (hero's where hero_samples > 0, that many per pixel, drawn by
+    hero_cdf from ``seed``): traces its own rays, band by band."""
 
-    scene: Scene = field(kw_only=True)
+    sampling: SpectralSampling = field(kw_only=True)
     paths: PathConstants = field(kw_only=True)
     terms: FactorizedTerms = field(kw_only=True)
+    hero_samples: int = field(kw_only=True, default=0)
+    hero_cdf: FloatArray = field(kw_only=True, default_factory=lambda: np.empty(0))
+    seed: int = field(kw_only=True, default=0)
 
-    def illuminate(self, geometry: object, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray,
-                   parallel: bool = True) -> None:
-        raise TypeError("a recursive render traces its own rays: use render_rows")
+    @classmethod
+    def of(cls, scene: Scene, spectra: tuple[SpectralSampling, EmittedSpectra], keep_spectral: bool, *, hero_samples: int = 0,
+           hero_policy: str = "refraction", scalar_paths: bool = True, refine_dispersion: bool = False) -> TransportIllumination:
+        """The recursion of ``scene`` on a method's ``spectra``: hero_samples per pixel drawn from them (0: all of
+        them), with the hero policy at dispersive glass; scalar_paths: a path whose weight is one scalar sums its
+        nodes through the products precomputed on the sampling (``scalar_outputs``); refine_dispersion: adaptive's
+        1 nm paths at a dispersive refraction (``adaptive_paths``)."""
+        sampling, emitted = spectra
+        paths = path_constants(scene, spectra, hero_policy)
+        if scalar_paths:
+            paths = scalar_outputs(sampling, emitted, paths)
+        if refine_dispersion:
+            paths = adaptive_paths(scene, sampling, paths)
+        return cls(ShadingConstants.of(scene.materials, scene.lights), sampling.band_centres,
+                   2 * hero_samples or paths.coarse_sample.size or sampling.wavelengths.size, maps=texture_maps(scene.textures),
+                   sampling=sampling, paths=paths, terms=factorized_terms(scene, keep_spectral, sampling, fresnel_tables=False),
+                   hero_samples=hero_samples, hero_cdf=hero_cdf(sampling.wavelengths) if hero_samples else np.empty(0),
+                   seed=scene.render.seed)
 
-    def render_rows(self, width: int, height: int, row_start: int, row_stop: int, xyz_out: FloatArray, spectral_out: np.ndarray,
-                    bound_out: FloatArray, parallel: bool = True) -> None:
-        """XYZ (N, 3), spectral bands (N, B) and truncation bounds (N,) of image rows [row_start, row_stop)
-        of a ``width`` × ``height`` image (supersampled: the sample grid's), row-major."""
-        shapes, mesh, _ = _kernel_scene(self.scene.camera, self.scene.objects, self.scene.lights, width, height,
-                                        self.scene.triangle_soup, self.scene.uv_repeat)
+    def render_rows(self, scene: Scene, width: int, height: int, row_start: int, row_stop: int, xyz_out: FloatArray,
+                    spectral_out: np.ndarray, bound_out: FloatArray, parallel: bool = True) -> float:
+        shapes, mesh, _ = kernel_scene(scene.camera, scene.objects, scene.lights, width, height, scene.triangle_soup,
+                                       scene.uv_repeat)
         (in_parallel if parallel else serially)(
             _transport.transport_pixels, _kernel_tuple(shapes), _kernel_tuple(mesh), self._constants, self._sampling, self._maps,
             self._paths, self._terms, self.hero_samples, self._cdf, self.seed, row_start * width, row_start, row_stop, xyz_out,
             spectral_out, bound_out)
+        return 0.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -245,16 +226,17 @@ class FactorizedTransport(Illumination):
     the paths with the C output functionals as its samples, adding emission and background, and the factorized
     kernel shades the path nodes it finds, each times its weight."""
 
-    scene: Scene = field(kw_only=True)
-    factorized: Illumination = field(kw_only=True)
+    factorized: FactorizedIllumination = field(kw_only=True)
     sampling: SpectralSampling = field(kw_only=True)
     paths: PathConstants = field(kw_only=True)
 
     @classmethod
-    def of(cls, scene: Scene, spectral: bool) -> FactorizedTransport:
-        factorized = METHODS["factorized"].prepare(scene, spectral)
-        terms = factorized.terms  # type: ignore[attr-defined]
-        base, emitted = spectra_for(scene, "reference", spectral)
+    def of(cls, scene: Scene, factorized: FactorizedIllumination, spectra: tuple[SpectralSampling, EmittedSpectra]
+           ) -> FactorizedTransport:
+        """The recursion of ``scene`` through ``factorized``'s products, whose outputs are functionals on the 1 nm
+        ``spectra`` (the reference sampling)."""
+        terms = factorized.terms
+        base, emitted = spectra
         functionals = output_functionals(base)
         n_outputs, n_materials = functionals.shape[1], len(scene.materials)
         zeros = np.zeros((n_materials, n_outputs))
@@ -276,20 +258,16 @@ class FactorizedTransport(Illumination):
                               _functional_cap(scene, terms, emission, background), scene.render.max_depth,
                               scene.render.min_weight, _transport.HERO_DROP_ON_REFRACTION)
         return cls(factorized.constants, terms.band_centres, factorized.n_wavelengths, maps=factorized.maps,
-                   texture_error=factorized.texture_error, scene=scene, factorized=factorized, sampling=sampling, paths=paths)
+                   texture_error=factorized.texture_error, factorized=factorized, sampling=sampling, paths=paths)
 
-    def illuminate(self, geometry: object, pixel_offset: int, xyz_out: FloatArray, spectral_out: np.ndarray,
-                   parallel: bool = True) -> None:
-        raise TypeError("a recursive render traces its own rays: use render_rows")
-
-    def render_rows(self, width: int, height: int, row_start: int, row_stop: int, xyz_out: FloatArray, spectral_out: np.ndarray,
-                    bound_out: FloatArray, parallel: bool = True) -> None:
-        """As TransportIllumination.render_rows (on this thread: the nodes are numbered in order)."""
-        shapes, mesh, _ = _kernel_scene(self.scene.camera, self.scene.objects, self.scene.lights, width, height,
-                                        self.scene.triangle_soup, self.scene.uv_repeat)
-        nodes = getattr(self._scratch, "nodes", None)  # reused per thread: fresh pages cost more than the nodes' shading
+    def render_rows(self, scene: Scene, width: int, height: int, row_start: int, row_stop: int, xyz_out: FloatArray,
+                    spectral_out: np.ndarray, bound_out: FloatArray, parallel: bool = True) -> float:
+        """On this thread whatever ``parallel`` says: the nodes are numbered in the order they are met."""
+        shapes, mesh, _ = kernel_scene(scene.camera, scene.objects, scene.lights, width, height, scene.triangle_soup,
+                                       scene.uv_repeat)
+        nodes = getattr(self._local, "nodes", None)  # reused per thread: fresh pages cost more than the nodes' shading
         if nodes is None or nodes.pixel.shape[0] < 2 * (row_stop - row_start) * width:
-            nodes = PathNodes.empty(2 * (row_stop - row_start) * width, len(self.scene.lights))
+            nodes = PathNodes.empty(2 * (row_stop - row_start) * width, len(scene.lights))
         while True:
             capacity = nodes.pixel.shape[0]
             count = _transport.transport_nodes(_kernel_tuple(shapes), _kernel_tuple(mesh), self._constants, self._sampling,
@@ -297,26 +275,20 @@ class FactorizedTransport(Illumination):
                                                bound_out, tuple(nodes), 0, 1)
             if count <= capacity:
                 break
-            nodes = PathNodes.empty(count, len(self.scene.lights))
-        self._scratch.nodes = nodes
+            nodes = PathNodes.empty(count, len(scene.lights))
+        self._local.nodes = nodes
         node_xyz, node_bands = np.empty((count, 3)), np.empty((count, spectral_out.shape[1]), np.float32)
         self.factorized.illuminate(nodes.geometry(count), 0, node_xyz, node_bands, parallel=False)
         weight = nodes.weight[:count, None]
         np.add.at(xyz_out, nodes.pixel[:count], node_xyz * weight)
         np.add.at(spectral_out, nodes.pixel[:count], (node_bands * weight).astype(np.float32))
+        return 0.0
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         self._constants, self._sampling = _kernel_tuple(self.constants), _kernel_tuple(self.sampling)
         self._maps, self._paths = _kernel_tuple(self.maps), _kernel_tuple(self.paths)
-        self._terms = _kernel_tuple(self.factorized.terms)  # type: ignore[attr-defined]
-        self._scratch = threading.local()
-
-    def __getstate__(self) -> dict[str, object]:  # sent to a cluster's workers: the per-thread nodes stay
-        return {name: value for name, value in self.__dict__.items() if name != "_scratch"}
-
-    def __setstate__(self, state: dict[str, object]) -> None:
-        self.__dict__.update(state)
-        self._scratch = threading.local()
+        self._terms = _kernel_tuple(self.factorized.terms)
 
 
 def _functional_cap(scene: Scene, terms: FactorizedTerms, emission: FloatArray, background: FloatArray) -> FloatArray:
@@ -393,48 +365,12 @@ def _kernel_tuple(values: tuple[object, ...]) -> tuple[object, ...]:
     return tuple(np.require(v, requirements=["C", "W"]) if isinstance(v, np.ndarray) else v for v in values)
 
 
-def prepare_transport(scene: Scene, method: str, spectral: bool, hero_policy: str = "refraction"
-                      ) -> TransportIllumination | FactorizedTransport:
-    """The set-up of a recursive render of ``scene`` with ``method``."""
-    chosen = METHODS[method]
-    if chosen.sampling is None:
-        why = scalar_path_weights(scene)
-        if why:
-            raise SceneError(scene.source, "render.method", f"'{method}' sums precomputed products of spectra with scalar "
-                                                            f"weights, which cannot describe this scene's paths ({why}): use "
-                                                            f"reference, grid, quadrature or hero")
-        return FactorizedTransport.of(scene, spectral)
-    keep = spectral and chosen.spectral_image
-    spectra = chosen.sampling(scene, keep)
-    sampling = spectra[0]
-    hero_samples = scene.render.samples if chosen.hero else 0
-    cdf = hero_cdf(sampling.wavelengths) if chosen.hero else np.empty(0)
-    paths = path_constants(scene, spectra, hero_policy)
-    if not chosen.hero:
-        paths = scalar_outputs(sampling, spectra[1], paths)
-    if chosen.refines_dispersion and disperses(scene):
-        paths = adaptive_paths(scene, sampling, paths)
-    return TransportIllumination(
-        ShadingConstants.of(scene.materials, scene.lights),
-        sampling.band_centres,
-        2 * hero_samples or paths.coarse_sample.size or sampling.wavelengths.size,
-        maps=texture_maps(scene),
-        scene=scene,
-        sampling=sampling,
-        paths=paths,
-        terms=factorized_terms(scene, keep, sampling, fresnel_tables=False),
-        hero_samples=hero_samples,
-        hero_cdf=cdf,
-        seed=scene.render.seed,
-    )
-
-
 def follow_refraction(scene: Scene, origin: FloatArray, direction: FloatArray, sample: int, most_surfaces: int = 8) -> FloatArray:
     """(K, 6) hit point and direction after it of the refracted branch alone of the ray from ``origin`` along unit
     ``direction``, at sample ``sample`` of the reference grid, through the K ≤ most_surfaces dielectric surfaces it
     passes (as transport_pixels refracts them): the path that validation measures deviations on."""
-    shapes, mesh, _ = _kernel_scene(scene.camera, scene.objects, scene.lights, 1, 1, scene.triangle_soup, scene.uv_repeat)
-    paths = path_constants(scene, spectra_for(scene, "reference", False))
+    shapes, mesh, _ = kernel_scene(scene.camera, scene.objects, scene.lights, 1, 1, scene.triangle_soup, scene.uv_repeat)
+    paths = path_constants(scene, reference_sampling(scene, False))
     out = np.zeros((most_surfaces, 6))
     count = _transport.follow_refraction(_kernel_tuple(shapes), _kernel_tuple(mesh), _kernel_tuple(paths),
                                          np.concatenate([origin, direction]).astype(np.float64), sample, most_surfaces, out)
