@@ -7,9 +7,9 @@ side by side.
 
 Parallel kernels are serial numba functions that take (worker, workers) last and do
 every workers-th of their tasks; ``in_parallel`` calls one on every worker thread. This
-rather than numba's parallel=True: the parfor lowering doubled each kernel's compile
-time (a cold render of the default scene compiled for 26 s, 15 s without it), and a
-Python thread per core costs tens of microseconds a call.
+rather than numba's parallel=True: the parfor lowering lengthens each kernel's compile,
+which a first render waits for, and a Python thread per core costs tens of microseconds
+a call.
 
 A cached kernel is keyed by every kernel source, not by its own file alone: numba checks only
 the file that defines a function, while our kernels inline helpers from their neighbours, so an
@@ -72,12 +72,15 @@ _numba_class(caching, "CacheImpl")._locator_classes[:0] = _LOCATORS
 _OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy", "fastmath": False}
 
 
-def jit(function=None, *, inline=False):  # type: ignore[no-untyped-def]
+def jit(function=None, *, inline=False, internal=False):  # type: ignore[no-untyped-def]
     """numba.njit with the project-wide options; ``inline`` for small per-pixel helpers whose
-    calls (and the reference counting of their array arguments) cost more than their body."""
+    calls (and the reference counting of their array arguments) cost more than their body;
+    ``internal`` for a stage that only kernels call, compiled without the wrappers that let
+    Python call it (each costs time on a first render)."""
 
     def decorate(f):  # type: ignore[no-untyped-def]
-        return numba.njit(inline="always" if inline else "never", **_OPTIONS)(f)
+        wrappers = {"no_cpython_wrapper": True, "no_cfunc_wrapper": True} if internal else {}
+        return numba.njit(inline="always" if inline else "never", **_OPTIONS, **wrappers)(f)
 
     return decorate if function is None else decorate(function)
 

@@ -31,7 +31,6 @@ __all__ = ["PreparedRender", "RenderResult", "RenderedRows", "auto_method", "ban
 
 _BAND_PIXELS = 1 << 15  # pixels per band: 3.7 MB of geometry buffers (fastest of 2^13–2^17 at 1024², 2 cores)
 _BANDS_PER_WORKER = 4
-_UNBOUNDED_XYZ = 1e290  # a truncation bound from transport.radiance_cap's stand-in for no bound
 
 
 @dataclass(frozen=True)
@@ -267,9 +266,8 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
     if supersample > 1:
         xyz = _box_downsample(xyz, supersample)
         spectral_image = _box_downsample(spectral_image, supersample).astype(np.float32)
-    largest = float(bound.max()) if bound.size else 0.0
     return RenderedRows(xyz, spectral_image, {"geometry": geometry, "illumination": shading},
-                        math.inf if largest >= _UNBOUNDED_XYZ else largest)
+                        float(bound.max()) if bound.size else 0.0)
 
 
 def band_rows(width: int, supersample: int = 1, band_pixels: int = _BAND_PIXELS) -> int:

@@ -397,7 +397,7 @@ def _task_tiles(task, tasks, tiles, round_robin):
 def trace_pixels(scene, mesh, row_start, row_stop, out, worker, workers):
     """Geometry pass of ``render`` for rows [row_start, row_stop) into ``out``, for a scene without
     a mesh (``mesh`` empty) or textures: _trace_tiles with the BVH calls and texture coordinates
-    pruned at compile time, so that they are not compiled at all (1.6 s and 0.5 s of a first render)."""
+    pruned at compile time, so that a first render does not compile them at all."""
     _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, False, False)
 
 

@@ -11,8 +11,8 @@ def contract_spectra(values, weights, out, worker, workers):
 
     Serves colorimetry.spectral_to_xyz; oracle: colour.sd_to_XYZ / msds_to_XYZ
     ("Integration") in tests. One pass over the spectra, the worker's span of pixels; twelve
-    independent partial sums (X, Y, Z × l mod 4) keep the FPU busy without fastmath
-    (measured 1.3× faster than two-way on the 2-core machine).
+    independent partial sums (X, Y, Z × l mod 4) keep the FPU busy without fastmath, which
+    may not reorder one sum into several itself.
     """
     n = values.shape[1]
     stop = n - n % 4

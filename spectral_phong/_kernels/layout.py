@@ -1,7 +1,7 @@
 """Pixel-major images to channel planes, the layout image files store.
 
-numpy's transposing copy of a (H, W, C) image gathers with a stride of C values and took
-25× longer than these blocked loops (1.6 s against 0.06 s for 41 float32 bands at 1536²).
+numpy's transposing copy of a (H, W, C) image gathers with a stride of C values, which these
+blocked loops avoid (benchmarks/exr_compression.py times the writers).
 """
 
 import numpy as np

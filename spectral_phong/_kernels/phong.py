@@ -155,7 +155,7 @@ def fresnel_weight(mode, cos_incidence, f0, ior_n, ior_k):
 def radiance_from(m, wl, k_a, mode, diffuse_fresnel, plain, weights, i, reflectance, row, f0, ior_n, ior_k, light_spd,
                   ambient_spd):
     """radiance_at with O_dλ = reflectance[row, wl]. The same sum; LLVM optimises the per-sample loop that calls
-    this 10% better than one that reads O_d itself, and the hero loop 20% worse (measured), so each uses its own."""
+    this better than one that reads O_d itself, and the hero loop worse, so each uses its own."""
     return radiance_at(m, wl, k_a, mode, diffuse_fresnel, plain, weights, i, reflectance[row, wl], f0, ior_n, ior_k, light_spd,
                        ambient_spd)
 
@@ -340,8 +340,8 @@ def _shade_runs(geometry, constants, sampling, maps, hero, hero_samples, cdf, se
                         hero_u = _uniform(seed, pixel_offset + pixel)
                         x = y = z = 0.0
                         for j in range(hero_samples):
-                            # hero_point's arithmetic written out: calling it made this loop 1.22× slower (measured,
-                            # benchmarks/compare_revisions.py --method hero), as radiance_from's note describes.
+                            # hero_point's arithmetic written out: calling it slowed this loop (benchmarks/
+                            # compare_revisions.py --method hero), as radiance_from's note describes.
                             u = hero_u + j * hero_scale
                             u = u - 1.0 if u >= 1.0 else u
                             sample = min(np.searchsorted(cdf, u, side="right"), n_wavelengths - 1)
@@ -380,7 +380,7 @@ def factorized_run(m, first, count, coefficients, weights, ambient_term, diffuse
     (see shade_factorized). The branches on the W mode sit outside the loops over the run; a
     scalar W or Schlick's sums output by output over the run's pixels (the loop vectorises),
     the exact tables pixel by pixel, each light's position in them found once and its C outputs
-    summed along the contiguous rows of ``out`` and the tables (2× faster at 44 outputs)."""
+    summed along the contiguous rows of ``out`` and the tables (which vectorise; strided columns do not)."""
     k_a, mode, diffuse_fresnel, _ = material_constants(coefficients, m)
     n_outputs = out.shape[1]
     for c in range(n_outputs):
@@ -478,7 +478,7 @@ def shade_factorized(geometry, constants, terms, maps, out, worker, workers):
     parts weighted by (1 − cos θ)^5; terms.*_fresnel_table (M, P, T, C) the same for the
     exact Fresnel F(cos θ, λ), T samples of cos θ in [0, 1]. ``out`` (N, C). A textured
     material's O_d is 0 here; shade_factorized_textures adds its terms after, so that a scene
-    without textures does not compile them (1.3 s of a first render).
+    without textures does not compile them.
     """
     material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv = borrowed(geometry)
     coefficients, attenuation = borrowed(constants)

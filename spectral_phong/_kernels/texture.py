@@ -22,9 +22,9 @@ def texel_corners(offset, width, height, nearest, u, v):
     blends at (u, v), wrapped into [0, 1)², and the blend's tx, ty: the value there is
     (1 − ty) ((1 − tx) x00 + tx x01) + ty ((1 − tx) x10 + tx x11), bilinear between the four nearest texel
     centres; nearest-texel lookup gives that texel four times, tx = ty = 0. v = 1 is the top row (row 0). The
-    same texels and weights as texel_coefficients, which keeps its own copy of the arithmetic so that the
-    direct-light kernels compile as they did before the palette (one interleaved comparison of them routed through
-    this function measured 1.047, another 0.983: within this machine's noise, not worth the doubt)."""
+    same texels and weights as texel_coefficients, which keeps its own copy of the arithmetic: the direct-light
+    kernels inline that one into their per-texel loops, and routing it through this function gained nothing
+    measurable."""
     u = u if math.isfinite(u) else 0.0
     v = v if math.isfinite(v) else 0.0
     x, y = (u - math.floor(u)) * width, (1.0 - (v - math.floor(v))) * height

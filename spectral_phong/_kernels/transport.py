@@ -41,7 +41,6 @@ import numpy as np
 
 from .._jit import PARALLEL_TASKS, borrowed, jit
 from .bvh import _STACK, nearest_triangle
-from .fresnel import fresnel_exact, fresnel_schlick
 from .geometry import (
     _PLANE,
     _SPHERE,
@@ -82,6 +81,7 @@ from .phong import (
     TEXTURE,
     _uniform,
     attenuation_factor,
+    fresnel_weight,
     hero_point,
 )
 from .texture import (
@@ -599,7 +599,7 @@ def _interpolated(leaves, n_leaves, low, middle, high, j_first, j_stop, emission
         out[offset + j] += value
 
 
-@jit
+@jit(internal=True)
 def _interpolate_interval(leaves, n_leaves, low, middle, high, radiance, truncated, offset, fine_truncated, emission,
                           background, ambient_spd, light_spd, diffuse, layout, texels, texture_basis, texel, texel_palette,
                           palette):
@@ -614,7 +614,7 @@ def _interpolate_interval(leaves, n_leaves, low, middle, high, radiance, truncat
             truncated[offset + j] += a * fine_truncated[low] + b * fine_truncated[middle] + c * fine_truncated[high]
 
 
-@jit
+@jit(internal=True)
 def _linear_prediction(leaves, n_leaves, low, high, j, emission, background, ambient_spd, light_spd, diffuse, layout, texels,
                        texture_basis, texel, texel_palette, palette, prediction):
     """_interpolated at j on the line through the paths at low and high alone (in ``prediction``, (1,) scratch): the
@@ -625,7 +625,7 @@ def _linear_prediction(leaves, n_leaves, low, high, j, emission, background, amb
     return prediction[0]
 
 
-@jit
+@jit(internal=True)
 def _single_weight(weights, first, stop):
     """Whether weights[first:stop] are one number: a path whose weight is a scalar over its samples."""
     for k in range(first + 1, stop):
@@ -640,7 +640,7 @@ def _has_palette(layout, texel_palette, texture):
     return texel_palette.shape[0] > 0 and texel_palette[int(layout[texture, TEXTURE_OFFSET])] >= 0
 
 
-@jit
+@jit(internal=True)
 def _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample, first, stop, reflectance, layout,
                         texel_palette, palette, u, v):
     """O_dλ of material m at entries first ≤ k < stop (samples sample[k]) into reflectance: where ``texture`` ≥ 0 its
@@ -665,7 +665,7 @@ def _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample,
             reflectance[k] = diffuse[m, sample[k]]
 
 
-@jit
+@jit(internal=True)
 def _scalar_ambient(terms, m, texture, rank, texel, weight, out):
     """Adds ``weight`` × the C output functionals of I_a O_d of material m (of its texture at the coefficients
     texel[0] where ``texture`` ≥ 0) to out (C,): the sum over the samples that the sampled loop would make."""
@@ -679,7 +679,7 @@ def _scalar_ambient(terms, m, texture, rank, texel, weight, out):
         out[c] += weight * value
 
 
-@jit
+@jit(internal=True)
 def _scalar_light(terms, m, p, texture, rank, texel, body_weight, lobe_weight, n_dot_l, schlick, body_fresnel, out):
     """Adds body_weight × I_p O_d B + lobe_weight × I_p W of light p at a node of material m to out (C,) through the
     output functionals, as shade_factorized sums them: W = 1, or Schlick's F0 + (1 − F0) q⁵ with q = 1 − N·L, and
@@ -756,7 +756,7 @@ def _start_pixel(sampling, scratch, setup, cdf, pixel):
     scratch.pixel[FINE_CURRENT], scratch.pixel[FINE_PREVIOUS], scratch.pixel[FINE_INTERPOLABLE] = -1, -1, 1
 
 
-@jit
+@jit(internal=True)
 def _add_emitted(spectrum, outputs, source, scratch, leaves, first, stop, scalar, fine):
     """Adds the entry's weights × an emitted ``spectrum`` (S,) (through its output functionals ``outputs`` (C,) where
     its weight is one scalar) and records it on a 1 nm path as the term of ``source``."""
@@ -771,7 +771,7 @@ def _add_emitted(spectrum, outputs, source, scratch, leaves, first, stop, scalar
         _leaf(scratch, leaves, source, weights[first], 0.0, -1, -1, 0.0, 0.0)
 
 
-@jit
+@jit(internal=True)
 def _emit_node(scene, mesh, paths, nodes, scratch, hit, pixel_index, count):
     """Writes the hit as path node ``count`` (up to the capacity of ``nodes``, a PathNodes) for the factorized
     kernel to shade, with its straight-line visibility of each light; returns count + 1."""
@@ -854,10 +854,7 @@ def _add_light_samples(sampling, scratch, hit, p, mode, body_fresnel, n_dot_l, b
     f, body = 1.0, 1.0
     for k in range(hit.first, hit.stop):
         wl = scratch.sample[k]
-        f = 1.0
-        if mode != SPECULAR_CONSTANT:
-            f = fresnel_schlick(n_dot_l, f0[m, wl]) if mode == SPECULAR_SCHLICK else fresnel_exact(n_dot_l, ior_n[m, wl],
-                                                                                                    ior_k[m, wl])
+        f = fresnel_weight(mode, n_dot_l, f0[m, wl], ior_n[m, wl], ior_k[m, wl])
         body = 1.0 - f if body_fresnel else 1.0
         term = light_spd[p, wl] * (body_weight * scratch.reflectance[k] * body + lobe_weight * f)
         if status == SHADOW_FILTERED:
@@ -866,7 +863,7 @@ def _add_light_samples(sampling, scratch, hit, p, mode, body_fresnel, n_dot_l, b
     return f, body
 
 
-@jit
+@jit(internal=True)
 def _shade_local(scene, mesh, constants, sampling, maps, paths, terms, scratch, leaves, setup, hit, scalar, uniform,
                  sphere_repeat):
     """Shade the hit: the direct Phong terms of its material, ambient and each light with its (filtered) shadow, added
@@ -960,8 +957,7 @@ def _split_weights(constants, sampling, paths, scratch, hit, cos_v, k_r, k_t, un
     for k in range(first, first + 1 if uniform else stop):  # a uniform entry splits alike at every sample
         wl = scratch.sample[k]
         if k_r > 0.0 and mirror_mode != SPECULAR_CONSTANT:
-            w_r = fresnel_schlick(cos_v, f0[m, wl]) if mirror_mode == SPECULAR_SCHLICK else fresnel_exact(cos_v, ior_n[m, wl],
-                                                                                                           ior_k[m, wl])
+            w_r = fresnel_weight(mirror_mode, cos_v, f0[m, wl], ior_n[m, wl], ior_k[m, wl])
         if k_t > 0.0 and not same_split:
             n = refraction_n[m, wl]
             f, _ = dielectric_fresnel(cos_v, n if hit.leaving else 1.0 / n)
@@ -1037,7 +1033,7 @@ def _push_refracted(paths, scratch, setup, hit, cos_v, lift, uniform, top):
     return top
 
 
-@jit
+@jit(internal=True)
 def _split(constants, sampling, paths, scratch, setup, hit, scalar, uniform, top):
     """Continue the path past the hit: the mirror and Fresnel-reflected branch along R_v, the transmitted branch
     along T_v(λ) (the wavelength policy of the method at a dispersive dielectric), each traced while its depth is
@@ -1089,7 +1085,7 @@ def _alike(scratch, low, high):
         and scratch.fine_signature[low] == scratch.fine_signature[high] and scratch.fine_leaves[low] == scratch.fine_leaves[high]
 
 
-@jit
+@jit(internal=True)
 def _midpoint_verified(paths, sampling, maps, scratch, leaves, low, middle, high):
     """The midpoint check of the interval [low, high]: the path at ``middle`` is alike theirs, its texture landings
     lie on the chord (_on_chord), and the ends' terms interpolated linearly predict its traced radiance to
@@ -1109,7 +1105,7 @@ def _midpoint_verified(paths, sampling, maps, scratch, leaves, low, middle, high
     return abs(value[middle] - predicted) <= _MIDPOINT_TOLERANCE * max(abs(value[low]), abs(value[high]), abs(value[middle]))
 
 
-@jit
+@jit(internal=True)
 def _next_fine_sample(paths, sampling, maps, scratch, leaves, setup):
     """The next 1 nm sample adaptive's split must trace, or -1 once there is none. First every dispersion_stride-th
     sample; then each interval between two traced samples is bisected: an interval whose ends are alike is
@@ -1202,7 +1198,7 @@ def _start_fine_path(paths, scratch, setup, i, top):
     return True
 
 
-@jit
+@jit(internal=True)
 def _next_fine_path(paths, sampling, maps, scratch, leaves, setup, top):
     """Adaptive's marker entry came back to the top of the stack at ``top``: the 1 nm path above it is done; records
     it and starts the next that the bisection needs, one path at a time. Returns the new top (``top``: none left,
@@ -1217,7 +1213,7 @@ def _next_fine_path(paths, sampling, maps, scratch, leaves, setup, top):
             return top + 2
 
 
-@jit
+@jit(internal=True)
 def _follow_entry(scene, mesh, constants, sampling, maps, paths, terms, nodes, scratch, leaves, setup, pixel, top, count):
     """Follows the path entry at ``top`` (popped): nearest hit, hit frame, absorption on the way, emission, the
     direct terms (or a path node for factorized), then the split. Returns the new top and node count."""
@@ -1241,7 +1237,7 @@ def _follow_entry(scene, mesh, constants, sampling, maps, paths, terms, nodes, s
     if not scalar:
         _per_sample(scratch, setup)
     if kind == MISS:
-        _add_emitted(background, background_outputs, _BACKGROUND, scratch, leaves, first, stop, scalar, fine)
+        _add_emitted(background, background_outputs, np.int64(_BACKGROUND), scratch, leaves, first, stop, scalar, fine)
         return top, count
     px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
     gx, gy, gz, nx, ny, nz, m = hit_frame(kind, index, u, v, px, py, pz, scene, mesh, scratch.uv)
@@ -1285,18 +1281,18 @@ def _follow_entry(scene, mesh, constants, sampling, maps, paths, terms, nodes, s
 @jit(inline=True)
 def _add_xyz(value, truncated, cap, cmf, row, sums):
     """sums (X, Y, Z, then their bounds) += value c̄ and, where a weight was truncated, truncated × cap |c̄|, with
-    c̄ = cmf[row]."""
+    c̄ = cmf[row] (a channel whose c̄ is 0 adds nothing to its bound)."""
     sums[0] += value * cmf[row, 0]
     sums[1] += value * cmf[row, 1]
     sums[2] += value * cmf[row, 2]
     if truncated > 0.0:
-        bound = truncated * cap
-        sums[3] += bound * abs(cmf[row, 0])
-        sums[4] += bound * abs(cmf[row, 1])
-        sums[5] += bound * abs(cmf[row, 2])
+        bound = truncated * cap  # inf where the scene's radiance has no bound: skipped where c̄ is 0, so never NaN
+        for c in range(3):
+            if cmf[row, c] != 0.0:
+                sums[3 + c] += bound * abs(cmf[row, c])
 
 
-@jit
+@jit(internal=True)
 def _accumulate_pixel(sampling, paths, scratch, setup, images, pixel):
     """Writes the pixel's XYZ, its truncation bound (the largest over X, Y, Z of Σ w |c̄| radiance_cap over the
     branches not traced) and its spectral bands: its entries' radiance contracted with their CMF weights (adaptive:
@@ -1358,7 +1354,7 @@ def _pixel_bands(sampling, paths, scratch, setup, spectral_out, pixel, per_sampl
                 spectral_out[pixel, bands[k]] += radiance[k] * band_scale[bands[k]]
 
 
-@jit
+@jit(internal=True)
 def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, cdf, images, nodes, scratch, setup, task, tasks, count):
     """The pixels of task ``task`` of ``tasks`` of _transport on the ``scratch`` arrays it holds while this runs: each
     pixel's camera ray, its path entries followed depth first off the stack (adaptive's marker entries start the
@@ -1466,7 +1462,7 @@ def _transport(scene, mesh, constants, sampling, maps, paths, terms, hero_sample
                              emit_nodes)
     scratch = _transport_scratch(setup, paths, maps)
     tasks = min(setup.blocks, PARALLEL_TASKS)
-    count = 0
+    count = np.int64(0)  # typed, not a literal 0: a literal would compile _shade_task a second time for it
     for task in range(worker, tasks, workers):  # one set of scratch arrays for all this worker's tasks
         count = _shade_task(scene, mesh, constants, sampling, maps, paths, terms, cdf, images, nodes, scratch, setup, task, tasks,
                             count)

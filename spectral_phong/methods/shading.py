@@ -168,8 +168,8 @@ class FactorizedIllumination(DirectIllumination):
                 run(_phong.shade_factorized_textures, tuple(geometry), self._constants, self._terms, self._maps, xyz_out)
             return
         scratch = getattr(self._local, "rows", np.empty((0, 0)))  # reused per thread: fresh pages cost more than shading
-        if scratch.shape[0] < n_points:
-            scratch = self._local.rows = np.empty((n_points, 3 + n_bands))
+        if scratch.shape[0] < n_points or scratch.shape[1] != 3 + n_bands:
+            scratch = self._local.rows = np.empty((max(n_points, scratch.shape[0]), 3 + n_bands))
         out = scratch[:n_points]
         run(_phong.shade_factorized, tuple(geometry), self._constants, self._terms, self._maps, out)
         if textured:

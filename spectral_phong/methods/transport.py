@@ -49,7 +49,6 @@ __all__ = ["HERO_POLICIES", "FactorizedTransport", "PathConstants", "PathNodes",
            "path_constants", "radiance_cap"]
 
 HERO_POLICIES = {"refraction": _transport.HERO_DROP_ON_REFRACTION, "hit": _transport.HERO_DROP_ON_HIT}
-_UNBOUNDED = 1e300  # radiance_cap where no finite bound exists (kept finite so that 0 × cap stays 0)
 
 
 class PathConstants(NamedTuple):
@@ -94,8 +93,9 @@ def radiance_cap(scene: Scene, sampling: SpectralSampling, emitted: EmittedSpect
     """(S,) an upper bound of the radiance along any ray, per sample: L* ≥ B and, per material m,
     L* ≥ a_m + r_m L*, with a_m its largest emission plus direct Phong radiance and r_m = k_r + k_t
     the most its two secondary rays weigh together (each W_r, F, e^(−σd) ≤ 1). By induction on the
-    depth no path tree exceeds it. Unbounded (1e300) where a material with r_m = 1 has a_m > 0, or a
-    light's f_att has no maximum (inverse square; offset with c = 0)."""
+    depth no path tree exceeds it. Infinite where a material with r_m = 1 has a_m > 0, or a light's
+    f_att has no maximum (inverse square; offset with c = 0): the kernel multiplies it only by a
+    truncated weight > 0 and skips CMF weights of 0, so no 0 × inf reaches a pixel."""
     attenuation_max = _attenuation_max(scene)
     texture_number = np.cumsum([m.texture is not None for m in scene.materials]) - 1
     cap = np.abs(emitted.background).copy()
@@ -111,9 +111,9 @@ def radiance_cap(scene: Scene, sampling: SpectralSampling, emitted: EmittedSpect
         local = np.abs(emitted.emission[m]) + material.k_a * np.abs(sampling.ambient_spd) * reflectance
         for p, largest in enumerate(attenuation_max):
             term = lights[p] * (material.k_d * reflectance + material.k_s * lobe)
-            local = local + np.where(term > 0.0, term * largest, 0.0)
+            local = local + _lit(term, largest)
         cap = _capped(cap, local, material.k_r + material.k_t)
-    return np.where(np.isfinite(cap), cap, _UNBOUNDED)
+    return cap
 
 
 def path_constants(scene: Scene, spectra: tuple[SpectralSampling, EmittedSpectra], hero_policy: str = "refraction"
@@ -314,9 +314,9 @@ def _functional_cap(scene: Scene, terms: FactorizedTerms, emission: FloatArray, 
         local = np.abs(emission[m]) + material.k_a * ambient
         for p, largest_attenuation in enumerate(attenuation_max):
             term = material.k_d * body[p] + material.k_s * shininess * lobe[p]
-            local = local + np.where(term > 0.0, term * largest_attenuation, 0.0)
+            local = local + _lit(term, largest_attenuation)
         cap = _capped(cap, local, material.k_r + material.k_t)
-    return np.where(np.isfinite(cap), cap, _UNBOUNDED)
+    return cap
 
 
 def _attenuation_max(scene: Scene) -> list[float]:
@@ -327,6 +327,12 @@ def _attenuation_max(scene: Scene) -> list[float]:
         largest.append(math.inf if model == "inverse_square" or (model == "offset" and c1 == 0.0)
                        else 1.0 / c1 if model == "offset" else 1.0)
     return largest
+
+
+def _lit(term: FloatArray, attenuation: float) -> FloatArray:
+    """term × the light's largest attenuation where the term is lit (> 0), else 0: an unbounded attenuation (inf) times
+    a term of 0 adds nothing, not NaN."""
+    return np.multiply(term, attenuation, out=np.zeros_like(term), where=term > 0.0)
 
 
 def _capped(cap: FloatArray, local: FloatArray, weight: float) -> FloatArray:
@@ -356,7 +362,12 @@ def scalar_outputs(sampling: SpectralSampling, emitted: EmittedSpectra, paths: P
     truncated, as the C output functionals of ``sampling`` (PathConstants)."""
     functionals = output_functionals(sampling)
     return paths._replace(emission_outputs=emitted.emission @ functionals, background_outputs=emitted.background @ functionals,
-                          cap_outputs=paths.radiance_cap @ np.abs(sampling.cmf_weights))
+                          cap_outputs=_bound_weights(paths.radiance_cap, np.abs(sampling.cmf_weights)))
+
+
+def _bound_weights(cap: FloatArray, weights: FloatArray) -> FloatArray:
+    """(3,) Σ_s cap_s w_s per channel over the samples whose weight w_s is not 0 (an infinite cap times 0 adds nothing)."""
+    return np.multiply(cap[:, None], weights, out=np.zeros_like(weights), where=weights != 0.0).sum(axis=0)
 
 
 def _kernel_tuple(values: tuple[object, ...]) -> tuple[object, ...]:
