@@ -6,8 +6,10 @@ Each run is a fresh process with an empty numba cache that renders a built-in sc
 the default scene) with the revision's own CLI (as ``compare_revisions.py --cold`` does), with
 any further render ARGS (e.g. ``--method reference --size 1333x749``), and reads every kernel's
 ``compiler_lock`` timer from numba's compile metadata: a kernel's includes the helpers it
-compiled out of line. Prints, per revision, the median seconds of each kernel that compiled,
-and of the whole run.
+compiled out of line. The render runs on one thread (NUMBA_NUM_THREADS=1), where numba records
+those timers (it does not for a compile on a worker thread); ``compare_revisions.py --cold``
+times the whole job on every core. Prints, per revision, the median seconds of each kernel that
+compiled, and of the whole run.
 """
 
 import argparse
@@ -26,7 +28,7 @@ from compare_revisions import ROOT_OF, export
 _RUN = """
 import importlib, importlib.util, json, sys
 from numba.core.registry import CPUDispatcher
-name, package, outdir = sys.argv[1:]
+name, package, outdir = sys.argv[1:4]
 spec = importlib.util.spec_from_file_location(name, package + "/__init__.py", submodule_search_locations=[package])
 sys.modules[name] = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(sys.modules[name])
@@ -62,7 +64,8 @@ def main() -> None:
                 with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as outdir:
                     started = time.perf_counter()
                     ran = subprocess.run([sys.executable, "-c", _RUN, name, str(ROOT_OF[name]), outdir, *render_args], check=True,
-                                         capture_output=True, text=True, env=dict(os.environ, NUMBA_CACHE_DIR=cache))
+                                         capture_output=True, text=True, env=dict(os.environ, NUMBA_CACHE_DIR=cache,
+                                                                                  NUMBA_NUM_THREADS="1"))
                     samples[revision]["whole run"].append(time.perf_counter() - started)
                     for kernel, seconds in json.loads(ran.stdout.strip().splitlines()[-1]).items():
                         samples[revision][kernel].append(seconds)

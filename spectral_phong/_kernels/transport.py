@@ -371,8 +371,8 @@ class TransportScratch(NamedTuple):
     int64 and pixel_sums (SUM_COLUMNS,) a pixel's flags, adaptive's bisection and its split; pixel_xyz (6,) its XYZ
     and their bounds; bvh (_STACK,) the BVH walk's stack; uv (1, 2); texel (1, rank) a texel's coefficients; and
     adaptive's 1 nm paths (n_fine,): their signature, whether they must be traced (exact), truncated weight,
-    radiance and starting weight (parent), the intervals (n_fine + 16, 3) of the bisection, prediction (1,), and
-    their terms (leaf_*, the fields of FineLeaves)."""
+    radiance and starting weight (parent), the intervals (n_fine + 16, 3) of the bisection and prediction (1,);
+    their terms are a FineLeaves beside it."""
 
     bvh: np.ndarray
     entry_ray: np.ndarray
@@ -402,12 +402,6 @@ class TransportScratch(NamedTuple):
     fine_parent: np.ndarray
     intervals: np.ndarray
     prediction: np.ndarray
-    leaf_source: np.ndarray
-    leaf_weight: np.ndarray
-    leaf_reflected: np.ndarray
-    leaf_material: np.ndarray
-    leaf_texture: np.ndarray
-    leaf_uv: np.ndarray
 
 
 class TransportSetup(NamedTuple):
@@ -1355,17 +1349,15 @@ def _pixel_bands(sampling, paths, scratch, setup, spectral_out, pixel, per_sampl
 
 
 @jit(internal=True)
-def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, cdf, images, nodes, scratch, setup, task, tasks, count):
+def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, cdf, images, nodes, scratch, leaves, setup, task, tasks,
+                count):
     """The pixels of task ``task`` of ``tasks`` of _transport on the ``scratch`` arrays it holds while this runs: each
     pixel's camera ray, its path entries followed depth first off the stack (adaptive's marker entries start the
     next 1 nm path), then its sums. Returns ``count`` plus the path nodes met. Every input is borrowed here, so that
     the stages (kept out of line: the kernel's size sets its compile time) count no references."""
     scene, mesh, constants, sampling, maps = borrowed(scene), borrowed(mesh), borrowed(constants), borrowed(sampling), borrowed(maps)
     paths, terms, images, nodes = borrowed(paths), borrowed(terms), borrowed(images), borrowed(nodes)
-    scratch = borrowed(scratch)
-    leaves = borrowed(FineLeaves(leaf_source=scratch.leaf_source, leaf_weight=scratch.leaf_weight,
-                                 leaf_reflected=scratch.leaf_reflected, leaf_material=scratch.leaf_material,
-                                 leaf_texture=scratch.leaf_texture, leaf_uv=scratch.leaf_uv))
+    scratch, leaves = borrowed(scratch), borrowed(leaves)
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
      mesh_uv, light_vectors, light_directional, light_shadows) = scene
     half_height, aspect = setup.half_height, setup.aspect
@@ -1447,10 +1439,16 @@ def _transport_scratch(setup, paths, maps):
         pixel_xyz=np.zeros(6), uv=np.zeros((1, 2)), texel=np.zeros((1, max(texels.shape[1], 1))),
         fine_signature=np.zeros(n_fine, dtype=np.int64), fine_exact=np.zeros(n_fine, dtype=np.bool_),
         fine_leaves=np.zeros(n_fine, dtype=np.int64), fine_truncated=np.zeros(n_fine), fine_value=np.zeros(n_fine),
-        fine_parent=np.zeros(n_fine), intervals=np.empty((n_fine + 16, 3), dtype=np.int64), prediction=np.zeros(1),
-        leaf_source=np.zeros((n_fine, _LEAVES), dtype=np.int64), leaf_weight=np.zeros((n_fine, _LEAVES)),
-        leaf_reflected=np.zeros((n_fine, _LEAVES)), leaf_material=np.zeros((n_fine, _LEAVES), dtype=np.int64),
-        leaf_texture=np.zeros((n_fine, _LEAVES), dtype=np.int64), leaf_uv=np.zeros((n_fine, _LEAVES, 2)))
+        fine_parent=np.zeros(n_fine), intervals=np.empty((n_fine + 16, 3), dtype=np.int64), prediction=np.zeros(1))
+
+
+@jit(inline=True)
+def _fine_leaves(setup):
+    """A worker's FineLeaves for adaptive's 1 nm paths (none where the call is not adaptive)."""
+    n_fine = setup.n_fine
+    return FineLeaves(leaf_source=np.zeros((n_fine, _LEAVES), dtype=np.int64), leaf_weight=np.zeros((n_fine, _LEAVES)),
+                      leaf_reflected=np.zeros((n_fine, _LEAVES)), leaf_material=np.zeros((n_fine, _LEAVES), dtype=np.int64),
+                      leaf_texture=np.zeros((n_fine, _LEAVES), dtype=np.int64), leaf_uv=np.zeros((n_fine, _LEAVES, 2)))
 
 
 @jit(inline=True)
@@ -1460,12 +1458,12 @@ def _transport(scene, mesh, constants, sampling, maps, paths, terms, hero_sample
     (a pixel resets what it reads) and held here while _shade_task shades each task's pixels on them."""
     setup = _transport_setup(scene, sampling, paths, hero_samples, seed, pixel_offset, row_start, row_stop, images.spectral,
                              emit_nodes)
-    scratch = _transport_scratch(setup, paths, maps)
+    scratch, leaves = _transport_scratch(setup, paths, maps), _fine_leaves(setup)
     tasks = min(setup.blocks, PARALLEL_TASKS)
     count = np.int64(0)  # typed, not a literal 0: a literal would compile _shade_task a second time for it
     for task in range(worker, tasks, workers):  # one set of scratch arrays for all this worker's tasks
-        count = _shade_task(scene, mesh, constants, sampling, maps, paths, terms, cdf, images, nodes, scratch, setup, task, tasks,
-                            count)
+        count = _shade_task(scene, mesh, constants, sampling, maps, paths, terms, cdf, images, nodes, scratch, leaves, setup, task,
+                            tasks, count)
     return count
 
 
