@@ -22,7 +22,16 @@ from spectral_phong.methods import METHODS, grid_for_step, scalar_path_weights, 
 from .reference.raycast import camera_rays
 from .reference.whitted import band_average, grid_samples, method_samples, stable_pixels, whitted
 from .strategies import unit_vectors
-from .tolerances import FACTORIZED_REL, FLOAT32_REL, FRESNEL_TABLE_REL, HERO_STANDARD_ERRORS, INTEGRATION_REL, KERNEL_REL, ZERO_ABS
+from .tolerances import (
+    ADAPTIVE_MIDPOINT_REL,
+    FACTORIZED_REL,
+    FLOAT32_REL,
+    FRESNEL_TABLE_REL,
+    HERO_STANDARD_ERRORS,
+    INTEGRATION_REL,
+    KERNEL_REL,
+    ZERO_ABS,
+)
 
 GRID = sp.REFERENCE_GRID.wavelengths
 
@@ -45,11 +54,6 @@ BAND_REL = 100 * FLOAT32_REL
 # A test of one scene needs most pixels comparable: silhouettes, shadow edges and checker edges pass near few pixel
 # centres, so fewer than this fraction stable means the scene, not the rounding, is at fault.
 STABLE_FRACTION = 0.85
-
-# docs/methods.md ("Recursion", adaptive): between two traced 1 nm paths of a dispersive split adaptive interpolates only
-# where the ends predict the midpoint's traced radiance to 2.5e-3 (relative), so with its shared paths on the 1 nm grid
-# (render.step = 1) a pixel stays within that of the oracle, relative to its largest component.
-ADAPTIVE_MIDPOINT_REL = 2.5e-3
 
 
 def scene_of(materials, objects, size=12, render=None, **sections):

@@ -71,3 +71,38 @@ TEXTURE_CONSTANT_ABS = 1e-12
 # A texel's colour from the kernels against the one computed in numpy from the texture's
 # basis: the same products summed in another order, ≈ 1e-13; the ΔE2000 of that is ≈ 1e-9.
 TEXTURE_DELTA_E_ABS = 1e-6
+
+# Recursion, textures and reports (tests/test_planted_bugs.py).
+
+# A render against a closed form of the same spectral sums (XYZ of a spectrum times weights that the test computes
+# from the documents' formulas): float64 rounding of 471-term sums and a few products, measured ≤ 4e-15 relative.
+CLOSED_FORM_REL = 1e-12
+
+# The truncation bound is the exact weight of the branches not traced times an upper bound of their radiance; what
+# a render may exceed it by is float64 rounding of the sums (validation/glass_furnace.py holds it to the same 1e-12).
+BOUND_ROUNDING_ABS = 1e-12
+
+# docs/methods.md ("Recursion", adaptive): an interval between two traced 1 nm paths is interpolated only where the
+# ends' terms predict the midpoint's traced radiance to 2.5e-3 (relative); the parabola through the three then errs
+# by a fraction of that. So a pixel through the dispersive glass stays within it of reference, relative to its Y
+# (measured 5e-6 with the renderer's check, 4.7e-3 with the check 100 times looser).
+ADAPTIVE_MIDPOINT_REL = 2.5e-3
+
+# The same through-the-prism bound tests/test_transport.py holds adaptive to: a tenth of auto's default tolerance
+# (measured 2.7e-4 on the absorption band, 0.39 with the midpoint check 100 times looser).
+ADAPTIVE_DELTA_E = 0.01
+
+# A checker landing this close (in squares) to an edge is not classified: the renderer starts each secondary ray a
+# small lift past its surface, along the ray, so only rounding moves its landing (the nearest here: 3e-3 squares).
+CHECKER_EDGE_SQUARES = 1e-6
+
+# Report tables print 3 significant digits (.3g): a printed value is within half a unit of its third digit.
+TABLE_DIGITS_REL = 5e-3
+
+# Others print 2 decimals (.2f): within half a unit of the second.
+TABLE_DECIMALS_ABS = 5e-3
+
+# The kernels run as Python (NUMBA_DISABLE_JIT=1) against the same kernels compiled: the same float64 operations in
+# the same order (fastmath off, so no contraction into fused multiply-adds), with libm's functions on both sides:
+# rounding at most, measured bit for bit equal.
+NO_JIT_REL = 1e-12
