@@ -750,7 +750,7 @@ def _start_pixel(sampling, scratch, setup, cdf, pixel):
     scratch.pixel[FINE_CURRENT], scratch.pixel[FINE_PREVIOUS], scratch.pixel[FINE_INTERPOLABLE] = -1, -1, 1
 
 
-@jit(internal=True)
+@jit(inline=True)
 def _add_emitted(spectrum, outputs, source, scratch, leaves, first, stop, scalar, fine):
     """Adds the entry's weights × an emitted ``spectrum`` (S,) (through its output functionals ``outputs`` (C,) where
     its weight is one scalar) and records it on a 1 nm path as the term of ``source``."""
@@ -765,7 +765,7 @@ def _add_emitted(spectrum, outputs, source, scratch, leaves, first, stop, scalar
         _leaf(scratch, leaves, source, weights[first], 0.0, -1, -1, 0.0, 0.0)
 
 
-@jit(internal=True)
+@jit(inline=True)
 def _emit_node(scene, mesh, paths, nodes, scratch, hit, pixel_index, count):
     """Writes the hit as path node ``count`` (up to the capacity of ``nodes``, a PathNodes) for the factorized
     kernel to shade, with its straight-line visibility of each light; returns count + 1."""
@@ -857,7 +857,7 @@ def _add_light_samples(sampling, scratch, hit, p, mode, body_fresnel, n_dot_l, b
     return f, body
 
 
-@jit(internal=True)
+@jit(inline=True)
 def _shade_local(scene, mesh, constants, sampling, maps, paths, terms, scratch, leaves, setup, hit, scalar, uniform,
                  sphere_repeat):
     """Shade the hit: the direct Phong terms of its material, ambient and each light with its (filtered) shadow, added
@@ -1027,7 +1027,7 @@ def _push_refracted(paths, scratch, setup, hit, cos_v, lift, uniform, top):
     return top
 
 
-@jit(internal=True)
+@jit(inline=True)
 def _split(constants, sampling, paths, scratch, setup, hit, scalar, uniform, top):
     """Continue the path past the hit: the mirror and Fresnel-reflected branch along R_v, the transmitted branch
     along T_v(λ) (the wavelength policy of the method at a dispersive dielectric), each traced while its depth is
@@ -1079,7 +1079,7 @@ def _alike(scratch, low, high):
         and scratch.fine_signature[low] == scratch.fine_signature[high] and scratch.fine_leaves[low] == scratch.fine_leaves[high]
 
 
-@jit(internal=True)
+@jit(inline=True)
 def _midpoint_verified(paths, sampling, maps, scratch, leaves, low, middle, high):
     """The midpoint check of the interval [low, high]: the path at ``middle`` is alike theirs, its texture landings
     lie on the chord (_on_chord), and the ends' terms interpolated linearly predict its traced radiance to
@@ -1099,7 +1099,7 @@ def _midpoint_verified(paths, sampling, maps, scratch, leaves, low, middle, high
     return abs(value[middle] - predicted) <= _MIDPOINT_TOLERANCE * max(abs(value[low]), abs(value[high]), abs(value[middle]))
 
 
-@jit(internal=True)
+@jit(inline=True)
 def _next_fine_sample(paths, sampling, maps, scratch, leaves, setup):
     """The next 1 nm sample adaptive's split must trace, or -1 once there is none. First every dispersion_stride-th
     sample; then each interval between two traced samples is bisected: an interval whose ends are alike is
@@ -1192,7 +1192,7 @@ def _start_fine_path(paths, scratch, setup, i, top):
     return True
 
 
-@jit(internal=True)
+@jit(inline=True)
 def _next_fine_path(paths, sampling, maps, scratch, leaves, setup, top):
     """Adaptive's marker entry came back to the top of the stack at ``top``: the 1 nm path above it is done; records
     it and starts the next that the bisection needs, one path at a time. Returns the new top (``top``: none left,
@@ -1207,7 +1207,7 @@ def _next_fine_path(paths, sampling, maps, scratch, leaves, setup, top):
             return top + 2
 
 
-@jit(internal=True)
+@jit(inline=True)
 def _follow_entry(scene, mesh, constants, sampling, maps, paths, terms, nodes, scratch, leaves, setup, pixel, top, count):
     """Follows the path entry at ``top`` (popped): nearest hit, hit frame, absorption on the way, emission, the
     direct terms (or a path node for factorized), then the split. Returns the new top and node count."""
@@ -1286,7 +1286,7 @@ def _add_xyz(value, truncated, cap, cmf, row, sums):
                 sums[3 + c] += bound * abs(cmf[row, c])
 
 
-@jit(internal=True)
+@jit(inline=True)
 def _accumulate_pixel(sampling, paths, scratch, setup, images, pixel):
     """Writes the pixel's XYZ, its truncation bound (the largest over X, Y, Z of Σ w |c̄| radiance_cap over the
     branches not traced) and its spectral bands: its entries' radiance contracted with their CMF weights (adaptive:
@@ -1354,7 +1354,9 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, cdf, image
     """The pixels of task ``task`` of ``tasks`` of _transport on the ``scratch`` arrays it holds while this runs: each
     pixel's camera ray, its path entries followed depth first off the stack (adaptive's marker entries start the
     next 1 nm path), then its sums. Returns ``count`` plus the path nodes met. Every input is borrowed here, so that
-    the stages (kept out of line: the kernel's size sets its compile time) count no references."""
+    the helpers kept out of line count no references. The stages are inlined into this function: numba passes a
+    call's arrays field by field, and a stage that takes the scene's tuples (a hundred arrays) would cost more per
+    path entry than its own work."""
     scene, mesh, constants, sampling, maps = borrowed(scene), borrowed(mesh), borrowed(constants), borrowed(sampling), borrowed(maps)
     paths, terms, images, nodes = borrowed(paths), borrowed(terms), borrowed(images), borrowed(nodes)
     scratch, leaves = borrowed(scratch), borrowed(leaves)
