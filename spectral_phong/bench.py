@@ -173,7 +173,7 @@ def _peers(size: int, repeats: int) -> list[tuple[str, float, str]]:
 
 
 def _lean_geometry(scene: Scene) -> None:
-    """The geometry pass alone, as render runs it."""
+    """The geometry pass alone, band by band into one buffer (as a direct render traces its bands)."""
     width, height = scene.render.width, scene.render.height
     for _ in trace_bands(scene.camera, scene.objects, scene.lights, width, height, band_rows(width), scene.triangle_soup):
         pass

@@ -37,6 +37,7 @@ __all__ = [
     "TriangleSoup",
     "trace",
     "trace_bands",
+    "trace_rows",
     "sphere_texture_frame",
     "texture_coordinates",
     "trace_points",
@@ -422,7 +423,7 @@ def trace(
         out = GeometryBuffer.empty(n_pixels, n_lights)
     elif out.material_id.shape[0] < n_pixels or out.to_light.shape[1] != n_lights:
         raise ValueError(f"out holds {out.material_id.shape[0]} pixels × {out.to_light.shape[1]} lights, need {n_pixels} × {n_lights}")
-    return _trace_rows(scene, row_start, row_stop, out, parallel)
+    return trace_rows(scene, row_start, row_stop, out, parallel)
 
 
 # The geometry kernel by (has a mesh, has textures): each compiles only the code it runs.
@@ -440,7 +441,7 @@ def kernel_scene(
     uv_repeat: tuple[float, ...] | None = None,
 ) -> tuple[TraceScene, MeshArrays, object]:
     """The TraceScene and MeshArrays of a render (the BVH built here when ``soup`` is None) and the
-    geometry kernel for it (_TRACE_KERNELS), built once per render rather than per band."""
+    geometry kernel for it (_TRACE_KERNELS): build it once per render and thread, not per band."""
     if width < 1 or height < 1:
         raise ValueError(f"image size must be at least 1×1, got {width}×{height}")
     soup = soup if soup is not None else triangle_soup(objects)
@@ -467,7 +468,7 @@ def kernel_scene(
     )
 
 
-def _trace_rows(scene: tuple[TraceScene, MeshArrays, object], row_start: int, row_stop: int, out: GeometryBuffer,
+def trace_rows(scene: tuple[TraceScene, MeshArrays, object], row_start: int, row_stop: int, out: GeometryBuffer,
                 parallel: bool = True) -> GeometryBuffer:
     """trace_pixels for rows [row_start, row_stop) into the head of ``out`` (the whole of it when it fits exactly),
     on every worker thread or on this one. The named tuples go in as plain ones, see ``methods.Illumination``."""
@@ -501,7 +502,7 @@ def trace_bands(
     buffer = GeometryBuffer.empty(min(band_rows, height) * width, len(lights))
     for row_start in range(0, height, band_rows) if starts is None else starts:
         row_stop = min(row_start + band_rows, height if stop is None else stop)
-        yield row_start, row_stop, _trace_rows(scene, row_start, row_stop, buffer, parallel=starts is None)
+        yield row_start, row_stop, trace_rows(scene, row_start, row_stop, buffer, parallel=starts is None)
 
 
 def trace_points(

@@ -62,7 +62,7 @@ class Texture:
     name : where it came from; basis : (R,) spectra B_k, the most significant first;
     coefficients : (H, W, R) c_k of each texel, row 0 the top; distinct : flat indices of the texels
     where errors are measured (one of each distinct texel, or all of them); distinct_index : (H × W,) each
-    texel's position in ``distinct`` (its value's: the kernels' palette, ``transport.texture_palette``); nearest : nearest-texel lookup
+    texel's position in ``distinct`` (its value's: the kernels' palette, ``texture_palette``); nearest : nearest-texel lookup
     instead of bilinear; plane_repeat, surface_repeat : copies of the texture per unit of a
     plane's, and of a sphere's or mesh's, texture coordinates (a checker's squares).
     """

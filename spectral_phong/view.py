@@ -58,7 +58,7 @@ def _object_meshes(scene: Scene) -> list[tuple[np.ndarray, np.ndarray, np.ndarra
 
 def vertex_srgb(scene: Scene, points: np.ndarray, normals: np.ndarray, material: int, uv: np.ndarray) -> np.ndarray:
     """(V, 3) encoded sRGB of the illumination at each vertex (factorized), at texture coordinates ``uv``, clipped to [0, 1]."""
-    illumination = METHODS["factorized"].prepare(scene, keep_spectral=False)
+    illumination = METHODS["factorized"].prepare_direct(scene)
     g = trace_points(scene.camera, scene.objects, scene.lights, points, normals, scene.triangle_soup)
     g.uv[:] = uv
     out, no_bands = np.empty((points.shape[0], 3)), np.empty((points.shape[0], 0), dtype=np.float32)

@@ -48,7 +48,7 @@ ALBEDO_QUADRATURE_REL = 1e-3
 # product, then a handful of weighted sums), float64: ≈ 1e-13 relative; the bound the method's exactness is held to.
 FACTORIZED_REL = 1e-9
 
-# The exact-Fresnel tables are built to this absolute error in F (methods.FRESNEL_TABLE_ERROR,
+# The exact-Fresnel tables are built to this absolute error in F (fresnel.FRESNEL_TABLE_ERROR,
 # linear interpolation in cos θ, its interval count chosen per scene); XYZ of a lobe scales with F ≤ 1.
 FRESNEL_TABLE_REL = 1e-4
 

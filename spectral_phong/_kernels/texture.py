@@ -1,6 +1,6 @@
 """Texture lookup: a texel's coefficients c_k at texture coordinates (u, v).
 
-Kernel input: ``maps`` a spectral_phong.methods.TextureMaps — layout (T, TEXTURE_COLUMNS),
+Kernel input: ``maps`` a spectral_phong.texture.TextureMaps — layout (T, TEXTURE_COLUMNS),
 one row per texture with the columns TEXTURE_* below, and texels (N, K) the coefficients
 of every texture's texels, each texture's rows from its offset, row-major from its top row.
 """

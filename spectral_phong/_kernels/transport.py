@@ -29,7 +29,7 @@ under min_weight is not traced, and its weight times the largest radiance any ra
 Inputs as the other kernels' (documented on the Python side): ``scene`` a
 spectral_phong.geometry.TraceScene, ``mesh`` its MeshArrays, ``constants`` the
 ShadingConstants, ``sampling`` a spectral_phong.methods.SpectralSampling, ``maps`` the
-TextureMaps, ``paths`` a spectral_phong.transport.PathConstants (material rows with the
+TextureMaps, ``paths`` a spectral_phong.methods.transport.PathConstants (material rows with the
 columns PATH_* below, the recursion limits and the hero policy), ``terms`` the methods.FactorizedTerms of the
 sampling (with which a path whose weight is one scalar over its samples shades its nodes: the same sums, precomputed).
 """
@@ -1487,7 +1487,7 @@ def transport_nodes(scene, mesh, constants, sampling, maps, paths, terms, row_st
                     nodes, worker, workers):
     """transport_pixels for factorized, whose path weights are scalars: the samples are its C output functionals
     (XYZ, then the bands), and each path node with a direct term is written to ``nodes`` (a
-    spectral_phong.transport.PathNodes; up to its capacity) for the factorized kernel to shade, instead of
+    spectral_phong.methods.transport.PathNodes; up to its capacity) for the factorized kernel to shade, instead of
     being shaded here. Returns the nodes there were (more than the capacity: run again with room for them).
     ``workers`` must be 1: the nodes are numbered in the order they are met."""
     return _transport(scene, mesh, constants, sampling, maps, paths, terms, 0, np.empty(0), 0, 0, row_start, row_stop,

@@ -34,7 +34,7 @@ from .sampling import (
     reference_sampling,
     rgb_sampling,
 )
-from .shading import Illumination
+from .shading import DirectIllumination, Illumination
 from .strategies import AdaptiveStrategy, FactorizedStrategy, HeroStrategy, SampledStrategy, Spectra, Strategy
 
 if TYPE_CHECKING:
@@ -95,8 +95,12 @@ class Method:
         """The set-up of one render of ``scene`` (keep_spectral: with its spectral image, where it has one; probe: one
         of auto's probe renders, to XYZ)."""
         if probe:
-            return self.strategy.prepare_probe(scene, self.samples(scene))
-        return self.strategy.prepare(scene, keep_spectral and self.spectral_image, self.samples(scene))
+            return self.strategy.prepare_probe(scene)
+        return self.strategy.prepare(scene, keep_spectral and self.spectral_image)
+
+    def prepare_direct(self, scene: Scene, keep_spectral: bool = False) -> DirectIllumination:
+        """The set-up of ``scene``'s direct light alone, mirrors, glass and emitters aside (a preview's colours)."""
+        return self.strategy.prepare_direct(scene, keep_spectral and self.spectral_image)
 
 
 def _adaptive_samples(scene: Scene) -> int:

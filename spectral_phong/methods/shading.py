@@ -12,7 +12,7 @@ import numpy as np
 from .._jit import in_parallel, serially
 from .._kernels import phong as _phong
 from .._types import FloatArray
-from ..geometry import GeometryBuffer, TriangleSoup, trace, trace_points
+from ..geometry import GeometryBuffer, TriangleSoup, kernel_scene, trace_points, trace_rows
 from ..illumination import ShadingConstants
 from ..texture import TextureMaps
 from .factorized import FactorizedTerms
@@ -81,8 +81,11 @@ class DirectIllumination(Illumination):
         buffer = getattr(self._local, "geometry", None)  # reused per thread: fresh pages cost more than the tracing
         if buffer is None or buffer.material_id.shape[0] < n_band or buffer.to_light.shape[1] != len(scene.lights):
             buffer = self._local.geometry = GeometryBuffer.empty(n_band, len(scene.lights))
-        geometry = trace(scene.camera, scene.objects, scene.lights, width, height, (row_start, row_stop), scene.triangle_soup,
-                         buffer, scene.uv_repeat, parallel)
+        packed = getattr(self._local, "scene", None)  # the kernels' scene, packed once per thread and image size
+        if packed is None or packed[0] != (id(scene), width, height):
+            packed = self._local.scene = ((id(scene), width, height), kernel_scene(
+                scene.camera, scene.objects, scene.lights, width, height, scene.triangle_soup, scene.uv_repeat))
+        geometry = trace_rows(packed[1], row_start, row_stop, buffer, parallel)
         traced = time.perf_counter() - tick
         self.illuminate(geometry, row_start * width, xyz_out, spectral_out, parallel)
         if self.vertex_xyz.shape[0]:

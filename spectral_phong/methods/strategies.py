@@ -17,7 +17,7 @@ from ..schema import SceneError
 from ..texture import texture_maps
 from .factorized import factorized_terms, scalar_path_weights, texture_ranks
 from .sampling import EmittedSpectra, SpectralSampling, disperses, hero_cdf, reference_sampling
-from .shading import FactorizedIllumination, Illumination, SampledIllumination
+from .shading import DirectIllumination, FactorizedIllumination, Illumination, SampledIllumination
 from .transport import FactorizedTransport, TransportIllumination
 
 if TYPE_CHECKING:
@@ -54,14 +54,18 @@ class Strategy:
         """Why it cannot render the scene ("": it can)."""
         return ""
 
-    def prepare(self, scene: Scene, keep_spectral: bool, samples: int) -> Illumination:
+    def prepare(self, scene: Scene, keep_spectral: bool) -> Illumination:
         """The set-up of one render: direct light, or the recursion where the scene has mirrors, glass, emitters or a
         background."""
         raise NotImplementedError
 
-    def prepare_probe(self, scene: Scene, samples: int) -> Illumination:
+    def prepare_direct(self, scene: Scene, keep_spectral: bool) -> DirectIllumination:
+        """The set-up of the scene's direct light alone, whatever else it has (a preview colours surfaces by it)."""
+        raise NotImplementedError
+
+    def prepare_probe(self, scene: Scene) -> Illumination:
         """The set-up of one of auto's probe renders, to XYZ (by default the render's own)."""
-        return self.prepare(scene, False, samples)
+        return self.prepare(scene, False)
 
 
 @dataclass(frozen=True)
@@ -80,18 +84,18 @@ class SampledStrategy(Strategy):
         fresnel = _EXACT_FRESNEL_COST if has_exact_fresnel(scene) else 1.0
         return _pixels(scene) * samples * (4 + 2 * len(scene.lights) * fresnel)
 
-    def prepare(self, scene: Scene, keep_spectral: bool, samples: int) -> Illumination:
-        spectra = self.sample(scene, keep_spectral)
+    def prepare(self, scene: Scene, keep_spectral: bool) -> Illumination:
         if scene.recursive:
-            return TransportIllumination.of(scene, spectra, keep_spectral, **self._transport_options(scene))
-        return self._direct(scene, spectra[0])
+            return TransportIllumination.of(scene, self.sample(scene, keep_spectral), keep_spectral,
+                                            **self._transport_options(scene))
+        return self.prepare_direct(scene, keep_spectral)
 
-    def prepare_probe(self, scene: Scene, samples: int) -> Illumination:
+    def prepare_probe(self, scene: Scene) -> Illumination:
         """Where factorized is exact on a direct-light scene, the sampled sum is evaluated through the factorized terms
         of the method's own sampling: the same sum in another order (equal to float rounding), and no sampled
         kernel is compiled just to be ruled out."""
         if scene.recursive or FactorizedStrategy.exactness(scene) is None:
-            return self.prepare(scene, False, samples)
+            return self.prepare(scene, False)
         sampling, _ = self.sample(scene, False)
         terms = factorized_terms(scene, False, sampling)
         return FactorizedIllumination(ShadingConstants.of(scene.materials, scene.lights), terms.band_centres,
@@ -100,7 +104,8 @@ class SampledStrategy(Strategy):
     def _transport_options(self, scene: Scene) -> dict[str, object]:
         return {"scalar_paths": True}
 
-    def _direct(self, scene: Scene, sampling: SpectralSampling) -> Illumination:
+    def prepare_direct(self, scene: Scene, keep_spectral: bool) -> DirectIllumination:
+        sampling, _ = self.sample(scene, keep_spectral)
         return SampledIllumination(ShadingConstants.of(scene.materials, scene.lights), sampling.band_centres,
                                    sampling.wavelengths.size, sampling=sampling, maps=texture_maps(scene.textures))
 
@@ -113,13 +118,14 @@ class HeroStrategy(SampledStrategy):
 
     policy: str = "refraction"
 
-    def prepare_probe(self, scene: Scene, samples: int) -> Illumination:
-        return self.prepare(scene, False, samples)
+    def prepare_probe(self, scene: Scene) -> Illumination:
+        return self.prepare(scene, False)
 
     def _transport_options(self, scene: Scene) -> dict[str, object]:
         return {"hero_samples": scene.render.samples, "hero_policy": self.policy, "scalar_paths": False}
 
-    def _direct(self, scene: Scene, sampling: SpectralSampling) -> Illumination:
+    def prepare_direct(self, scene: Scene, keep_spectral: bool) -> DirectIllumination:
+        sampling, _ = self.sample(scene, keep_spectral)
         hero_samples = scene.render.samples
         return SampledIllumination(ShadingConstants.of(scene.materials, scene.lights), sampling.band_centres,
                                    2 * hero_samples,  # hero blends two neighbouring samples per point
@@ -157,19 +163,22 @@ class FactorizedStrategy(Strategy):
         """Where a path's weight varies with λ (scalar_path_weights), which its products cannot carry."""
         return scalar_path_weights(scene)
 
-    def prepare(self, scene: Scene, keep_spectral: bool, samples: int) -> Illumination:
-        terms = factorized_terms(scene, keep_spectral)
-        ranks, error = texture_ranks(scene)
-        direct = FactorizedIllumination(ShadingConstants.of(scene.materials, scene.lights), terms.band_centres, samples,
-                                        terms=terms, maps=texture_maps(scene.textures, ranks), texture_error=error)
+    def prepare(self, scene: Scene, keep_spectral: bool) -> Illumination:
         if not scene.recursive:
-            return direct
+            return self.prepare_direct(scene, keep_spectral)
         why = self.refusal(scene)
         if why:
             raise SceneError(scene.source, "render.method", f"'factorized' sums precomputed products of spectra with scalar "
                                                             f"weights, which cannot describe this scene's paths ({why}): use "
                                                             f"reference, grid, quadrature or hero")
-        return FactorizedTransport.of(scene, direct, reference_sampling(scene, keep_spectral))
+        return FactorizedTransport.of(scene, self.prepare_direct(scene, keep_spectral), reference_sampling(scene, keep_spectral))
+
+    def prepare_direct(self, scene: Scene, keep_spectral: bool) -> FactorizedIllumination:
+        """The products on the 1 nm grid, each texture on its fewest basis spectra within the tolerance."""
+        terms = factorized_terms(scene, keep_spectral)
+        ranks, error = texture_ranks(scene)
+        return FactorizedIllumination(ShadingConstants.of(scene.materials, scene.lights), terms.band_centres,
+                                      REFERENCE_GRID.size, terms=terms, maps=texture_maps(scene.textures, ranks), texture_error=error)
 
     @staticmethod
     def exactness(scene: Scene) -> str | None:
