@@ -216,7 +216,6 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
     first, last = row_start * supersample, row_stop * supersample
     xyz = np.empty((last - first, width, 3))
     spectral_image = np.empty((last - first, width, centres.size), dtype=np.float32)
-    bound = np.empty((last - first, width))
     # At least _BANDS_PER_WORKER bands a worker where the image allows, so that uneven bands balance.
     threads = workers()
     rows_per_band = band_rows(width, supersample, min(band_pixels, width * (last - first) // (_BANDS_PER_WORKER * threads)))
@@ -225,10 +224,12 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
     starts = iter(range(first, last, rows_per_band))
     next_lock, failed = threading.Lock(), threading.Event()
     stage_seconds = np.zeros((threads, 2))  # per worker: geometry, illumination
+    bounds = np.zeros(threads)  # per worker: the largest truncation bound of its bands
 
     def work(worker: int) -> None:
         """Render whole bands on this thread, one at a time from those left, beside the other workers, until none are
         left or a worker failed."""
+        bound = np.zeros(rows_per_band * width)  # stays 0 where a method has no recursion to truncate
         try:
             while not failed.is_set():
                 with next_lock:
@@ -240,8 +241,9 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
                 n_band = (band_stop - band_start) * width
                 rows = slice(band_start - first, band_stop - first)
                 geometry = illumination.render_rows(scene, width, height, band_start, band_stop, xyz[rows].reshape(n_band, 3),
-                                                    spectral_image[rows].reshape(n_band, centres.size),
-                                                    bound[rows].reshape(n_band), parallel=share_bands)
+                                                    spectral_image[rows].reshape(n_band, centres.size), bound[:n_band],
+                                                    parallel=share_bands)
+                bounds[worker] = max(bounds[worker], float(bound[:n_band].max()))
                 stage_seconds[worker] += geometry, time.perf_counter() - tick - geometry
                 bar.update()
         except BaseException:
@@ -266,8 +268,7 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
     if supersample > 1:
         xyz = _box_downsample(xyz, supersample)
         spectral_image = _box_downsample(spectral_image, supersample).astype(np.float32)
-    return RenderedRows(xyz, spectral_image, {"geometry": geometry, "illumination": shading},
-                        float(bound.max()) if bound.size else 0.0)
+    return RenderedRows(xyz, spectral_image, {"geometry": geometry, "illumination": shading}, float(bounds.max()))
 
 
 def band_rows(width: int, supersample: int = 1, band_pixels: int = _BAND_PIXELS) -> int:

@@ -46,3 +46,21 @@ def test_lobe_peaks_at_the_mirror_direction(theta):
     # The 0.5° × 1° grid misses the exact mirror direction by ≤ 0.5°: cos(0.5°)^40 > 0.998.
     assert radius.max() == pytest.approx(1.0, abs=2e-3)
     assert np.degrees(np.arccos(np.clip(direction @ mirror, -1, 1))) < 1.0
+
+
+def test_view_colours_a_recursive_scene_by_its_direct_light():
+    # A glass sphere with a Fresnel mirror beside it: the preview shades their vertices by direct light alone, as the
+    # factorized products give it, whatever the recursion would refuse (the mirror's weight varies with λ).
+    import spectral_phong as sp
+    from spectral_phong.view import vertex_srgb
+
+    scene = sp.Scene.from_dict({"materials": [{"name": "glass", "k_t": 1.0, "ior": "glass:BK7", "k_d": 0.2},
+                                              {"name": "gold", "k_r": 0.8, "k_d": 0.5, "specular": {"fresnel": "conductor",
+                                                                                                   "ior": "metal:Au"}}],
+                                "objects": [{"type": "sphere", "center": [-1, 0, 0], "radius": 0.5, "material": "glass"},
+                                            {"type": "sphere", "center": [1, 0, 0], "radius": 0.5, "material": "gold"}],
+                                "lights": [{"position": [0, 0, 5]}]}, source="test")
+    assert scene.recursive
+    points, normals = np.array([[1.0, 0.0, 0.5]]), np.array([[0.0, 0.0, 1.0]])
+    colour = vertex_srgb(scene, points, normals, 1, np.zeros((1, 2)))
+    assert colour.shape == (1, 3) and np.all(np.isfinite(colour)) and colour.max() > 0.0

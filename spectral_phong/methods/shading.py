@@ -43,10 +43,11 @@ class Illumination:
 
     def render_rows(self, scene: Scene, width: int, height: int, row_start: int, row_stop: int, xyz_out: FloatArray,
                     spectral_out: np.ndarray, bound_out: FloatArray, parallel: bool = True) -> float:
-        """XYZ (N, 3), float32 spectral bands (N, B) and truncation bounds (N,) of image rows [row_start, row_stop) of
-        a ``width`` × ``height`` image (supersampled: the sample grid's), row-major, on every worker thread or
-        (``parallel`` False) on this one: safe to call from several threads at once. Returns the seconds of it that
-        the geometry pass took apart from the shading (0 where the shading traces its own rays)."""
+        """XYZ (N, 3), float32 spectral bands (N, B) and truncation bounds (N,; left as given where nothing is
+        truncated: the caller's zeros) of image rows [row_start, row_stop) of a ``width`` × ``height`` image
+        (supersampled: the sample grid's), row-major, on every worker thread or (``parallel`` False) on this one:
+        safe to call from several threads at once. Returns the seconds of it that the geometry pass took apart from
+        the shading (0 where the shading traces its own rays)."""
         raise NotImplementedError
 
     def shading_vertices(self, scene: Scene, pixels: int) -> float:
@@ -69,7 +70,7 @@ class Illumination:
 class DirectIllumination(Illumination):
     """Direct light: each band's geometry pass (one ray per pixel and a shadow ray per light, into a buffer reused
     per thread), then ``illuminate``; no recursion, so no truncation. vertex_xyz (V, 3) and vertex_spectral (V, B):
-    the Gouraud vertices' shading (``shading_vertices``; empty without Gouraud meshes)."""
+    the Gouraud vertices' shading (``shading_vertices``; empty without Gouraud meshes). It writes no bound."""
 
     vertex_xyz: FloatArray = field(kw_only=True, default_factory=lambda: np.empty((0, 3)))
     vertex_spectral: np.ndarray = field(kw_only=True, default_factory=lambda: np.empty((0, 0), np.float32))
@@ -90,7 +91,6 @@ class DirectIllumination(Illumination):
         self.illuminate(geometry, row_start * width, xyz_out, spectral_out, parallel)
         if self.vertex_xyz.shape[0]:
             _interpolate_gouraud(geometry, scene.triangle_soup, self.vertex_xyz, self.vertex_spectral, xyz_out, spectral_out)
-        bound_out[:] = 0.0
         return traced
 
     def shading_vertices(self, scene: Scene, pixels: int) -> float:
