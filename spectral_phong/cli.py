@@ -65,6 +65,7 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--method", metavar="METHOD", help="auto or an evaluation method (render.method; default: the scene's)")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
     sweep.add_argument("-f", "--formats", metavar="LIST", help="each variant's outputs (render.outputs): exr,spectral_exr,png,zarr")
+    sweep.add_argument("--max-variants", type=int, metavar="M", help="refuse a sweep of more than M variants (default 1000)")
     _cluster_options(sweep)
     _scene_changes(sweep, sweep=True)
     commands.add_parser("scenes", help="list the built-in scenes")
@@ -74,7 +75,8 @@ def _parser() -> argparse.ArgumentParser:
     validate.add_argument("-o", "--outdir", type=Path, default=Path("reports"), help="report folder (default: reports)")
     look = commands.add_parser("view", help="3D view of a scene coloured by its spectral render (pyvista)")
     look.add_argument("scene", type=Path, help="scene file (.toml or .json)")
-    look.add_argument("--screenshot", type=Path, metavar="PNG", help="render off screen into PNG instead of a window")
+    look.add_argument("--screenshot", type=Path, metavar="PNG",
+                      help="render off screen into PNG (render.width × render.height, see --size) instead of a window")
     _scene_changes(look)
     lobe = commands.add_parser("lobe", help="draw the Phong lobe and its Fresnel-weighted variant (pyvista)")
     lobe.add_argument("--n", type=float, default=20.0, help="specular exponent (default 20)")
@@ -119,6 +121,10 @@ def _cluster(args: argparse.Namespace) -> Iterator[Any]:
     inherit) and returns its client, or None without one. The cluster is closed on the way out."""
     if args.workers is not None and args.scheduler is not None:
         raise SceneError("command line", "", "give either --workers N or --scheduler ADDRESS, not both")
+    if args.workers is not None:
+        from .distributed import check_workers
+
+        check_workers(args.workers)  # before the scene is read or a worker starts
     started: list[tuple[Any, Any]] = []
 
     def client() -> Any:
@@ -189,19 +195,35 @@ def _scene_path(args: argparse.Namespace, default: str | None) -> Path | None:
         raise SceneError("command line", "", "give either a SCENE file or --scene NAME, not both")
     name = args.builtin or default
     path = args.scene if args.scene is not None else (builtin_scene_path(name) if name else None)
+    if path is not None and path.is_dir():
+        raise SceneError(str(path), "", "is a folder, not a scene file (.toml or .json)")
     if path is not None and not path.is_file():
         raise SceneError(str(path), "", "file not found")  # before the imports a render needs
     return path
 
 
+def _output_folder(folder: Path) -> Path:
+    """``folder`` if it is one or can become one: else the error, before any work."""
+    for place in (folder, *folder.parents):
+        if place.exists():
+            if not place.is_dir():
+                what = "is a file" if place == folder else f"cannot be made: {place} is a file"
+                raise SceneError(str(folder), "", f"{what}, not a folder for the output (-o)")
+            if not os.access(place, os.W_OK | os.X_OK):
+                raise SceneError(str(folder), "", f"cannot be written: {place} is not writable")
+            return folder
+    return folder
+
+
 def _report(args: argparse.Namespace) -> int:
     path = _scene_path(args, None)
+    _output_folder(args.outdir)
     asked = path is not None or args.lamp or args.methods or args.overrides or args.size or args.spp
     if not asked:
         from .report import run_report
 
         written = run_report(args.outdir, quick=args.quick, progress=sys.stderr.isatty())
-        print(f"wrote {len(written)} files into {args.outdir}: " + ", ".join(p.name for p in written if p.suffix != ".png"))
+        print(_written(written, args.outdir))
         return 0
     if path is None and not args.lamp:
         raise SceneError("command line", "", "--methods, --set, --size and --spp need a scene (SCENE or --scene NAME)")
@@ -217,25 +239,37 @@ def _report(args: argparse.Namespace) -> int:
     outdir = args.outdir / subject
     _Activity.now = f"reporting on {subject}"
     written = run_scene_report(outdir, scene, subject, args.lamp, methods, progress=sys.stderr.isatty())
-    print(f"wrote {len(written)} files into {outdir}: report.md, report.html")
+    print(_written(written, outdir))
     return 0
+
+
+def _written(written: list[Path], folder: Path) -> str:
+    """``wrote N files into FOLDER: a.md, b.html and K charts (PNG)``: every file counted, the documents named."""
+    documents = [p.name for p in written if p.suffix != ".png"]
+    charts = len(written) - len(documents)
+    listed = ", ".join(documents) + (f" and {charts} chart{'s' * (charts != 1)} (PNG)" if charts else "")
+    return f"wrote {len(written)} file{'s' * (len(written) != 1)} into {folder}: {listed}"
 
 
 def _sweep(args: argparse.Namespace) -> int:
     path = _scene_path(args, "default")
     assert path is not None
-    with _cluster(args) as starting:
-        from .sweep import parse_axes, run_sweep, sweep_scenes
+    with contextlib.ExitStack() as afterwards, _cluster(args) as starting:
+        from .sweep import MAX_VARIANTS, parse_axes, plan_sweep, remove_temporaries, render_plan
 
-        axes = parse_axes(args.overrides)
-        common = _overrides(args)
         outdir = args.outdir if args.outdir is not None else Path("sweep") / path.stem
-        scenes = sweep_scenes(path, axes, common)  # every variant checked before the cluster starts or a file is written
+        progress = not args.quiet and sys.stderr.isatty()
+        _Activity.now = f"checking the variants of {path}"
+        # Every variant counted, then checked, before the cluster starts or a file is written.
+        plan = plan_sweep(path, parse_axes(args.overrides), outdir, _overrides(args), progress=progress,
+                          most=MAX_VARIANTS if args.max_variants is None else args.max_variants)
+        afterwards.callback(remove_temporaries, plan)  # once the cluster has closed, also when interrupted
+        client = starting()
         _Activity.now = f"sweeping {path} into {outdir}"
-        summary = run_sweep(path, axes, outdir, common, None, starting(), progress=not args.quiet and sys.stderr.isatty(),
-                            scenes=scenes)
-    print(f"sweep of {path.stem}: {len(summary.rows)} variants — {summary.rendered} rendered, {summary.skipped} already "
-          f"complete, {summary.failed} failed, {summary.retries} retried after a lost worker; {summary.seconds:.2f} s → "
+        print(plan.describe(), file=sys.stderr, flush=True)
+        summary = render_plan(plan, client, progress)
+    print(f"sweep of {path.stem}: {len(summary.rows)} variants — {summary.rendered} rendered{summary.because}, {summary.skipped} "
+          f"already complete, {summary.failed} failed, {summary.retries} retried after a lost worker; {summary.seconds:.2f} s → "
           f"{summary.csv}, {summary.contact_sheet}")
     return 1 if summary.failed else 0
 
@@ -243,8 +277,32 @@ def _sweep(args: argparse.Namespace) -> int:
 def _render(args: argparse.Namespace) -> int:
     path = _scene_path(args, "default")
     assert path is not None
+    _output_folder(args.outdir)
     with _cluster(args) as starting:
         return _render_scene(args, path, starting)
+
+
+def _compile_notice(numba_event: Any) -> Any:
+    """A numba listener that says once, as the first kernel starts compiling, that this wait is a first run's."""
+    from tqdm import tqdm
+
+    class CompileNotice(numba_event.Listener):  # type: ignore[misc]
+        told = False
+
+        def on_start(self, event: Any) -> None:
+            if self.told:
+                return
+            self.told = True
+            module = getattr(getattr(event.data.get("dispatcher"), "py_func", None), "__module__", "")
+            what = ("the recursive kernel (first run only: this takes minutes; later runs load it from the numba cache)"
+                    if module.endswith(".transport") else
+                    "the kernels (first run only; later runs load them from the numba cache)")
+            tqdm.write(f"compiling {what}", file=sys.stderr)
+
+        def on_end(self, event: Any) -> None:
+            pass
+
+    return CompileNotice()
 
 
 def _render_scene(args: argparse.Namespace, path: Path, starting: Any) -> int:
@@ -256,8 +314,6 @@ def _render_scene(args: argparse.Namespace, path: Path, starting: Any) -> int:
     changes = _overrides(args)
     scene = load_scene(path, changes)
     settings = scene.render
-    if "zarr" in settings.outputs and not settings.spectral_step_nm:
-        raise SceneError(scene.source, "render.outputs", "zarr holds the spectral cube: it needs render.spectral_step > 0")
     _Activity.now = f"rendering {path}"
     progress = not args.quiet and sys.stderr.isatty()
     compiled: list[float] = []
@@ -266,6 +322,8 @@ def _render_scene(args: argparse.Namespace, path: Path, starting: Any) -> int:
         client = starting()
         cluster_start = {"cluster start": time.perf_counter() - started} if client is not None else {}
         stack.enter_context(numba_event.install_timer("numba:compile", compiled.append))
+        if progress:
+            stack.enter_context(numba_event.install_listener("numba:compile", _compile_notice(numba_event)))
         if settings.outputs == ("zarr",):
             return _stream_to_zarr(args, path, scene, changes, client, progress, start_up, started, compiled, cluster_start)
         if client is not None:
@@ -336,13 +394,21 @@ def _summary(total: float, start_up: float, rendering: float, compiling: float, 
 
 
 def _validate(args: argparse.Namespace) -> int:
-    from .validation import run_all, write_json, write_report
+    _output_folder(args.outdir)
+    from tqdm import tqdm
 
-    def announce(name: str) -> None:
-        if sys.stderr.isatty():
-            print(f"  {name} …", file=sys.stderr, flush=True)
+    from .validation import CHECKS, run_all, write_json, write_report
 
-    results = run_all(quick=args.quick, progress=announce)
+    with tqdm(total=len(CHECKS), desc="validating", unit="check", disable=not sys.stderr.isatty(), leave=False) as bar:
+        begun: list[str] = []
+
+        def announce(name: str) -> None:  # called as each check begins: the one before it is done
+            bar.update(len(begun) > 0)
+            begun.append(name)
+            bar.set_description(name)
+
+        results = run_all(quick=args.quick, progress=announce)
+        bar.update(1)
     width = max(len(r.name) for r in results)
     print(f"{'property':<{width}}  {'measured':>10}  {'tolerance':>9}  result  seconds")
     for r in results:

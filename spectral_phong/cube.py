@@ -24,7 +24,7 @@ import numpy as np
 from ._provenance import commit
 from ._types import FloatArray
 from .colorimetry import xyz_to_srgb
-from .output import EMISSIVE_UNITS, remove_stale_temporaries
+from .output import SPECTRAL_UNITS, remove_stale_temporaries
 from .pipeline import PreparedRender, RenderResult
 from .scene import Scene
 
@@ -72,7 +72,9 @@ class ZarrCube:
         template = xr.Dataset(
             {
                 "spectral": (("y", "x", "wavelength"), lazy(bands, np.float32),
-                             {"long_name": "spectral radiance, box-averaged over each band", "units": EMISSIVE_UNITS}),
+                             {"long_name": f"{settings.units} spectral radiance, box-averaged over each band",
+                              "units": "W m-2 sr-1 nm-1" if settings.units == "absolute" else "1",
+                              "description": SPECTRAL_UNITS[settings.units]}),
                 "XYZ": (("y", "x", "component"), lazy(3, np.float32), {"long_name": "CIE XYZ (Y = 1: the white diffuser)"}),
                 "sRGB": (("y", "x", "channel"), lazy(3, np.float32), {"long_name": "sRGB, encoded, clipped to [0, 1]"}),
             },

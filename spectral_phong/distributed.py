@@ -14,6 +14,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+import signal
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -32,11 +33,13 @@ from .pipeline import PreparedRender, RenderResult, chosen_method, prepare_rende
 from .scene import Scene
 from .schema import InputError
 
-__all__ = ["ClusterError", "Streamed", "cluster", "dask_setup", "render_distributed", "rendered_bands", "retries", "start_cluster",
-           "stream_to_zarr", "task_rows"]
+__all__ = ["ClusterError", "Streamed", "check_workers", "cluster", "dask_setup", "in_flight", "render_distributed", "rendered_bands",
+           "retries", "start_cluster", "stream_to_zarr", "task_rows"]
 
 _CONNECT_SECONDS = 10  # how long to wait for a --scheduler before saying it cannot be reached
-_IN_FLIGHT_PER_WORKER = 2  # tasks queued per worker: it never waits for work, the client holds few bands
+_IN_FLIGHT_PER_WORKER = 2  # tasks queued per worker: it never waits for work, and few tasks are held at a time
+# Local worker processes per core: more only contend for the cores, and thousands exhaust the open files allowed.
+_WORKERS_PER_CORE = 4
 
 
 class ClusterError(InputError):
@@ -78,8 +81,7 @@ def start_cluster(workers: int | None = None, scheduler: str | None = None,
             raise ClusterError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({error})") from None
         return client, client.close
     assert workers is not None
-    if workers < 1:
-        raise ClusterError(f"--workers {workers}: expected at least 1 worker process")
+    check_workers(workers)
     method = "fork" if fork and sys.platform == "linux" else "spawn"
     with dask.config.set({"distributed.worker.multiprocessing-method": method}):
         local = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
@@ -96,10 +98,25 @@ def start_cluster(workers: int | None = None, scheduler: str | None = None,
     return client, close
 
 
+def check_workers(workers: int) -> None:
+    """ClusterError unless a LocalCluster of ``workers`` processes fits this machine: 1 to 4 per core."""
+    cores = os.cpu_count() or 1
+    if workers < 1:
+        raise ClusterError(f"--workers {workers}: expected at least 1 worker process")
+    if workers > _WORKERS_PER_CORE * cores:
+        raise ClusterError(f"--workers {workers}: at most {_WORKERS_PER_CORE * cores} worker processes on this machine "
+                           f"({_WORKERS_PER_CORE} per core, {cores} cores); for more, start a Dask cluster and give "
+                           "--scheduler ADDRESS")
+
+
 def dask_setup(worker: Any) -> None:
-    """Run by each LocalCluster worker as it starts (Dask's preload): its share of the cores, which a
-    forked worker would otherwise inherit from the process it was forked from."""
+    """Run by each LocalCluster worker as it starts (Dask's preload): its share of the cores and its own handling
+    of signals, both of which a forked worker would otherwise inherit from the process it was forked from."""
     set_workers(int(os.environ.get("NUMBA_NUM_THREADS") or kernel_threads()))
+    # Ctrl-C reaches the whole process group: the process that started the cluster handles it and closes the
+    # workers, whose SIGTERM ends them (not the command line's handler, which a forked worker inherits).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def task_rows(scene: Scene, client: Any, most_rows: int) -> int:
@@ -123,14 +140,13 @@ def rendered_bands(prepared: PreparedRender, rows_per_band: int, client: Any = N
         from dask.distributed import as_completed
 
         shared = client.scatter(prepared, broadcast=True, hash=False)
-        workers = max(1, len(client.scheduler_info(n_workers=-1)["workers"]))
         queue = iter(starts)
 
         def submit(start: int) -> Any:
             return client.submit(render_rows, shared, start, min(start + rows_per_band, height), pure=False,
                                  key=f"rows-{start}-{id(prepared)}")
 
-        futures = {submit(start): start for start in _take(queue, _IN_FLIGHT_PER_WORKER * workers)}
+        futures = {submit(start): start for start in _take(queue, in_flight(client))}
         running = as_completed(list(futures))
         try:
             for future in running:
@@ -142,6 +158,11 @@ def rendered_bands(prepared: PreparedRender, rows_per_band: int, client: Any = N
                     running.add(added)
         finally:
             client.cancel(list(futures))
+
+
+def in_flight(client: Any) -> int:
+    """How many tasks to keep queued on the cluster: a few per worker, so that none waits for work."""
+    return _IN_FLIGHT_PER_WORKER * max(1, len(client.scheduler_info(n_workers=-1)["workers"]))
 
 
 def _take(queue: Iterator[int], count: int) -> list[int]:
@@ -225,9 +246,10 @@ def stream_to_zarr(scene: Scene, path: str | Path, client: Any = None, progress:
     return Streamed(method, reason, prepared.illumination.n_wavelengths, rows, seconds, bound)
 
 
-def retries(client: Any) -> int:
-    """Tasks the scheduler ran again because a worker died while running them (its "suspicious" count)."""
-    def count(dask_scheduler: Any) -> int:
-        return sum(task.suspicious for task in dask_scheduler.tasks.values())
+def retries(client: Any, keys: Sequence[str]) -> int:
+    """How often the scheduler ran the tasks ``keys`` again because a worker died while running them (their
+    "suspicious" counts): ask before their futures are released, when the scheduler forgets them."""
+    def count(dask_scheduler: Any, keys: Sequence[str]) -> int:
+        return sum(dask_scheduler.tasks[key].suspicious for key in keys if key in dask_scheduler.tasks)
 
-    return int(client.run_on_scheduler(count))
+    return int(client.run_on_scheduler(count, keys=list(keys)))

@@ -21,7 +21,7 @@ from ._kernels import bvh as _bvh
 from ._kernels import geometry as _geometry
 from ._types import FloatArray
 from .illumination import DirectionalLight, PointLight
-from .schema import RuleError, check_fields, rule
+from .schema import SCENE_EXTENT, RuleError, check_fields, rule
 
 __all__ = [
     "MISS",
@@ -72,7 +72,8 @@ class Camera:
     fov_deg: float = rule(
         "fov", "number", 40.0, "vertical field of view in degrees (perspective)", low=0.0, high=180.0, low_open=True, high_open=True
     )
-    height: float = rule("height", "number", 2.0, "height of the view in scene units (orthographic)", low=0.0, low_open=True)
+    height: float = rule("height", "number", 2.0, "height of the view in scene units (orthographic)", low=0.0, low_open=True,
+                          high=SCENE_EXTENT)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -104,18 +105,27 @@ class Camera:
         return row
 
 
+_SMALLEST_RADIUS = 1e-5  # × (1 + |centre|): a hundred of the kernels' surface lifts
+
+
 @dataclass(frozen=True)
 class Sphere:
     """A sphere; ``material`` indexes the scene's materials."""
 
     center: Vector = rule("center", "vector", help="centre")
-    radius: float = rule("radius", "number", help="radius in scene units", low=0.0, low_open=True)
+    radius: float = rule("radius", "number", help="radius in scene units", low=0.0,
+                         low_open=True, high=SCENE_EXTENT)
     material: int = 0
     up: Vector = rule("up", "vector", (0.0, 1.0, 0.0), "textures: the pole at v = 1 (docs/scene.md, \"Texture coordinates\")",
                       nonzero=True)
 
     def __post_init__(self) -> None:
         check_fields(self)
+        # Secondary rays start 1e-7 × (1 + |p|) off the surface: a sphere must be many such lifts across.
+        smallest = _SMALLEST_RADIUS * (1.0 + math.hypot(*self.center))
+        if self.radius < smallest:
+            raise RuleError("radius", f"expected at least {smallest:.3g} for a sphere centred {math.hypot(*self.center):g} "
+                                      f"from the origin (the ray tests' resolution there), got {self.radius:g}")
 
 
 @dataclass(frozen=True)
@@ -127,8 +137,8 @@ class Plane:
     material: int = 0
     u_axis: Vector | None = rule("u_axis", "vector", None, "textures: the direction of u in the plane (default: the world "
                                  "axis most nearly in it)", field_default=None, nonzero=True)
-    texture_scale: float = rule("texture_scale", "number", 1.0, "textures: scene units per unit of u and v", low=0.0,
-                                low_open=True)
+    texture_scale: float = rule("texture_scale", "number", 1.0, "textures: scene units per unit of u and v",
+                                low=1.0 / SCENE_EXTENT, high=SCENE_EXTENT)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -251,8 +261,9 @@ class GeometryBuffer(NamedTuple):
     unit vectors; to_light (N, P, 3) unit vectors; light_distance (N, P) scene
     units (inf for directional lights); visibility (N, P) shadow factor S ∈ {0, 1};
     triangle (N,) the Gouraud triangle hit (-1: none) and barycentric (N, 2) its (u, v);
-    uv (N, 2) the texture coordinates, in repeats of the material's texture (defined on
-    textured surfaces). Entries of missed pixels (material_id MISS) are undefined.
+    uv (N, 2) the texture coordinates, in repeats of the material's texture, and footprint (N,) the width of the
+    pixel's ray cone there in the same units (both defined on textured surfaces; a footprint of 0 reads the
+    texture unfiltered). Entries of missed pixels (material_id MISS) are undefined.
     """
 
     material_id: np.ndarray
@@ -264,6 +275,7 @@ class GeometryBuffer(NamedTuple):
     triangle: np.ndarray
     barycentric: FloatArray
     uv: FloatArray
+    footprint: FloatArray
 
     @classmethod
     def empty(cls, n_pixels: int, n_lights: int) -> GeometryBuffer:
@@ -277,6 +289,7 @@ class GeometryBuffer(NamedTuple):
             triangle=np.empty(n_pixels, dtype=np.int64),
             barycentric=np.empty((n_pixels, 2)),
             uv=np.empty((n_pixels, 2)),
+            footprint=np.empty(n_pixels),
         )
 
     def head(self, n_pixels: int) -> GeometryBuffer:
@@ -516,7 +529,7 @@ def trace_points(
     """The geometry pass at given surface points with given normals (Gouraud vertices); material_id unset (0)."""
     count = points.shape[0]
     buffer = GeometryBuffer.empty(count, len(lights))
-    buffer.material_id[:], buffer.triangle[:], buffer.barycentric[:], buffer.uv[:] = 0, -1, 0.0, 0.0
+    buffer.material_id[:], buffer.triangle[:], buffer.barycentric[:], buffer.uv[:], buffer.footprint[:] = 0, -1, 0.0, 0.0, 0.0
     shapes, mesh, _ = kernel_scene(camera, objects, lights, 1, 1, soup)
     in_parallel(_geometry.trace_points, tuple(shapes), tuple(mesh), np.ascontiguousarray(points), np.ascontiguousarray(normals),
                 tuple(buffer))

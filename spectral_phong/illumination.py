@@ -97,7 +97,8 @@ class PhongMaterial:
     """
 
     name: str = rule("name", "string", help="what objects call it")
-    diffuse: Spectrum = rule("diffuse", "spectrum", "constant:0.8", "O_d, the diffuse reflectance spectrum")
+    diffuse: Spectrum = rule("diffuse", "spectrum", "constant:0.8", "O_d, the diffuse reflectance spectrum",
+                               low=0.0, high=1.0)
     k_a: float = rule("k_a", "number", 1.0, "ambient coefficient", low=0.0, high=1.0)
     k_d: float = rule("k_d", "number", 0.7, "diffuse coefficient", low=0.0, high=1.0)
     k_s: float = rule("k_s", "number", 0.3, "specular coefficient", low=0.0, high=1.0)
@@ -116,9 +117,9 @@ class PhongMaterial:
                                                   "(a library name such as glass:BK7, a number, {cauchy = [A, B, …]} or "
                                                   "{wavelengths, n})", field_default=None)
     absorption: Spectrum | None = rule("absorption", "spectrum", None, "k_t: σ_λ, absorption per scene unit inside "
-                                       "(Beer–Lambert; default none)", field_default=None)
+                                       "(Beer–Lambert; default none)", field_default=None, low=0.0)
     emission: Spectrum | None = rule("emission", "spectrum", None, "E_λ, the radiance it emits (default none)",
-                                     field_default=None)
+                                     field_default=None, low=0.0)
     emission_intensity: float = rule("emission_intensity", "number", 1.0, "multiplier of the emission", low=0.0)
 
     def __post_init__(self) -> None:
@@ -189,7 +190,7 @@ class PhongMaterial:
 class AmbientLight:
     """Uniform light from all directions, I_a = spectrum × intensity."""
 
-    spectrum: Spectrum = rule("spectrum", "spectrum", "illuminant:D65", "I_a, the ambient spectrum")
+    spectrum: Spectrum = rule("spectrum", "spectrum", "illuminant:D65", "I_a, the ambient spectrum", low=0.0)
     intensity: float = rule("intensity", "number", 0.0, "multiplier of the spectrum", low=0.0)
 
     def __post_init__(self) -> None:
@@ -200,7 +201,8 @@ class AmbientLight:
 class Background:
     """The radiance B_λ = spectrum × intensity of rays that leave the scene (intensity 0: black)."""
 
-    spectrum: Spectrum = rule("spectrum", "spectrum", "illuminant:D65", "B, the spectrum of rays that leave the scene")
+    spectrum: Spectrum = rule("spectrum", "spectrum", "illuminant:D65", "B, the spectrum of rays that leave the scene",
+                              low=0.0)
     intensity: float = rule("intensity", "number", 0.0, "multiplier of the spectrum (0: black)", low=0.0)
 
     def __post_init__(self) -> None:
@@ -208,7 +210,7 @@ class Background:
 
 
 # Keys that point and directional lights share.
-_LIGHT_SPECTRUM = Rule("spectrum", "spectrum", "illuminant:D65", "I_p, the light's spectrum")
+_LIGHT_SPECTRUM = Rule("spectrum", "spectrum", "illuminant:D65", "I_p, the light's spectrum", low=0.0)
 _LIGHT_INTENSITY = Rule("intensity", "number", 1.0, "multiplier of the spectrum", low=0.0)
 _LIGHT_SHADOWS = Rule("shadows", "boolean", True, "cast shadow rays towards it")
 

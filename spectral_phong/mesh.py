@@ -1,5 +1,6 @@
-"""Read triangle meshes with pyvista (every format ``pyvista.read`` reads: PLY, OBJ, STL, VTK/VTP, …).
+"""Read triangle meshes (PLY, OBJ, STL, legacy VTK, VTP) with pyvista, once mesh_files has checked the file.
 
+VTK's own messages stay off the terminal: its first error while reading is one MeshError.
 Polygons are triangulated; shading normals come from the file's point normals or
 are computed by pyvista (``smooth = false``: every face keeps its own normal, the
 faceted look). Texture coordinates are the file's active ones, as pyvista reads them.
@@ -9,21 +10,21 @@ then y, then z) and translates, in that order.
 
 from __future__ import annotations
 
+import logging
+import re
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from .geometry import Mesh
+from .mesh_files import MeshError, check_mesh_file
 from .schema import check_fields, rule
 
 __all__ = ["MeshError", "Transform", "load_mesh"]
-
-
-class MeshError(ValueError):
-    """A mesh file that cannot be used, with the reason."""
 
 
 @dataclass(frozen=True)
@@ -40,28 +41,77 @@ class Transform:
         check_fields(self)
 
     def apply(self, points: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        from scipy.spatial.transform import Rotation  # half a second to import: only meshes read it
+
         rotation = Rotation.from_euler("xyz", self.rotate_deg, degrees=True)
         return rotation.apply(points * self.scale) + np.asarray(self.translate), rotation.apply(normals)
+
+
+_VTK_PLACE = re.compile(r"^\w[\w ]*: In .*?, line \d+\s*(\w+ \(0x[0-9a-fA-F]+\): )?")  # "ERROR: In x.cxx, line 9\nvtkY (0x1): "
+
+
+def _held_back(record: logging.LogRecord) -> bool:
+    return False
+
+
+@contextmanager
+def _vtk_errors(path: Path, doing: str, warned: bool) -> Iterator[None]:
+    """VTK's messages held back meanwhile (pyvista relays them to the root logger and as warnings); its first error
+    (with ``warned``, also a warning that reports one, as the legacy reader's "Error reading binary data!" does), or
+    the exception pyvista raised, becomes one MeshError line."""
+    import pyvista
+
+    root, failure = logging.getLogger(), None
+    root.addFilter(_held_back)
+    try:
+        with pyvista.vtk_verbosity("off"), pyvista.VtkErrorCatcher(send_to_logging=False) as caught, warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                yield
+            except Exception as error:  # pyvista raises many kinds (VTKExecutionError, ValueError, OSError)
+                failure = str(error)
+    finally:
+        root.removeFilter(_held_back)
+    events = caught.error_events + [event for event in caught.warning_events if warned and "error" in event.alert.lower()]
+    if events or failure:
+        text = _VTK_PLACE.sub("", (events[0].alert if events else failure).strip(), count=1).strip()
+        raise MeshError(f"mesh {path}: VTK failed {doing} it: {text.splitlines()[0] if text else 'no reason given'}")
 
 
 def _read(path: Path):  # type: ignore[no-untyped-def]
     import pyvista
 
-    if not path.is_file():
-        raise MeshError(f"mesh file {path} not found")
-    pyvista.vtk_verbosity("off")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            data = pyvista.read(path)
-        except Exception as error:  # pyvista raises many kinds for unknown or broken files
-            raise MeshError(f"cannot read mesh {path}: {error}") from None
+    check_mesh_file(path)
+    with _vtk_errors(path, "reading", warned=True):
+        data = pyvista.get_reader(path).read()
     if isinstance(data, pyvista.MultiBlock):
         data = data.combine()
     if not hasattr(data, "extract_surface"):
-        raise MeshError(f"cannot read mesh {path}: not a surface or volume mesh")
-    surface = data.extract_surface() if not isinstance(data, pyvista.PolyData) else data
-    return surface
+        raise MeshError(f"mesh {path}: not a surface or volume mesh")
+    _check_cells(data, path)
+    with _vtk_errors(path, "extracting the surface of", warned=False):
+        return data.extract_surface() if not isinstance(data, pyvista.PolyData) else data
+
+
+def _check_cells(data, path: Path) -> None:  # type: ignore[no-untyped-def]
+    """MeshError unless every cell's point ids, and the offsets into them, exist: VTK's filters read past the
+    arrays otherwise."""
+    import pyvista
+
+    if isinstance(data, pyvista.PolyData):
+        cells = [data.GetVerts(), data.GetLines(), data.GetPolys(), data.GetStrips()]
+    elif isinstance(data, pyvista.UnstructuredGrid):
+        cells = [data.GetCells()]
+    else:
+        return
+    for array in cells:
+        ids, offsets = pyvista.convert_array(array.GetConnectivityArray()), pyvista.convert_array(array.GetOffsetsArray())
+        if offsets.size and (offsets[0] != 0 or offsets[-1] != ids.size or np.any(np.diff(offsets) < 0)):
+            raise MeshError(f"mesh {path}: its cells' offsets do not run from 0 to the {ids.size} point ids they index")
+        bad = (ids < 0) | (ids >= data.n_points)
+        if np.any(bad):
+            raise MeshError(f"mesh {path}: a cell refers to point {int(ids[np.argmax(bad)])} (counting from 0), but the mesh has "
+                            f"{data.n_points} points")
 
 
 def load_mesh(path: str | Path, material: int, shading: str = "phong", smooth: bool = True, transform: Transform | None = None) -> Mesh:
@@ -69,26 +119,22 @@ def load_mesh(path: str | Path, material: int, shading: str = "phong", smooth: b
     path = Path(path)
     surface = _read(path)
     if surface.n_points == 0 or surface.n_cells == 0:
-        raise MeshError(f"mesh {path} is empty or unreadable: no points or faces")
+        raise MeshError(f"mesh {path}: no points or no cells")
     if not np.all(np.isfinite(surface.points)):
-        raise MeshError(f"mesh {path} has NaN or infinite vertex coordinates")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+        raise MeshError(f"mesh {path}: NaN or infinite vertex coordinates")
+    with _vtk_errors(path, "triangulating", warned=False):
         triangulated = surface.triangulate()
-    faces = np.asarray(triangulated.faces)
-    if faces.size == 0:
-        raise MeshError(f"mesh {path} has no faces (only points or lines)")
-    triangles = faces.reshape(-1, 4)[:, 1:].astype(np.int64)
+    triangles = _triangles(triangulated)
+    if triangles.size == 0:
+        raise MeshError(f"mesh {path}: no faces (only points or lines)")
     uv = _texture_coordinates(triangulated, path)
     if smooth:
         has_normals = "Normals" in triangulated.point_data and np.all(np.isfinite(triangulated.point_data["Normals"]))
-        with_normals = (
-            triangulated
-            if has_normals
-            else triangulated.compute_normals(
-                point_normals=True, cell_normals=False, split_vertices=False, consistent_normals=False, auto_orient_normals=False
-            )
-        )
+        with _vtk_errors(path, "computing the normals of", warned=False):
+            with_normals = triangulated if has_normals else triangulated.compute_normals(
+                point_normals=True, cell_normals=False, split_vertices=False, consistent_normals=False, auto_orient_normals=False)
+        if "Normals" not in with_normals.point_data:  # a file whose own normals' name is not text
+            raise MeshError(f"mesh {path}: VTK computed no normals for it")
         points, normals = (
             np.asarray(with_normals.points, dtype=np.float64),
             np.asarray(with_normals.point_data["Normals"], dtype=np.float64),
@@ -109,6 +155,17 @@ def load_mesh(path: str | Path, material: int, shading: str = "phong", smooth: b
                 np.ascontiguousarray(uv))
 
 
+def _triangles(triangulated) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """(T, 3) the point ids of the triangles; a file's faces of fewer than three points, which triangulating leaves
+    as they are, have no area and are left out."""
+    import pyvista
+
+    polys = triangulated.GetPolys()
+    offsets, ids = pyvista.convert_array(polys.GetOffsetsArray()), pyvista.convert_array(polys.GetConnectivityArray())
+    starts = offsets[:-1][np.diff(offsets) == 3]
+    return ids[starts[:, None] + np.arange(3)].astype(np.int64)
+
+
 def _texture_coordinates(surface, path: Path) -> np.ndarray:  # type: ignore[no-untyped-def]
     """(V, 2) the surface's active texture coordinates, or (0, 2) where it has none."""
     uv = surface.active_texture_coordinates
@@ -116,5 +173,5 @@ def _texture_coordinates(surface, path: Path) -> np.ndarray:  # type: ignore[no-
         return np.zeros((0, 2))
     uv = np.asarray(uv, dtype=np.float64)
     if uv.shape != (surface.n_points, 2) or not np.all(np.isfinite(uv)):
-        raise MeshError(f"mesh {path} has texture coordinates of shape {uv.shape} or with NaN; expected finite (u, v) per vertex")
+        raise MeshError(f"mesh {path}: texture coordinates of shape {uv.shape} or with NaN; expected finite (u, v) per vertex")
     return uv

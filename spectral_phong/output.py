@@ -3,8 +3,10 @@
 The spectral EXR follows Fichet, Pacanowski & Wilkie, "An OpenEXR Layout for
 Spectral Images", JCGT 10(3), 2021 [Fichet2021], §3: emissive channels named
 ``S0.<wavelength>nm`` with a comma as the decimal separator (``S0.550,000000nm``),
-header attributes ``spectralLayoutVersion`` = "1.0" and ``emissiveUnits``, and
-R, G, B preview channels (linear sRGB). Every file is written to a temporary
+header attribute ``spectralLayoutVersion`` = "1.0", and R, G, B preview channels
+(linear sRGB). The attribute ``spectralUnits`` says what the bands are (``SPECTRAL_UNITS``);
+``emissiveUnits`` = "W.m^-2.sr^-1", which [Fichet2021] reserves for absolute radiance, is
+there only where ``render.units = "absolute"``. Every file is written to a temporary
 name in the target folder (``.<name>.<pid>-<random><suffix>``) and renamed into
 place, so a failed or interrupted write leaves no partial file and never replaces
 a finished one. Before writing, a writer removes the temporaries of its own output
@@ -32,10 +34,16 @@ from .pipeline import RenderResult
 from .scene import DEFAULT_EXR_COMPRESSION, EXR_COMPRESSIONS, OUTPUTS, SPECTRAL_DTYPES, RenderSettings
 from .schema import InputError
 
-__all__ = ["atomic_path", "remove_stale_temporaries", "spectral_channel_name", "write_exr", "write_outputs", "write_png",
-           "write_spectral_exr"]
+__all__ = ["EMISSIVE_UNITS", "SPECTRAL_UNITS", "atomic_path", "remove_stale_temporaries", "spectral_channel_name",
+           "write_exr", "write_outputs", "write_png", "write_spectral_exr"]
 
-EMISSIVE_UNITS = "W.m^-2.sr^-1"
+SPECTRAL_UNITS = {
+    "relative": "relative spectral radiance: a white diffuser lit by the scene's white reads the white's spectrum "
+                "scaled to a luminance-weighted mean of 1 (Y = 1), the scale of the XYZ channels",
+    "absolute": "spectral radiance in W.m^-2.sr^-1.nm^-1, from lights in W.m^-2.nm^-1 (directional) or "
+                "W.sr^-1.nm^-1 (point) and emission and background in W.m^-2.sr^-1.nm^-1",
+}
+EMISSIVE_UNITS = "W.m^-2.sr^-1"  # [Fichet2021]'s one value, per nm of the bands
 _HALF_MAX = float(np.finfo(np.float16).max)
 
 
@@ -151,7 +159,9 @@ def write_spectral_exr(path: str | Path, result: RenderResult, compression: str 
     bands = _planes(result.spectral, np.float16 if dtype == "half" else np.float32)
     channels = {c: rgb[i] for i, c in enumerate("RGB")}
     channels |= {spectral_channel_name(w): bands[i] for i, w in enumerate(result.wavelengths)}
-    header = {"spectralLayoutVersion": "1.0", "emissiveUnits": EMISSIVE_UNITS, "renderMethod": result.method}
+    header = {"spectralLayoutVersion": "1.0", "spectralUnits": SPECTRAL_UNITS[result.units], "renderMethod": result.method}
+    if result.units == "absolute":
+        header["emissiveUnits"] = EMISSIVE_UNITS
     _write(Path(path), header, channels, compression)
     return Path(path)
 

@@ -23,7 +23,7 @@ from ._types import FloatArray
 from .colorimetry import xyz_to_srgb
 from .geometry import TILE
 from .method_names import METHOD_NAMES
-from .methods import METHODS, Illumination, choose_method
+from .methods import METHODS, Illumination, choose_method, unbounded_causes
 from .scene import Scene, SceneError
 
 __all__ = ["PreparedRender", "RenderResult", "RenderedRows", "auto_method", "band_rows", "chosen_method", "prepare_render", "render",
@@ -40,8 +40,10 @@ class RenderResult:
     xyz : (H, W, 3) CIE XYZ, 0–1 scale (Y = 1 for the white diffuser); row 0 on top.
     srgb : (H, W, 3) encoded sRGB clipped to [0, 1] (computed on first access; adapted where
         ``adapt_from_xy`` is set); linear_srgb the same unencoded, unadapted and unclipped.
-    spectral : (H, W, B) float32 radiance box-averaged into bands centred on
-        ``wavelengths`` (nm), same scale as the XYZ integrand; None when not kept.
+    spectral : (H, W, B) float32 relative spectral radiance box-averaged into bands centred on
+        ``wavelengths`` (nm): divided by the white's luminance, so that a white diffuser lit by the
+        white has a ȳ-weighted mean of 1, its Y (``units`` "absolute": radiance in the units of the scene's
+        spectra, W·m⁻²·sr⁻¹·nm⁻¹ where they are SI); None when not kept.
     method, reason : the method used and why it was chosen.
     n_wavelengths : spectral samples per pixel the method evaluated.
     seconds : wall time of each stage ("setup", "geometry", "illumination", "bvh", "auto": the
@@ -64,6 +66,7 @@ class RenderResult:
     adapt_from_xy: FloatArray | None = None
     texture_error: float = 0.0
     truncation_bound: float = 0.0
+    units: str = "relative"
 
     @cached_property
     def srgb(self) -> FloatArray:
@@ -176,7 +179,7 @@ def result_of(prepared: PreparedRender, xyz: FloatArray, spectral_image: np.ndar
     if error > 0.0 and "projection" not in reason:
         reason += f"; textures' projection on their leading basis spectra ΔE2000 ≤ {error:.2g}"
     if scene.recursive:
-        reason += f"; recursion to depth {scene.render.max_depth}, truncation ≤ {_bound_text(truncation_bound)} in X, Y, Z"
+        reason += f"; recursion to depth {scene.render.max_depth}, {_bound_text(scene, truncation_bound)}"
     return RenderResult(
         xyz=xyz,
         spectral=spectral_image if centres.size else None,
@@ -188,12 +191,15 @@ def result_of(prepared: PreparedRender, xyz: FloatArray, spectral_image: np.ndar
         adapt_from_xy=_chromaticity(scene.white_xyz()) if scene.render.adapt else None,
         texture_error=prepared.illumination.texture_error,
         truncation_bound=truncation_bound,
+        units=scene.render.units,
     )
 
 
-def _bound_text(bound: float) -> str:
-    return "unbounded (a light of inverse-square or zero-offset attenuation, or a lossless surface with its own light)" \
-        if math.isinf(bound) else f"{bound:.2g}"
+def _bound_text(scene: Scene, bound: float) -> str:
+    """The truncation bound, relative to the white's Y (the XYZ scale), or what leaves it unbounded."""
+    if math.isinf(bound):
+        return "truncation unbounded: " + "; ".join(unbounded_causes(scene))
+    return f"truncation ≤ {bound:.2g} of the white's Y in any of X, Y, Z"
 
 
 class RenderedRows(NamedTuple):

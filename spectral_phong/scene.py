@@ -31,7 +31,7 @@ from .illumination import AmbientLight, Attenuation, Background, DirectionalLigh
 from .mesh import MeshError, Transform, load_mesh
 from .method_names import METHOD_NAMES
 from .scenes import builtin_scene_names, builtin_scene_path
-from .schema import REQUIRED, Rule, RuleError, SceneError, check_fields, field_rules, rule
+from .schema import REQUIRED, SCENE_EXTENT, Rule, RuleError, SceneError, check_fields, field_rules, rule
 from .spectra import Spectrum, SpectrumError, spectrum, srgb_to_reflectance
 from .texture import Texture, TextureError, checker_texture, texture_file
 
@@ -60,6 +60,7 @@ EXR_COMPRESSIONS = ("none", "rle", "zips", "zip", "piz", "zstd", "htj2k256", "ht
 DEFAULT_EXR_COMPRESSION = "zip"
 SPECTRAL_DTYPES = ("float32", "half")
 OUTPUTS = ("exr", "spectral_exr", "png", "zarr")
+UNITS = ("relative", "absolute")
 DEFAULT_OUTPUTS = OUTPUTS[:3]
 
 
@@ -72,7 +73,7 @@ class RenderSettings:
     method: str = rule("method", "choice", "auto", "evaluation method (docs/methods.md)", choices=METHOD_NAMES)
     tolerance: float = rule("tolerance", "number", 0.1, "ΔE2000 that auto's choice must stay under", low=0.0, low_open=True)
     white: Spectrum | None = rule("white", "spectrum", None, "the spectrum that normalises Y to 1 (none: the first light)",
-                                  field_default=None)
+                                  field_default=None, low=0.0)
     observer: str = rule("observer", "choice", OBSERVERS[0], "CIE standard observer of the CMFs", choices=OBSERVERS)
     samples_per_pixel: int = rule("samples_per_pixel", "integer", 1, "rays per pixel, a k×k grid", low=1, high=256,
                                   condition=(_perfect_square, "a perfect square (1, 4, 9, 16, …: a k×k grid per pixel)"))
@@ -97,6 +98,9 @@ class RenderSettings:
     outputs: tuple[str, ...] = rule("outputs", "choices", DEFAULT_OUTPUTS,
                                     "files a render writes: exr, spectral_exr, png, zarr (the cube in Zarr, streamed)",
                                     choices=OUTPUTS)
+    units: str = rule("units", "choice", "relative", "the spectral image's scale: relative (like XYZ: a white diffuser "
+                      "lit by the white reads Y = 1) or absolute (docs/colorimetry.md: W·m⁻²·sr⁻¹·nm⁻¹)",
+                      choices=UNITS)
     max_depth: int = rule("max_depth", "integer", 5, "recursion: the most mirror and refraction bounces of a path", low=0,
                           high=64)
     min_weight: float = rule("min_weight", "number", 1e-4, "recursion: a path stops once its largest weight is below this",
@@ -104,6 +108,14 @@ class RenderSettings:
 
     def __post_init__(self) -> None:
         check_fields(self)
+        if self.spectral_step_nm:
+            return
+        if self.outputs == DEFAULT_OUTPUTS:  # no spectral image asked for: the default outputs lose theirs
+            object.__setattr__(self, "outputs", tuple(o for o in DEFAULT_OUTPUTS if o != "spectral_exr"))
+        for output in ("spectral_exr", "zarr"):
+            if output in self.outputs:
+                raise RuleError("outputs", f"{output} holds the spectral image, which render.spectral_step = 0 turns off: "
+                                           f"give a spectral_step > 0, or leave {output} out")
 
 
 @dataclass(frozen=True)
@@ -148,12 +160,20 @@ class Scene:
         return _Parser(source, Path(base_dir) if base_dir is not None else None).scene(data)
 
     def white(self) -> Spectrum:
-        """The normalising white: render.white, else the first light (× intensity), else the ambient."""
+        """The normalising white: render.white, else the first light (× intensity), else the ambient; the first
+        two as a light is (× light_scale), so that a white diffuser facing a light of the white has Y = 1."""
         if self.render.white is not None:
-            return self.render.white
+            return self.render.white if self.light_scale == 1.0 else self.render.white.scaled(self.light_scale)
         if self.lights:
-            return self.lights[0].spectrum.scaled(self.lights[0].intensity)
+            return self.lights[0].spectrum.scaled(self.lights[0].intensity * self.light_scale)
         return self.ambient.spectrum.scaled(self.ambient.intensity)
+
+    @property
+    def light_scale(self) -> float:
+        """What multiplies each light's spectrum × intensity I_p: 1, or 1/π where render.units = "absolute", which reads
+        I_p as irradiance (directional, W·m⁻²·nm⁻¹) or radiant intensity (point, W·sr⁻¹·nm⁻¹), so that a Lambertian
+        surface's radiance is k_d O_d E cos θ / π."""
+        return 1.0 / math.pi if self.render.units == "absolute" else 1.0
 
     def white_xyz(self) -> FloatArray:
         """(3,) XYZ of the white (Y = 1 by construction): the white point of every ΔE and adaptation."""
@@ -171,13 +191,15 @@ EXTRA_KEYS = {
                                    "or {wavelengths, n, k}"),
     "object type": Rule("type", "choice", "sphere", "sphere, plane or mesh", choices=("sphere", "plane", "mesh")),
     "object material": Rule("material", "material", help="the name of one of the materials"),
-    "mesh path": Rule("path", "string", help="mesh file (anything pyvista reads), relative to the scene file"),
+    "mesh path": Rule("path", "string", help="mesh file (.ply, .obj, .stl, .vtk or .vtp), relative to the scene file"),
     "mesh smooth": Rule("smooth", "boolean", True, "interpolate vertex normals (false: faceted)"),
     "texture": Rule("texture", "string", help="an sRGB image (.png, .jpg, .tif; 8 or 16 bits) or a reflective spectral EXR "
                                               "(.exr, T.<λ>nm channels), relative to the scene file"),
-    "checker": Rule("checker", "list", help="two reflectance spectra [A, B]: a checkerboard of them, A at the origin"),
+    "checker": Rule("checker", "list", help="two reflectance spectra [A, B]: a checkerboard of them, A at the origin",
+                    low=0.0, high=1.0),
     "checker scale": Rule("scale", "number", 1.0, "checker: a square's side in a plane's texture units, or 1/scale of a "
-                                                  "sphere's or mesh's texture", low=0.0, low_open=True),
+                                                  "sphere's or mesh's texture", low=1.0 / SCENE_EXTENT,
+                             high=SCENE_EXTENT),
 }
 
 
@@ -315,8 +337,15 @@ def load_scene(path: str | Path, overrides: Sequence[str | Override] = ()) -> Sc
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise SceneError(source, "", "file not found") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise SceneError(source, "", f"cannot read the file ({error})") from None
+    except IsADirectoryError:
+        raise SceneError(source, "", "is a folder, not a scene file (.toml or .json)") from None
+    except UnicodeDecodeError as error:
+        raise SceneError(source, "", f"is not UTF-8 text: byte {error.start} is {error.object[error.start]:#04x}") from None
+    except OSError as error:
+        raise SceneError(source, "", f"cannot read the file ({error.strerror})") from None
+    if text.startswith("\ufeff"):
+        raise SceneError(source, "", "starts with a UTF-8 byte-order mark (BOM), which TOML and JSON do not allow: "
+                                     "save it as UTF-8 without BOM")
     suffix = path.suffix.lower()
     try:
         if suffix == ".toml":
@@ -424,6 +453,15 @@ class _Parser:
         except SpectrumError as error:
             raise self.fail(key, str(error)) from None
         raise self.fail(key, f"expected a spectrum name such as 'illuminant:D65' or {{wavelengths, values}}, got {value!r}")
+
+    def reflectance(self, value: Any, key: str) -> Spectrum:
+        """A checker square's spectrum, each sample in [0, 1]."""
+        square = self.spectrum(value, key)
+        try:
+            EXTRA_KEYS["checker"].check_samples(square.values, square.wavelengths, "sample")
+        except RuleError as error:
+            raise self.fail(key, error.message) from None
+        return square
 
     def number_list(self, value: Any, key: str) -> list[float]:
         if not isinstance(value, (list, tuple)) or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
@@ -554,7 +592,7 @@ class _Parser:
         squares = table["checker"]
         if not isinstance(squares, list) or len(squares) != 2:
             raise self.fail(f"{key}.checker", f"expected two spectra [A, B], got {squares!r}")
-        first, second = (self.spectrum(item, f"{key}.checker[{i}]") for i, item in enumerate(squares))
+        first, second = (self.reflectance(item, f"{key}.checker[{i}]") for i, item in enumerate(squares))
         try:
             return checker_texture(first, second, self.value(table, EXTRA_KEYS["checker scale"], key))
         except TextureError as error:
@@ -640,6 +678,11 @@ class _Parser:
         transform = self.build(Transform, table, key)
         shading = self.value(table, field_rules(Mesh)["shading"], key)
         try:
-            return load_mesh(resolved, material, shading, self.value(table, EXTRA_KEYS["mesh smooth"], key), transform)
+            mesh = load_mesh(resolved, material, shading, self.value(table, EXTRA_KEYS["mesh smooth"], key), transform)
         except MeshError as error:
             raise self.fail(f"{key}.path", str(error)) from None
+        reach = float(np.abs(mesh.vertices).max(initial=0.0))
+        if reach > SCENE_EXTENT:
+            raise self.fail(key, f"{mesh.name or 'the mesh'} reaches {reach:g} from the origin once scaled and moved: its "
+                                 f"vertices must lie within ±{SCENE_EXTENT:g} (the scale the ray tests resolve)")
+        return mesh

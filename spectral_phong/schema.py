@@ -14,8 +14,14 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["REQUIRED", "InputError", "Rule", "RuleError", "SceneError", "check_fields", "field_rules", "rule"]
+import numpy as np
 
+__all__ = ["REQUIRED", "SCENE_EXTENT", "InputError", "Rule", "RuleError", "SceneError", "check_fields", "field_rules",
+           "rule"]
+
+# Every coordinate, radius and scale lies within ±SCENE_EXTENT scene units: the kernels' ray tests
+# square distances and lift ray origins by 1e-7 × (1 + |p|), which stay exact to ~1e-4 of a unit there.
+SCENE_EXTENT = 1e6
 
 
 class InputError(ValueError):
@@ -55,7 +61,8 @@ class Rule:
 
     key : its name in the scene file; kind : its type (``_SCALAR_KINDS`` or a parsed kind);
     default : the value when absent (REQUIRED: none; None: absent means "not given");
-    low, high, low_open, high_open : bounds of a number or integer; choices : of a choice (one name)
+    low, high, low_open, high_open : bounds of a number or integer, of a vector's components (within
+    ±SCENE_EXTENT in any case), or of every sample of a spectrum; choices : of a choice (one name)
     or of choices (a list of distinct names);
     nonzero : a vector that must not be [0, 0, 0]; condition : (test, expectation) for a
     rule no bound expresses; help : one line for the docs.
@@ -116,7 +123,10 @@ class Rule:
     @property
     def bounds(self) -> str:
         """The allowed interval, e.g. ``(0, 180)`` or ``[1, 16384]``."""
-        return f"{'(' if self.low_open else '['}{self.low:g}, {self.high:g}{')' if self.high_open else ']'}"
+        def written(bound: float) -> str:
+            return f"{'-' if bound < 0 else ''}∞" if math.isinf(bound) else f"{bound:g}"
+
+        return f"{'(' if self.low_open else '['}{written(self.low)}, {written(self.high)}{')' if self.high_open else ']'}"
 
     def _outside(self, value: float) -> bool:
         return (value < self.low or value > self.high or (self.low_open and value == self.low)
@@ -129,9 +139,26 @@ class Rule:
         vector = (float(value[0]), float(value[1]), float(value[2]))
         if not all(math.isfinite(v) for v in vector):
             raise RuleError(self.key, f"expected finite numbers, got {list(vector)}")
+        extent = min(self.high, SCENE_EXTENT)
+        if any(abs(v) > extent for v in vector):
+            raise RuleError(self.key, f"expected components within ±{extent:g} (the scale the ray tests resolve), "
+                                      f"got {list(vector)}")
         if self.nonzero and not any(vector):
             raise RuleError(self.key, "expected a non-zero vector, got [0, 0, 0]")
+        if self.nonzero and not sum(v * v for v in vector) > 1e-200:
+            raise RuleError(self.key, f"expected a vector long enough to normalise, got {list(vector)}")
         return vector
+
+    def check_samples(self, values: Any, wavelengths: Any, what: str) -> None:
+        """RuleError naming the first sample of ``values`` (at ``wavelengths`` nm) outside the rule's bounds."""
+        values = np.asarray(values, dtype=np.float64)
+        outside = (values < self.low) | (values > self.high) | ~np.isfinite(values)
+        if outside.any():
+            first = int(np.argmax(outside))
+            others = int(outside.sum()) - 1
+            raise RuleError(self.key, f"expected every {what} in {self.bounds}, got {values[first]:g} at "
+                                      f"{float(np.asarray(wavelengths)[first]):g} nm"
+                                      + (f" (and {others} more outside)" if others else ""))
 
 
 def rule(key: str | Rule, kind: str = "", default: Any = REQUIRED, help: str = "", *, field_default: Any = REQUIRED,
@@ -158,8 +185,14 @@ def field_rules(cls: type) -> dict[str, Rule]:
 
 
 def check_fields(instance: Any) -> None:
-    """Check (and convert in place) every ruled scalar field of a frozen dataclass instance."""
+    """Check (and convert in place) every ruled scalar field of a frozen dataclass instance, and
+    every sample of its ruled spectra against their bounds."""
     for name, declared in field_rules(type(instance)).items():
         value = getattr(instance, name)
-        if declared.scalar and not (declared.default is None and value is None):
+        if declared.default is None and value is None:
+            continue
+        if declared.scalar:
             object.__setattr__(instance, name, declared.check(value))
+        elif declared.kind == "spectrum":
+            declared.check_samples(value.values, value.wavelengths, "sample")
+            declared.check_samples(value.line_powers, value.lines_nm, "line's power")

@@ -35,9 +35,9 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-import colour
 import numpy as np
 
+from ._tables import CMFS, COLORCHECKER, ILLUMINANTS, canonical_name, stored_index, stored_spectrum
 from ._types import FloatArray
 from .grid import REFERENCE_GRID, WavelengthGrid
 from .schema import InputError
@@ -73,7 +73,6 @@ PROVENANCE_KEYS = (
     "licence",
     "processing",
 )
-_COLORCHECKER = "ColorChecker N Ohta"
 _LUMINANCE_OBSERVER = "CIE 1931 2 Degree Standard Observer"
 
 
@@ -220,8 +219,8 @@ def data_file(name: str) -> Traversable:
 
 @lru_cache(maxsize=1)
 def _luminance_weights() -> FloatArray:
-    cmfs = colour.MSDS_CMFS[_LUMINANCE_OBSERVER]
-    return np.interp(REFERENCE_GRID.wavelengths, cmfs.wavelengths, cmfs.values[:, 1])
+    wavelengths, cmfs = stored_spectrum(CMFS, _LUMINANCE_OBSERVER)
+    return np.interp(REFERENCE_GRID.wavelengths, wavelengths, cmfs[:, 1])
 
 
 def _unit_luminance(sd: Spectrum, processing: str) -> Spectrum:
@@ -238,18 +237,14 @@ def _unit_luminance(sd: Spectrum, processing: str) -> Spectrum:
     )
 
 
-def _colour_provenance(name: str, quantity: str, source: str) -> dict[str, str]:
-    return {
-        "name": name,
-        "quantity": quantity,
-        "source": source,
-        "licence": "BSD-3-Clause (colour-science datasets)",
-        "processing": f"read from colour-science {colour.__version__}",
-    }
+def _read_from_colour() -> str:
+    return f"read from colour-science {stored_index()['colour-science']} (its tables as the package ships them)"
 
 
-def _from_sd(sd: Any, name: str, quantity: str, source: str) -> Spectrum:
-    return Spectrum(sd.wavelengths, sd.values, name=name, provenance=_colour_provenance(name, quantity, source))
+def _from_table(table: tuple[Any, Any], name: str, quantity: str, source: str) -> Spectrum:
+    provenance = {"name": name, "quantity": quantity, "source": source, "licence": "BSD-3-Clause (colour-science datasets)",
+                  "processing": _read_from_colour()}
+    return Spectrum(*table, name=name, provenance=provenance)
 
 
 def _closest(word: str, choices: list[str]) -> str:
@@ -258,16 +253,17 @@ def _closest(word: str, choices: list[str]) -> str:
 
 
 def _illuminant(key: str) -> Spectrum:
-    table = colour.SDS_ILLUMINANTS
-    if key not in table:
-        raise SpectrumError(f"unknown illuminant '{key}'{_closest(key, list(table))}")
-    sd = _from_sd(table[key], f"illuminant:{key}", "relative spd", "CIE illuminant data via colour-science")
-    return _unit_luminance(sd, f"read from colour-science {colour.__version__}; scaled to unit luminance")
+    names = stored_index()[ILLUMINANTS]["names"]
+    found = canonical_name(key, names)
+    if found is None:
+        raise SpectrumError(f"unknown illuminant '{key}'{_closest(key, names)}")
+    sd = _from_table(stored_spectrum(ILLUMINANTS, found), f"illuminant:{key}", "relative spd",
+                     "CIE illuminant data via colour-science")
+    return _unit_luminance(sd, f"{_read_from_colour()}; scaled to unit luminance")
 
 
 def _colorchecker_patch(key: str) -> Spectrum:
-    patches = colour.SDS_COLOURCHECKERS[_COLORCHECKER]
-    by_lower = {name.lower(): name for name in patches}
+    by_lower = {name.lower(): name for name in stored_index()[COLORCHECKER]["names"]}
     wanted = key.lower()
     # "white" and "neutral 8" name "white 9.5 (.05 D)" and "neutral 8 (.23 D)".
     prefixed = [name for lower, name in by_lower.items() if lower.startswith(wanted + " ")]
@@ -275,7 +271,8 @@ def _colorchecker_patch(key: str) -> Spectrum:
     if found is None:
         hint = f"; it could be {', '.join(prefixed)}" if prefixed else _closest(wanted, list(by_lower))
         raise SpectrumError(f"unknown ColorChecker patch '{key}'{hint}")
-    return _from_sd(patches[found], f"colorchecker:{found}", "reflectance", "ColorChecker N Ohta (1997) via colour-science")
+    return _from_table(stored_spectrum(COLORCHECKER, found), f"colorchecker:{found}", "reflectance",
+                       "ColorChecker N Ohta (1997) via colour-science")
 
 
 def _number(text: str, what: str) -> float:
@@ -292,8 +289,11 @@ def _blackbody(text: str) -> Spectrum:
     kelvin = _number(text, "blackbody temperature")
     if kelvin <= 0:
         raise SpectrumError(f"blackbody temperature must be > 0 K, got {kelvin}")
+    import colour  # Planck's law from colour-science, loaded only by a scene that asks for it
+
     shape = colour.SpectralShape(REFERENCE_GRID.start_nm, REFERENCE_GRID.stop_nm, REFERENCE_GRID.step_nm)
-    sd = _from_sd(colour.sd_blackbody(kelvin, shape), f"blackbody:{text}", "spd", "Planck's law (colour.sd_blackbody)")
+    blackbody = colour.sd_blackbody(kelvin, shape)
+    sd = _from_table((blackbody.wavelengths, blackbody.values), f"blackbody:{text}", "spd", "Planck's law (colour.sd_blackbody)")
     return _unit_luminance(sd, "Planck's law sampled at 1 nm; scaled to unit luminance")
 
 
@@ -390,8 +390,8 @@ _FAMILIES = {
 
 def library_names() -> list[str]:
     """Every fixed library name (families with a free parameter show an example)."""
-    names = [f"illuminant:{key}" for key in colour.SDS_ILLUMINANTS]
-    names += [f"colorchecker:{key}" for key in colour.SDS_COLOURCHECKERS[_COLORCHECKER]]
+    names = [f"illuminant:{key}" for key in stored_index()[ILLUMINANTS]["names"]]
+    names += [f"colorchecker:{key}" for key in stored_index()[COLORCHECKER]["names"]]
     return names + ["blackbody:6500", "constant:1", "monochromatic:550", "csv:<path>"]
 
 
@@ -430,6 +430,8 @@ def srgb_to_reflectance(rgb: Any) -> Spectrum:
 
 @lru_cache(maxsize=256)
 def _uplift(rgb: tuple[float, float, float]) -> Spectrum:
+    import colour  # the recovery's optimiser is colour-science's, loaded only by a scene with rgb spectra
+
     shape = colour.SpectralShape(REFERENCE_GRID.start_nm, REFERENCE_GRID.stop_nm, REFERENCE_GRID.step_nm)
     xyz = colour.RGB_to_XYZ(np.asarray(rgb), "sRGB")
     sd = colour.recovery.XYZ_to_sd_Jakob2019(

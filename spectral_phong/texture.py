@@ -4,7 +4,9 @@ Every texture is held in a linear basis: O_dλ(texel) = Σ_k c_k B_k(λ), the ba
 B_k ordered by how much of the texture they carry (an SVD of its texels), so that the
 first K of them give the best rank-K approximation. Lookup is bilinear in the
 coefficients, hence in reflectance: the reflectance between texels is the bilinear blend
-of theirs. The sampled methods use every basis function (exact to float rounding);
+of theirs. Where a ray's footprint covers more than a texel, it is trilinear in a mip pyramid of
+the coefficients (``mip_levels``; a checker is box-filtered in closed form instead: _kernels/texture.py).
+The sampled methods use every basis function (exact to float rounding);
 ``factorized`` uses the first K, with K the smallest whose projection error stays within
 the render's tolerance (``Texture.rank_for``).
 
@@ -15,7 +17,7 @@ Sources:
   so it lies in [0, 1] and an image spans at most three basis spectra;
 - a reflective spectral EXR: channels ``T.<λ>nm`` of [Fichet2021] (a comma or a point as
   the decimal separator), any wavelengths, each texel a spectrum linear between them;
-- a procedural checker of two spectra (nearest-texel lookup: its squares stay sharp).
+- a procedural checker of two spectra (nearest-texel lookup, box-filtered over the footprint).
 
 Texture coordinates (u, v) span one copy of the texture over [0, 1)² and repeat beyond
 it; v = 0 is the image's bottom row and v = 1 its top (the convention of mesh files).
@@ -24,27 +26,36 @@ it; v = 0 is the image's bottom row and v = 1 its top (the convention of mesh fi
 from __future__ import annotations
 
 import math
+import os
 import re
+import struct
+import sys
+import tempfile
 import weakref
-from collections.abc import Sequence
+import zlib
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 from typing import NamedTuple
 
-import colour
 import numpy as np
 
 from ._kernels import texture as _texture
+from ._tables import MALLETT2019, stored_spectrum
 from ._types import FloatArray
-from .colorimetry import delta_e_2000
+from .colorimetry import delta_e_2000, srgb_to_linear
 from .grid import REFERENCE_GRID
 from .schema import InputError
 from .spectra import Spectrum
 
 __all__ = ["Texture", "TextureError", "TextureMaps", "cached_rank", "checker_texture", "image_texture", "spectral_exr_texture",
-           "texture_file", "texture_maps", "texture_palette"]
+           "mip_levels", "texture_file", "texture_maps",
+           "texture_palette"]
 
+_SIGNATURES = {"PNG": (b"\x89PNG\r\n\x1a\n",), "JPEG": (b"\xff\xd8\xff",), "TIFF": (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+"),
+               "OpenEXR": (b"v/1\x01",)}
 _REFLECTIVE_CHANNEL = re.compile(r"^T\.(\d+(?:[.,]\d*)?)nm$")
 _RANK_TOLERANCE = 1e-12  # Gram eigenvalues (squared singular values) below this fraction of the largest are rounding
 _WORST_FIRST = 4096  # texels with the largest residuals, checked first when a rank is tried
@@ -62,8 +73,9 @@ class Texture:
     name : where it came from; basis : (R,) spectra B_k, the most significant first;
     coefficients : (H, W, R) c_k of each texel, row 0 the top; distinct : flat indices of the texels
     where errors are measured (one of each distinct texel, or all of them); distinct_index : (H × W,) each
-    texel's position in ``distinct`` (its value's: the kernels' palette, ``texture_palette``); nearest : nearest-texel lookup
-    instead of bilinear; plane_repeat, surface_repeat : copies of the texture per unit of a
+    texel's position in ``distinct`` (its value's: the kernels' palette, ``texture_palette``); nearest : a checker's
+    2 × 2 texels, read nearest-texel and box-filtered over the footprint instead of bilinear in a mip pyramid;
+    plane_repeat, surface_repeat : copies of the texture per unit of a
     plane's, and of a sphere's or mesh's, texture coordinates (a checker's squares).
     """
 
@@ -151,21 +163,98 @@ def _decompose(name: str, texels: FloatArray, channels: FloatArray, wavelengths:
     return Texture(name, basis, full, first, index)
 
 
+@contextmanager
+def _native_stderr() -> Iterator[list[str]]:
+    """What native code writes to the stderr descriptor meanwhile (libpng's warnings, OpenEXR's complaints), kept
+    off the terminal: its lines, once the block has ended."""
+    lines: list[str] = []
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with tempfile.TemporaryFile() as sink:
+            os.dup2(sink.fileno(), 2)
+            try:
+                yield lines
+            finally:
+                os.dup2(saved, 2)
+                sink.seek(0)
+                text = "".join(c if c.isprintable() or c == "\n" else "?" for c in sink.read().decode(errors="replace"))
+                lines += [line.strip() for line in text.splitlines() if line.strip()]
+    finally:
+        os.close(saved)
+
+
+def _file_start(path: Path, size: int | None = None) -> bytes:
+    """The first ``size`` bytes of a texture file (all of it by default), which must exist and not be empty."""
+    if not path.exists():
+        raise TextureError(f"texture {path}: file not found")
+    if not path.is_file():
+        raise TextureError(f"texture {path}: {'a directory' if path.is_dir() else 'not a regular file'}, not an image file")
+    with path.open("rb") as file:
+        data = file.read(-1 if size is None else size)
+    if not data:
+        raise TextureError(f"texture {path}: the file is empty (0 bytes)")
+    return data
+
+
+def _image_format(path: Path, data: bytes) -> str:
+    """The image format whose signature ``data`` starts with."""
+    found = next((name for name, signatures in _SIGNATURES.items() if data.startswith(signatures)), None)
+    if found is None or found == "OpenEXR":
+        raise TextureError(f"texture {path}: not a PNG, JPEG or TIFF image" + (
+            "; it is an OpenEXR image (name it .exr)" if found else f" (it starts with {data[:8]!r})"))
+    if found == "PNG":
+        _check_png(path, data)
+    return found
+
+
+def _check_png(path: Path, data: bytes) -> None:
+    """TextureError unless the PNG's chunks are whole, undamaged and hold an image of at least one pixel (libpng
+    warns on the terminal and then fails, or silently skips what is damaged)."""
+    if data[12:16] != b"IHDR" or len(data) < 33:
+        raise TextureError(f"texture {path}: the PNG does not begin with its header chunk (IHDR)")
+    width, height = struct.unpack_from(">II", data, 16)
+    if width == 0 or height == 0:
+        raise TextureError(f"texture {path}: the PNG is {width} × {height} pixels")
+    position, kinds = 8, set()
+    while "IEND" not in kinds:
+        if position + 12 > len(data):
+            raise TextureError(f"texture {path}: the PNG ends after {len(data)} bytes, before its IEND chunk: is it cut short?")
+        length, kind = struct.unpack_from(">I4s", data, position)
+        if not kind.isalpha():
+            raise TextureError(f"texture {path}: the PNG's chunk at byte {position} has no type (four letters): the file is damaged")
+        name = kind.decode()
+        if position + 12 + length > len(data):
+            raise TextureError(f"texture {path}: PNG chunk {name} at byte {position} runs past the end of the file "
+                               f"({len(data)} bytes): is it cut short?")
+        if zlib.crc32(data[position + 4:position + 8 + length]) != struct.unpack_from(">I", data, position + 8 + length)[0]:
+            raise TextureError(f"texture {path}: PNG chunk {name} at byte {position} fails its checksum: the file is damaged")
+        kinds.add(name)
+        position += 12 + length
+    if "IDAT" not in kinds:
+        raise TextureError(f"texture {path}: the PNG has no image data (IDAT chunk)")
+
+
 def _read_image(path: Path) -> np.ndarray:
     import imagecodecs
 
+    data = _file_start(path)
+    kind = _image_format(path, data)
+    decode = {"PNG": imagecodecs.png_decode, "JPEG": imagecodecs.jpeg_decode, "TIFF": imagecodecs.tiff_decode}[kind]
     try:
-        pixels = imagecodecs.imread(str(path))
-    except FileNotFoundError:
-        raise TextureError(f"texture {path}: file not found") from None
-    except Exception as error:  # imagecodecs raises a codec-specific error per format
-        raise TextureError(f"texture {path}: cannot read the image ({error})") from None
+        with _native_stderr():
+            pixels = decode(data)
+    except Exception as error:  # each codec raises its own error
+        reason = str(error).strip().splitlines()
+        raise TextureError(f"texture {path}: cannot decode the {kind} image: {reason[0] if reason else type(error).__name__}") from None
     if pixels.dtype not in (np.uint8, np.uint16):
         raise TextureError(f"texture {path}: expected 8- or 16-bit sRGB, got {pixels.dtype} samples")
     if pixels.ndim == 2:
         pixels = np.repeat(pixels[:, :, None], 3, axis=2)
     if pixels.ndim != 3 or pixels.shape[2] not in (1, 2, 3, 4):
         raise TextureError(f"texture {path}: expected an RGB or grey image, got an array of shape {pixels.shape}")
+    if pixels.shape[0] == 0 or pixels.shape[1] == 0:
+        raise TextureError(f"texture {path}: the image is {pixels.shape[1]} × {pixels.shape[0]} pixels")
     if pixels.shape[2] <= 2:  # grey, or grey and alpha
         pixels = np.repeat(pixels[:, :, :1], 3, axis=2)
     return pixels[:, :, :3]
@@ -173,8 +262,8 @@ def _read_image(path: Path) -> np.ndarray:
 
 @lru_cache(maxsize=1)
 def _mallett_basis() -> tuple[FloatArray, FloatArray]:
-    basis = colour.recovery.MSDS_BASIS_FUNCTIONS_sRGB_MALLETT2019
-    return np.asarray(basis.wavelengths, dtype=np.float64), np.asarray(basis.values, dtype=np.float64).T
+    wavelengths, basis = stored_spectrum(MALLETT2019, "sRGB")
+    return wavelengths, basis.T
 
 
 def image_texture(path: str | Path) -> Texture:
@@ -183,7 +272,7 @@ def image_texture(path: str | Path) -> Texture:
     pixels = _read_image(path)
     height, width, _ = pixels.shape
     levels = int(np.iinfo(pixels.dtype).max)
-    decoded = np.asarray(colour.cctf_decoding(np.arange(levels + 1) / levels, function="sRGB"), dtype=np.float64)
+    decoded = srgb_to_linear(np.arange(levels + 1) / levels)
     linear = decoded[pixels.reshape(-1, 3)]  # every texel: the error of a rank is checked worst first, duplicates cost little
     wavelengths, basis = _mallett_basis()
     return _decompose(f"image {path.name}", linear, basis, wavelengths, (height, width))
@@ -199,13 +288,14 @@ def spectral_exr_texture(path: str | Path) -> Texture:
     import OpenEXR
 
     path = Path(path)
-    if not path.is_file():
-        raise TextureError(f"texture {path}: file not found")
+    if not _file_start(path, 4).startswith(_SIGNATURES["OpenEXR"]):
+        raise TextureError(f"texture {path}: not an OpenEXR file (it does not start with EXR's signature)")
     try:
-        with OpenEXR.File(str(path), separate_channels=True) as exr:
+        with _native_stderr() as complaints, OpenEXR.File(str(path), separate_channels=True) as exr:
             channels = {name: np.asarray(channel.pixels, dtype=np.float64) for name, channel in exr.channels().items()}
     except Exception as error:  # the bindings raise RuntimeError or ValueError for damaged files
-        raise TextureError(f"texture {path}: cannot read the EXR ({error})") from None
+        reason = complaints[0].removeprefix(f"{path}: ") if complaints else str(error).strip().replace("\n", " ")
+        raise TextureError(f"texture {path}: cannot read the EXR: {reason}") from None
     reflective = {name: _channel_wavelength(name) for name in channels if name.startswith("T.")}
     bad = [name for name, wavelength in reflective.items() if wavelength is None]
     if bad:
@@ -263,11 +353,38 @@ def texture_file(path: str | Path) -> Texture:
 
 class TextureMaps(NamedTuple):
     """Every texture's coefficients, as the kernels read them (_kernels/texture.py): layout (T,
-    TEXTURE_COLUMNS) offset, width, height, basis functions used and nearest flag per texture;
-    texels (N, K) the coefficients of all their texels, zero past a texture's rank."""
+    TEXTURE_COLUMNS) offset, width, height, basis functions used, checker flag and mip levels per texture;
+    texels (N, K) the coefficients of all their texels and mip levels (``mip_levels``), zero past a texture's rank."""
 
     layout: FloatArray
     texels: FloatArray
+
+
+def _halve(values: FloatArray, axis: int) -> FloatArray:
+    """``values`` box-filtered from n to max(1, ⌊n/2⌋) along ``axis``: each new texel the area average of the old ones
+    under it, n/m of them (2 where n is even; up to 3, in part, where n is odd), so that the mean is kept."""
+    n = values.shape[axis]
+    m = max(1, n // 2)
+    low = np.arange(m) * (n / m)
+    first = np.floor(low).astype(np.int64)
+    out = np.zeros_like(np.take(values, np.arange(m), axis=axis))
+    for tap in range(4):
+        j = np.minimum(first + tap, n - 1)
+        overlap = np.clip(np.minimum(low + n / m, first + tap + 1) - np.maximum(low, first + tap), 0.0, None) * (m / n)
+        shape = [1] * values.ndim
+        shape[axis] = m
+        out += np.take(values, j, axis=axis) * overlap.reshape(shape)
+    return out
+
+
+def mip_levels(coefficients: FloatArray) -> list[FloatArray]:
+    """The mip pyramid of a texture's (H, W, R) coefficients, level 0 first, down to 1 × 1: each level the box
+    filter of the one below to half its size [Williams1983] (``_halve``: 2 × 2 averages where a side is even). Its
+    texels are convex averages, so their reflectances stay within the texture's, and every level keeps its mean."""
+    levels = [coefficients]
+    while levels[-1].shape[0] > 1 or levels[-1].shape[1] > 1:
+        levels.append(_halve(_halve(levels[-1], 0), 1))
+    return levels
 
 
 def texture_maps(textures: tuple[Texture, ...], ranks: tuple[int, ...] | None = None) -> TextureMaps:
@@ -279,14 +396,19 @@ def texture_maps(textures: tuple[Texture, ...], ranks: tuple[int, ...] | None = 
 def _cached_texture_maps(textures: tuple[Texture, ...], ranks: tuple[int, ...]) -> TextureMaps:
     """texture_maps, built once: auto's probes and the render share the copy of the texels."""
     layout = np.zeros((len(textures), _texture.TEXTURE_COLUMNS))
-    texels = np.zeros((sum(t.shape[0] * t.shape[1] for t in textures), max((t.rank for t in textures), default=0)))
+    pyramids = [[t.coefficients] if t.nearest else mip_levels(t.coefficients) for t in textures]
+    texels = np.zeros((sum(level.shape[0] * level.shape[1] for levels in pyramids for level in levels),
+                       max((t.rank for t in textures), default=0)))
     offset = 0
-    for row, texture, rank in zip(layout, textures, ranks, strict=True):
-        height, width = texture.shape
-        row[_texture.TEXTURE_OFFSET], row[_texture.TEXTURE_WIDTH], row[_texture.TEXTURE_HEIGHT] = offset, width, height
-        row[_texture.TEXTURE_RANK], row[_texture.TEXTURE_NEAREST] = rank, float(texture.nearest)
-        texels[offset:offset + width * height, :texture.rank] = texture.coefficients.reshape(-1, texture.rank)
-        offset += width * height
+    for row, texture, rank, levels in zip(layout, textures, ranks, pyramids, strict=True):
+        row[_texture.TEXTURE_RANK], row[_texture.TEXTURE_CHECKER] = rank, float(texture.nearest)
+        row[_texture.TEXTURE_LEVELS] = len(levels)
+        for index, level in enumerate(levels):
+            height, width = level.shape[:2]
+            column = _texture.TEXTURE_OFFSET if index == 0 else _texture.TEXTURE_MIP + 3 * (index - 1)
+            row[column:column + 3] = offset, width, height
+            texels[offset:offset + width * height, :texture.rank] = level.reshape(-1, texture.rank)
+            offset += width * height
     return TextureMaps(layout, texels)  # shared, not to be modified (writable: numba types read-only arrays apart)
 
 
@@ -309,7 +431,9 @@ def texture_palette(textures: tuple[Texture, ...], texture_basis: FloatArray) ->
 
     Where a texture has at most _PALETTE_TEXELS distinct texels (a chart's patches, a checker), a kernel blends
     the reflectances of its four texels at each sample (4 reads) instead of their rank K coefficients and then
-    the K basis spectra (5K): the same bilinear blend of the same reflectances, in another order."""
+    the K basis spectra (5K): the same bilinear blend of the same reflectances, in another order. Its mip levels
+    join the palette texel by texel, the coarsest first, while it stays within _PALETTE_TEXELS rows for the
+    texture: a lookup whose levels are there reads them from it (8 reads, trilinear)."""
     layout, texels = texture_maps(textures)
     texel_palette = np.full(texels.shape[0], -1, dtype=np.int64)
     rows, count = [], 0
@@ -320,5 +444,14 @@ def texture_palette(textures: tuple[Texture, ...], texture_basis: FloatArray) ->
             offset = int(layout[t, _texture.TEXTURE_OFFSET])
             texel_palette[offset:offset + texture.distinct_index.size] = count + texture.distinct_index
             count += texture.distinct.size
+            room = _PALETTE_TEXELS - texture.distinct.size
+            for level in range(int(layout[t, _texture.TEXTURE_LEVELS]) - 1, 0, -1):
+                column = _texture.TEXTURE_MIP + 3 * (level - 1)
+                offset, size = int(layout[t, column]), int(layout[t, column + 1] * layout[t, column + 2])
+                if size > room:
+                    break
+                rows.append(texels[offset:offset + size, :texture.rank] @ texture_basis[t, :texture.rank])
+                texel_palette[offset:offset + size] = count + np.arange(size)
+                count, room = count + size, room - size
     palette = np.concatenate(rows) if rows else np.empty((0, texture_basis.shape[2]))
     return texel_palette, palette

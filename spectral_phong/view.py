@@ -1,29 +1,33 @@
 """3D views with pyvista: a scene coloured by its spectral render, and the Phong lobe.
 
-``view_scene`` shows every object as a mesh whose vertices carry the sRGB of the
-illumination model evaluated there (the render's method on the scene's spectra,
-seen from the scene camera). ``draw_lobe`` shows the lobe (R·V)^n as a polar
-surface over the hemisphere for light incident at θ, beside its Fresnel-weighted
-variant F(θ) (R·V)^n for a chosen IOR. Both render off screen when given a PNG.
+``view_scene`` shows every object, seen from the scene camera at the render's size, as
+a mesh whose vertices carry the sRGB of the direct light and emission there; glass is
+drawn translucent and mirrors metallic, since direct light leaves them black.
+``draw_lobe`` shows the lobe (R·V)^n as a polar surface over the hemisphere for light
+incident at θ, beside its Fresnel-weighted variant F(θ) (R·V)^n for a chosen IOR. Both
+render off screen when given a PNG, written as output.atomic_path writes a render's files.
 """
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
-from .colorimetry import xyz_to_srgb
-from .fresnel import fresnel_reflectance, refractive_index
+from .colorimetry import integration_weights, xyz_to_srgb
+from .fresnel import fresnel_reflectance, normal_incidence_reflectance, refractive_index
 from .geometry import Mesh, Plane, Sphere, texture_coordinates, trace_points
+from .grid import REFERENCE_GRID
+from .illumination import PhongMaterial
 from .methods import METHODS
+from .output import atomic_path
 from .scene import Scene
 
 __all__ = ["draw_lobe", "view_scene"]
 
 _PLANE_EXTENT = 6.0  # half-size of the quad that stands for an infinite plane
+_GLASS_OPACITY = 0.3
 
 
 def _pyvista():  # type: ignore[no-untyped-def]
@@ -56,41 +60,116 @@ def _object_meshes(scene: Scene) -> list[tuple[np.ndarray, np.ndarray, np.ndarra
     return meshes
 
 
+def _srgb(scene: Scene, xyz: np.ndarray) -> np.ndarray:
+    """Encoded sRGB in [0, 1] of XYZ relative to the scene white, adapted where render.adapt is set, as the render's PNG."""
+    white = scene.white_xyz()
+    return xyz_to_srgb(xyz, adapt_from_xy=white[:2] / white.sum() if scene.render.adapt else None, clip=True)
+
+
+def _xyz(scene: Scene, radiance: np.ndarray) -> np.ndarray:
+    """(3,) XYZ of a radiance on REFERENCE_GRID relative to the scene white, as the render normalises it."""
+    return radiance @ integration_weights(REFERENCE_GRID, scene.render.observer, scene.white().on_grid(REFERENCE_GRID))
+
+
+def _reflectance_srgb(scene: Scene, reflectance: np.ndarray) -> np.ndarray:
+    """(3,) sRGB of a reflectance on REFERENCE_GRID lit by the scene white."""
+    return _srgb(scene, _xyz(scene, reflectance * scene.white().on_grid(REFERENCE_GRID)))
+
+
 def vertex_srgb(scene: Scene, points: np.ndarray, normals: np.ndarray, material: int, uv: np.ndarray) -> np.ndarray:
-    """(V, 3) encoded sRGB of the illumination at each vertex (factorized), at texture coordinates ``uv``, clipped to [0, 1]."""
+    """(V, 3) encoded sRGB of the direct light (factorized) plus the emission at each vertex, at texture coordinates ``uv``."""
     illumination = METHODS["factorized"].prepare_direct(scene)
     g = trace_points(scene.camera, scene.objects, scene.lights, points, normals, scene.triangle_soup)
     g.uv[:] = uv
     out, no_bands = np.empty((points.shape[0], 3)), np.empty((points.shape[0], 0), dtype=np.float32)
     illumination.illuminate(g._replace(material_id=np.full(points.shape[0], material, dtype=np.int32)), 0, out, no_bands)
-    return np.clip(xyz_to_srgb(out), 0.0, 1.0)
+    look = scene.materials[material]
+    if look.emits:
+        assert look.emission is not None
+        out += _xyz(scene, look.emission.on_grid(REFERENCE_GRID) * look.emission_intensity)
+    return _srgb(scene, out)
+
+
+def mirror_srgb(scene: Scene, material: PhongMaterial) -> np.ndarray:
+    """(3,) sRGB of a mirror's reflectance at normal incidence, k_r W_r(0°, λ), lit by the scene white."""
+    weight = np.ones(REFERENCE_GRID.size)
+    if material.specular != "constant":
+        assert material.ior is not None
+        weight = normal_incidence_reflectance(*material.ior.on_grid(REFERENCE_GRID))
+    return _reflectance_srgb(scene, material.k_r * weight)
+
+
+def glass_srgb(scene: Scene, material: PhongMaterial, thickness: float) -> np.ndarray:
+    """(3,) sRGB of what a dielectric lets through at normal incidence, k_t (1 − F(0°, λ)) e^(−σ_λ d) over
+    ``thickness`` d, lit by the scene white."""
+    assert material.refraction_ior is not None
+    n, _ = material.refraction_ior.on_grid(REFERENCE_GRID)
+    sigma = 0.0 if material.absorption is None else material.absorption.on_grid(REFERENCE_GRID)
+    transmittance = material.k_t * (1.0 - normal_incidence_reflectance(n)) * np.exp(-sigma * thickness)
+    return _reflectance_srgb(scene, transmittance)
 
 
 def _finish(plotter, screenshot: Path | None) -> Path | None:  # type: ignore[no-untyped-def]
     if screenshot is None:
         plotter.show()
         return None
-    screenshot.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(prefix=f".{screenshot.stem}.", suffix=".png", dir=screenshot.parent)
-    os.close(handle)
     try:
-        plotter.screenshot(temporary)
-        os.replace(temporary, screenshot)
+        image = plotter.screenshot(None, return_img=True)
     finally:
-        Path(temporary).unlink(missing_ok=True)
         plotter.close()
+    with atomic_path(screenshot) as temporary:
+        Image.fromarray(image).save(temporary, format="PNG")
     return screenshot
 
 
-def view_scene(scene: Scene, screenshot: Path | None = None, size: tuple[int, int] = (900, 700)) -> Path | None:
-    """Open a window (or write ``screenshot``) of the scene's objects coloured by the spectral render."""
+def _look(material: PhongMaterial) -> str:
+    """How view draws a material: "glass" (k_t > 0), "mirror" (k_r > 0), else "lit"; an emitter is always "lit"."""
+    if material.emits:
+        return "lit"
+    return "glass" if material.k_t > 0.0 else "mirror" if material.k_r > 0.0 else "lit"
+
+
+def _add_object(plotter, scene: Scene, points: np.ndarray, normals: np.ndarray, triangles: np.ndarray,  # type: ignore[no-untyped-def]
+                material: int, uv: np.ndarray) -> None:
+    surface = _pyvista().PolyData(points, faces=np.hstack([np.full((len(triangles), 1), 3), triangles]).ravel())
+    look = _look(scene.materials[material])
+    if look == "glass":
+        tint = glass_srgb(scene, scene.materials[material], float(np.min(np.ptp(points, axis=0))))
+        plotter.add_mesh(surface, color=tint, opacity=_GLASS_OPACITY, specular=1.0, specular_power=60.0, smooth_shading=True)
+    elif look == "mirror":
+        plotter.add_mesh(surface, color=mirror_srgb(scene, scene.materials[material]), pbr=True, metallic=1.0,
+                         roughness=0.15, smooth_shading=True)
+    else:
+        surface.point_data["sRGB"] = np.round(vertex_srgb(scene, points, normals, material, uv) * 255).astype(np.uint8)
+        plotter.add_mesh(surface, scalars="sRGB", rgb=True, lighting=False, show_scalar_bar=False)
+
+
+def _studio(plotter, scene: Scene) -> None:  # type: ignore[no-untyped-def]
+    """A white sky over a grey ground, up along the camera's up, for the mirrors to reflect; not drawn behind the scene."""
+    elevation = np.linspace(90.0, -90.0, 64)  # the rows of an equirectangular map, top down
+    grey = np.interp(elevation, [-90.0, -5.0, 5.0, 90.0], [0.3, 0.55, 0.9, 1.0])
+    sky = np.broadcast_to(np.round(grey * 255).astype(np.uint8)[:, None, None], (64, 128, 3))
+    texture = _pyvista().Texture(np.ascontiguousarray(sky))
+    texture.mipmap = texture.interpolate = True  # what VTK's prefiltering of the reflections asks for
+    plotter.set_environment_texture(texture, show_background=False)
+    camera = scene.camera
+    up = np.asarray(camera.up, float) / np.linalg.norm(camera.up)
+    right = np.cross(np.subtract(camera.look_at, camera.position), up)
+    plotter.renderer.SetEnvironmentUp(*up)
+    plotter.renderer.SetEnvironmentRight(*(right / np.linalg.norm(right)))
+
+
+def view_scene(scene: Scene, screenshot: Path | None = None) -> Path | None:
+    """Open a window (or write ``screenshot``) of render.width × render.height of the scene's objects, seen from its
+    camera: glass translucent and tinted by its transmittance, a mirror a metal of its reflectance, anything else
+    (emitters included) coloured by its vertices' direct light and emission."""
     pv = _pyvista()
-    plotter = pv.Plotter(off_screen=screenshot is not None, window_size=size)
+    plotter = pv.Plotter(off_screen=screenshot is not None, window_size=(scene.render.width, scene.render.height))
     plotter.set_background("black")
     for points, normals, triangles, material, uv in _object_meshes(scene):
-        surface = pv.PolyData(points, faces=np.hstack([np.full((len(triangles), 1), 3), triangles]).ravel())
-        surface.point_data["sRGB"] = (vertex_srgb(scene, points, normals, material, uv) * 255).astype(np.uint8)
-        plotter.add_mesh(surface, scalars="sRGB", rgb=True, lighting=False, show_scalar_bar=False)
+        _add_object(plotter, scene, points, normals, triangles, material, uv)
+    if any(_look(scene.materials[shape.material]) == "mirror" for shape in scene.objects):
+        _studio(plotter, scene)
     camera = scene.camera
     plotter.camera.position, plotter.camera.focal_point, plotter.camera.up = camera.position, camera.look_at, camera.up
     if camera.type == "perspective":

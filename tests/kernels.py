@@ -15,7 +15,8 @@ def shade_points(normal, to_viewer, to_light, light_distance, visibility, coeffi
     """XYZ (N, 3) and float32 bands (N, n_bands) of N points of material 0 through ``phong.shade_sampled``."""
     n_points, n_samples = normal.shape[0], light_spd.shape[1]
     geometry = GeometryBuffer(np.zeros(n_points, np.int32), normal, to_viewer, to_light, light_distance, visibility,
-                              np.full(n_points, -1, np.int64), np.zeros((n_points, 2)), np.zeros((n_points, 2)))
+                              np.full(n_points, -1, np.int64), np.zeros((n_points, 2)), np.zeros((n_points, 2)),
+                              np.zeros(n_points))
     bands = np.full(n_samples, -1, np.int64) if bands is None else np.asarray(bands, np.int64)
     band_scale = np.empty(0) if band_scale is None else band_scale
     sampling = SpectralSampling(np.arange(n_samples, dtype=float), weights, diffuse, f0, ior_n, ior_k, light_spd,

@@ -179,6 +179,17 @@ def test_help_listing_and_argument_errors_load_no_heavy_module(tmp_path, args):
     assert "spectral_phong.cli" in loaded
 
 
+@pytest.mark.parametrize("method", [["--method", "factorized"], []])
+def test_a_render_loads_neither_colour_science_nor_plotting_nor_meshes(tmp_path, method):
+    # colour-science's tables come from the package data, and auto's ΔE2000 is the package's own.
+    args = ["render", "-o", str(tmp_path), "--size", "32x32", *method, "--quiet"]
+    completed = subprocess.run([sys.executable, "-c", _MODULES_AFTER, *args], cwd=tmp_path, capture_output=True, text=True)
+    assert completed.returncode == 0, completed.stderr
+    loaded = json.loads(completed.stdout.splitlines()[-1])
+    assert (tmp_path / "default.png").is_file() and "spectral_phong.pipeline" in loaded
+    assert [name for name in loaded if name.split(".")[0] in ("colour", "matplotlib", "pyvista", "pandas")] == []
+
+
 def test_import_spectral_phong_loads_nothing_heavy_until_a_name_is_used(tmp_path):
     code = ("import json, sys; import spectral_phong as sp; before = sorted(sys.modules); sp.REFERENCE_GRID; "
             "print(json.dumps([before, 'colour' in sys.modules, callable(sp.render)]))")

@@ -4,7 +4,7 @@ import pytest
 
 import spectral_phong as sp
 from spectral_phong._kernels.srgb import _power_5_12
-from spectral_phong.colorimetry import OBSERVERS
+from spectral_phong.colorimetry import OBSERVERS, delta_e_2000_lab, xyz_to_lab
 
 from .tolerances import INTEGRATION_REL
 
@@ -103,3 +103,31 @@ def test_xyz_to_srgb_maps_d65_white_to_one():
     white = sp.spectral_to_xyz(sp.spectrum("illuminant:D65").on_grid(), GRID.wavelengths)
     # 1 nm integration of D65 gives a white point 1e-4 away from sRGB's 4-digit xy.
     np.testing.assert_allclose(sp.xyz_to_srgb(white), [1.0, 1.0, 1.0], atol=2e-3)
+
+
+# Sharma, Wu & Dalal (2005) [Sharma2005], Table 1: pairs 1, 2, 3, 7, 17 and 21 with their published ΔE00 (4 decimals).
+_SHARMA_PAIRS = [
+    ((50.0000, 2.6772, -79.7751), (50.0000, 0.0000, -82.7485), 2.0425),
+    ((50.0000, 3.1571, -77.2803), (50.0000, 0.0000, -82.7485), 2.8615),
+    ((50.0000, 2.8361, -74.0200), (50.0000, 0.0000, -82.7485), 3.4412),
+    ((50.0000, 0.0000, 0.0000), (50.0000, -1.0000, 2.0000), 2.3669),
+    ((50.0000, 2.5000, 0.0000), (73.0000, 25.0000, -18.0000), 27.1492),
+    ((50.0000, 2.5000, 0.0000), (50.0000, 3.1736, 0.5854), 1.0000),
+]
+
+
+def test_delta_e_2000_matches_sharmas_published_pairs():
+    first, second, published = (np.array(column) for column in zip(*_SHARMA_PAIRS, strict=True))
+    np.testing.assert_allclose(delta_e_2000_lab(first, second), published, atol=5e-5)  # published to 4 decimals
+
+
+def test_delta_e_2000_and_lab_equal_colour_sciences_on_random_pairs():
+    rng = np.random.default_rng(7)
+    first = np.column_stack([rng.uniform(0, 100, 4000), rng.uniform(-120, 120, (4000, 2))])
+    second = first + rng.normal(0, 4, first.shape) * rng.choice([0.01, 1.0, 10.0], (4000, 1))
+    first[::9, 1:], second[::7, 1:] = 0.0, 0.0  # achromatic colours, where the hue is undefined
+    np.testing.assert_allclose(delta_e_2000_lab(first, second), colour.delta_E(first, second, method="CIE 2000"),
+                               rtol=1e-12, atol=1e-12)  # the same formula: float rounding at most
+    xyz, white = rng.uniform(0, 1.2, (4000, 3)), np.array([0.9505, 1.0, 1.089])
+    # colour goes through xy → XYZ of the white in another order: a few ulps of L* ≤ 100
+    np.testing.assert_allclose(xyz_to_lab(xyz, white), colour.XYZ_to_Lab(xyz, white[:2] / white.sum()), atol=1e-11)

@@ -40,25 +40,27 @@ def exr_channels(path):
 def test_forked_workers_take_their_share_of_the_cores_and_render_the_same(tmp_path):
     # In a fresh process, as the command line runs it (a forked child would otherwise keep its parent's threads).
     script = (
-        "import os, sys, numpy as np\n"
+        "import os, signal, sys, numpy as np\n"
         "from spectral_phong import _jit\n"
         "from spectral_phong.distributed import render_distributed, start_cluster\n"
         "from spectral_phong.pipeline import render\n"
         "from spectral_phong.scene import builtin_scene_path, load_scene\n"
         "if __name__ == '__main__':\n"
+        "    signal.signal(signal.SIGINT, lambda *_: None)  # as the command line does: not the workers' handler\n"
         "    client, close = start_cluster(2, announce=lambda line: None, fork=True)\n"
         "    shares = set(client.run(_jit.workers).values())\n"
         "    scene = load_scene(builtin_scene_path('materials'), ['render.width=64', 'render.height=36'])\n"
         "    same = np.array_equal(render_distributed(scene, client).xyz, render(scene).xyz)\n"
+        "    handlers = set(client.run(lambda: (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))).values())\n"
         "    close()\n"
-        "    print(sorted(shares), same, _jit.workers())\n"
+        "    print(sorted(shares), same, _jit.workers(), handlers == {(signal.SIG_IGN, signal.SIG_DFL)})\n"
     )
     (tmp_path / "forked.py").write_text(script)
     completed = subprocess.run([sys.executable, "forked.py"], cwd=tmp_path, capture_output=True, text=True,
                                timeout=CLUSTER_DEADLINE_S)
     assert completed.returncode == 0, completed.stderr[-2000:]
     threads = _jit.workers()  # this process's, as the script's parent has them (NUMBA_NUM_THREADS, else its cores)
-    assert completed.stdout.split() == [f"[{max(1, threads // 2)}]", "True", str(threads)]
+    assert completed.stdout.split() == [f"[{max(1, threads // 2)}]", "True", str(threads), "True"]
 
 
 @pytest.mark.parametrize("name", ["default", "materials", "meshes", "glass"])
@@ -157,10 +159,10 @@ def test_sweep_with_a_worker_killed_mid_run_completes_every_variant_correctly(cl
 
 
 def test_a_failing_variant_is_reported_and_the_others_finish(client, tmp_path):
-    # A light a million times too bright overflows the half-float spectral EXR: refused when the
-    # variant writes its files, not when its scene is read.
+    # An ambient a million times brighter than the white overflows the half-float spectral EXR:
+    # refused when the variant writes its files, not when its scene is read.
     path = builtin_scene_path("default")
-    axes = parse_axes(["lights.0.intensity=1e6,1,2"])
+    axes = parse_axes(["ambient.intensity=1e6,0.1,0.2"])
     summary = run_sweep(path, axes, tmp_path, ["render.width=48", "render.height=48", 'render.spectral_dtype="half"'],
                         client=client, progress=False)
     assert (summary.failed, summary.rendered) == (1, 2)
@@ -257,10 +259,25 @@ def test_bad_sweeps_exit_2_and_write_nothing(tmp_path, capsys, arguments, messag
     assert not outdir.exists()
 
 
+@pytest.mark.parametrize("command, workers", [("render", 4 * (os.cpu_count() or 1) + 1), ("sweep", 10_000)])
+def test_workers_above_the_limit_are_one_line_before_any_cluster_starts(tmp_path, command, workers):
+    started = time.monotonic()
+    sweep = ["--set", "materials.0.n=1,2"] if command == "sweep" else []
+    completed = subprocess.run([sys.executable, "-m", "spectral_phong.cli", command, "--scene", "default", *sweep, "--size", "8x8",
+                                "--workers", str(workers), "-o", "out"], cwd=tmp_path, capture_output=True, text=True,
+                               timeout=CLUSTER_DEADLINE_S)
+    assert completed.returncode == 2
+    assert completed.stderr.strip().splitlines() == [
+        f"spectral-phong: error: --workers {workers}: at most {4 * (os.cpu_count() or 1)} worker processes on this machine "
+        f"(4 per core, {os.cpu_count() or 1} cores); for more, start a Dask cluster and give --scheduler ADDRESS"]
+    assert time.monotonic() - started < 30
+    assert not (tmp_path / "out").exists()
+
+
 def test_render_refuses_a_cube_without_bands_unknown_outputs_and_two_clusters(tmp_path, capsys):
     # (An unreachable scheduler: test_bad_sweeps_exit_2_and_write_nothing, through the same start_cluster.)
     assert cli.main(["render", "--size", "32x32", "-f", "zarr", "--set", "render.spectral_step=0", "-o", str(tmp_path / "b")]) == 2
-    assert "render.outputs: zarr holds the spectral cube" in capsys.readouterr().err
+    assert "render.outputs: zarr holds the spectral image" in capsys.readouterr().err
     assert cli.main(["render", "--size", "32x32", "-f", "exr,tiff", "-o", str(tmp_path / "c")]) == 2
     assert "-f exr,tiff: render.outputs: expected a non-empty list of distinct names" in capsys.readouterr().err
     assert cli.main(["render", "--workers", "2", "--scheduler", "tcp://127.0.0.1:9", "-o", str(tmp_path / "d")]) == 2

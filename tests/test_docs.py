@@ -68,7 +68,7 @@ def tracked_text_files():
         pytest.skip("not a git checkout")
     for name in listed.stdout.splitlines():
         path = ROOT / name
-        if path.suffix not in (".png", ".exr", ".ply") and path.is_file():
+        if path.suffix not in (".png", ".exr", ".ply", ".npz") and path.is_file():
             yield name, path.read_text(errors="replace")
 
 
@@ -94,7 +94,7 @@ def wheel(tmp_path_factory):
     for name, _ in tracked_text_files():
         (source / name).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / name, source / name)
-    for name in subprocess.run(["git", "ls-files", "*.ply"], cwd=ROOT, capture_output=True, text=True).stdout.split():
+    for name in subprocess.run(["git", "ls-files", "*.ply", "*.npz"], cwd=ROOT, capture_output=True, text=True).stdout.split():
         (source / name).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / name, source / name)
     out = tmp_path_factory.mktemp("wheel")
@@ -110,7 +110,8 @@ def test_wheel_holds_validation_and_data_inside_the_package(wheel):
     tops = {name.split("/")[0] for name in names if not name.split("/")[0].endswith(".dist-info")}
     assert tops == {"spectral_phong"}
     for expected in ("spectral_phong/validation/__init__.py", "spectral_phong/validation/lambertian_energy.py",
-                     "spectral_phong/data/metal_Au.csv", "spectral_phong/scenes/default.toml",
+                     "spectral_phong/data/metal_Au.csv", "spectral_phong/data/colour_tables.npz",
+                     "spectral_phong/data/colour_tables.json", "spectral_phong/scenes/default.toml",
                      "spectral_phong/scenes/models/torus.ply"):
         assert expected in names
 
@@ -129,7 +130,8 @@ def test_fresh_environment_imports_spectral_phong_validation_and_not_validation(
                    check=True, capture_output=True)
     code = ("import importlib.util, spectral_phong.validation as v, spectral_phong.spectra as s; "
             "assert importlib.util.find_spec('validation') is None; "
-            "assert v.__file__.startswith(%r); print(len(v.CHECKS), len(s.data_files()), s.data_files()[0].name)" % str(site))
+            "assert v.__file__.startswith(%r); s.spectrum('illuminant:D65'); "
+            "print(len(v.CHECKS), len(s.data_files()), s.data_files()[0].name)" % str(site))
     environment = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     ran = subprocess.run([python, "-c", code], cwd=tmp_path, capture_output=True, text=True, env=environment)
     assert ran.returncode == 0, ran.stderr

@@ -167,7 +167,7 @@ def test_attenuation_factor_matches_formula(model, constants):
 def test_attenuation_rejects_unknown_model_and_negative_constants():
     with pytest.raises(ValueError, match="one of"):
         Attenuation("cubic")
-    with pytest.raises(ValueError, match=r"c1: expected a number in \[0, inf\]"):
+    with pytest.raises(ValueError, match=r"c1: expected a number in \[0, ∞\]"):
         Attenuation("offset", c1=-1.0)
 
 

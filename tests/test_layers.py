@@ -11,9 +11,9 @@ PACKAGE = Path(__file__).resolve().parents[1] / "spectral_phong"
 VALIDATION = Path(__file__).resolve().parents[1] / "validation"
 # Data order: the scene parser sits below the methods, which read a parsed scene (method_names is the leaf that lets it
 # check a method's name).
-LAYERS = ["_types", "_jit", "_kernels", "_provenance", "schema", "scenes", "grid", "spectra", "colorimetry", "texture",
-          "fresnel", "illumination", "geometry", "mesh", "method_names", "scene", "methods", "pipeline", "output", "cube",
-          "distributed", "sweep", "validation", "bench", "report", "scene_report", "view", "cli", "__init__"]
+LAYERS = ["_types", "_jit", "_kernels", "_provenance", "_tables", "schema", "scenes", "grid", "spectra", "colorimetry", "texture",
+          "fresnel", "illumination", "geometry", "mesh_files", "mesh", "method_names", "scene", "methods", "pipeline", "output",
+          "cube", "distributed", "sweep", "validation", "bench", "report", "scene_report", "view", "cli", "__init__"]
 METHOD_LAYERS = ["sampling", "quadrature", "factorized", "shading", "transport", "strategies", "registry", "auto", "__init__"]
 KERNEL_IMPORTS = {"numpy", "math", "cmath", "numba", "typing"}  # typing: the NamedTuples of a kernel's own state
 MODULES = sorted(PACKAGE.glob("*.py")) + sorted((PACKAGE / "methods").glob("*.py")) + sorted(VALIDATION.glob("*.py"))

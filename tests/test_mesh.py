@@ -140,7 +140,7 @@ def test_bvh_hits_equal_brute_force(tmp_path):
 
 @pytest.mark.parametrize("content, name, message", [
     (None, "missing.ply", "not found"),
-    ("this is not a mesh", "broken.ply", "empty or unreadable"),
+    ("this is not a mesh", "broken.ply", "not a PLY file"),
     ("points", "points.vtp", "no faces"),
     ("nan", "nan.vtp", "NaN"),
 ])

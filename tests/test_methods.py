@@ -17,7 +17,8 @@ from spectral_phong.fresnel import (
     fresnel_table_intervals,
     refractive_index,
 )
-from spectral_phong.methods import emitter_rule, factorized_terms, gauss_rule, grid_for_step, sampling_for
+from spectral_phong.methods import choose_method, emitter_rule, factorized_terms, gauss_rule, grid_for_step, sampling_for
+from spectral_phong.pipeline import _probe as auto_probe
 from spectral_phong.pipeline import _render, auto_method
 from spectral_phong.scene import builtin_scene_path
 
@@ -259,12 +260,24 @@ def test_hero_is_reproducible_with_its_seed():
     assert np.any(a != c)
 
 
-def colorchecker_plane(light):
-    """The 24 ColorChecker patches as a Lambertian strip under ``light``, one patch per 2 columns."""
+def tabulated_patch(name, form):
+    """A ColorChecker patch by its library name, or as an inline table of its 5 nm data, every other
+    sample of it (10 nm), or its values on the 1 nm grid (360–830 nm, 0 outside the data)."""
+    if form == "library":
+        return f"colorchecker:{name}"
+    data = sp.spectrum(f"colorchecker:{name}")
+    wavelengths, values = {"5 nm": (data.wavelengths, data.values), "10 nm": (data.wavelengths[::2], data.values[::2]),
+                           "1 nm": (GRID.wavelengths, data.on_grid())}[form]
+    return {"wavelengths": wavelengths.tolist(), "values": values.tolist()}
+
+
+def colorchecker_plane(light, form="library"):
+    """The 24 ColorChecker patches (``tabulated_patch``'s ``form``) as a Lambertian strip under ``light``, one patch
+    per 2 columns."""
     import colour
 
     patches = list(colour.SDS_COLOURCHECKERS["ColorChecker N Ohta"])
-    materials = [{"name": p, "diffuse": f"colorchecker:{p}", "k_d": 1.0, "k_s": 0.0} for p in patches]
+    materials = [{"name": p, "diffuse": tabulated_patch(p, form), "k_d": 1.0, "k_s": 0.0} for p in patches]
     objects = [{"type": "sphere", "center": [-23 + 2 * i, 0, 0], "radius": 0.9, "material": p} for i, p in enumerate(patches)]
     return sp.Scene.from_dict({
         "render": {"width": 240, "height": 10, "spectral_step": 0},
@@ -274,12 +287,35 @@ def colorchecker_plane(light):
     })
 
 
-def colorchecker_errors(light, count, method="quadrature"):
+def patch_xyz(scene, method):
+    """XYZ of each patch of a colorchecker_plane (Lambertian, head-on) by ``method``'s sampling."""
+    sampling = sampling_for(scene, method)
+    return (sampling.diffuse * sampling.light_spd[0]) @ sampling.cmf_weights
+
+
+def colorchecker_errors(light, count, method="quadrature", form="library"):
     """ΔE2000 of each ColorChecker patch (Lambertian, head-on) by ``method``'s sampling against the 1 nm reference."""
-    scene = with_render(colorchecker_plane(light), samples=count, step_nm=float(count))
-    xyz = {name: (s.diffuse * s.light_spd[0]) @ s.cmf_weights
-           for name, s in ((name, sampling_for(scene, name)) for name in (method, "reference"))}
-    return delta_e_2000(xyz[method], xyz["reference"], scene.white_xyz())
+    scene = with_render(colorchecker_plane(light, form), samples=count, step_nm=float(count))
+    return delta_e_2000(patch_xyz(scene, method), patch_xyz(scene, "reference"), scene.white_xyz())
+
+
+_LAMPS = ["illuminant:D65", "illuminant:A", "illuminant:FL2", "illuminant:FL11", "illuminant:LED-B1"]
+
+
+@pytest.mark.parametrize("light", _LAMPS)
+@pytest.mark.parametrize("form", ["5 nm", "1 nm"])
+def test_quadrature_depends_on_a_reflectances_values_not_on_how_it_is_tabulated(light, form):
+    # The same piecewise-linear functions: the rule (its breakpoints where a reflectance drops to 0, read off the
+    # 1 nm grid) and so the result are the library's, to float rounding.
+    library = patch_xyz(with_render(colorchecker_plane(light), samples=32), "quadrature")
+    np.testing.assert_allclose(patch_xyz(with_render(colorchecker_plane(light, form), samples=32), "quadrature"), library,
+                               rtol=1e-12)
+
+
+@pytest.mark.parametrize("light", _LAMPS)
+@pytest.mark.parametrize("form", ["library", "10 nm", "1 nm"])
+def test_quadrature_keeps_every_colorchecker_patch_within_0_1_at_32_nodes(light, form):
+    assert colorchecker_errors(light, 32, form=form).max() <= 0.1
 
 
 def test_rgb_fails_under_fl11_where_spectral_methods_do_not():
@@ -294,6 +330,22 @@ def test_rgb_fails_under_fl11_where_spectral_methods_do_not():
 def test_auto_picks_factorized_for_builtin_scenes(name):
     scene, method, reason = auto_method(sp.load_scene(builtin_scene_path(name)))
     assert method == "factorized", reason
+
+
+@pytest.mark.parametrize("name", ["default", "meshes", "textured"])
+def test_auto_renders_no_probe_where_an_exact_method_wins_and_the_cheaper_ones_fail_on_their_terms(name):
+    # Each cheaper candidate's pure terms (a few XYZ) already exceed the tolerance: no 24×24 render is needed to
+    # rule it out, so choosing costs no render at all.
+    probes = []
+
+    def counting_probe(scene, method, rows):
+        probes.append(method)
+        return auto_probe(scene, method, rows)
+
+    scene = sp.load_scene(builtin_scene_path(name))
+    chosen, method, reason = choose_method(scene, True, counting_probe)
+    assert method == "factorized" and "exact" in reason and probes == [], (reason, probes)
+    assert "on its pure terms" in reason
 
 
 @pytest.mark.parametrize("light", ["illuminant:D65", "illuminant:FL11", "monochromatic:532.4", "illuminant:LED-RGB1"])

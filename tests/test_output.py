@@ -52,7 +52,7 @@ def test_spectral_exr_has_fichet_channels_and_header(tmp_path, result):
     with OpenEXR.File(str(path), separate_channels=True) as exr:
         header, channels = exr.header(), exr.channels()
         assert header["spectralLayoutVersion"] == "1.0"
-        assert header["emissiveUnits"] == "W.m^-2.sr^-1"
+        assert "emissiveUnits" not in header and header["spectralUnits"].startswith("relative spectral radiance")
         expected = {f"S0.{w},000000nm" for w in (400, 450, 500, 550, 600, 650, 700)}
         assert expected | {"R", "G", "B"} == set(channels)
         np.testing.assert_array_equal(channels["S0.550,000000nm"].pixels, result.spectral[..., 3])

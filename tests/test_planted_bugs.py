@@ -282,7 +282,7 @@ def test_dielectric_at_normal_incidence_transmits_and_reflects_its_fresnel_fract
 
 # 7. Dispersion: n(λ) per wavelength ----------------------------------------------------------------------------------
 
-WALL_DISTANCE, SQUARE, VIEW_HEIGHT, VIEW_PIXELS = 20.0, 0.5, 2.2, 24
+WALL_DISTANCE, SQUARE, VIEW_HEIGHT, VIEW_PIXELS = 20.0, 0.5, 2.2, 96
 
 
 def ball_lens_scene(nm: int) -> sp.Scene:
@@ -298,11 +298,12 @@ def ball_lens_scene(nm: int) -> sp.Scene:
                     ambient={"spectrum": f"monochromatic:{nm}", "intensity": 1.0})
 
 
-def snell_landing(n: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def snell_landing(n: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per pixel (docs/scene.md, "Pixels": an orthographic camera's parallel rays through the pixel centres), traced in
     numpy by Snell's law T = η d + (η cos θ − cos θ_t) N (docs/equation.md) through the ball of index n: the checker's
     reflectance where the straight-through ray lands (1 where ⌊u/s⌋ + ⌊v/s⌋ is even), its weight (1 − F₁)(1 − F₂) (1
-    for a ray that misses the ball), and the landing's distance to the nearest edge, in squares."""
+    for a ray that misses the ball), the landing's distance to the nearest edge, and how far apart neighbouring pixels'
+    landings are (what a pixel's ray cone spans there, which the texture lookup filters over), both in squares."""
     half = VIEW_HEIGHT / 2.0
     centres = (np.arange(VIEW_PIXELS) + 0.5) / VIEW_PIXELS
     x, y = np.meshgrid((2.0 * centres - 1.0) * half, (1.0 - 2.0 * centres) * half)  # rows top to bottom
@@ -321,29 +322,36 @@ def snell_landing(n: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     u, v = landing[..., 0] / SQUARE, landing[..., 1] / SQUARE
     white = (np.floor(u) + np.floor(v)) % 2 == 0
     edge = np.minimum(np.abs(u - np.round(u)), np.abs(v - np.round(v)))
-    return white.astype(float), np.where(hit, (1.0 - f_in) * (1.0 - f_out), 1.0), edge
+    spacing = np.max(np.abs(np.stack(np.gradient(u) + np.gradient(v))), axis=0)
+    return white.astype(float), np.where(hit, (1.0 - f_in) * (1.0 - f_out), 1.0), edge, spacing
 
 
 @pytest.mark.parametrize("method, settings", [("reference", {}), ("adaptive", {"step_nm": 1.0, "dispersion_step_nm": 1})],
                          ids=["reference", "adaptive at every nm"])
 def test_dispersion_images_each_wavelength_through_its_own_index(method, settings):
-    """A ball lens images the far checker differently at 450 and 650 nm (BK7: n 1.525 against 1.515): at each λ the
-    pixel is T ρ(landing) of the numpy Snell trace at n(λ), plus what the other paths (the front reflection) carry,
-    which weigh 1 − T in all and see at most Y = 1; and the two images differ in many pixels (their prediction does)."""
+    """A ball lens images the far checker differently at 450 and 650 nm (BK7: n 1.525 against 1.515): at each λ a
+    pixel whose cone lands inside one square is T ρ(landing) of the numpy Snell trace at n(λ), plus what the other
+    paths (the front reflection) carry, which weigh 1 − T in all and see at most Y = 1; and the two images differ in
+    many pixels (their prediction does)."""
     n = refractive_index("glass:BK7").on_grid()[0]
-    predicted = {}
+    predicted, rendered = {}, {}
     for nm in (450, 650):
-        white, through, edge = predicted[nm] = snell_landing(n[nm - 360])
+        white, through, edge, spacing = predicted[nm] = snell_landing(n[nm - 360])
         scene = ball_lens_scene(nm)
-        y = sp.render(replace(scene, render=replace(scene.render, **settings)), method, spectral=False).xyz[..., 1]
-        classified = edge > CHECKER_EDGE_SQUARES
-        assert classified.all()
-        excess = np.abs(y - through * white) - (1.0 - through)
+        y = rendered[nm] = sp.render(replace(scene, render=replace(scene.render, **settings)), method, spectral=False).xyz[..., 1]
+        # Where a pixel's cone lies inside one square the filtered checker reads that square exactly; the cone's width
+        # is about the neighbours' landing spacing (its half is what must fit): pixels nearer an edge are left out.
+        classified = edge > np.maximum(spacing, CHECKER_EDGE_SQUARES)
+        assert classified.sum() >= VIEW_PIXELS**2 // 8, classified.sum()  # enough pixels left to test
+        excess = np.where(classified, np.abs(y - through * white) - (1.0 - through), 0.0)
         assert excess.max() <= BOUND_ROUNDING_ABS, f"{nm} nm: {np.sum(excess > BOUND_ROUNDING_ABS)} pixels off the n(λ) image"
     # Pixels whose straight-through path carries most of the weight at both λ and lands on the other colour at 650 nm:
     # one n for both would image them alike, T ρ off by T, past the 1 − T the test allows.
     changed = (predicted[450][0] != predicted[650][0]) & (predicted[450][1] > 0.5) & (predicted[650][1] > 0.5)
     assert changed.sum() >= VIEW_PIXELS
+    # One n for both λ would render them alike bit for bit (the ambient is the white at each, and n is all that
+    # depends on λ); n(λ) moves the filtered landings and the Fresnel weights in many pixels.
+    assert np.sum(np.abs(rendered[450] - rendered[650]) > BOUND_ROUNDING_ABS) >= VIEW_PIXELS
 
 
 # 8. The reports' mean and max columns --------------------------------------------------------------------------------

@@ -136,7 +136,7 @@ def test_lamp_report_writes_quality_and_colorchecker(tmp_path):
 @pytest.mark.parametrize("arguments, message", [
     (["--set", "render.widht=5"], "unknown key 'widht' of render; did you mean 'width'"),
     (["--set", "render.width=abc"], "render.width: expected an integer"),
-    (["--set", "materials.gold.n=-3"], "materials[0].n: expected a number in [0, inf]"),
+    (["--set", "materials.gold.n=-3"], "materials[0].n: expected a number in [0, ∞]"),
     (["--set", "lights.7.intensity=1"], "no lights item '7'"),
     (["--size", "64by36"], "expected WIDTHxHEIGHT"),
     (["--spp", "3"], "a perfect square"),

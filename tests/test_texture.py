@@ -14,9 +14,18 @@ from spectral_phong.mesh import load_mesh
 from spectral_phong.methods import METHODS
 from spectral_phong.output import spectral_channel_name
 from spectral_phong.scenes import builtin_scene_path
-from spectral_phong.texture import checker_texture, image_texture, spectral_exr_texture
+from spectral_phong.texture import checker_texture, image_texture, mip_levels, spectral_exr_texture, texture_maps
 
-from .tolerances import FACTORIZED_REL, INTEGRATION_REL, TEXTURE_CONSTANT_ABS, TEXTURE_DELTA_E_ABS
+from .reference.raycast import camera_rays
+from .tolerances import (
+    FACTORIZED_REL,
+    FILTER_ROUNDING,
+    INTEGRATION_REL,
+    MINIFIED_SHARE,
+    MIP_MEAN_REL,
+    TEXTURE_CONSTANT_ABS,
+    TEXTURE_DELTA_E_ABS,
+)
 
 PATCHES = colour.SDS_COLOURCHECKERS["ColorChecker N Ohta"]
 WAVELENGTHS = PATCHES["orange"].wavelengths
@@ -229,7 +238,7 @@ def _bad(tmp_path, name):
     path = tmp_path / name
     if name == "garbage.png":
         path.write_bytes(b"not a png at all")
-        return path, "cannot read the image"
+        return path, "not a PNG, JPEG or TIFF image"
     if name == "emissive.exr":
         write_exr(path, np.full((2, 2, 2), 0.5), [500.0, 600.0], ["S0.500nm", "S0.600nm"])
         return path, "emissive"
@@ -277,7 +286,7 @@ def test_a_textured_mesh_needs_texture_coordinates_and_not_gouraud(tmp_path):
 
 def test_texture_keys_are_checked(tmp_path):
     for diffuse, words in (({"checker": ["constant:0.2"]}, "two spectra"),
-                           ({"checker": ["constant:0.2", "constant:1.5"]}, "not a reflectance"),
+                           ({"checker": ["constant:0.2", "constant:1.5"]}, "checker[1]: expected every sample in [0, 1], got 1.5"),
                            ({"texture": "x.png", "checker": ["constant:0.2", "constant:0.5"]}, "not both"),
                            ({"texture": "x.png", "scale": 2.0}, "scale belongs to a checker"),
                            ({"checker": ["constant:0.2", "constant:0.5"], "scale": 0}, "scale")):
@@ -314,3 +323,174 @@ def test_auto_takes_factorized_on_the_textured_scene_and_states_its_projection_e
     reference = sp.render(scene, "reference", spectral=False)
     seen = np.any(reference.xyz > 0, axis=-1)
     assert float(delta_e_2000(result.xyz[seen], reference.xyz[seen], scene.white_xyz()).max()) <= scene.render.tolerance
+
+
+# ------------------------------------------------------------------------------------------------------ filtering ---
+
+SQUARE = 0.25
+CHECKER_FLOOR = {"checker": ["colorchecker:orange", "colorchecker:cyan"], "scale": SQUARE}
+LOW_EYE = {"position": [0, 0.25, 0], "look_at": [0, 0.25, -1], "fov": 40}  # 0.25 over the floor, level: the horizon
+BALL_EYE = {"position": [0, 0.55, 2.5], "look_at": [0, 0.5, 0], "fov": 30}
+
+
+def floor_scene(diffuse, size=64, ball=None, camera=None):
+    """The floor y = 0 in ``diffuse`` lit from straight above by D65 (each pixel its O_d's white-normalised XYZ),
+    seen at 1 spp from LOW_EYE, or with ``ball`` (a material) a ball of radius ½ on it seen from BALL_EYE."""
+    materials = [{"name": "floor", "diffuse": diffuse, "k_a": 0.0, "k_d": 1.0, "k_s": 0.0}]
+    objects = [{"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0], "material": "floor"}]
+    if ball is not None:
+        materials.append({"name": "ball", "k_a": 0.0, "k_d": 0.0, "k_s": 0.0, **ball})
+        objects.append({"type": "sphere", "center": [0, 0.5, 0], "radius": 0.5, "material": "ball"})
+    return sp.Scene.from_dict({
+        "render": {"width": size, "height": size * 3 // 4, "spectral_step": 0, "max_depth": 6},
+        "camera": camera or (BALL_EYE if ball is not None else LOW_EYE),
+        "lights": [{"type": "directional", "direction": [0, 1, 0], "spectrum": "illuminant:D65"}],
+        "materials": materials, "objects": objects,
+    }, source="test")
+
+
+def share_of_b(ball=None, size=64):
+    """(H, W) where each pixel of the checker floor's render lies between the floor rendered all in its A spectrum
+    and all in B, less ½ (linear in O_d, so a pixel reading the squares' average is 0; NaN where the floor is not
+    seen), and the render."""
+    renders = [sp.render(floor_scene(d, size, ball), "reference").xyz for d in (CHECKER_FLOOR, "colorchecker:orange",
+                                                                              "colorchecker:cyan")]
+    checker, a, b = renders
+    contrast = b - a
+    norm = np.einsum("...c,...c->...", contrast, contrast)
+    seen = norm > 1e-6 * norm.max()
+    share = np.einsum("...c,...c->...", checker - 0.5 * (a + b), contrast) / np.where(seen, norm, 1.0)
+    return np.where(seen, share, np.nan)
+
+
+def test_a_receding_checker_is_box_filtered_to_its_average_towards_the_horizon():
+    share = share_of_b()
+    height = share.shape[0]
+    # The centre column's ray through row r meets the floor at the angle α below the horizon, 0.25/sin α away; its
+    # cone (a pixel's angle wide per unit) covers 0.25 × pixel / sin²α there, in squares b: off centre, more.
+    pixel = 2.0 * np.tan(np.radians(20.0)) / height
+    rows = np.arange(height // 2, height)
+    below = np.arctan(((rows + 0.5) - height / 2) * pixel)
+    squares = 0.25 * pixel / np.sin(below) ** 2 / SQUARE
+    far = squares >= 2.0
+    assert far.sum() >= 5
+    bound = 1.0 / (2.0 * squares[far] ** 2) + FILTER_ROUNDING
+    assert np.all(np.abs(share[rows[far]]) <= bound[:, None]), np.abs(share[rows[far]]).max(axis=1)
+    assert np.all(np.abs(share[rows[far]].mean(axis=1)) <= bound)
+    # Close up the squares stay sharp: a pixel within a square reads it (magnification, the box inside one square).
+    assert np.count_nonzero(np.abs(np.abs(share[-4:]) - 0.5) <= FILTER_ROUNDING) > 0.25 * share[-4:].size
+
+
+def ball_landings(ball, size):
+    """(H, W) how far from the ball's centre (along the floor) the mirrored or refracted camera ray through each pixel
+    lands on the floor (inf: the sky or not the ball), traced in numpy along the path's centre alone."""
+    origins, directions = camera_rays(BALL_EYE["position"], BALL_EYE["look_at"], [0, 1, 0], BALL_EYE["fov"], size,
+                                      size * 3 // 4)
+    o, d = np.asarray(origins, float).reshape(-1, 3), np.asarray(directions, float).reshape(-1, 3)
+    d = d / np.linalg.norm(d, axis=1)[:, None]
+    centre = np.array([0.0, 0.5, 0.0])
+
+    def meet(o, d, far):
+        oc = o - centre
+        b = np.einsum("ij,ij->i", oc, d)
+        with np.errstate(invalid="ignore"):
+            root = np.sqrt(b * b - np.einsum("ij,ij->i", oc, oc) + 0.25)
+        return -b + root if far else -b - root
+
+    def refract(d, n, eta):
+        cos = -np.einsum("ij,ij->i", d, n)
+        t = eta * d + (eta * cos - np.sqrt(1.0 - eta * eta * (1.0 - cos * cos)))[:, None] * n
+        return t / np.linalg.norm(t, axis=1)[:, None]
+
+    p = o + meet(o, d, False)[:, None] * d
+    n = (p - centre) / 0.5
+    if "k_r" in ball:
+        e = d - 2.0 * np.einsum("ij,ij->i", d, n)[:, None] * n
+    else:
+        inside = refract(d, n, 1.0 / ball["ior"])
+        p = p + meet(p, inside, True)[:, None] * inside
+        e = refract(inside, -(p - centre) / 0.5, ball["ior"])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(e[:, 1] < 0.0, -p[:, 1] / e[:, 1], np.inf)
+        landing = p + t[:, None] * e
+        distance = np.where(np.isfinite(t), np.hypot(landing[:, 0], landing[:, 2]), np.inf)
+    return np.where(np.isnan(distance), np.inf, distance).reshape(size * 3 // 4, size)
+
+
+@pytest.mark.parametrize("ball", [{"k_r": 1.0}, {"k_t": 1.0, "ior": 1.5}], ids=["mirror", "glass"])
+def test_a_checker_floor_minified_by_a_mirror_or_a_glass_ball_reads_its_average(ball):
+    # The ray cone widens at the ball (a convex mirror, or the ball's two refractions, which bring the far floor up
+    # into its lower half inverted): where the path lands 8 or more units away, the floor is minified to dozens of
+    # squares per pixel, and a 1-spp render reads their average; unfiltered, each such pixel read one square.
+    size = 48
+    share = share_of_b(ball, size)
+    landings = ball_landings(ball, size)
+    crop = (landings >= 8.0) & np.isfinite(landings)
+    assert crop.sum() >= 20
+    assert np.nanmax(np.abs(share[crop])) <= MINIFIED_SHARE
+    assert abs(np.nanmean(share[crop])) <= MINIFIED_SHARE
+
+
+def test_a_receding_image_floor_reads_its_mip_pyramids_mean_near_the_horizon(tmp_path):
+    path, _ = random_chart(tmp_path)  # 16 × 16 texels, one copy per unit of the floor
+    texture = spectral_exr_texture(path)
+    mean = texture.coefficients.mean(axis=(0, 1)) @ np.array([b.values for b in texture.basis])
+    height = 48
+    image = sp.render(floor_scene({"texture": str(path)}), "reference").xyz
+    flat = sp.render(floor_scene({"wavelengths": list(texture.basis[0].wavelengths), "values": list(mean)}), "reference").xyz
+    pixel = 2.0 * np.tan(np.radians(20.0)) / height
+    rows = np.arange(height // 2, height)
+    texels = 0.25 * pixel / np.sin(np.arctan(((rows + 0.5) - height / 2) * pixel)) ** 2 * 16
+    top = rows[texels >= 16.0]  # the footprint spans the texture: its pyramid's top, the mean
+    assert top.size >= 3
+    np.testing.assert_allclose(image[top], flat[top], rtol=MIP_MEAN_REL)
+    near = rows[texels < 1.0]  # magnified: the texels themselves, not the mean
+    assert np.abs(image[near] - flat[near]).max() > 0.01 * np.abs(flat[near]).max()
+
+
+def test_a_mip_pyramid_holds_area_averages_down_to_the_mean():
+    rng = np.random.default_rng(5)
+    for shape in ((16, 16), (84, 124), (5, 3), (1, 7)):
+        coefficients = rng.random((*shape, 3))
+        levels = mip_levels(coefficients)
+        assert levels[-1].shape[:2] == (1, 1)
+        for below, above in zip(levels, levels[1:]):
+            assert above.shape[:2] == (max(1, below.shape[0] // 2), max(1, below.shape[1] // 2))
+            np.testing.assert_allclose(above.mean(axis=(0, 1)), coefficients.mean(axis=(0, 1)), rtol=1e-12)
+            assert above.min() >= coefficients.min() and above.max() <= coefficients.max()  # convex: reflectances stay in [0, 1]
+    even = rng.random((4, 6, 2))
+    blocks = 0.25 * (even[0::2, 0::2] + even[1::2, 0::2] + even[0::2, 1::2] + even[1::2, 1::2])
+    np.testing.assert_allclose(mip_levels(even)[1], blocks, rtol=1e-15)
+
+
+def test_a_magnified_lookup_is_the_unfiltered_bilinear_one_exactly(tmp_path):
+    from spectral_phong._kernels.texture import texel_coefficients
+
+    path, _ = random_chart(tmp_path, size=8)
+    texture = spectral_exr_texture(path)
+    checker = checker_texture(sp.spectra.spectrum("colorchecker:red"), sp.spectra.spectrum("constant:0.5"), 1.0)
+    layout, texels = texture_maps((texture, checker))
+    rank = texture.rank
+    rng = np.random.default_rng(11)
+    out, unfiltered = np.zeros((1, rank)), np.zeros((1, rank))
+    for u, v in rng.random((200, 2)) * 3.0 - 1.0:
+        # Bilinear between the four nearest texel centres (v = 1 the top row), written out as before filtering.
+        x, y = (u - np.floor(u)) * 8 - 0.5, (1.0 - (v - np.floor(v))) * 8 - 0.5
+        left, top = np.floor(x), np.floor(y)
+        tx, ty = x - left, y - top
+        c0, r0 = int(left) % 8, int(top) % 8
+        grid = texture.coefficients
+        upper = grid[r0, c0] * (1.0 - tx) + grid[r0, (c0 + 1) % 8] * tx
+        lower = grid[(r0 + 1) % 8, c0] * (1.0 - tx) + grid[(r0 + 1) % 8, (c0 + 1) % 8] * tx
+        for footprint in (0.0, 0.5 / 8, 1.0 / 8):  # up to one texel
+            texel_coefficients(layout, texels, 0, u, v, footprint, out, 0)
+            np.testing.assert_array_equal(out[0], upper * (1.0 - ty) + lower * ty)
+        texel_coefficients(layout, texels, 0, u, v, 4.0 / 8, out, 0)  # minified: the mip levels, another value
+        assert np.abs(out[0] - (upper * (1.0 - ty) + lower * ty)).max() > 0.0
+        # A checker's box within one square reads that square, as the nearest texel did.
+        texel_coefficients(layout, texels, 1, u, v, 0.0, unfiltered, 0)
+        x, y = (u - np.floor(u)) * 2, (1.0 - (v - np.floor(v))) * 2
+        clear = min(abs(x - np.round(x)), abs(y - np.round(y)))  # to the nearest edge, in squares
+        texel_coefficients(layout, texels, 1, u, v, 0.99 * clear, out, 0)
+        np.testing.assert_array_equal(out[0, :2], unfiltered[0, :2])
+        assert set(unfiltered[0, :2]) == {0.0, 1.0}

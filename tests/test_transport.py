@@ -1,5 +1,6 @@
 """Recursion beyond direct light: mirrors, dielectrics, emitters, the background, and what each method does with them."""
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -169,7 +170,21 @@ def test_truncation_by_min_weight_stays_inside_its_bound():
     cut = sp.render(glass_scene(32, "render.max_depth=10", "render.min_weight=0.3"), "reference")
     difference = np.max(np.abs(cut.xyz - deep))
     assert 0.0 < difference <= cut.truncation_bound
-    assert "truncation ≤" in cut.reason
+    assert "truncation ≤" in cut.reason and "of the white's Y" in cut.reason
+
+
+@pytest.mark.parametrize("attenuation, cause", [
+    ("none", "material 'mirror' passes on all it receives (k_r + k_t = 1)"),
+    ("inverse_square", "light 0 has inverse_square attenuation"),
+])
+def test_an_unbounded_truncation_names_its_own_cause(attenuation, cause):
+    scene = scene_of([{"name": "mirror", "k_r": 1.0, "k_d": 0.2, "k_s": 0.0}],
+                     [{"type": "sphere", "center": [0, 0, 0], "radius": 1, "material": "mirror"}],
+                     lights=[{"position": [3, 3, 5], "attenuation": attenuation}],
+                     render={"width": 8, "height": 8, "spectral_step": 0, "max_depth": 0})
+    result = sp.render(scene, "reference")
+    assert math.isinf(result.truncation_bound) and cause in result.reason
+    assert ("attenuation" in result.reason) == (attenuation != "none")
 
 
 def test_factorized_is_refused_on_a_recursive_scene_and_auto_passes_it_over():
@@ -396,11 +411,11 @@ def test_extreme_dielectrics_stay_finite_at_grazing_views(glass):
 
 
 def test_adaptive_looks_a_texture_up_where_the_interpolated_path_lands():
-    from spectral_phong._kernels.texture import TEXTURE_COLUMNS, TEXTURE_HEIGHT, TEXTURE_NEAREST, TEXTURE_RANK, TEXTURE_WIDTH
+    from spectral_phong._kernels.texture import TEXTURE_COLUMNS, TEXTURE_HEIGHT, TEXTURE_LEVELS, TEXTURE_RANK, TEXTURE_WIDTH
     from spectral_phong._kernels.transport import _AMBIENT, _CHORD_TEXELS, _LEAVES, _interpolated, _on_chord
 
     layout = np.zeros((1, TEXTURE_COLUMNS))
-    layout[0, TEXTURE_WIDTH], layout[0, TEXTURE_HEIGHT], layout[0, TEXTURE_RANK], layout[0, TEXTURE_NEAREST] = 8, 8, 1, 1
+    layout[0, TEXTURE_WIDTH], layout[0, TEXTURE_HEIGHT], layout[0, TEXTURE_RANK], layout[0, TEXTURE_LEVELS] = 8, 8, 1, 1
     reflects = np.arange(64) % 8 < 4  # the left half of every row reflects, the right does not
     texels = np.where(reflects, 1.0, 0.0)[:, None]
     n_samples = 17
@@ -408,9 +423,9 @@ def test_adaptive_looks_a_texture_up_where_the_interpolated_path_lands():
     # One ambient term on the texture, recorded by the paths at samples 0, 8 and 16, landing at u = 0.1, 0.5, 0.9.
     leaves = (np.full((n_samples, _LEAVES), _AMBIENT), np.zeros((n_samples, _LEAVES)), np.zeros((n_samples, _LEAVES)),
               np.zeros((n_samples, _LEAVES), dtype=np.int64), np.zeros((n_samples, _LEAVES), dtype=np.int64),
-              np.zeros((n_samples, _LEAVES, 2)))
+              np.zeros((n_samples, _LEAVES, 3)))  # landings (u, v, footprint): footprint 0, unfiltered
     for sample, u in ((0, 0.1), (8, 0.5), (16, 0.9)):
-        leaves[2][sample, 0], leaves[5][sample, 0] = 2.0, (u, 0.5)
+        leaves[2][sample, 0], leaves[5][sample, 0] = 2.0, (u, 0.5, 0.0)
     spectra = (np.zeros((1, n_samples)), np.zeros(n_samples), ambient, np.zeros((1, n_samples)), np.zeros((1, n_samples)),
                layout, texels, basis, np.zeros((1, 1)))
     # through the coefficients, and through a palette of the two distinct texels' reflectances (0 and 0.5)

@@ -1,5 +1,8 @@
-"""3D views: off-screen screenshots are written and show something; the lobe geometry."""
+"""3D views: off-screen screenshots are written, at the render's size and mode, and show something; the lobe geometry."""
 
+import math
+import os
+import stat
 import subprocess
 import sys
 
@@ -9,9 +12,13 @@ from PIL import Image
 
 from spectral_phong.view import lobe_surface
 
+BALL = ('[render]\nwidth = 96\nheight = 64\n[[lights]]\ntype = "point"\nposition = [2, 3, 5]\n[[materials]]\nname = "m"\n'
+        '[[objects]]\ntype = "sphere"\ncenter = [0, 0, 0]\nradius = 1.0\nmaterial = "m"\n')
 
-def run_cli(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "spectral_phong.cli", *args], cwd=cwd, capture_output=True, text=True)
+
+def run_cli(*args, cwd, **options):
+    return subprocess.run([sys.executable, "-m", "spectral_phong.cli", *args], cwd=cwd, capture_output=True, text=True,
+                          **options)
 
 
 def test_view_screenshot_is_not_blank(tmp_path):
@@ -24,6 +31,80 @@ def test_view_screenshot_is_not_blank(tmp_path):
     assert pixels.std() > 10  # a lit red sphere on black, not a uniform frame
     reddish = (pixels[..., 0] > pixels[..., 1] + 30).mean()
     assert 0.05 < reddish < 0.9
+
+
+def test_view_screenshot_has_the_size_of_size_else_of_the_render(tmp_path):
+    (tmp_path / "ball.toml").write_text(BALL)
+    for extra, size in [(["--size", "160x120"], (160, 120)), ([], (96, 64))]:
+        completed = run_cli("view", "ball.toml", "--screenshot", "shot.png", *extra, cwd=tmp_path)
+        assert completed.returncode == 0, completed.stderr
+        with Image.open(tmp_path / "shot.png") as shot:
+            assert shot.size == size
+
+
+def test_view_screenshot_gets_the_mode_of_a_render_and_leaves_no_temporary(tmp_path):
+    (tmp_path / "ball.toml").write_text(BALL)
+    completed = run_cli("view", "ball.toml", "--screenshot", "shot.png", cwd=tmp_path, umask=0o027)
+    assert completed.returncode == 0, completed.stderr
+    assert stat.S_IMODE(os.stat(tmp_path / "shot.png").st_mode) == 0o666 & ~0o027  # as output.atomic_path writes
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["ball.toml", "shot.png"]
+
+
+TRIO = """
+[render]
+width = 160
+height = 120
+[camera]
+position = [0, 0, 6]
+look_at = [0, 0, 0]
+fov = 40
+[[lights]]
+type = "point"
+position = [3, 4, 6]
+[[materials]]
+name = "mirror"
+k_a = 0.0
+k_d = 0.0
+k_s = 0.0
+k_r = 1.0
+[[materials]]
+name = "glass"
+k_a = 0.0
+k_d = 0.0
+k_s = 0.0
+k_t = 1.0
+ior = "glass:BK7"
+[[materials]]
+name = "lamp"
+k_a = 0.0
+k_d = 0.0
+k_s = 0.0
+emission = "colorchecker:blue"
+[[materials]]
+name = "wall"
+diffuse = "colorchecker:red"
+"""
+TRIO += "".join(f'[[objects]]\ntype = "sphere"\ncenter = [{x}, 0, 0]\nradius = 0.7\nmaterial = "{name}"\n'
+                for x, name in [(-1.6, "mirror"), (0.0, "glass"), (1.6, "lamp")])
+TRIO += '[[objects]]\ntype = "plane"\npoint = [0, 0, -2]\nnormal = [0, 0, 1]\nmaterial = "wall"\n'
+
+
+def test_view_draws_mirrors_glass_and_emitters(tmp_path):
+    # Lit by direct light alone, all three spheres (no Phong terms) would be black.
+    (tmp_path / "trio.toml").write_text(TRIO)
+    completed = run_cli("view", "trio.toml", "--screenshot", "shot.png", cwd=tmp_path)
+    assert completed.returncode == 0, completed.stderr
+    pixels = np.asarray(Image.open(tmp_path / "shot.png").convert("RGB")).astype(float)
+
+    def centre(x):  # mean colour of 5×5 pixels about the image of (x, 0, 0): 60 px are 6 tan 20° scene units
+        column = round(80 + x / (6 * math.tan(math.radians(20))) * 60)
+        return pixels[58:63, column - 2:column + 3].reshape(-1, 3).mean(axis=0)
+
+    mirror, glass, lamp = centre(-1.6), centre(0.0), centre(1.6)
+    wall = pixels[5:10, 5:10].reshape(-1, 3).mean(axis=0)
+    assert mirror.min() > 60  # a metal reflecting a bright sky
+    assert glass[0] > glass[1] + 30 and glass[0] > glass[2] + 30 and np.abs(glass - wall).max() > 20  # the red wall, veiled
+    assert lamp[2] > lamp[0] + 50 and lamp[2] > lamp[1] + 50  # the emission's blue
 
 
 def test_lobe_screenshot_is_written(tmp_path):

@@ -2,8 +2,9 @@
 written from the equations, not from the kernels: mirrors, glass (constant and dispersive), total internal reflection,
 absorption, emitters, filtered shadows and the truncation rule, then each method on its own samples, then random scenes.
 
-Pixels are compared where the oracle's path is stable (``stable_pixels``: the same surfaces, shadows, checker squares and
-truncations when the camera ray is tilted by 1e-7 rad), and each test requires most of its pixels to be so.
+Pixels are compared where the oracle's path is stable (``stable_pixels``: the same surfaces, shadows and truncations when
+the camera ray is tilted by 1e-7 rad; a checker, box-filtered over the ray cone's footprint, has no edge to
+cross), and each test requires most of its pixels to be so.
 """
 
 import warnings
@@ -51,7 +52,7 @@ ORACLE_REL = KERNEL_REL
 # largest band (one rounding of the oracle's float64 band is FLOAT32_REL / 2; the renderer's exceed it from depth 0).
 BAND_REL = 100 * FLOAT32_REL
 
-# A test of one scene needs most pixels comparable: silhouettes, shadow edges and checker edges pass near few pixel
+# A test of one scene needs most pixels comparable: silhouettes and shadow edges pass near few pixel
 # centres, so fewer than this fraction stable means the scene, not the rounding, is at fault.
 STABLE_FRACTION = 0.85
 

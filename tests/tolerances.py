@@ -106,3 +106,19 @@ TABLE_DECIMALS_ABS = 5e-3
 # the same order (fastmath off, so no contraction into fused multiply-adds), with libm's functions on both sides:
 # rounding at most, measured bit for bit equal.
 NO_JIT_REL = 1e-12
+
+# Texture filtering (tests/test_texture.py). A checker box-filtered over b squares on each axis has a share of its
+# B squares within 1/(2b²) of ½ (each axis's share is within 1/(2b) of ½, and B is where exactly one axis is odd); the
+# bound itself is exact, so it is allowed float64 rounding of the render's sums on top, relative to the A–B contrast.
+FILTER_ROUNDING = 1e-9
+
+# The floor seen in a mirror ball or through a glass ball where the path lands ≥ 8 units away (minified: the cone
+# covers dozens of squares there): the share of B within this of ½. The box filter's bound there is below 1e-4; the
+# glass's Fresnel-reflected and internal branches land on the same far floor or in the black sky (measured 1.3e-4
+# through glass, 1.2e-5 in the mirror, 0.5 unfiltered at every such pixel).
+MINIFIED_SHARE = 0.01
+
+# The top of a mip pyramid is the mean of a texture's texels (each level an area average of the one below): a floor
+# read there renders as the floor of the texels' mean spectrum, to float64 rounding of 256-texel means and of the
+# basis sums (≈ 1e-14 relative).
+MIP_MEAN_REL = 1e-9

@@ -242,6 +242,16 @@ _SPHERE, _PLANE, _TRIANGLE = 0, 1, 2  # kinds of primary hit
 
 
 @jit(inline=True)
+def camera_cone(camera, height):
+    """(width at the camera, spread per unit of t) of a pixel's ray cone [AkenineMoller2019]: a pixel's height
+    2 tan(fov/2) / H as its spread (perspective), or as its width (orthographic)."""
+    pixel = 2.0 * camera[CAMERA_HALF_HEIGHT] / height
+    if camera[CAMERA_ORTHOGRAPHIC] > 0.5:
+        return pixel, 0.0
+    return 0.0, pixel
+
+
+@jit(inline=True)
 def _tile_rays(camera, width, height, first_row, first_column, n_rays, rays):
     """Camera rays through the first n_rays pixel centres of the tile at (first_row, first_column):
     pixel (first_row + k // _TILE, first_column + k % _TILE) in column k of rays (rows: origin, unit
@@ -282,10 +292,12 @@ def _tile_nearest(rays, n_rays, spheres, candidates, n_candidates, planes, neare
 def _surface(
     rays, k, t, kind, hit_index, u, v, spheres, sphere_material, planes, plane_material, vertices, triangles,
     mesh_normals, mesh_material, mesh_shading, mesh_uv, index, material_id, normal, to_viewer, triangle, barycentric,
-    uv, hits, column, textured,
+    uv, footprint, cone_width, cone_spread, hits, column, textured,
 ):
     """Writes the primary hit of tile ray k at ``index`` of the GeometryBuffer arrays, and its point and
-    geometric normal facing the viewer in hits[:, column]; returns whether the ray hit anything."""
+    geometric normal facing the viewer in hits[:, column]; returns whether the ray hit anything. On a textured
+    surface the footprint there of the pixel's ray cone, of ``cone_width`` at the camera and ``cone_spread`` per unit
+    of t."""
     triangle[index] = -1
     if kind == MISS:
         material_id[index] = MISS
@@ -299,14 +311,17 @@ def _surface(
         nz = (pz - spheres[hit_index, SPHERE_CENTRE + 2]) * inverse_r
         gx, gy, gz = nx, ny, nz
         material_id[index] = sphere_material[hit_index]
+        density = 0.0
         if textured:
             if spheres[hit_index, SPHERE_REPEAT] > 0.0:
-                sphere_uv(spheres, hit_index, nx, ny, nz, uv, index)
+                density = sphere_uv(spheres, hit_index, nx, ny, nz, uv, index)
     elif kind == _PLANE:
         nx, ny, nz = planes[hit_index, PLANE_NORMAL], planes[hit_index, PLANE_NORMAL + 1], planes[hit_index, PLANE_NORMAL + 2]
         gx, gy, gz = nx, ny, nz
         material_id[index] = plane_material[hit_index]
+        density = 0.0
         if textured:
+            density = plane_density(planes, hit_index)
             qx, qy = px - planes[hit_index, PLANE_POINT], py - planes[hit_index, PLANE_POINT + 1]
             qz = pz - planes[hit_index, PLANE_POINT + 2]
             uv[index, 0] = qx * planes[hit_index, PLANE_U] + qy * planes[hit_index, PLANE_U + 1] + qz * planes[hit_index, PLANE_U + 2]
@@ -320,7 +335,9 @@ def _surface(
         gx, gy, gz = gx / length, gy / length, gz / length
         material_id[index] = mesh_material[hit_index]
         w = 1.0 - u - v
+        density = 0.0
         if textured:
+            density = triangle_density(mesh_uv, a, b, c, length)
             uv[index, 0] = w * mesh_uv[a, 0] + u * mesh_uv[b, 0] + v * mesh_uv[c, 0]
             uv[index, 1] = w * mesh_uv[a, 1] + u * mesh_uv[b, 1] + v * mesh_uv[c, 1]
         if mesh_shading[hit_index] == SHADING_FLAT:
@@ -338,6 +355,8 @@ def _surface(
             if mesh_shading[hit_index] == SHADING_GOURAUD:
                 triangle[index] = hit_index
                 barycentric[index, 0], barycentric[index, 1] = u, v
+    if textured:
+        footprint[index] = cone_footprint(cone_width + cone_spread * t, density, dx, dy, dz, gx, gy, gz)
     # Two-sided shading: the geometric normal decides which side faces the viewer (-d).
     if gx * dx + gy * dy + gz * dz > 0.0:
         nx, ny, nz, gx, gy, gz = -nx, -ny, -nz, -gx, -gy, -gz
@@ -352,7 +371,8 @@ def _surface(
 def sphere_uv(spheres, s, nx, ny, nz, uv, index):
     """Texture coordinates of sphere s at the outward unit normal n: u = φ/2π, φ the angle about its pole w
     from its seam direction s towards e = w × s (eastwards: u grows to the right seen from outside);
-    v = 1 − θ/π, θ the angle from w (the pole w is the texture's top row); both times its repeat."""
+    v = 1 − θ/π, θ the angle from w (the pole w is the texture's top row); both times its repeat R. Returns the
+    texture coordinates' density there, √(dA_uv / dA) = R / (π r √(2 sin θ)) per scene unit (sin θ floored at 1e-12)."""
     wx, wy, wz = spheres[s, SPHERE_POLE], spheres[s, SPHERE_POLE + 1], spheres[s, SPHERE_POLE + 2]
     sx, sy, sz = spheres[s, SPHERE_SEAM], spheres[s, SPHERE_SEAM + 1], spheres[s, SPHERE_SEAM + 2]
     ex, ey, ez = wy * sz - wz * sy, wz * sx - wx * sz, wx * sy - wy * sx
@@ -361,6 +381,32 @@ def sphere_uv(spheres, s, nx, ny, nz, uv, index):
     cos_theta = min(max(nx * wx + ny * wy + nz * wz, -1.0), 1.0)
     repeat = spheres[s, SPHERE_REPEAT]
     uv[index, 0], uv[index, 1] = turn * repeat, (1.0 - math.acos(cos_theta) / math.pi) * repeat
+    sin_theta = max(math.sqrt(1.0 - cos_theta * cos_theta), 1e-12)
+    return repeat / (math.pi * spheres[s, SPHERE_RADIUS] * math.sqrt(2.0 * sin_theta))
+
+
+@jit(inline=True)
+def plane_density(planes, s):
+    """The texture coordinates' density on plane s, √(|u axis| |v axis|) per scene unit."""
+    uu = planes[s, PLANE_U] ** 2 + planes[s, PLANE_U + 1] ** 2 + planes[s, PLANE_U + 2] ** 2
+    vv = planes[s, PLANE_V] ** 2 + planes[s, PLANE_V + 1] ** 2 + planes[s, PLANE_V + 2] ** 2
+    return math.sqrt(math.sqrt(uu * vv))
+
+
+@jit(inline=True)
+def triangle_density(mesh_uv, a, b, c, doubled_area):
+    """The texture coordinates' density on the triangle abc whose |e1 × e2| is ``doubled_area``: √(its area in
+    texture coordinates / its area) per scene unit, constant across it."""
+    du1, dv1 = mesh_uv[b, 0] - mesh_uv[a, 0], mesh_uv[b, 1] - mesh_uv[a, 1]
+    du2, dv2 = mesh_uv[c, 0] - mesh_uv[a, 0], mesh_uv[c, 1] - mesh_uv[a, 1]
+    return math.sqrt(abs(du1 * dv2 - dv1 * du2) / doubled_area) if doubled_area > 0.0 else 0.0
+
+
+@jit(inline=True)
+def cone_footprint(width, density, dx, dy, dz, gx, gy, gz):
+    """The footprint in texture coordinates of a ray cone of ``width`` meeting a surface of unit normal g along d:
+    |width| / |d·g| × density [AkenineMoller2019] (|d·g| floored at 1e-9: grazing, the coarsest filter)."""
+    return abs(width) * density / max(abs(dx * gx + dy * gy + dz * gz), 1e-9)
 
 
 @jit(inline=True)
@@ -440,8 +486,9 @@ def _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, has_mes
         mesh_shading, mesh_uv, light_vectors, light_directional, light_shadows,
     ) = borrowed(scene)
     vertices, triangles, order, node_min, node_max, child, leaf, edges = borrowed(mesh)
-    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv = borrowed(out)
+    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv, footprint = borrowed(out)
     n_spheres, n_lights = spheres.shape[0], light_vectors.shape[0]
+    cone_width, cone_spread = camera_cone(camera, height)
     tiles = ((row_stop - row_start + _TILE - 1) // _TILE) * ((width + _TILE - 1) // _TILE)
     tasks = min(tiles, PARALLEL_TASKS)
     for task in range(worker, tasks, workers):
@@ -487,7 +534,7 @@ def _trace_tiles(scene, mesh, row_start, row_stop, out, worker, workers, has_mes
                     if _surface(
                         rays, k, t, kind, hit_index, u, v, spheres, sphere_material, planes, plane_material, vertices,
                         triangles, mesh_normals, mesh_material, mesh_shading, mesh_uv, index, material_id, normal,
-                        to_viewer, triangle, barycentric, uv, hits, n_hits, textured,
+                        to_viewer, triangle, barycentric, uv, footprint, cone_width, cone_spread, hits, n_hits, textured,
                     ):
                         hit_pixels[n_hits] = index
                         n_hits += 1
@@ -508,7 +555,7 @@ def trace_points(scene, mesh, points, point_normals, out, worker, workers):
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
      mesh_uv, light_vectors, light_directional, light_shadows) = borrowed(scene)
     vertices, triangles, order, node_min, node_max, child, leaf, edges = borrowed(mesh)
-    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv = borrowed(out)
+    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv, footprint = borrowed(out)
     points, point_normals = borrowed((points, point_normals))
     orthographic = camera[CAMERA_ORTHOGRAPHIC] > 0.5
     n_points, n_lights = points.shape[0], light_vectors.shape[0]

@@ -19,7 +19,8 @@ DIFFUSE_FRESNEL below, light rows with ATTENUATION_MODEL … ATTENUATION_C3),
 ``sampling`` a spectral_phong.methods.SpectralSampling, ``terms`` a
 spectral_phong.methods.FactorizedTerms and ``maps`` a spectral_phong.methods.TextureMaps
 (see _kernels/texture.py). A textured material's O_d is Σ_k c_k B_k, its coefficients c_k
-looked up per pixel and its basis B_k sampled like every spectrum (sampling.texture_basis).
+looked up per pixel (filtered over the footprint of its ray cone) and its basis B_k sampled like every spectrum
+(sampling.texture_basis).
 """
 
 
@@ -186,11 +187,11 @@ _BLOCK = 64
 
 
 @jit(inline=True)
-def run_texels(layout, texels, texture, uv, first, count, out):
-    """out[i] = the texture's coefficients at the pixels first + i, i < count."""
+def run_texels(layout, texels, texture, uv, footprint, first, count, out):
+    """out[i] = the texture's coefficients at the pixels first + i, i < count, filtered over their footprints."""
     for i in range(count):
         pixel = first + i
-        texel_coefficients(layout, texels, texture, uv[pixel, 0], uv[pixel, 1], out, i)
+        texel_coefficients(layout, texels, texture, uv[pixel, 0], uv[pixel, 1], footprint[pixel], out, i)
 
 
 @jit(inline=True)
@@ -295,7 +296,7 @@ def shade_hero_textured(geometry, constants, sampling, maps, hero_samples, cdf, 
 @jit(inline=True)
 def _shade_runs(geometry, constants, sampling, maps, hero, hero_samples, cdf, seed, pixel_offset, xyz_out, spectral_out,
                 worker, workers, textured):
-    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv = borrowed(geometry)
+    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv, footprint = borrowed(geometry)
     coefficients, attenuation = borrowed(constants)
     (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
      texture_basis) = borrowed(sampling)
@@ -330,7 +331,7 @@ def _shade_runs(geometry, constants, sampling, maps, hero, hero_samples, cdf, se
                 if textured:
                     texture = int(coefficients[m, TEXTURE])
                     if texture >= 0:
-                        run_texels(layout, texels, texture, uv, first, last - first, run_coefficients)
+                        run_texels(layout, texels, texture, uv, footprint, first, last - first, run_coefficients)
                         texel_spectra(texture, texture_basis, run_coefficients, int(layout[texture, TEXTURE_RANK]),
                                       last - first, run_spectra)
                         reflectance, row_base, row_step = run_spectra, 0, 1
@@ -480,7 +481,7 @@ def shade_factorized(geometry, constants, terms, maps, out, worker, workers):
     material's O_d is 0 here; shade_factorized_textures adds its terms after, so that a scene
     without textures does not compile them.
     """
-    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv = borrowed(geometry)
+    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv, footprint = borrowed(geometry)
     coefficients, attenuation = borrowed(constants)
     (ambient, diffuse, diffuse_schlick, specular, specular_schlick, diffuse_fresnel_table, specular_fresnel_table,
      band_centres, table_error, texture_ambient, texture_diffuse, texture_diffuse_schlick,
@@ -514,7 +515,7 @@ def shade_factorized_textures(geometry, constants, terms, maps, out, worker, wor
     """Adds the O_d terms of every textured run to ``out`` after shade_factorized (textured_run, with
     terms.texture_* the functionals of each texture's basis spectra in place of O_d), over the same
     contiguous blocks, so that a thread adds to what it shaded."""
-    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv = borrowed(geometry)
+    material_id, normal, to_viewer, to_light, light_distance, visibility, triangle, barycentric, uv, footprint = borrowed(geometry)
     coefficients, attenuation = borrowed(constants)
     (ambient, diffuse, diffuse_schlick, specular, specular_schlick, diffuse_fresnel_table, specular_fresnel_table,
      band_centres, table_error, texture_ambient, texture_diffuse, texture_diffuse_schlick,
@@ -537,7 +538,7 @@ def shade_factorized_textures(geometry, constants, terms, maps, out, worker, wor
                     texture = int(coefficients[m, TEXTURE])
                     run_weights(m, first, last - first, coefficients, attenuation, normal, to_viewer, to_light,
                                 light_distance, visibility, weights, scratch)
-                    run_texels(layout, texels, texture, uv, first, last - first, run_coefficients)
+                    run_texels(layout, texels, texture, uv, footprint, first, last - first, run_coefficients)
                     textured_run(m, texture, first, last - first, coefficients, weights, run_coefficients,
                                  int(layout[texture, TEXTURE_RANK]), texture_ambient, texture_diffuse,
                                  texture_diffuse_schlick, texture_diffuse_fresnel_table, out)

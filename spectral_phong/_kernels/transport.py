@@ -8,6 +8,12 @@ w          a path's weight per sample: the product of the weights above along it
 
     I_λ = E_λ + [Phong terms] + k_r W_r I_λ(R_v) + k_t [F I_λ(R_v) + (1 − F) e^(−σ_λ d) I_λ(T_v(λ))]
 
+A path entry carries a ray cone [AkenineMoller2019]: its width at the surface it leaves and its spread per unit
+of t; width += spread t along a segment, and at a surface of signed curvature κ (1/r on a sphere seen from
+outside, −1/r from inside, 0 on planes and triangles) a mirror adds 2κ × width to the spread and a refraction of
+η = n₁/n₂ makes it η spread − (1 − η) κ width (the paraxial vergence of a refracting surface). A texture is read
+over the cone's footprint where the path lands (_kernels/texture.py).
+
 The kernel runs in named stages, each a function below: camera ray (_shade_task) → nearest hit (nearest_hit)
 → hit frame (hit_frame) → shade the hit (_add_emitted, _shade_local: ambient and each light with its filtered
 shadow, shadow_transmittance) → split (_split: mirror, Fresnel reflect and transmit, the method's wavelength policy
@@ -60,7 +66,11 @@ from .geometry import (
     _ray,
     _shadow_lift,
     _sphere_t,
+    camera_cone,
+    cone_footprint,
+    plane_density,
     sphere_uv,
+    triangle_density,
 )
 from .phong import (
     ATTENUATION_C1,
@@ -86,13 +96,14 @@ from .phong import (
 )
 from .texture import (
     TEXTURE_HEIGHT,
-    TEXTURE_NEAREST,
     TEXTURE_OFFSET,
     TEXTURE_RANK,
     TEXTURE_WIDTH,
     bilinear,
+    level_column,
+    level_corners,
     texel_coefficients,
-    texel_corners,
+    texture_level,
 )
 
 # Columns of a material's path row: k_r, k_t, and flags for a dispersive dielectric (n varies with λ),
@@ -102,10 +113,11 @@ PATH_COLUMNS = 6
 # Hero policies at a dispersive dielectric: drop the secondary wavelengths only on the refracted
 # ray (the renderer's), or as soon as the material is hit (pbrt-v4's, for comparison).
 HERO_DROP_ON_REFRACTION, HERO_DROP_ON_HIT = 0, 1
-# A path entry on the stack: its ray (origin, unit direction, and how far past its surface it was started: that
-# length counts towards absorption), and its entries first ≤ k < stop, uniform when its weights are all weights[first].
-RAY_OX, RAY_OY, RAY_OZ, RAY_DX, RAY_DY, RAY_DZ, RAY_STARTED = range(7)
-RAY_COLUMNS = 7
+# A path entry on the stack: its ray (origin, unit direction, how far past its surface it was started: that length
+# counts towards absorption and the cone, and its cone's width at that surface and spread), and its entries
+# first ≤ k < stop, uniform when its weights are all weights[first].
+RAY_OX, RAY_OY, RAY_OZ, RAY_DX, RAY_DY, RAY_DZ, RAY_STARTED, RAY_WIDTH, RAY_SPREAD = range(9)
+RAY_COLUMNS = 9
 RANGE_FIRST, RANGE_STOP, RANGE_UNIFORM = range(3)
 RANGE_COLUMNS = 3
 MARKER_DEPTH = -1  # the depth of adaptive's marker entry, which starts the next 1 nm path when it is popped
@@ -118,10 +130,11 @@ MARKER_DEPTH = -1  # the depth of adaptive's marker entry, which starts the next
 PIXEL_COLUMNS = 12
 # A pixel's sums (TransportScratch.pixel_sums): the weight truncated on scalar-weight paths, the traced 1 nm path's
 # truncated weight and radiance when it started; the split's point, ray direction, shading and geometric normals
-# facing the ray, cos θ_v, lift off the surface and k_t.
+# facing the ray, cos θ_v, lift off the surface and k_t, and the cone's width, spread and the surface's curvature there.
 (SUM_TRUNCATED_SCALAR, SUM_TRUNCATED_BEFORE, SUM_RADIANCE_BEFORE, SPLIT_PX, SPLIT_PY, SPLIT_PZ, SPLIT_DX, SPLIT_DY, SPLIT_DZ,
- SPLIT_NX, SPLIT_NY, SPLIT_NZ, SPLIT_GX, SPLIT_GY, SPLIT_GZ, SPLIT_COS, SPLIT_LIFT, SPLIT_K_T) = range(18)
-SUM_COLUMNS = 18
+ SPLIT_NX, SPLIT_NY, SPLIT_NZ, SPLIT_GX, SPLIT_GY, SPLIT_GZ, SPLIT_COS, SPLIT_LIFT, SPLIT_K_T, SPLIT_WIDTH, SPLIT_SPREAD,
+ SPLIT_CURVATURE) = range(21)
+SUM_COLUMNS = 21
 # What shadow_transmittance found between a point and a light.
 SHADOW_BLOCKED, SHADOW_CLEAR, SHADOW_FILTERED = 0, 1, 2
 # A 1 nm path's signature hashes the surfaces it met and the shadows it saw (_mix), so that two paths are alike
@@ -198,18 +211,20 @@ def nearest_hit(ox, oy, oz, dx, dy, dz, t_max, scene, mesh, stack):
 
 @jit(inline=True)
 def _winding_normal(vertices, a, b, c):
-    """Unit normal (b − a) × (c − a) of the triangle abc: out of a closed mesh wound anticlockwise from outside."""
+    """Unit normal (b − a) × (c − a) of the triangle abc (out of a closed mesh wound anticlockwise from outside), and
+    |(b − a) × (c − a)|."""
     e1x, e1y, e1z = vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1], vertices[b, 2] - vertices[a, 2]
     e2x, e2y, e2z = vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1], vertices[c, 2] - vertices[a, 2]
     gx, gy, gz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
     length = math.sqrt(gx * gx + gy * gy + gz * gz)
-    return gx / length, gy / length, gz / length
+    return gx / length, gy / length, gz / length, length
 
 
 @jit(inline=True)
 def hit_frame(kind, index, u, v, px, py, pz, scene, mesh, uv):
     """Outward unit geometric normal g, unit shading normal, material and texture coordinates (written to
-    uv[0]) of the hit at p (a triangle's g follows its winding, which the scene makes outward for dielectrics)."""
+    uv[0, :2], their density per scene unit to uv[0, 2]) of the hit at p (a triangle's g follows its winding, which
+    the scene makes outward for dielectrics)."""
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
      mesh_uv, light_vectors, light_directional, light_shadows) = scene
     vertices, triangles, order, node_min, node_max, child, leaf, edges = mesh
@@ -221,16 +236,18 @@ def hit_frame(kind, index, u, v, px, py, pz, scene, mesh, uv):
         length = math.sqrt(gx * gx + gy * gy + gz * gz)
         gx, gy, gz = gx / length, gy / length, gz / length
         if spheres[index, SPHERE_REPEAT] > 0.0:
-            sphere_uv(spheres, index, gx, gy, gz, uv, 0)
+            uv[0, 2] = sphere_uv(spheres, index, gx, gy, gz, uv, 0)
         return gx, gy, gz, gx, gy, gz, sphere_material[index]
     if kind == _PLANE:
         gx, gy, gz = planes[index, PLANE_NORMAL], planes[index, PLANE_NORMAL + 1], planes[index, PLANE_NORMAL + 2]
         qx, qy, qz = px - planes[index, PLANE_POINT], py - planes[index, PLANE_POINT + 1], pz - planes[index, PLANE_POINT + 2]
         uv[0, 0] = qx * planes[index, PLANE_U] + qy * planes[index, PLANE_U + 1] + qz * planes[index, PLANE_U + 2]
         uv[0, 1] = qx * planes[index, PLANE_V] + qy * planes[index, PLANE_V + 1] + qz * planes[index, PLANE_V + 2]
+        uv[0, 2] = plane_density(planes, index)
         return gx, gy, gz, gx, gy, gz, plane_material[index]
     a, b, c = triangles[index, 0], triangles[index, 1], triangles[index, 2]
-    gx, gy, gz = _winding_normal(vertices, a, b, c)
+    gx, gy, gz, doubled_area = _winding_normal(vertices, a, b, c)
+    uv[0, 2] = triangle_density(mesh_uv, a, b, c, doubled_area)
     w = 1.0 - u - v
     uv[0, 0] = w * mesh_uv[a, 0] + u * mesh_uv[b, 0] + v * mesh_uv[c, 0]
     uv[0, 1] = w * mesh_uv[a, 1] + u * mesh_uv[b, 1] + v * mesh_uv[c, 1]
@@ -258,7 +275,7 @@ def _crossing_cosine(kind, index, hx, hy, hz, lx, ly, lz, scene, mesh):
     if kind == _PLANE:
         return plane_material[index], (planes[index, PLANE_NORMAL] * lx + planes[index, PLANE_NORMAL + 1] * ly
                                        + planes[index, PLANE_NORMAL + 2] * lz)
-    gx, gy, gz = _winding_normal(vertices, triangles[index, 0], triangles[index, 1], triangles[index, 2])
+    gx, gy, gz, _ = _winding_normal(vertices, triangles[index, 0], triangles[index, 1], triangles[index, 2])
     return mesh_material[index], gx * lx + gy * ly + gz * lz
 
 
@@ -325,7 +342,7 @@ def follow_refraction(scene, mesh, paths, ray, sample, most_surfaces, out):
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
      palette) = paths
     stack = np.empty(_STACK, dtype=np.int64)
-    uv = np.zeros((1, 2))
+    uv = np.zeros((1, 3))
     ox, oy, oz, dx, dy, dz = ray[0], ray[1], ray[2], ray[3], ray[4], ray[5]
     for i in range(most_surfaces):
         t, kind, index, u, v = nearest_hit(ox, oy, oz, dx, dy, dz, math.inf, scene, mesh, stack)
@@ -352,7 +369,8 @@ def follow_refraction(scene, mesh, paths, ray, sample, most_surfaces, out):
 class FineLeaves(NamedTuple):
     """The terms each 1 nm path of an adaptive split records (_leaf), (n_fine, _LEAVES) each: what a term's weights
     multiply (leaf_source: emission[m] for m ≥ 0, _BACKGROUND, _AMBIENT, _LIGHT − p), its weight and its weight times
-    O_dλ (leaf_reflected), the material and texture (-1: none) whose O_dλ that is, and where it landed on the texture."""
+    O_dλ (leaf_reflected), the material and texture (-1: none) whose O_dλ that is, and where it landed on the texture
+    (u, v and the footprint)."""
 
     leaf_source: np.ndarray
     leaf_weight: np.ndarray
@@ -369,7 +387,8 @@ class TransportScratch(NamedTuple):
     sample (its spectral sample), share (its pdf-weighted share: hero), transmittance (a filtered shadow's),
     reflectance (O_dλ); scalar_out (C,) the output functionals of the scalar-weight paths; pixel (PIXEL_COLUMNS,)
     int64 and pixel_sums (SUM_COLUMNS,) a pixel's flags, adaptive's bisection and its split; pixel_xyz (6,) its XYZ
-    and their bounds; bvh (_STACK,) the BVH walk's stack; uv (1, 2); texel (1, rank) a texel's coefficients; and
+    and their bounds; bvh (_STACK,) the BVH walk's stack; uv (1, 3) a hit's texture coordinates and footprint; texel
+    (1, rank) a texel's coefficients; and
     adaptive's 1 nm paths (n_fine,): their signature, whether they must be traced (exact), truncated weight,
     radiance and starting weight (parent), the intervals (n_fine + 16, 3) of the bisection and prediction (1,);
     their terms are a FineLeaves beside it."""
@@ -432,6 +451,8 @@ class TransportSetup(NamedTuple):
     aspect: float
     x_step: float
     y_step: float
+    cone_width: float
+    cone_spread: float
     blocks: int
 
 
@@ -447,7 +468,8 @@ class TransportImages(NamedTuple):
 class Hit(NamedTuple):
     """Where a path entry's ray meets a surface: the point p, the unit geometric and shading normals g and n facing
     the ray, the ray's unit direction d, the material m, whether the ray leaves m's inside, the entry's depth and its
-    entries [first, stop), and fine: it is one of an adaptive split's 1 nm paths."""
+    entries [first, stop), fine: it is one of an adaptive split's 1 nm paths; and its ray cone's width there and
+    spread, and the surface's curvature κ seen from the ray."""
 
     px: float
     py: float
@@ -467,6 +489,9 @@ class Hit(NamedTuple):
     first: int
     stop: int
     fine: bool
+    width: float
+    spread: float
+    curvature: float
 
 
 @jit(inline=True)
@@ -495,10 +520,10 @@ def _mix(signature, event):
 
 
 @jit(inline=True)
-def _leaf(scratch, leaves, source, weight, reflected, material, texture, u, v):
+def _leaf(scratch, leaves, source, weight, reflected, material, texture, u, v, footprint):
     """Records on the 1 nm path being traced (pixel[FINE_CURRENT]) a term (``weight`` + ``reflected`` × O_dλ) × (the
-    spectrum of ``source``), O_dλ the diffuse colour of ``material`` (-1: none) or of ``texture`` at (u, v) where it
-    is textured; a path with more than _LEAVES terms, or landing on a texture where its coordinates are not finite,
+    spectrum of ``source``), O_dλ the diffuse colour of ``material`` (-1: none) or of ``texture`` at (u, v) over
+    ``footprint`` where it is textured; a path with more than _LEAVES terms, or landing on a texture where its coordinates are not finite,
     can no longer be interpolated."""
     pixel = scratch.pixel
     n_leaves = pixel[FINE_LEAVES]
@@ -509,7 +534,7 @@ def _leaf(scratch, leaves, source, weight, reflected, material, texture, u, v):
     leaves.leaf_source[path, n_leaves], leaves.leaf_weight[path, n_leaves] = source, weight
     leaves.leaf_reflected[path, n_leaves] = reflected
     leaves.leaf_material[path, n_leaves], leaves.leaf_texture[path, n_leaves] = material, texture
-    leaves.leaf_uv[path, n_leaves, 0], leaves.leaf_uv[path, n_leaves, 1] = u, v
+    leaves.leaf_uv[path, n_leaves, 0], leaves.leaf_uv[path, n_leaves, 1], leaves.leaf_uv[path, n_leaves, 2] = u, v, footprint
     pixel[FINE_LEAVES] = n_leaves + 1
 
 
@@ -546,7 +571,8 @@ def _interpolated(leaves, n_leaves, low, middle, high, j_first, j_stop, emission
     """Adds to out[offset + j], j_first ≤ j < j_stop but j ≠ middle, the radiance at 1 nm sample j of the terms recorded
     on the paths at samples low, middle and high (alike; middle < 0: none): their weights and texture coordinates
     interpolated (_lagrange), each term times its spectrum and its O_dλ at j, the texture looked up where the
-    interpolated path lands, from its palette where it has one (texel_palette ≥ 0). The loop over j is inside and its
+    interpolated path lands over its interpolated footprint, from its palette where it has one (texel_palette ≥ 0) and
+    the lookup reads level 0 alone. The loop over j is inside and its
     helpers take no arrays: an inlined call's array arguments cost a reference count each."""
     leaf_source, leaf_weight, leaf_reflected, leaf_material, leaf_texture, leaf_uv = leaves
     mid = max(middle, low)
@@ -556,6 +582,7 @@ def _interpolated(leaves, n_leaves, low, middle, high, j_first, j_stop, emission
         a, b, c = _lagrange(low, middle, high, j)
         value = 0.0
         looked_up, looked_u, looked_v, looked_o_d = -1, 0.0, 0.0, 0.0  # a hit's ambient and light terms land alike
+        looked_footprint = 0.0
         for e in range(n_leaves):
             weight = a * leaf_weight[low, e] + b * leaf_weight[mid, e] + c * leaf_weight[high, e]
             material = leaf_material[low, e]
@@ -565,20 +592,20 @@ def _interpolated(leaves, n_leaves, low, middle, high, j_first, j_stop, emission
                 if texture >= 0:
                     u = a * leaf_uv[low, e, 0] + b * leaf_uv[mid, e, 0] + c * leaf_uv[high, e, 0]
                     v = a * leaf_uv[low, e, 1] + b * leaf_uv[mid, e, 1] + c * leaf_uv[high, e, 1]
-                    if texture != looked_up or u != looked_u or v != looked_v:
-                        offset_t = int(layout[texture, TEXTURE_OFFSET])
-                        if texel_palette.shape[0] > 0 and texel_palette[offset_t] >= 0:
-                            i00, i01, i10, i11, tx, ty = texel_corners(
-                                offset_t, int(layout[texture, TEXTURE_WIDTH]), int(layout[texture, TEXTURE_HEIGHT]),
-                                layout[texture, TEXTURE_NEAREST] > 0.0, u, v)
-                            looked_o_d = bilinear(palette[texel_palette[i00], j], palette[texel_palette[i01], j],
-                                                  palette[texel_palette[i10], j], palette[texel_palette[i11], j], tx, ty)
+                    footprint = max(a * leaf_uv[low, e, 2] + b * leaf_uv[mid, e, 2] + c * leaf_uv[high, e, 2], 0.0)
+                    if texture != looked_up or u != looked_u or v != looked_v or footprint != looked_footprint:
+                        if _reads_palette(layout, texel_palette, texture, footprint):
+                            p00, p01, p10, p11, tx, ty, q00, q01, q10, q11, sx, sy, blend = _palette_corners(
+                                layout, texel_palette, texture, footprint, u, v)
+                            looked_o_d = _trilinear(palette[p00, j], palette[p01, j], palette[p10, j], palette[p11, j], tx,
+                                                    ty, palette[q00, j], palette[q01, j], palette[q10, j], palette[q11, j],
+                                                    sx, sy, blend)
                         else:
-                            texel_coefficients(layout, texels, texture, u, v, texel, 0)
+                            texel_coefficients(layout, texels, texture, u, v, footprint, texel, 0)
                             looked_o_d = 0.0
                             for r in range(int(layout[texture, TEXTURE_RANK])):
                                 looked_o_d += texel[0, r] * texture_basis[texture, r, j]
-                        looked_up, looked_u, looked_v = texture, u, v
+                        looked_up, looked_u, looked_v, looked_footprint = texture, u, v, footprint
                     o_d = looked_o_d
                 weight += (a * leaf_reflected[low, e] + b * leaf_reflected[mid, e] + c * leaf_reflected[high, e]) * o_d
             source = leaf_source[low, e]
@@ -634,20 +661,50 @@ def _has_palette(layout, texel_palette, texture):
     return texel_palette.shape[0] > 0 and texel_palette[int(layout[texture, TEXTURE_OFFSET])] >= 0
 
 
+@jit(inline=True)
+def _reads_palette(layout, texel_palette, texture, footprint):
+    """Whether a lookup of ``texture`` over ``footprint`` reads its palette: the palette holds the mip level it
+    reads first (and so the coarser one it blends with: a palette holds a texture's coarsest levels)."""
+    level, blend = texture_level(layout, texture, footprint)
+    return texel_palette.shape[0] > 0 and texel_palette[int(layout[texture, level_column(level)])] >= 0
+
+
+@jit(inline=True)
+def _palette_corners(layout, texel_palette, texture, footprint, u, v):
+    """The palette rows p00 … p11 and q00 … q11 of the texels that a lookup of ``texture`` at (u, v) over
+    ``footprint`` blends on its two mip levels, their bilinear weights (tx, ty) and (sx, sy), and the trilinear
+    blend towards the second (0: the first alone, whose rows the second repeats)."""
+    level, blend = texture_level(layout, texture, footprint)
+    i00, i01, i10, i11, tx, ty = level_corners(layout, texture, level, u, v, footprint)
+    j00, j01, j10, j11, sx, sy = i00, i01, i10, i11, tx, ty
+    if blend > 0.0:
+        j00, j01, j10, j11, sx, sy = level_corners(layout, texture, level + 1, u, v, footprint)
+    return (texel_palette[i00], texel_palette[i01], texel_palette[i10], texel_palette[i11], tx, ty, texel_palette[j00],
+            texel_palette[j01], texel_palette[j10], texel_palette[j11], sx, sy, blend)
+
+
+@jit(inline=True)
+def _trilinear(p00, p01, p10, p11, tx, ty, q00, q01, q10, q11, sx, sy, blend):
+    """The bilinear blend of p00 … p11, blended by ``blend`` with that of q00 … q11 (one level's alone at 0)."""
+    value = bilinear(p00, p01, p10, p11, tx, ty)
+    if blend > 0.0:
+        value = (1.0 - blend) * value + blend * bilinear(q00, q01, q10, q11, sx, sy)
+    return value
+
+
 @jit(internal=True)
 def _sample_reflectance(m, texture, rank, texel, texture_basis, diffuse, sample, first, stop, reflectance, layout,
-                        texel_palette, palette, u, v):
+                        texel_palette, palette, u, v, footprint):
     """O_dλ of material m at entries first ≤ k < stop (samples sample[k]) into reflectance: where ``texture`` ≥ 0 its
-    palette's reflectances blended at (u, v), or its basis spectra weighted by the coefficients texel[0] (texel_coefficients
-    at (u, v)); else its diffuse spectrum."""
-    if texture >= 0 and _has_palette(layout, texel_palette, texture):
-        i00, i01, i10, i11, tx, ty = texel_corners(int(layout[texture, TEXTURE_OFFSET]), int(layout[texture, TEXTURE_WIDTH]),
-                                                   int(layout[texture, TEXTURE_HEIGHT]), layout[texture, TEXTURE_NEAREST] > 0.0,
-                                                   u, v)
-        p00, p01, p10, p11 = texel_palette[i00], texel_palette[i01], texel_palette[i10], texel_palette[i11]
+    palette's reflectances blended at (u, v) over ``footprint`` (_reads_palette), or its basis spectra weighted by the
+    coefficients texel[0] (texel_coefficients there); else its diffuse spectrum."""
+    if texture >= 0 and _reads_palette(layout, texel_palette, texture, footprint):
+        p00, p01, p10, p11, tx, ty, q00, q01, q10, q11, sx, sy, blend = _palette_corners(layout, texel_palette, texture,
+                                                                                         footprint, u, v)
         for k in range(first, stop):
             s = sample[k]
-            reflectance[k] = bilinear(palette[p00, s], palette[p01, s], palette[p10, s], palette[p11, s], tx, ty)
+            reflectance[k] = _trilinear(palette[p00, s], palette[p01, s], palette[p10, s], palette[p11, s], tx, ty,
+                                        palette[q00, s], palette[q01, s], palette[q10, s], palette[q11, s], sx, sy, blend)
     elif texture >= 0:
         for k in range(first, stop):
             reflectance[k] = 0.0
@@ -695,13 +752,14 @@ def _scalar_light(terms, m, p, texture, rank, texel, body_weight, lobe_weight, n
 
 
 @jit(inline=True)
-def _push(scratch, top, ox, oy, oz, dx, dy, dz, step, depth, first, stop, weights, scale, uniform):
+def _push(scratch, top, ox, oy, oz, dx, dy, dz, step, width, spread, depth, first, stop, weights, scale, uniform):
     """Puts an entry on the stack with weights[first:stop] × scale, its ray started ``step`` past its surface
-    (that length counts towards absorption); ``uniform``: the weights are all weights[first], which alone is kept.
-    Returns the new top."""
+    (that length counts towards absorption and the cone, of ``width`` at the surface and ``spread``); ``uniform``:
+    the weights are all weights[first], which alone is kept. Returns the new top."""
     ray = scratch.entry_ray
     ray[top, RAY_OX], ray[top, RAY_OY], ray[top, RAY_OZ] = ox, oy, oz
     ray[top, RAY_DX], ray[top, RAY_DY], ray[top, RAY_DZ], ray[top, RAY_STARTED] = dx, dy, dz, step
+    ray[top, RAY_WIDTH], ray[top, RAY_SPREAD] = width, spread
     scratch.entry_depth[top] = depth
     scratch.entry_range[top, RANGE_FIRST], scratch.entry_range[top, RANGE_STOP] = first, stop
     scratch.entry_range[top, RANGE_UNIFORM] = int(uniform)
@@ -762,7 +820,7 @@ def _add_emitted(spectrum, outputs, source, scratch, leaves, first, stop, scalar
         for k in range(first, stop):
             scratch.radiance[k] += weights[k] * spectrum[scratch.sample[k]]
     if fine:
-        _leaf(scratch, leaves, source, weights[first], 0.0, -1, -1, 0.0, 0.0)
+        _leaf(scratch, leaves, source, weights[first], 0.0, -1, -1, 0.0, 0.0, 0.0)
 
 
 @jit(inline=True)
@@ -771,14 +829,14 @@ def _emit_node(scene, mesh, paths, nodes, scratch, hit, pixel_index, count):
     kernel to shade, with its straight-line visibility of each light; returns count + 1."""
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
      mesh_uv, light_vectors, light_directional, light_shadows) = scene
-    pixel, weight, material_id, normal, to_viewer, to_light, light_distance, visibility, uv = nodes
+    pixel, weight, material_id, normal, to_viewer, to_light, light_distance, visibility, uv, footprint = nodes
     if count >= pixel.shape[0]:
         return count + 1
     px, py, pz, gx, gy, gz, nx, ny, nz = hit.px, hit.py, hit.pz, hit.gx, hit.gy, hit.gz, hit.nx, hit.ny, hit.nz
     pixel[count], weight[count], material_id[count] = pixel_index, scratch.weights[hit.first], hit.material
     normal[count, 0], normal[count, 1], normal[count, 2] = nx, ny, nz
     to_viewer[count, 0], to_viewer[count, 1], to_viewer[count, 2] = -hit.dx, -hit.dy, -hit.dz
-    uv[count, 0], uv[count, 1] = scratch.uv[0, 0], scratch.uv[0, 1]
+    uv[count, 0], uv[count, 1], footprint[count] = scratch.uv[0, 0], scratch.uv[0, 1], scratch.uv[0, 2]
     lift = _shadow_lift(px, py, pz)
     sx, sy, sz = px + lift * gx, py + lift * gy, pz + lift * gz
     for p in range(light_vectors.shape[0]):
@@ -813,8 +871,8 @@ def _hit_texture(constants, maps, paths, scratch, hit, scalar, sphere_repeat):
         if hit.fine and sphere_repeat > 0.0:
             scratch.pixel[FINE_SIGNATURE] = _mix(scratch.pixel[FINE_SIGNATURE], int(4.0 * uv[0, 0] / sphere_repeat))
         rank = int(layout[texture, TEXTURE_RANK])
-        if scalar or not _has_palette(layout, texel_palette, texture):  # the coefficients are read
-            texel_coefficients(layout, texels, texture, uv[0, 0], uv[0, 1], scratch.texel, 0)
+        if scalar or not _reads_palette(layout, texel_palette, texture, uv[0, 2]):  # the coefficients are read
+            texel_coefficients(layout, texels, texture, uv[0, 0], uv[0, 1], uv[0, 2], scratch.texel, 0)
     return texture, rank
 
 
@@ -877,7 +935,7 @@ def _shade_local(scene, mesh, constants, sampling, maps, paths, terms, scratch, 
     sampled_reflectance = not scalar
     if sampled_reflectance:
         _sample_reflectance(m, texture, rank, scratch.texel, texture_basis, diffuse, scratch.sample, first, stop,
-                            scratch.reflectance, layout, texel_palette, palette, uv[0, 0], uv[0, 1])
+                            scratch.reflectance, layout, texel_palette, palette, uv[0, 0], uv[0, 1], uv[0, 2])
     k_a = coefficients[m, K_A]
     mode = int(coefficients[m, SPECULAR_MODE])
     body_fresnel = coefficients[m, DIFFUSE_FRESNEL] > 0.0
@@ -888,7 +946,7 @@ def _shade_local(scene, mesh, constants, sampling, maps, paths, terms, scratch, 
         for k in range(first, stop):
             scratch.radiance[k] += weights[k] * k_a * ambient_spd[scratch.sample[k]] * scratch.reflectance[k]
     if fine:
-        _leaf(scratch, leaves, _AMBIENT, 0.0, weights[first] * k_a, m, texture, uv[0, 0], uv[0, 1])
+        _leaf(scratch, leaves, _AMBIENT, 0.0, weights[first] * k_a, m, texture, uv[0, 0], uv[0, 1], uv[0, 2])
     px, py, pz, gx, gy, gz, nx, ny, nz = hit.px, hit.py, hit.pz, hit.gx, hit.gy, hit.gz, hit.nx, hit.ny, hit.nz
     lift = _shadow_lift(px, py, pz)
     sx, sy, sz = px + lift * gx, py + lift * gy, pz + lift * gz
@@ -911,7 +969,7 @@ def _shade_local(scene, mesh, constants, sampling, maps, paths, terms, scratch, 
             continue
         if not sampled_reflectance:  # a scalar path's filtered shadow or exact Fresnel: sampled
             _sample_reflectance(m, texture, rank, scratch.texel, texture_basis, diffuse, scratch.sample, first, stop,
-                                scratch.reflectance, layout, texel_palette, palette, uv[0, 0], uv[0, 1])
+                                scratch.reflectance, layout, texel_palette, palette, uv[0, 0], uv[0, 1], uv[0, 2])
             sampled_reflectance = True
             _per_sample(scratch, setup)
         if uniform:
@@ -921,7 +979,7 @@ def _shade_local(scene, mesh, constants, sampling, maps, paths, terms, scratch, 
         if fine:  # one sample, whose f and body the loop left: what multiplies light p's spectrum
             through = weights[first] * (scratch.transmittance[first] if status == SHADOW_FILTERED else 1.0)
             _leaf(scratch, leaves, _LIGHT - p, through * lobe_weight * f, through * body_weight * body, m, texture, uv[0, 0],
-                  uv[0, 1])
+                  uv[0, 1], uv[0, 2])
     return uniform
 
 
@@ -987,6 +1045,7 @@ def _start_adaptive_split(paths, scratch, setup, hit, cos_v, lift, k_t, top):
     sums[SPLIT_NX], sums[SPLIT_NY], sums[SPLIT_NZ], sums[SPLIT_GX], sums[SPLIT_GY], sums[SPLIT_GZ] = \
         hit.nx, hit.ny, hit.nz, hit.gx, hit.gy, hit.gz
     sums[SPLIT_COS], sums[SPLIT_LIFT], sums[SPLIT_K_T] = cos_v, lift, k_t
+    sums[SPLIT_WIDTH], sums[SPLIT_SPREAD], sums[SPLIT_CURVATURE] = hit.width, hit.spread, hit.curvature
     pixel[SPLIT_MATERIAL], pixel[SPLIT_DEPTH], pixel[SPLIT_LEAVING] = hit.material, hit.depth + 1, int(hit.leaving)
     for k in range(setup.n_coarse - 1):
         low, high = coarse_sample[k], coarse_sample[k + 1]
@@ -1000,6 +1059,13 @@ def _start_adaptive_split(paths, scratch, setup, hit, cos_v, lift, k_t, top):
     pixel[FINE_CURRENT], pixel[FINE_NEXT], pixel[FINE_PREVIOUS], pixel[FINE_INTERVALS] = -1, 0, -1, 0
     scratch.entry_depth[top] = MARKER_DEPTH
     return top + 1
+
+
+@jit(inline=True)
+def _refracted_spread(spread, width, curvature, eta):
+    """A ray cone's spread after a refraction of η = n₁/n₂ at a surface of curvature κ: η spread − (1 − η) κ width,
+    the vergence n₂/s₂ = n₁/s₁ − (n₂ − n₁) κ of a refracting surface [Hecht2017] §5.2, paraxial."""
+    return eta * spread - (1.0 - eta) * curvature * width
 
 
 @jit(inline=True)
@@ -1020,10 +1086,12 @@ def _push_refracted(paths, scratch, setup, hit, cos_v, lift, uniform, top):
         if scratch.transmitted[k] == 0.0:
             continue
         n = refraction_n[m, scratch.sample[k]]
-        ex, ey, ez = refracted(hit.dx, hit.dy, hit.dz, hit.nx, hit.ny, hit.nz, cos_v, n if hit.leaving else 1.0 / n)
+        eta = n if hit.leaving else 1.0 / n
+        ex, ey, ez = refracted(hit.dx, hit.dy, hit.dz, hit.nx, hit.ny, hit.nz, cos_v, eta)
         step = _leave(ex, ey, ez, hit.gx, hit.gy, hit.gz, lift)
-        top = _push(scratch, top, hit.px + step * ex, hit.py + step * ey, hit.pz + step * ez, ex, ey, ez, step, hit.depth + 1,
-                    k if split else first, k + 1 if split else stop, scratch.transmitted, scale, uniform)
+        top = _push(scratch, top, hit.px + step * ex, hit.py + step * ey, hit.pz + step * ez, ex, ey, ez, step, hit.width,
+                    _refracted_spread(hit.spread, hit.width, hit.curvature, eta), hit.depth + 1, k if split else first,
+                    k + 1 if split else stop, scratch.transmitted, scale, uniform)
     return top
 
 
@@ -1049,8 +1117,9 @@ def _split(constants, sampling, paths, scratch, setup, hit, scalar, uniform, top
             length = math.sqrt(rx * rx + ry * ry + rz * rz)
             rx, ry, rz = rx / length, ry / length, rz / length
             step = _leave(rx, ry, rz, hit.gx, hit.gy, hit.gz, lift)
-            top = _push(scratch, top, hit.px + step * rx, hit.py + step * ry, hit.pz + step * rz, rx, ry, rz, step, hit.depth + 1,
-                        first, stop, scratch.reflected, 1.0, uniform)
+            spread = hit.spread + 2.0 * hit.curvature * hit.width  # a mirror of curvature κ [AkenineMoller2019]
+            top = _push(scratch, top, hit.px + step * rx, hit.py + step * ry, hit.pz + step * rz, rx, ry, rz, step, hit.width,
+                        spread, hit.depth + 1, first, stop, scratch.reflected, 1.0, uniform)
         else:
             _truncate(scratch, setup, scratch.reflected, first, stop, uniform, scalar)
     if largest_transmitted > 0.0:
@@ -1186,6 +1255,7 @@ def _start_fine_path(paths, scratch, setup, i, top):
     scratch.entry_depth[top] = MARKER_DEPTH
     scratch.weights[entry] = weight
     _push(scratch, top + 1, sums[SPLIT_PX] + step * ex, sums[SPLIT_PY] + step * ey, sums[SPLIT_PZ] + step * ez, ex, ey, ez, step,
+          sums[SPLIT_WIDTH], _refracted_spread(sums[SPLIT_SPREAD], sums[SPLIT_WIDTH], sums[SPLIT_CURVATURE], eta),
           pixel[SPLIT_DEPTH], entry, entry + 1, scratch.weights, 1.0, False)
     pixel[FINE_CURRENT], pixel[FINE_SIGNATURE], pixel[FINE_LEAVES], pixel[FINE_INTERPOLABLE] = i, SIGNATURE_START, 0, 1
     sums[SUM_TRUNCATED_BEFORE], sums[SUM_RADIANCE_BEFORE] = scratch.truncated[entry], scratch.radiance[entry]
@@ -1219,6 +1289,7 @@ def _follow_entry(scene, mesh, constants, sampling, maps, paths, terms, nodes, s
     ray, weights = scratch.entry_ray, scratch.weights
     ox, oy, oz = ray[top, RAY_OX], ray[top, RAY_OY], ray[top, RAY_OZ]
     dx, dy, dz, started = ray[top, RAY_DX], ray[top, RAY_DY], ray[top, RAY_DZ], ray[top, RAY_STARTED]
+    cone, spread = ray[top, RAY_WIDTH], ray[top, RAY_SPREAD]
     depth, first, stop = scratch.entry_depth[top], scratch.entry_range[top, RANGE_FIRST], scratch.entry_range[top, RANGE_STOP]
     uniform = scratch.entry_range[top, RANGE_UNIFORM] > 0  # weights[first] alone is set: _fill before a loop over samples
     for k in range(first, first + 1 if uniform else stop):
@@ -1240,6 +1311,11 @@ def _follow_entry(scene, mesh, constants, sampling, maps, paths, terms, nodes, s
         gx, gy, gz, nx, ny, nz = -gx, -gy, -gz, -nx, -ny, -nz
     if nx * gx + ny * gy + nz * gz <= 0.0:
         nx, ny, nz = gx, gy, gz
+    cone += spread * (t + started)
+    scratch.uv[0, 2] = cone_footprint(cone, scratch.uv[0, 2], dx, dy, dz, gx, gy, gz)
+    curvature = 0.0
+    if kind == _SPHERE:  # convex seen from outside, concave from inside
+        curvature = (-1.0 if leaving else 1.0) / spheres[index, SPHERE_RADIUS]
     if leaving and materials[m, PATH_ABSORBING] > 0.0:  # Beer–Lambert over the length travelled inside
         if uniform:
             _fill(weights, first, stop)
@@ -1257,7 +1333,7 @@ def _follow_entry(scene, mesh, constants, sampling, maps, paths, terms, nodes, s
         weights[1] *= setup.hero_samples
         stop = 2
     hit = Hit(px=px, py=py, pz=pz, gx=gx, gy=gy, gz=gz, nx=nx, ny=ny, nz=nz, dx=dx, dy=dy, dz=dz, material=m, leaving=leaving,
-              depth=depth, first=first, stop=stop, fine=fine)
+              depth=depth, first=first, stop=stop, fine=fine, width=cone, spread=spread, curvature=curvature)
     if materials[m, PATH_EMISSIVE] > 0.0:
         _add_emitted(emission[m], emission_outputs[m] if scalar else background_outputs, m, scratch, leaves, first, stop,
                      scalar, fine)  # the outputs are read for a scalar-weight path alone
@@ -1369,7 +1445,8 @@ def _shade_task(scene, mesh, constants, sampling, maps, paths, terms, cdf, image
             row, column = setup.row_start + pixel // width, pixel % width
             ox, oy, oz, dx, dy, dz = _ray(camera, (column + 0.5) * setup.x_step - half_height * aspect,
                                           half_height - (row + 0.5) * setup.y_step)
-            top = _push(scratch, 0, ox, oy, oz, dx, dy, dz, 0.0, 0, 0, setup.shared, scratch.weights, 1.0, setup.scalar_nodes)
+            top = _push(scratch, 0, ox, oy, oz, dx, dy, dz, 0.0, setup.cone_width, setup.cone_spread, 0, 0, setup.shared,
+                        scratch.weights, 1.0, setup.scalar_nodes)
             while top > 0:
                 top -= 1
                 if scratch.entry_depth[top] == MARKER_DEPTH:
@@ -1404,6 +1481,7 @@ def _transport_setup(scene, sampling, paths, hero_samples, seed, pixel_offset, r
     scalar_nodes = cap_outputs.shape[0] > 0 and not hero and not emit_nodes
     n_pixels = (row_stop - row_start) * width
     half_height, aspect = camera[CAMERA_HALF_HEIGHT], camera[CAMERA_ASPECT]
+    cone_width, cone_spread = camera_cone(camera, height)
     shared = n_coarse if adaptive else n_entries
     n_outputs = background_outputs.shape[0] if scalar_nodes else 0
     hero_scale = 1.0 / hero_samples if hero else 1.0
@@ -1414,7 +1492,7 @@ def _transport_setup(scene, sampling, paths, hero_samples, seed, pixel_offset, r
                           n_entries=n_entries, shared=shared, n_outputs=n_outputs, hero_scale=hero_scale,
                           keep_spectral=keep_spectral, n_pixels=n_pixels, half_height=half_height, aspect=aspect,
                           x_step=2.0 * half_height * aspect / width, y_step=2.0 * half_height / height,
-                          blocks=(n_pixels + _PIXEL_BLOCK - 1) // _PIXEL_BLOCK)
+                          cone_width=cone_width, cone_spread=cone_spread, blocks=(n_pixels + _PIXEL_BLOCK - 1) // _PIXEL_BLOCK)
 
 
 @jit(inline=True)
@@ -1438,7 +1516,7 @@ def _transport_scratch(setup, paths, maps):
         transmitted=np.empty(n_entries), radiance=np.empty(n_entries), truncated=np.empty(n_entries), sample=sample,
         share=np.ones(n_entries), transmittance=np.empty(n_entries), reflectance=np.empty(n_entries),
         scalar_out=np.zeros(setup.n_outputs), pixel=np.zeros(PIXEL_COLUMNS, dtype=np.int64), pixel_sums=np.zeros(SUM_COLUMNS),
-        pixel_xyz=np.zeros(6), uv=np.zeros((1, 2)), texel=np.zeros((1, max(texels.shape[1], 1))),
+        pixel_xyz=np.zeros(6), uv=np.zeros((1, 3)), texel=np.zeros((1, max(texels.shape[1], 1))),
         fine_signature=np.zeros(n_fine, dtype=np.int64), fine_exact=np.zeros(n_fine, dtype=np.bool_),
         fine_leaves=np.zeros(n_fine, dtype=np.int64), fine_truncated=np.zeros(n_fine), fine_value=np.zeros(n_fine),
         fine_parent=np.zeros(n_fine), intervals=np.empty((n_fine + 16, 3), dtype=np.int64), prediction=np.zeros(1))
@@ -1450,7 +1528,7 @@ def _fine_leaves(setup):
     n_fine = setup.n_fine
     return FineLeaves(leaf_source=np.zeros((n_fine, _LEAVES), dtype=np.int64), leaf_weight=np.zeros((n_fine, _LEAVES)),
                       leaf_reflected=np.zeros((n_fine, _LEAVES)), leaf_material=np.zeros((n_fine, _LEAVES), dtype=np.int64),
-                      leaf_texture=np.zeros((n_fine, _LEAVES), dtype=np.int64), leaf_uv=np.zeros((n_fine, _LEAVES, 2)))
+                      leaf_texture=np.zeros((n_fine, _LEAVES), dtype=np.int64), leaf_uv=np.zeros((n_fine, _LEAVES, 3)))
 
 
 @jit(inline=True)
@@ -1477,7 +1555,7 @@ def transport_pixels(scene, mesh, constants, sampling, maps, paths, terms, hero_
     branches not traced. Hero (hero_samples > 0) takes its samples per pixel as shade_hero does,
     each blending two neighbouring samples, with the policy paths' hero_policy at dispersive glass."""
     no_nodes = (np.empty(0, np.int64), np.empty(0), np.empty(0, np.int32), np.empty((0, 3)), np.empty((0, 3)),
-                np.empty((0, 0, 3)), np.empty((0, 0)), np.empty((0, 0)), np.empty((0, 2)))
+                np.empty((0, 0, 3)), np.empty((0, 0)), np.empty((0, 0)), np.empty((0, 2)), np.empty(0))
     _transport(scene, mesh, constants, sampling, maps, paths, terms, hero_samples, cdf, seed, pixel_offset, row_start, row_stop,
                TransportImages(xyz=xyz_out, spectral=spectral_out, bound=bound_out), no_nodes, worker, workers, False)
 

@@ -31,6 +31,7 @@ from .transport import (
     follow_refraction,
     path_constants,
     radiance_cap,
+    unbounded_causes,
 )
 
 __all__ = [
@@ -67,6 +68,7 @@ __all__ = [
     "path_constants",
     "quadrature_samples",
     "radiance_cap",
+    "unbounded_causes",
     "sampling_for",
     "scalar_path_weights",
     "spectra_for",

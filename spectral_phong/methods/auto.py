@@ -64,10 +64,11 @@ def _term_xyz(scene: Scene, spectra: tuple[SpectralSampling, EmittedSpectra]) ->
         for p in range(sampling.light_spd.shape[0]):
             light = sampling.light_spd[p]
             terms.append(material.k_d * (light * sampling.diffuse[m]) @ sampling.cmf_weights)
+            if material.specular == "constant":  # the same lobe at every angle
+                terms.append(material.k_s * light @ sampling.cmf_weights)
+                continue
             for cosine in _PROBE_COSINES:
-                if material.specular == "constant":
-                    fresnel = np.ones_like(light)
-                elif material.specular == "schlick":
+                if material.specular == "schlick":
                     fresnel = schlick_reflectance(cosine, sampling.ior_n[m], sampling.ior_k[m])
                 else:
                     fresnel = fresnel_reflectance(cosine, sampling.ior_n[m], sampling.ior_k[m])
@@ -84,9 +85,9 @@ def choose_method(scene: Scene, spectral: bool, probe: Callable[[Scene, str, tup
     """``auto``: the cheapest method whose error bound for ``scene`` is under ``render.tolerance``.
 
     Exact methods (``Method.exact_on``) have bound 0; every other bound is measured: the
-    largest ΔE2000 against reference over a 24×24 render of the scene (``probe(scene,
-    method, ())`` renders one to XYZ) and, for the sampled methods, over each pure term
-    (ambient, each light's diffuse, its lobe at three angles) at full weight. Where a
+    largest ΔE2000 against reference over each pure term (ambient, each light's diffuse,
+    its lobe at three angles, each emission) at full weight, and where those pass, over a
+    24×24 render of the scene (``probe(scene, method, ())`` renders one to XYZ). Where a
     dielectric disperses, adaptive is the only approximate candidate, and where it passes the
     probe it is measured on ``dispersion_rows`` of the image too (``probe(scene, method, rows)``). Methods without
     a spectral image are skipped when one is asked for.
@@ -114,7 +115,8 @@ def choose_method(scene: Scene, spectral: bool, probe: Callable[[Scene, str, tup
     reference_cost = reference.cost(scene)
     white = scene.white_xyz()
     rejected: list[str] = []
-    measured: tuple[FloatArray, FloatArray] | None = None
+    reference_terms: FloatArray | None = None
+    reference_probe: FloatArray | None = None
     rows: tuple[int, ...] = ()
     measured_rows: FloatArray | None = None
     for method, candidate in options:
@@ -128,13 +130,17 @@ def choose_method(scene: Scene, spectral: bool, probe: Callable[[Scene, str, tup
                 reason += f"; of the approximate methods only adaptive is a candidate: the dispersive dielectric {glass} " \
                           f"images fringes finer than the probe"
             return candidate, method.name, reason
-        if measured is None:
-            measured = (probe(_probe_scene(scene), reference.name, ()),
-                        _term_xyz(scene, spectra_for(scene, reference.name, False)))
-        errors = [float(np.max(delta_e_2000(probe(_probe_scene(candidate), method.name, ()), measured[0], white)))]
-        # Each pure term on the method's own samples (factorized's are the 1 nm grid's: its only error is its Fresnel
-        # table's, which the probe render checks).
-        errors.append(float(np.max(delta_e_2000(_term_xyz(candidate, method.spectra(candidate)), measured[1], white))))
+        if reference_terms is None:
+            reference_terms = _term_xyz(scene, spectra_for(scene, reference.name, False))
+        # Each pure term on the method's own samples first (factorized's are the 1 nm grid's: its only error is its
+        # Fresnel table's, which the probe render checks): a few XYZ, where a probe is a render.
+        terms = float(np.max(delta_e_2000(_term_xyz(candidate, method.spectra(candidate)), reference_terms, white)))
+        if terms > tolerance:
+            rejected.append(f"{label} ΔE2000 {terms:.3g} on its pure terms")
+            continue
+        if reference_probe is None:
+            reference_probe = probe(_probe_scene(scene), reference.name, ())
+        errors = [terms, float(np.max(delta_e_2000(probe(_probe_scene(candidate), method.name, ()), reference_probe, white)))]
         where = "on this scene"
         if method.refines_dispersion and dispersive and max(errors) <= tolerance:  # the rows only where it can still pass
             if measured_rows is None:

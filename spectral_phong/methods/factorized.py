@@ -127,7 +127,8 @@ def texture_ranks(scene: Scene) -> tuple[tuple[int, ...], float]:
         return (), 0.0
     grid = REFERENCE_GRID
     weights = integration_weights(grid, scene.render.observer, scene.white().on_grid(grid))
-    emitters = [(light.spectrum, light.intensity) for light in scene.lights] + [(scene.ambient.spectrum, scene.ambient.intensity)]
+    emitters = [(light.spectrum, light.intensity * scene.light_scale) for light in scene.lights]
+    emitters += [(scene.ambient.spectrum, scene.ambient.intensity)]
     functionals = tuple((spd.on_grid(grid) * intensity)[:, None] * weights for spd, intensity in emitters if intensity > 0.0)
     white = scene.white_xyz()
     key = (scene.render.tolerance, b"".join(f.tobytes() for f in functionals), white.tobytes())

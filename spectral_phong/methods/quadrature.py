@@ -6,7 +6,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.linalg import eigh_tridiagonal
 
 from .._types import FloatArray
 from ..colorimetry import cmfs_at, integration_weights
@@ -49,6 +48,8 @@ def gauss_rule(measure: FloatArray, count: int) -> tuple[FloatArray, FloatArray,
     recurrence, V its eigenvectors (signed so that q_0 > 0), w = μ(total) V[0]². Exact for
     polynomials of degree ≤ 2 count − 1 against μ; ``count`` at most the points where μ > 0.
     """
+    from scipy.linalg import eigh_tridiagonal  # scipy.linalg takes a fifth of a second to import: only here
+
     alphas, roots, polynomials = _orthonormal_polynomials(measure, count)
     nodes, vectors = eigh_tridiagonal(alphas, roots[:-1])
     vectors = vectors * np.sign(vectors[0])
@@ -94,12 +95,16 @@ def composite_rule(emitter: FloatArray, channel_weights: FloatArray, count: int,
 
 
 def _reflectance_breakpoints(scene: Scene) -> tuple[float, ...]:
-    """Where a material's tabulated reflectance ends inside the 1 nm grid (beyond it, it is 0): half
-    a step outside its first and last samples, so that each interval holds whole data."""
-    half = REFERENCE_GRID.step_nm / 2.0
-    inner = {float(end) for m in scene.materials for reflectance in m.reflectances if reflectance.wavelengths.size
-             for end in (reflectance.wavelengths[0] - half, reflectance.wavelengths[-1] + half)}
-    return tuple(sorted(end for end in inner if REFERENCE_GRID.start_nm < end < REFERENCE_GRID.stop_nm))
+    """Where a material's reflectance drops to 0 on the 1 nm grid (its data ends, or its values reach
+    0): half a step beyond its last non-zero sample, so that each interval holds whole data. Read off
+    the values on the grid alone, so the same function tabulated on any grid gets the same rule."""
+    wavelengths, half = REFERENCE_GRID.wavelengths, REFERENCE_GRID.step_nm / 2.0
+    inner = set()
+    for material in scene.materials:
+        for reflectance in material.reflectances:
+            support = reflectance.on_grid(REFERENCE_GRID) != 0.0
+            inner.update(float(wavelengths[i]) + half for i in np.flatnonzero(support[1:] != support[:-1]))
+    return tuple(sorted(inner))
 
 
 def quadrature_sampling(scene: Scene, keep_spectral: bool) -> tuple[SpectralSampling, EmittedSpectra]:

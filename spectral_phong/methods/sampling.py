@@ -10,9 +10,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING, NamedTuple
 
-import colour
 import numpy as np
 
+from .._tables import ILLUMINANTS, stored_array, stored_spectrum
 from .._types import FloatArray
 from ..colorimetry import integration_weights
 from ..fresnel import normal_incidence_reflectance
@@ -27,9 +27,6 @@ __all__ = ["RGB_WAVELENGTHS_NM", "EmittedSpectra", "SpectralSampling", "adaptive
            "output_bands", "reference_sampling", "rgb_sampling", "texture_basis"]
 
 RGB_WAVELENGTHS_NM = (612.0, 549.0, 465.0)  # where the rgb method reads an IOR (sRGB primaries' dominant λ)
-
-
-_SRGB = colour.RGB_COLOURSPACES["sRGB"]
 
 
 class SpectralSampling(NamedTuple):
@@ -72,7 +69,10 @@ def grid_for_step(step_nm: float) -> WavelengthGrid:
 
 
 def output_bands(scene: Scene, wavelengths: FloatArray, keep: bool) -> tuple[FloatArray, np.ndarray, FloatArray]:
-    """Spectral-output band centres, the band of each sample (-1: none) and 1/count per band."""
+    """Spectral-output band centres, the band of each sample (-1: none) and each band's scale: 1/count,
+    divided by the white's ȳ-weighted mean (Σ W ȳ Δλ / Σ ȳ Δλ), so that the spectral image is relative
+    like XYZ: a white diffuser lit by the white has a ȳ-weighted mean of 1, its Y (render.units =
+    "absolute": not divided, radiance in the units of the scene's spectra)."""
     step = scene.render.spectral_step_nm
     if not keep or step == 0.0:
         return np.empty(0), np.full(wavelengths.size, -1, dtype=np.int64), np.empty(0)
@@ -87,7 +87,10 @@ def output_bands(scene: Scene, wavelengths: FloatArray, keep: bool) -> tuple[Flo
         centres = wavelengths[inside]
         band = np.where(inside, np.cumsum(inside) - 1, -1).astype(np.int64)
         counts = np.ones(centres.size)
-    return centres, band, 1.0 / counts
+    if scene.render.units == "absolute":
+        return centres, band, 1.0 / counts
+    white_luminance = scene.white().on_grid(REFERENCE_GRID) @ integration_weights(REFERENCE_GRID, scene.render.observer)[:, 1]
+    return centres, band, 1.0 / (counts * white_luminance)
 
 
 def material_tables(scene: Scene, grid: WavelengthGrid) -> tuple[FloatArray, ...]:
@@ -120,7 +123,8 @@ def grid_sampling(scene: Scene, grid: WavelengthGrid, keep_spectral: bool) -> tu
     white integrates to its 1 nm XYZ on every grid (on a coarse grid the white's own sampling error,
     not the reflectance's, dominates: under a line lamp most of all)."""
     diffuse, f0, n, k = material_tables(scene, grid)
-    light_spd = np.array([light.spectrum.on_grid(grid) * light.intensity for light in scene.lights]).reshape(-1, grid.size)
+    light_spd = np.array([light.spectrum.on_grid(grid) * (light.intensity * scene.light_scale)
+                          for light in scene.lights]).reshape(-1, grid.size)
     white = scene.white().on_grid(grid)
     weights = integration_weights(grid, scene.render.observer, white)
     if grid != REFERENCE_GRID:
@@ -156,7 +160,8 @@ def emitted_spectra(scene: Scene, sample: Callable[[Spectrum], FloatArray], n_sa
 def emitter_spectra(scene: Scene) -> list[tuple[Spectrum, float]]:
     """Every spectrum that light comes from, with its intensity: the lights, the ambient, then the emitters'
     emission and the background (seen directly, in mirrors or through glass)."""
-    emitters = [(light.spectrum, light.intensity) for light in scene.lights] + [(scene.ambient.spectrum, scene.ambient.intensity)]
+    emitters = [(light.spectrum, light.intensity * scene.light_scale) for light in scene.lights]
+    emitters += [(scene.ambient.spectrum, scene.ambient.intensity)]
     emitters += [(m.emission, m.emission_intensity) for m in scene.materials if m.emits]
     if scene.background.intensity > 0.0:
         emitters.append((scene.background.spectrum, scene.background.intensity))
@@ -166,16 +171,16 @@ def emitter_spectra(scene: Scene) -> list[tuple[Spectrum, float]]:
 def rgb_sampling(scene: Scene, keep_spectral: bool) -> tuple[SpectralSampling, EmittedSpectra]:
     """The usual shortcut: lights as the linear sRGB of their XYZ, reflectances as their sRGB under D65."""
     grid = REFERENCE_GRID
-    to_rgb = np.asarray(_SRGB.matrix_XYZ_to_RGB)
+    to_rgb = stored_array("srgb.matrix_XYZ_to_RGB")
     xyz_weights = integration_weights(grid, scene.render.observer, scene.white().on_grid(grid))
-    d65 = colour.SDS_ILLUMINANTS["D65"]
-    d65_values = np.interp(grid.wavelengths, d65.wavelengths, d65.values, left=0.0, right=0.0)
+    d65_values = np.interp(grid.wavelengths, *stored_spectrum(ILLUMINANTS, "D65"), left=0.0, right=0.0)
     reflectance_weights = integration_weights(grid, scene.render.observer, d65_values) * d65_values[:, None]
 
     def light_rgb(spd):  # type: ignore[no-untyped-def]
         return (spd.on_grid(grid) @ xyz_weights) @ to_rgb.T
 
-    light_spd = np.array([light_rgb(light.spectrum) * light.intensity for light in scene.lights]).reshape(-1, 3)
+    light_spd = np.array([light_rgb(light.spectrum) * (light.intensity * scene.light_scale)
+                          for light in scene.lights]).reshape(-1, 3)
     ambient = light_rgb(scene.ambient.spectrum) * scene.ambient.intensity
     def reflectance_rgb(spectrum):  # type: ignore[no-untyped-def]
         return (spectrum.on_grid(grid) @ reflectance_weights) @ to_rgb.T

@@ -46,7 +46,7 @@ if TYPE_CHECKING:
     from ..scene import Scene
 
 __all__ = ["HERO_POLICIES", "FactorizedTransport", "PathConstants", "PathNodes", "TransportIllumination", "follow_refraction",
-           "path_constants", "radiance_cap"]
+           "path_constants", "radiance_cap", "unbounded_causes"]
 
 HERO_POLICIES = {"refraction": _transport.HERO_DROP_ON_REFRACTION, "hit": _transport.HERO_DROP_ON_HIT}
 
@@ -194,8 +194,8 @@ class TransportIllumination(Illumination):
 
 class PathNodes(NamedTuple):
     """The path nodes with a direct term that transport_nodes writes for the factorized kernel: pixel (N,) int64
-    in the band, weight (N,) the path's (a scalar), then the GeometryBuffer fields material_id … visibility and uv
-    of each node (visibility: the filtered shadow's transmittance)."""
+    in the band, weight (N,) the path's (a scalar), then the GeometryBuffer fields material_id … visibility, uv and
+    footprint of each node (visibility: the filtered shadow's transmittance; footprint: its path's ray cone's)."""
 
     pixel: np.ndarray
     weight: FloatArray
@@ -206,18 +206,19 @@ class PathNodes(NamedTuple):
     light_distance: FloatArray
     visibility: FloatArray
     uv: FloatArray
+    footprint: FloatArray
 
     @classmethod
     def empty(cls, capacity: int, n_lights: int) -> PathNodes:
         return cls(np.empty(capacity, np.int64), np.empty(capacity), np.empty(capacity, np.int32), np.empty((capacity, 3)),
                    np.empty((capacity, 3)), np.empty((capacity, n_lights, 3)), np.empty((capacity, n_lights)),
-                   np.empty((capacity, n_lights)), np.empty((capacity, 2)))
+                   np.empty((capacity, n_lights)), np.empty((capacity, 2)), np.empty(capacity))
 
     def geometry(self, count: int) -> GeometryBuffer:
         """The first ``count`` nodes as a GeometryBuffer (no Gouraud triangles)."""
         return GeometryBuffer(self.material_id[:count], self.normal[:count], self.to_viewer[:count], self.to_light[:count],
                               self.light_distance[:count], self.visibility[:count], np.full(count, -1, np.int64),
-                              np.zeros((count, 2)), self.uv[:count])
+                              np.zeros((count, 2)), self.uv[:count], self.footprint[:count])
 
 
 @dataclass
@@ -317,6 +318,19 @@ def _functional_cap(scene: Scene, terms: FactorizedTerms, emission: FloatArray, 
             local = local + _lit(term, largest_attenuation)
         cap = _capped(cap, local, material.k_r + material.k_t)
     return cap
+
+
+def unbounded_causes(scene: Scene) -> list[str]:
+    """Why ``radiance_cap`` is infinite on ``scene``: its lights whose f_att has no maximum, and its
+    lossless materials (k_r + k_t = 1) that add light of their own."""
+    causes = [f"light {p} has {scene.lights[p].attenuation.model} attenuation with no largest value (close to the light)"
+              for p, largest in enumerate(_attenuation_max(scene)) if math.isinf(largest)]
+    lit = scene.ambient.intensity > 0.0 or any(light.intensity > 0.0 for light in scene.lights)
+    for material in scene.materials:
+        own_light = material.emission is not None or (lit and (material.k_d + material.k_s + material.k_a) > 0.0)
+        if material.k_r + material.k_t >= 1.0 and own_light:
+            causes.append(f"material '{material.name}' passes on all it receives (k_r + k_t = 1) and adds light of its own")
+    return causes
 
 
 def _attenuation_max(scene: Scene) -> list[float]:

@@ -29,7 +29,13 @@ Conventions, each from the documents:
   a renderer makes to leave its surface. Pixels whose path changes under a small tilt of the camera ray
   (``stable_pixels``) are where another ray caster's rounding may take another path.
 
-Spheres and planes only; checker textures on planes (A where ⌊u/s⌋ + ⌊v/s⌋ is even, docs/scene.md "Textures").
+- Every ray carries a cone (docs/scene.md, "Textures"): a camera ray's width is 0 at the eye and grows by the pixel's
+  angle 2 tan(fov/2)/H per unit length (orthographic: the pixel's height, not growing); a mirror bounce off a surface of
+  curvature κ (1/r on a sphere hit from outside, −1/r from inside, 0 on a plane) adds 2κ × width to its growth, a
+  refraction of η makes it η × growth − (1 − η) κ width; the width carries over every bounce.
+
+Spheres and planes only; checker textures on planes (A where ⌊u/s⌋ + ⌊v/s⌋ is even, docs/scene.md "Textures"), each
+box-filtered over the cone's footprint width / |cos θ| (cos θ between the ray and the plane's normal).
 """
 
 from __future__ import annotations
@@ -273,10 +279,12 @@ class _Batch:
     medium: np.ndarray  # (K,) material the ray travels in (−1: air)
     source: np.ndarray  # (K,) object it leaves (−1: the camera)
     code: np.ndarray  # (K,) uint64 hash of the path's branches
+    width: np.ndarray  # (K,) the ray cone's width at its origin
+    spread: np.ndarray  # (K,) its growth per unit length
 
     def take(self, keep):
         return _Batch(*(getattr(self, f)[keep] for f in ("pixel", "lam", "weight", "origin", "direction", "medium", "source",
-                                                           "code")))
+                                                           "code", "width", "spread")))
 
 
 def _shadow_transmittance(scene, shapes, samples, point, to_light, distance, source, lam):
@@ -334,9 +342,21 @@ def _shadow_transmittance(scene, shapes, samples, point, to_light, distance, sou
     return transmitted, _mix(pattern, blocked)
 
 
-def _checker_parity(scene, points, hit, material_index, side):
-    """(K,) 0 on a checker's A squares, 1 on its B squares (⌊u/side⌋ + ⌊v/side⌋ even or odd, plane texture units)."""
-    parity = np.zeros(points.shape[0], dtype=np.int64)
+def _odd_share(x, box):
+    """The share of [x − box/2, x + box/2] where ⌊x⌋ is odd: the square wave's integral, y/2 minus a triangle wave, at
+    the box's ends over its width (⌊x⌋ mod 2 itself for an empty box)."""
+    def integral(y):
+        return 0.5 * y - 0.5 * (1.0 - np.abs(np.mod(y, 2.0) - 1.0))
+
+    with np.errstate(invalid="ignore", divide="ignore"):
+        share = (integral(x + 0.5 * box) - integral(x - 0.5 * box)) / box
+    return np.where(box > 0.0, share, np.mod(np.floor(x), 2.0))
+
+
+def _checker_share(scene, points, hit, material_index, side, footprint):
+    """(K,) the share of a checker's B squares (⌊u/side⌋ + ⌊v/side⌋ odd, plane texture units) in a box of ``footprint``
+    scene units about each point: B where exactly one of ⌊u/side⌋, ⌊v/side⌋ is odd, the two independent in a box."""
+    share = np.zeros(points.shape[0])
     for index, o in enumerate(scene.objects):
         on = hit == index
         if not on.any() or o.material != material_index:
@@ -346,13 +366,16 @@ def _checker_parity(scene, points, hit, material_index, side):
         u_axis, v_axis = o.texture_axes()
         offsets = points[on] - np.asarray(o.point, dtype=float)
         u, v = offsets @ u_axis / o.texture_scale, offsets @ v_axis / o.texture_scale
-        parity[on] = (np.floor(u / side) + np.floor(v / side)).astype(np.int64) % 2
-    return parity
+        box = footprint[on] / o.texture_scale / side
+        odd_u, odd_v = _odd_share(u / side, box), _odd_share(v / side, box)
+        share[on] = odd_u * (1.0 - odd_v) + odd_v * (1.0 - odd_u)
+    return share
 
 
-def _direct(scene, shapes, samples, batch, points, normal, to_viewer, hit, m_hit, shadow_lift):
-    """(K, J) I_aλ k_a O_dλ + Σ_p S_p f_att,p I_pλ [k_d O_dλ (N·L_p) + W_p(θ, λ) (R_p·V)^n] (docs/equation.md) and a (K,)
-    hash of its discontinuities (the side of each light, the shadow pattern, the checker square)."""
+def _direct(scene, shapes, samples, batch, points, normal, to_viewer, hit, m_hit, shadow_lift, footprint):
+    """(K, J) I_aλ k_a O_dλ + Σ_p S_p f_att,p I_pλ [k_d O_dλ (N·L_p) + W_p(θ, λ) (R_p·V)^n] (docs/equation.md), a checker
+    read over ``footprint`` (K,) scene units, and a (K,) hash of its discontinuities (the side of each light, the
+    shadow pattern)."""
     lam = batch.lam
     out = np.zeros(lam.shape)
     events = np.zeros(lam.shape[0], dtype=np.uint64)
@@ -364,9 +387,8 @@ def _direct(scene, shapes, samples, batch, points, normal, to_viewer, hit, m_hit
         lm = lam[rows]
         if m in samples.checker:
             first, second, side = samples.checker[m]
-            parity = _checker_parity(scene, points[rows], hit[rows], m, side)
-            diffuse = np.where(parity[:, None] == 0, first[lm], second[lm])
-            events[rows] = _mix(events[rows], parity)
+            share = _checker_share(scene, points[rows], hit[rows], m, side, footprint[rows])[:, None]
+            diffuse = (1.0 - share) * first[lm] + share * second[lm]
         else:
             diffuse = samples.diffuse[m][lm]
         term = samples.ambient[lm] * material.k_a * diffuse
@@ -414,7 +436,7 @@ def _direct(scene, shapes, samples, batch, points, normal, to_viewer, hit, m_hit
 @dataclass(frozen=True)
 class WhittedImage:
     """radiance (H, W, S) at the samples' wavelengths; xyz (H, W, 3) = radiance · weights; signature (H, W) uint64 hash
-    of every path's discrete events (surfaces met, shadow patterns, checker squares, branches dropped)."""
+    of every path's discrete events (surfaces met, shadow patterns, branches dropped)."""
 
     radiance: np.ndarray
     xyz: np.ndarray
@@ -430,6 +452,15 @@ def _camera(scene):
     origins, directions = camera_rays(camera.position, camera.look_at, camera.up, camera.fov_deg, settings.width, settings.height,
                                       orthographic=camera.type == "orthographic", ortho_height=camera.height)
     return np.array(origins, dtype=float).reshape(-1, 3), np.array(directions, dtype=float).reshape(-1, 3)
+
+
+def _camera_cone(scene):
+    """(width, spread) of a camera ray's cone: 0 and a pixel's angle 2 tan(fov/2)/H, or orthographic a pixel's height
+    and 0."""
+    camera, height = scene.camera, scene.render.height
+    if camera.type == "orthographic":
+        return camera.height / height, 0.0
+    return 0.0, 2.0 * np.tan(np.radians(camera.fov_deg) / 2.0) / height
 
 
 def whitted(scene, samples: Samples | None = None, max_depth: int | None = None, min_weight: float | None = None,
@@ -460,9 +491,10 @@ def whitted(scene, samples: Samples | None = None, max_depth: int | None = None,
         with np.errstate(over="ignore"):
             np.add.at(signature, batch.pixel, _mix(batch.code, events))
 
+    width, spread = _camera_cone(scene)
     shared = _Batch(np.arange(n_pixels), np.broadcast_to(np.arange(n_samples), (n_pixels, n_samples)),
                     np.ones((n_pixels, n_samples)), origins, _unit(directions), np.full(n_pixels, -1), np.full(n_pixels, -1),
-                    np.zeros(n_pixels, dtype=np.uint64))
+                    np.zeros(n_pixels, dtype=np.uint64), np.full(n_pixels, width), np.full(n_pixels, spread))
     batches = [shared]
     for depth in range(max_depth + 1):
         children = []
@@ -503,8 +535,14 @@ def _step(scene, shapes, samples, batch, spawn, min_weight, shadow_lift, add, re
     facing = np.where((_dot(outward, to_viewer) >= 0.0)[:, None], outward, -outward)
     cos_v = np.clip(_dot(facing, to_viewer), 0.0, 1.0)
     m_hit = shapes.material[hit]
+    width = batch.width + batch.spread * t  # the cone where it meets the surface
+    footprint = np.abs(width) / np.abs(_dot(batch.direction, outward))
+    curvature = np.zeros(hit.size)  # seen from the ray: convex from outside a sphere, concave from inside
+    for index, _, radius in shapes.spheres:
+        on = hit == index
+        curvature[on] = np.where(_dot(batch.direction[on], outward[on]) < 0.0, 1.0, -1.0) / radius
     add(batch, weight * samples.emission[m_hit[:, None], batch.lam])
-    direct, events = _direct(scene, shapes, samples, batch, points, facing, to_viewer, hit, m_hit, shadow_lift)
+    direct, events = _direct(scene, shapes, samples, batch, points, facing, to_viewer, hit, m_hit, shadow_lift, footprint)
     add(batch, weight * direct)
     events = _mix(hit, events)
     children = []
@@ -532,8 +570,10 @@ def _step(scene, shapes, samples, batch, spawn, min_weight, shadow_lift, add, re
         keep_r = (reflected.max(axis=1) >= min_weight) & (reflected.max(axis=1) > 0.0)
         keep_r_any = (reflected.max(axis=1) > 0.0)
         events = _mix(events, keep_r_any & ~keep_r)
+        mirror_spread = batch.spread + 2.0 * curvature * width
         children.append(_Batch(batch.pixel[keep_r], batch.lam[keep_r], reflected[keep_r], points[keep_r], _unit(mirrored[keep_r]),
-                               batch.medium[keep_r], hit[keep_r], _mix(batch.code[keep_r], 1)))
+                               batch.medium[keep_r], hit[keep_r], _mix(batch.code[keep_r], 1), width[keep_r],
+                               mirror_spread[keep_r]))
         glass = k_t > 0.0
         if glass.any():
             splits = glass & samples.dispersive[m_hit] & (batch.lam.shape[1] > 1)
@@ -543,8 +583,11 @@ def _step(scene, shapes, samples, batch, spawn, min_weight, shadow_lift, add, re
             direction = eta[:, :1] * batch.direction + (eta[:, :1] * cos_v[:, None] - cos_t[:, :1]) * facing
             keep_t = whole & (transmitted.max(axis=1) >= min_weight) & (transmitted.max(axis=1) > 0.0)
             events = _mix(events, whole & (transmitted.max(axis=1) > 0.0) & ~keep_t)
+            # Gauss's refraction at a sphere, n₂/s₂ = n₁/s₁ − (n₂ − n₁)/R, for a cone's apex distance s = width/growth.
+            refracted_spread = eta * batch.spread[:, None] - (1.0 - eta) * (curvature * width)[:, None]
             children.append(_Batch(batch.pixel[keep_t], batch.lam[keep_t], transmitted[keep_t], points[keep_t],
-                                   _unit(direction[keep_t]), medium[keep_t], hit[keep_t], _mix(batch.code[keep_t], 2)))
+                                   _unit(direction[keep_t]), medium[keep_t], hit[keep_t], _mix(batch.code[keep_t], 2),
+                                   width[keep_t], refracted_spread[keep_t, 0]))
             if splits.any():
                 rows = np.flatnonzero(splits)
                 j = batch.lam.shape[1]
@@ -557,7 +600,8 @@ def _step(scene, shapes, samples, batch, spawn, min_weight, shadow_lift, add, re
                 r, s = np.nonzero(keep)
                 children.append(_Batch(batch.pixel[rows][r], batch.lam[rows][r, s][:, None], w[r, s][:, None], points[rows][r],
                                        _unit(per[r, s]), medium[rows][r], hit[rows][r],
-                                       _mix(batch.code[rows][r], 3, batch.lam[rows][r, s])))
+                                       _mix(batch.code[rows][r], 3, batch.lam[rows][r, s]), width[rows][r],
+                                       refracted_spread[rows][r, s]))
     record(batch, events)
     return children
 
@@ -565,8 +609,8 @@ def _step(scene, shapes, samples, batch, spawn, min_weight, shadow_lift, add, re
 def stable_pixels(scene, samples: Samples | None = None, delta: float = 1e-7, image: WhittedImage | None = None,
                   **settings) -> np.ndarray:
     """(H, W) pixels whose path signature is the same for the camera ray and for it tilted by ``delta`` (radians; an
-    orthographic camera's shifted by ``delta`` × its height) along ±right and ±up: no silhouette, shadow edge, checker
-    edge or truncation threshold passes within about that of the ray (or of any sample's ray after a dispersive split),
+    orthographic camera's shifted by ``delta`` × its height) along ±right and ±up: no silhouette, shadow edge or
+    truncation threshold passes within about that of the ray (or of any sample's ray after a dispersive split),
     so rounding in another ray caster's arithmetic cannot change the path there. ``image``: the unperturbed ``whitted``
     image of the same settings, if already traced."""
     samples = samples or grid_samples(scene)
