@@ -101,10 +101,12 @@ class RenderSettings:
     units: str = rule("units", "choice", "relative", "the spectral image's scale: relative (like XYZ: a white diffuser "
                       "lit by the white reads Y = 1) or absolute (docs/colorimetry.md: W·m⁻²·sr⁻¹·nm⁻¹)",
                       choices=UNITS)
-    max_depth: int = rule("max_depth", "integer", 5, "recursion: the most mirror and refraction bounces of a path", low=0,
-                          high=64)
-    min_weight: float = rule("min_weight", "number", 1e-4, "recursion: a path stops once its largest weight is below this",
-                             low=0.0, high=1.0, high_open=True)
+    max_depth: int = rule("max_depth", "integer", 256,
+                          "recursion: a cap on a path's mirror and refraction bounces (min_weight stops it first)",
+                          low=0, high=1024)
+    min_weight: float = rule("min_weight", "number", 1e-4,
+                             "recursion: a branch weighing less than this (its largest weight per λ) is traced to its "
+                             "next surface, no further", low=0.0, high=1.0, high_open=True)
 
     def __post_init__(self) -> None:
         check_fields(self)

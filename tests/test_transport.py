@@ -5,7 +5,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from spectral_phong.validation.glass_furnace import furnace
+from spectral_phong.validation.glass_furnace import furnace, furnace_cases, furnace_radiance
 
 import spectral_phong as sp
 from spectral_phong.colorimetry import delta_e_2000
@@ -151,6 +151,16 @@ def test_a_camera_inside_glass_sees_the_furnace_within_the_bound():
     assert np.all(np.isfinite(result.xyz))
     assert np.max(np.abs(result.xyz - background)) <= result.truncation_bound + 1e-12
     assert result.truncation_bound < 0.05
+
+
+@pytest.mark.parametrize("case, scene", list(furnace_cases(12)), ids=lambda value: value if isinstance(value, str) else "")
+def test_at_the_default_limits_lossless_spheres_vanish_in_the_furnace(case, scene):
+    """A weak branch is traced to its next surface, so the long chains of internal reflections that a
+    depth limit cut (rims darker by several percent) leave out under 1e-3 of the background's Y = 1."""
+    result = sp.render(scene, "reference", spectral=False)
+    error = np.max(np.abs(result.xyz - furnace_radiance()))
+    assert error <= result.truncation_bound + 1e-12
+    assert error < 1e-3
 
 
 def test_glass_seen_from_inside_an_emitting_sphere_is_invisible():

@@ -33,6 +33,7 @@ CHECKS: dict[str, tuple[str, str]] = {
     "normalized_energy_reciprocity": ("normalized_energy", "run"),
     "shadowing": ("shadowing", "run"),
     "glass_furnace": ("glass_furnace", "run"),
+    "glass_furnace_defaults": ("glass_furnace", "run_defaults"),
     "mirror_symmetry": ("mirror_symmetry", "run"),
     "snell_dispersion": ("snell_dispersion", "run"),
     "fresnel_energy": ("fresnel_energy", "run"),

@@ -28,9 +28,11 @@ non-dispersive glass are traced once for all of them. A refraction through a dis
 dielectric splits the entry into one entry per sample, each refracted by its own n_λ (hero:
 into its hero's two samples alone, see ``transport_pixels``; adaptive: into the 1 nm paths that its
 bisection traces one at a time, see ``_next_fine_path``). Entries sit on a stack and are
-followed depth first; a child whose depth would pass max_depth or whose largest weight is
-under min_weight is not traced, and its weight times the largest radiance any ray can carry
-(``radiance_cap``) bounds what it would have added.
+followed depth first; a child whose depth would pass max_depth is not traced, and its weight
+times the largest radiance any ray can carry (``radiance_cap``) bounds what it would have added.
+A child whose largest weight is under min_weight is traced to the surface it meets (what it sees
+there counts) and its own children go to the bound: a long chain of internal reflections sheds
+many weak branches, and what they carry straight to the background or an emitter is kept.
 
 Inputs as the other kernels' (documented on the Python side): ``scene`` a
 spectral_phong.geometry.TraceScene, ``mesh`` its MeshArrays, ``constants`` the
@@ -124,7 +126,7 @@ MARKER_DEPTH = -1  # the depth of adaptive's marker entry, which starts the next
 # A pixel's flags and adaptive's bisection (TransportScratch.pixel): whether its shared entries hold per-sample
 # radiance (else scalar_out alone), whether a split used the 1 nm entries; the 1 nm path being traced (-1: none), the
 # next sample of the first pass, the last it traced, the intervals waiting, and the traced path's signature, terms
-# and whether it can still be interpolated; the split's material, the depth of its paths, whether they leave it.
+# and whether it can still be interpolated; the split's material, its depth, whether its paths leave the material.
 (PIXEL_PER_SAMPLE, PIXEL_SPLIT_USED, FINE_CURRENT, FINE_NEXT, FINE_PREVIOUS, FINE_INTERVALS, FINE_SIGNATURE, FINE_LEAVES,
  FINE_INTERPOLABLE, SPLIT_MATERIAL, SPLIT_DEPTH, SPLIT_LEAVING) = range(12)
 PIXEL_COLUMNS = 12
@@ -140,7 +142,7 @@ SHADOW_BLOCKED, SHADOW_CLEAR, SHADOW_FILTERED = 0, 1, 2
 # A 1 nm path's signature hashes the surfaces it met and the shadows it saw (_mix), so that two paths are alike
 # when theirs are equal. Paths that end at the split have fixed ones.
 SIGNATURE_START = 17  # a traced path before its first event
-SIGNATURE_TOTAL_REFLECTION, SIGNATURE_TOO_WEAK = 1, 2  # not traced: reflected whole at its λ, or under min_weight
+SIGNATURE_TOTAL_REFLECTION = 1  # not traced: reflected whole at its λ
 _SIGNATURE_PRIME = 1000003
 _SIGNATURE_KIND = 65537  # mixes a hit's kind with its index
 _SIGNATURE_MASK = (1 << 63) - 1  # the hash wraps in 63 bits, alike compiled and under NUMBA_DISABLE_JIT
@@ -1022,7 +1024,8 @@ def _split_weights(constants, sampling, paths, scratch, hit, cos_v, k_r, k_t, un
 
 @jit(inline=True)
 def _truncate(scratch, setup, branch, first, stop, uniform, scalar):
-    """A branch not traced (past max_depth or under min_weight): its weights (``branch``) count towards the bound."""
+    """A branch not traced (past max_depth, or of a branch under min_weight): its weights (``branch``) count towards
+    the bound."""
     if scalar and (uniform or _single_weight(branch, first, stop)):
         scratch.pixel_sums[SUM_TRUNCATED_SCALAR] += branch[first]
     else:
@@ -1046,7 +1049,7 @@ def _start_adaptive_split(paths, scratch, setup, hit, cos_v, lift, k_t, top):
         hit.nx, hit.ny, hit.nz, hit.gx, hit.gy, hit.gz
     sums[SPLIT_COS], sums[SPLIT_LIFT], sums[SPLIT_K_T] = cos_v, lift, k_t
     sums[SPLIT_WIDTH], sums[SPLIT_SPREAD], sums[SPLIT_CURVATURE] = hit.width, hit.spread, hit.curvature
-    pixel[SPLIT_MATERIAL], pixel[SPLIT_DEPTH], pixel[SPLIT_LEAVING] = hit.material, hit.depth + 1, int(hit.leaving)
+    pixel[SPLIT_MATERIAL], pixel[SPLIT_DEPTH], pixel[SPLIT_LEAVING] = hit.material, hit.depth, int(hit.leaving)
     for k in range(setup.n_coarse - 1):
         low, high = coarse_sample[k], coarse_sample[k + 1]
         for i in range(low, high + 1):
@@ -1069,7 +1072,7 @@ def _refracted_spread(spread, width, curvature, eta):
 
 
 @jit(inline=True)
-def _push_refracted(paths, scratch, setup, hit, cos_v, lift, uniform, top):
+def _push_refracted(paths, scratch, setup, hit, cos_v, lift, uniform, largest, top):
     """Pushes the refracted entries: one for all samples through a non-dispersive dielectric, else one per sample,
     each refracted by its own n_λ (hero, dropping on refraction: its hero's two samples alone, which then carry
     the estimate); returns the new top."""
@@ -1085,21 +1088,33 @@ def _push_refracted(paths, scratch, setup, hit, cos_v, lift, uniform, top):
     for k in range(first, last if split else first + 1):
         if scratch.transmitted[k] == 0.0:
             continue
+        strongest = scratch.transmitted[k] * scale if split else largest
         n = refraction_n[m, scratch.sample[k]]
         eta = n if hit.leaving else 1.0 / n
         ex, ey, ez = refracted(hit.dx, hit.dy, hit.dz, hit.nx, hit.ny, hit.nz, cos_v, eta)
         step = _leave(ex, ey, ez, hit.gx, hit.gy, hit.gz, lift)
         top = _push(scratch, top, hit.px + step * ex, hit.py + step * ey, hit.pz + step * ez, ex, ey, ez, step, hit.width,
-                    _refracted_spread(hit.spread, hit.width, hit.curvature, eta), hit.depth + 1, k if split else first,
+                    _refracted_spread(hit.spread, hit.width, hit.curvature, eta),
+                    _child_depth(hit.depth, strongest, max_depth, min_weight), k if split else first,
                     k + 1 if split else stop, scratch.transmitted, scale, uniform)
     return top
 
 
 @jit(inline=True)
+def _child_depth(depth, weight, max_depth, min_weight):
+    """The depth a branch of largest weight ``weight`` starts at from a hit at ``depth``: the next, or max_depth for a
+    branch under min_weight, which is traced to the surface it meets and no further (its own branches go to the
+    bound). So the light a weak branch carries straight to the background or an emitter is kept, however many weak
+    branches a long chain of internal reflections sheds."""
+    return depth + 1 if weight >= min_weight else max_depth
+
+
+@jit(inline=True)
 def _split(constants, sampling, paths, scratch, setup, hit, scalar, uniform, top):
     """Continue the path past the hit: the mirror and Fresnel-reflected branch along R_v, the transmitted branch
-    along T_v(λ) (the wavelength policy of the method at a dispersive dielectric), each traced while its depth is
-    within max_depth and its largest weight at least min_weight, else counted in the bound; returns the new top."""
+    along T_v(λ) (the wavelength policy of the method at a dispersive dielectric), each traced from a hit within
+    max_depth (a branch under min_weight to its next surface alone, _child_depth), else counted in the bound; returns
+    the new top."""
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
      palette) = paths
@@ -1112,22 +1127,22 @@ def _split(constants, sampling, paths, scratch, setup, hit, scalar, uniform, top
     lift = _shadow_lift(hit.px, hit.py, hit.pz)
     deeper = hit.depth < max_depth
     if largest_reflected > 0.0:
-        if deeper and largest_reflected >= min_weight:
+        if deeper:
             rx, ry, rz = dx + 2.0 * cos_v * nx, dy + 2.0 * cos_v * ny, dz + 2.0 * cos_v * nz
             length = math.sqrt(rx * rx + ry * ry + rz * rz)
             rx, ry, rz = rx / length, ry / length, rz / length
             step = _leave(rx, ry, rz, hit.gx, hit.gy, hit.gz, lift)
             spread = hit.spread + 2.0 * hit.curvature * hit.width  # a mirror of curvature κ [AkenineMoller2019]
             top = _push(scratch, top, hit.px + step * rx, hit.py + step * ry, hit.pz + step * rz, rx, ry, rz, step, hit.width,
-                        spread, hit.depth + 1, first, stop, scratch.reflected, 1.0, uniform)
+                        spread, _child_depth(hit.depth, largest_reflected, max_depth, min_weight), first, stop,
+                        scratch.reflected, 1.0, uniform)
         else:
             _truncate(scratch, setup, scratch.reflected, first, stop, uniform, scalar)
     if largest_transmitted > 0.0:
-        if deeper and largest_transmitted >= min_weight and setup.adaptive and materials[m, PATH_DISPERSIVE] > 0.0 \
-                and not hit.fine:
+        if deeper and setup.adaptive and materials[m, PATH_DISPERSIVE] > 0.0 and not hit.fine:
             top = _start_adaptive_split(paths, scratch, setup, hit, cos_v, lift, k_t, top)
-        elif deeper and largest_transmitted >= min_weight:
-            top = _push_refracted(paths, scratch, setup, hit, cos_v, lift, uniform, top)
+        elif deeper:
+            top = _push_refracted(paths, scratch, setup, hit, cos_v, lift, uniform, largest_transmitted, top)
         else:
             _truncate(scratch, setup, scratch.transmitted, first, stop, uniform, scalar)
     return top
@@ -1232,7 +1247,7 @@ def _record_fine_path(scratch, setup):
 @jit(inline=True)
 def _start_fine_path(paths, scratch, setup, i, top):
     """Starts the split's 1 nm path at sample i, refracted by its own n_λ, above the marker at ``top``; returns
-    whether it was pushed (a total internal reflection at this λ, or a weight under min_weight, ends it at once)."""
+    whether it was pushed (a total internal reflection at this λ ends it at once)."""
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
      palette) = paths
@@ -1245,10 +1260,6 @@ def _start_fine_path(paths, scratch, setup, i, top):
     if weight <= 0.0:  # total internal reflection at this λ
         scratch.fine_signature[i] = SIGNATURE_TOTAL_REFLECTION
         return False
-    if weight < min_weight:
-        scratch.fine_signature[i], scratch.fine_truncated[i] = SIGNATURE_TOO_WEAK, weight
-        scratch.truncated[entry] += weight
-        return False
     ex, ey, ez = refracted(sums[SPLIT_DX], sums[SPLIT_DY], sums[SPLIT_DZ], sums[SPLIT_NX], sums[SPLIT_NY], sums[SPLIT_NZ],
                            sums[SPLIT_COS], eta)
     step = _leave(ex, ey, ez, sums[SPLIT_GX], sums[SPLIT_GY], sums[SPLIT_GZ], sums[SPLIT_LIFT])
@@ -1256,7 +1267,7 @@ def _start_fine_path(paths, scratch, setup, i, top):
     scratch.weights[entry] = weight
     _push(scratch, top + 1, sums[SPLIT_PX] + step * ex, sums[SPLIT_PY] + step * ey, sums[SPLIT_PZ] + step * ez, ex, ey, ez, step,
           sums[SPLIT_WIDTH], _refracted_spread(sums[SPLIT_SPREAD], sums[SPLIT_WIDTH], sums[SPLIT_CURVATURE], eta),
-          pixel[SPLIT_DEPTH], entry, entry + 1, scratch.weights, 1.0, False)
+          _child_depth(pixel[SPLIT_DEPTH], weight, max_depth, min_weight), entry, entry + 1, scratch.weights, 1.0, False)
     pixel[FINE_CURRENT], pixel[FINE_SIGNATURE], pixel[FINE_LEAVES], pixel[FINE_INTERPOLABLE] = i, SIGNATURE_START, 0, 1
     sums[SUM_TRUNCATED_BEFORE], sums[SUM_RADIANCE_BEFORE] = scratch.truncated[entry], scratch.radiance[entry]
     return True

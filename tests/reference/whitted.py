@@ -18,8 +18,9 @@ Conventions, each from the documents:
   T = η d + (η cos θ_v − cos θ_t) N.
 - A ray travels in the medium whose surface it last crossed; every length d travelled inside an absorbing dielectric
   weighs e^(−σ_λ d) (the transmitted segment of the equation, and the internally reflected ones after it).
-- A path stops after ``max_depth`` bounces (the camera ray is depth 0; its children depth 1) and a branch whose
-  largest weight over the samples it carries is below ``min_weight`` is not traced.
+- A path stops after ``max_depth`` bounces (the camera ray is depth 0; its children depth 1), and a branch whose
+  largest weight over the samples it carries is below ``min_weight`` is traced to the surface it meets (what it sees
+  there counts) but spawns no branches of its own.
 - Shadow rays run straight from the point to the light: an opaque surface (k_t = 0) blocks it; a dielectric surface
   passes k_t (1 − F) at the light ray's own angle (η by the same sign rule: a straight chord can meet total internal
   reflection where it leaves), and e^(−σ d) over the length inside.
@@ -281,10 +282,11 @@ class _Batch:
     code: np.ndarray  # (K,) uint64 hash of the path's branches
     width: np.ndarray  # (K,) the ray cone's width at its origin
     spread: np.ndarray  # (K,) its growth per unit length
+    last: np.ndarray  # (K,) bool: its weight is under min_weight, so it spawns no branches
 
     def take(self, keep):
         return _Batch(*(getattr(self, f)[keep] for f in ("pixel", "lam", "weight", "origin", "direction", "medium", "source",
-                                                           "code", "width", "spread")))
+                                                           "code", "width", "spread", "last")))
 
 
 def _shadow_transmittance(scene, shapes, samples, point, to_light, distance, source, lam):
@@ -467,9 +469,9 @@ def whitted(scene, samples: Samples | None = None, max_depth: int | None = None,
             rays=None, shadow_lift: float = 0.0) -> WhittedImage:
     """The Whitted recursion of ``scene`` at ``samples`` (default: the 1 nm grid), to ``max_depth`` bounces and
     ``min_weight`` (default: the scene's render settings). ``rays``: (origins, directions) (N, 3) in place of the
-    camera's pixel rays (N = H·W). A branch is dropped where the largest over its samples of its weight at the bounce
-    (k_r W_r + k_t F, or k_t (1 − F), times its parent's) is below ``min_weight``; its absorption along the segment it
-    then travels is part of the weight of its own children.
+    camera's pixel rays (N = H·W). A branch spawns no branches of its own where the largest over its samples of its
+    weight at the bounce (k_r W_r + k_t F, or k_t (1 − F), times its parent's) is below ``min_weight``; its absorption
+    along the segment it then travels does not count towards that weight.
     ``shadow_lift`` > 0 starts each shadow ray shadow_lift (1 + |p|∞) off the point along N instead of exactly at it (the
     light's direction and distance still from the point), as a renderer that lifts its shadow rays does."""
     samples = samples or grid_samples(scene)
@@ -494,7 +496,8 @@ def whitted(scene, samples: Samples | None = None, max_depth: int | None = None,
     width, spread = _camera_cone(scene)
     shared = _Batch(np.arange(n_pixels), np.broadcast_to(np.arange(n_samples), (n_pixels, n_samples)),
                     np.ones((n_pixels, n_samples)), origins, _unit(directions), np.full(n_pixels, -1), np.full(n_pixels, -1),
-                    np.zeros(n_pixels, dtype=np.uint64), np.full(n_pixels, width), np.full(n_pixels, spread))
+                    np.zeros(n_pixels, dtype=np.uint64), np.full(n_pixels, width), np.full(n_pixels, spread),
+                    np.zeros(n_pixels, dtype=bool))
     batches = [shared]
     for depth in range(max_depth + 1):
         children = []
@@ -549,6 +552,7 @@ def _step(scene, shapes, samples, batch, spawn, min_weight, shadow_lift, add, re
     k_r = np.array([m.k_r for m in scene.materials])[m_hit]
     k_t = np.array([m.k_t for m in scene.materials])[m_hit]
     mirrored = 2.0 * cos_v[:, None] * facing - to_viewer
+    spawning = ~batch.last
     if spawn:
         # The mirror ray R_v carries k_r W_r and, of a dielectric, k_t F: one branch, one direction.
         w_r = np.zeros(weight.shape)
@@ -567,13 +571,13 @@ def _step(scene, shapes, samples, batch, spawn, min_weight, shadow_lift, add, re
         fresnel, cos_t = dielectric_fresnel(cos_v[:, None], eta)
         reflected = weight * (w_r + k_t[:, None] * fresnel)
         transmitted = weight * k_t[:, None] * (1.0 - fresnel)
-        keep_r = (reflected.max(axis=1) >= min_weight) & (reflected.max(axis=1) > 0.0)
-        keep_r_any = (reflected.max(axis=1) > 0.0)
-        events = _mix(events, keep_r_any & ~keep_r)
+        weak_r = reflected.max(axis=1) < min_weight
+        keep_r = spawning & (reflected.max(axis=1) > 0.0)
+        events = _mix(events, keep_r & weak_r)
         mirror_spread = batch.spread + 2.0 * curvature * width
         children.append(_Batch(batch.pixel[keep_r], batch.lam[keep_r], reflected[keep_r], points[keep_r], _unit(mirrored[keep_r]),
                                batch.medium[keep_r], hit[keep_r], _mix(batch.code[keep_r], 1), width[keep_r],
-                               mirror_spread[keep_r]))
+                               mirror_spread[keep_r], weak_r[keep_r]))
         glass = k_t > 0.0
         if glass.any():
             splits = glass & samples.dispersive[m_hit] & (batch.lam.shape[1] > 1)
@@ -581,27 +585,28 @@ def _step(scene, shapes, samples, batch, spawn, min_weight, shadow_lift, add, re
             # one direction for the samples of a ray (constant n, or a ray of one sample), else one ray per sample
             whole = glass & ~splits
             direction = eta[:, :1] * batch.direction + (eta[:, :1] * cos_v[:, None] - cos_t[:, :1]) * facing
-            keep_t = whole & (transmitted.max(axis=1) >= min_weight) & (transmitted.max(axis=1) > 0.0)
-            events = _mix(events, whole & (transmitted.max(axis=1) > 0.0) & ~keep_t)
+            weak_t = transmitted.max(axis=1) < min_weight
+            keep_t = spawning & whole & (transmitted.max(axis=1) > 0.0)
+            events = _mix(events, keep_t & weak_t)
             # Gauss's refraction at a sphere, n₂/s₂ = n₁/s₁ − (n₂ − n₁)/R, for a cone's apex distance s = width/growth.
             refracted_spread = eta * batch.spread[:, None] - (1.0 - eta) * (curvature * width)[:, None]
             children.append(_Batch(batch.pixel[keep_t], batch.lam[keep_t], transmitted[keep_t], points[keep_t],
                                    _unit(direction[keep_t]), medium[keep_t], hit[keep_t], _mix(batch.code[keep_t], 2),
-                                   width[keep_t], refracted_spread[keep_t, 0]))
+                                   width[keep_t], refracted_spread[keep_t, 0], weak_t[keep_t]))
             if splits.any():
                 rows = np.flatnonzero(splits)
                 j = batch.lam.shape[1]
                 per = eta[rows][:, :, None] * batch.direction[rows][:, None, :] + (
                     eta[rows] * cos_v[rows][:, None] - cos_t[rows])[:, :, None] * facing[rows][:, None, :]
                 w = transmitted[rows]
-                keep = (w >= min_weight) & (w > 0.0)
-                dropped = ((w > 0.0) & ~keep)
+                keep = spawning[rows][:, None] & (w > 0.0)
+                dropped = keep & (w < min_weight)
                 events[rows] = _mix(events[rows], np.bitwise_xor.reduce(np.where(dropped, _mix(np.arange(j)), np.uint64(0)), axis=1))
                 r, s = np.nonzero(keep)
                 children.append(_Batch(batch.pixel[rows][r], batch.lam[rows][r, s][:, None], w[r, s][:, None], points[rows][r],
                                        _unit(per[r, s]), medium[rows][r], hit[rows][r],
                                        _mix(batch.code[rows][r], 3, batch.lam[rows][r, s]), width[rows][r],
-                                       refracted_spread[rows][r, s]))
+                                       refracted_spread[rows][r, s], w[r, s] < min_weight))
     record(batch, events)
     return children
 
