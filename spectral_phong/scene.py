@@ -104,7 +104,7 @@ class RenderSettings:
     max_depth: int = rule("max_depth", "integer", 256,
                           "recursion: a cap on a path's mirror and refraction bounces (min_weight stops it first)",
                           low=0, high=1024)
-    min_weight: float = rule("min_weight", "number", 1e-4,
+    min_weight: float = rule("min_weight", "number", 3e-5,
                              "recursion: a branch weighing less than this (its largest weight per λ) is traced to its "
                              "next surface, no further", low=0.0, high=1.0, high_open=True)
 
