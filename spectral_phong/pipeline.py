@@ -179,7 +179,8 @@ def result_of(prepared: PreparedRender, xyz: FloatArray, spectral_image: np.ndar
     if error > 0.0 and "projection" not in reason:
         reason += f"; textures' projection on their leading basis spectra ΔE2000 ≤ {error:.2g}"
     if scene.recursive:
-        reason += f"; recursion to depth {scene.render.max_depth}, {_bound_text(scene, truncation_bound)}"
+        reason += (f"; recursion to weight {scene.render.min_weight:g} (depth ≤ {scene.render.max_depth}), "
+                   f"{_bound_text(scene, truncation_bound)}")
     return RenderResult(
         xyz=xyz,
         spectral=spectral_image if centres.size else None,

@@ -115,7 +115,7 @@ def test_cli_renders_the_builtin_glass_scene_and_states_its_truncation(tmp_path)
     completed = run_cli("render", "--scene", "glass", "--size", "64x36", "--method", "grid", "-o", "images", cwd=tmp_path)
     assert completed.returncode == 0, completed.stderr
     assert (tmp_path / "images" / "glass.png").stat().st_size > 1000
-    assert "recursion to depth 6, truncation ≤" in completed.stdout
+    assert "recursion to weight 3e-05 (depth ≤ 256), truncation ≤" in completed.stdout
 
 
 def test_cli_renders_the_builtin_mesh_scene(tmp_path):
