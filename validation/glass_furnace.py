@@ -101,7 +101,7 @@ def run_defaults(quick: bool = False, renderer: Renderer = reference_renderer) -
         cases, size = _errors(quick, renderer)
         worst = max(cases, key=lambda case: case[1])
         return worst[1], (f"{size}² pixels, {len(cases)} cases; largest: {worst[0]}: |ΔXYZ| ≤ {worst[1]:.2e} "
-                          f"(bound {worst[2]:.2e}), B's Y = 1")
+                          f"(bound {worst[2]:.2e}), B's Y = 1; the renders of {NAME}, timed there")
 
     return timed_check(DEFAULTS_NAME, DEFAULTS_TOLERANCE, DEFAULTS_REASON, measure)
 
