@@ -202,17 +202,30 @@ def _scene_path(args: argparse.Namespace, default: str | None) -> Path | None:
     return path
 
 
-def _output_folder(folder: Path) -> Path:
+def _log(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+def _output_folder(folder: Path, flag: str = "-o") -> Path:
     """``folder`` if it is one or can become one: else the error, before any work."""
     for place in (folder, *folder.parents):
         if place.exists():
             if not place.is_dir():
                 what = "is a file" if place == folder else f"cannot be made: {place} is a file"
-                raise SceneError(str(folder), "", f"{what}, not a folder for the output (-o)")
+                raise SceneError(str(folder), "", f"{what}, not a folder for the output ({flag})")
             if not os.access(place, os.W_OK | os.X_OK):
                 raise SceneError(str(folder), "", f"cannot be written: {place} is not writable")
             return folder
     return folder
+
+
+def _screenshot_path(path: Path | None) -> None:
+    """A --screenshot that can be written: its folder one or able to become one, itself not a folder."""
+    if path is None:
+        return
+    if path.is_dir():
+        raise SceneError(str(path), "", "is a folder, not a PNG file for the screenshot (--screenshot)")
+    _output_folder(path.parent, "--screenshot")
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -257,12 +270,13 @@ def _sweep(args: argparse.Namespace) -> int:
     with contextlib.ExitStack() as afterwards, _cluster(args) as starting:
         from .sweep import MAX_VARIANTS, parse_axes, plan_sweep, remove_temporaries, render_plan
 
-        outdir = args.outdir if args.outdir is not None else Path("sweep") / path.stem
+        outdir = _output_folder(args.outdir if args.outdir is not None else Path("sweep") / path.stem)
         progress = not args.quiet and sys.stderr.isatty()
         _Activity.now = f"checking the variants of {path}"
         # Every variant counted, then checked, before the cluster starts or a file is written.
         plan = plan_sweep(path, parse_axes(args.overrides), outdir, _overrides(args), progress=progress,
-                          most=MAX_VARIANTS if args.max_variants is None else args.max_variants)
+                          most=MAX_VARIANTS if args.max_variants is None else args.max_variants,
+                          log=None if args.quiet else _log)
         afterwards.callback(remove_temporaries, plan)  # once the cluster has closed, also when interrupted
         client = starting()
         _Activity.now = f"sweeping {path} into {outdir}"
@@ -449,6 +463,7 @@ def _command(args: argparse.Namespace) -> int:
             from .scene import load_scene
             from .view import view_scene
 
+            _screenshot_path(args.screenshot)
             written = view_scene(load_scene(args.scene, _overrides(args)), args.screenshot)
             if written:
                 print(f"wrote {written}")
@@ -458,6 +473,7 @@ def _command(args: argparse.Namespace) -> int:
                 raise SceneError("command line", "--theta/--n", f"expected 0 ≤ θ ≤ 90 and n ≥ 0, got θ={args.theta}, n={args.n}")
             from .view import draw_lobe
 
+            _screenshot_path(args.screenshot)
             written = draw_lobe(args.n, args.theta, args.ior, args.screenshot)
             if written:
                 print(f"wrote {written}")

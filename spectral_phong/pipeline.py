@@ -196,11 +196,19 @@ def result_of(prepared: PreparedRender, xyz: FloatArray, spectral_image: np.ndar
     )
 
 
+# A truncation bound above 1 % of the white's Y can be seen: about one ΔE2000 on a mid grey.
+_VISIBLE_TRUNCATION = 0.01
+
+
 def _bound_text(scene: Scene, bound: float) -> str:
     """The truncation bound, relative to the white's Y (the XYZ scale), or what leaves it unbounded."""
     if math.isinf(bound):
         return "truncation unbounded: " + "; ".join(unbounded_causes(scene))
-    return f"truncation ≤ {bound:.2g} of the white's Y in any of X, Y, Z"
+    text = f"truncation ≤ {bound:.2g} of the white's Y in any of X, Y, Z"
+    if bound > _VISIBLE_TRUNCATION:
+        text += (f": visible; raise render.max_depth ({scene.render.max_depth}) or lower render.min_weight "
+                 f"({scene.render.min_weight:g}) to trace further")
+    return text
 
 
 class RenderedRows(NamedTuple):

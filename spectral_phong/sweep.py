@@ -46,6 +46,7 @@ __all__ = ["MAX_VARIANTS", "SHEET_THUMBNAILS", "SweepLost", "SweepPlan", "SweepS
 MAX_VARIANTS = 1000  # more needs a raised limit: a mistyped list of values should not start hours of renders
 SHEET_THUMBNAILS = 256  # a sheet of thousands takes minutes to draw, also on the way out of an interrupted sweep
 _THUMBNAIL_WIDTH = 192
+_LOG_FIRST, _LOG_EVERY = 2.0, 30.0  # seconds of checking before the first line without a progress bar, then between lines
 _RECORD = "variant.json"
 _THUMBNAIL = "thumbnail.png"
 _CHANGES = ("size", "spp", "method", "outputs", "version")  # the recorded settings a rerun names when they changed
@@ -237,18 +238,25 @@ class SweepPlan:
 
 
 def plan_sweep(path: Path, axes: list[tuple[str, list[str]]], outdir: Path, common: Sequence[Override | str] = (),
-               method: str | None = None, progress: bool = False, most: int = MAX_VARIANTS) -> SweepPlan:
+               method: str | None = None, progress: bool = False, most: int = MAX_VARIANTS,
+               log: Callable[[str], None] | None = None) -> SweepPlan:
     """Count the variants (InputError above ``most``), then read, check and fingerprint each against its
-    folder in ``outdir``: a bad key or value anywhere is the scene error, before any work. Holds no scene."""
+    folder in ``outdir``: a bad key or value anywhere is the scene error, before any work. Holds no scene.
+    Without a progress bar, ``log`` hears how far the checking is once it has taken a few seconds."""
     from tqdm import tqdm
 
-    count_variants(axes, most)
+    total = count_variants(axes, most)
     swept = [(key, values) for key, values in axes if len(values) > 1] or axes
     common = [*common, *(Override(f"{key}={values[0]}", f"--set {key}={values[0]}") for key, values in axes
                          if (key, values) not in swept)]
     points = variants(swept)
     records, complete, why = [], {}, {}
+    started, told = time.perf_counter(), 0.0
     for variant in tqdm(points, desc="check", unit="variant", disable=not progress, leave=False):
+        waited = time.perf_counter() - started
+        if log is not None and not progress and waited >= told + (_LOG_FIRST if told == 0.0 else _LOG_EVERY):
+            told = waited
+            log(f"checking the {total} variants of {path}: {variant.index} checked in {waited:.0f} s")
         record = _record(variant, load_scene(path, [*common, *variant.overrides]), method)
         records.append(record)
         row, reason = _standing(outdir / variant.name, record)

@@ -111,6 +111,20 @@ def test_an_output_folder_that_is_a_file_is_refused_before_the_render(tmp_path, 
     assert (tmp_path / "taken").read_text() == "a file the user keeps"
 
 
+@pytest.mark.parametrize("command, flag, expected", [
+    (["sweep", "scene.toml", "--set", "materials.0.n=3,10", "-o", "taken"], "taken", "is a file, not a folder for the output (-o)"),
+    (["view", "scene.toml", "--screenshot", "taken/view.png"], "taken", "is a file, not a folder for the output (--screenshot)"),
+    (["view", "scene.toml", "--screenshot", "."], ".", "is a folder, not a PNG file for the screenshot"),
+    (["lobe", "--screenshot", "taken/lobe.png"], "taken", "is a file, not a folder for the output (--screenshot)"),
+], ids=["sweep -o", "view --screenshot", "view --screenshot a folder", "lobe --screenshot"])
+def test_every_command_refuses_an_output_it_cannot_write_before_any_work(tmp_path, command, flag, expected):
+    (tmp_path / "scene.toml").write_text(SMALL_SCENE)
+    (tmp_path / "taken").write_text("a file the user keeps")
+    _one_line_refusal(run_cli(*command, cwd=tmp_path), flag, expected)
+    assert (tmp_path / "taken").read_text() == "a file the user keeps"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["scene.toml", "taken"]
+
+
 def test_spectral_step_0_writes_the_default_outputs_but_the_spectral_exr_and_says_so(tmp_path):
     (tmp_path / "scene.toml").write_text(SMALL_SCENE.replace("spectral_step = 10", "spectral_step = 0"))
     completed = run_cli("render", "scene.toml", "-o", "images", cwd=tmp_path)

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from spectral_phong import sweep
 from spectral_phong.scene import builtin_scene_path, load_scene
 from spectral_phong.scenes import builtin_scene_names
 from spectral_phong.schema import InputError
@@ -215,3 +216,13 @@ def test_a_sweep_of_one_variant_keeps_its_values_and_one_value_is_no_axis(tmp_pa
     assert mixed.records[0]["resolved"]["scene"] == plan_sweep(path, parse_axes(["lights.0.intensity=1,2"]), tmp_path,
                                                                ["render.width=8", "materials.0.n=5"]).records[0]["resolved"]["scene"]
     assert not list(tmp_path.iterdir())  # planning writes nothing
+
+
+def test_checking_a_long_sweep_without_a_progress_bar_says_how_far_it_is(tmp_path, monkeypatch):
+    """Piped or logged, a sweep whose checking takes seconds states its count and progress; a short one says nothing."""
+    heard = []
+    plan_sweep(builtin_scene_path("default"), parse_axes(["materials.0.n=1,2,3"]), tmp_path, log=heard.append)
+    assert heard == []  # checked within the first seconds
+    monkeypatch.setattr(sweep, "_LOG_FIRST", 0.0)
+    plan_sweep(builtin_scene_path("default"), parse_axes(["materials.0.n=1,2,3"]), tmp_path, log=heard.append)
+    assert heard and heard[0].startswith("checking the 3 variants of ") and "0 checked" in heard[0]

@@ -183,6 +183,21 @@ def test_truncation_by_min_weight_stays_inside_its_bound():
     assert "truncation ≤" in cut.reason and "of the white's Y" in cut.reason
 
 
+def test_a_visible_truncation_says_which_settings_trace_further():
+    """A k_r = 1 mirror in a background of Y = 1 at max_depth 0 leaves its reflection out: a bound of the order of 1,
+    which the reason calls visible, naming both limits; at the defaults the same scene's bound is 0 and says nothing."""
+    def mirror(render):
+        return scene_of([{"name": "mirror", "k_r": 1.0, "k_a": 0, "k_d": 0, "k_s": 0}],
+                        [{"type": "sphere", "center": [0, 0, 0], "radius": 1, "material": "mirror"}],
+                        background={"spectrum": "illuminant:D65", "intensity": 1.0},
+                        render={"width": 8, "height": 8, "spectral_step": 0, "white": "illuminant:D65"} | render)
+    cut = sp.render(mirror({"max_depth": 0}), "reference")
+    assert cut.truncation_bound > 0.5
+    assert "visible; raise render.max_depth (0) or lower render.min_weight (3e-05)" in cut.reason
+    traced = sp.render(mirror({}), "reference")
+    assert traced.truncation_bound == 0.0 and "visible" not in traced.reason
+
+
 @pytest.mark.parametrize("attenuation, cause", [
     ("none", "material 'mirror' passes on all it receives (k_r + k_t = 1)"),
     ("inverse_square", "light 0 has inverse_square attenuation"),
