@@ -15,7 +15,7 @@ import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from .scenes import builtin_scene_names, builtin_scene_path
 from .schema import InputError, SceneError
@@ -44,8 +44,15 @@ class _Activity:
     now = "starting"
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse, but a bad command line is one line on stderr (the usage is a --help away), exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="spectral-phong", description="Spectral Phong illumination renderer.")
+    parser = _OneLineParser(prog="spectral-phong", description="Spectral Phong illumination renderer.")
     commands = parser.add_subparsers(dest="command", required=True)
     draw = commands.add_parser("render", help="render a scene file (default: the built-in 'default' scene)")
     draw.add_argument("scene", nargs="?", type=Path, help="scene file (.toml or .json)")

@@ -25,6 +25,7 @@ it; v = 0 is the image's bottom row and v = 1 its top (the convention of mesh fi
 
 from __future__ import annotations
 
+import io
 import math
 import os
 import re
@@ -53,6 +54,8 @@ from .spectra import Spectrum
 __all__ = ["Texture", "TextureError", "TextureMaps", "cached_rank", "checker_texture", "image_texture", "spectral_exr_texture",
            "mip_levels", "texture_file", "texture_maps",
            "texture_palette"]
+
+MAX_TEXTURE_SIDE = 16384  # pixels on a side: an image's decoded RGB is at most 768 MiB at 8 bits
 
 _SIGNATURES = {"PNG": (b"\x89PNG\r\n\x1a\n",), "JPEG": (b"\xff\xd8\xff",), "TIFF": (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+"),
                "OpenEXR": (b"v/1\x01",)}
@@ -216,6 +219,7 @@ def _check_png(path: Path, data: bytes) -> None:
     width, height = struct.unpack_from(">II", data, 16)
     if width == 0 or height == 0:
         raise TextureError(f"texture {path}: the PNG is {width} × {height} pixels")
+    _check_side(path, width, height)
     position, kinds = 8, set()
     while "IEND" not in kinds:
         if position + 12 > len(data):
@@ -235,11 +239,26 @@ def _check_png(path: Path, data: bytes) -> None:
         raise TextureError(f"texture {path}: the PNG has no image data (IDAT chunk)")
 
 
+def _check_side(path: Path, width: int, height: int) -> None:
+    """TextureError for an image wider or taller than MAX_TEXTURE_SIDE, before it is decoded into memory."""
+    if max(width, height) > MAX_TEXTURE_SIDE:
+        raise TextureError(f"texture {path}: {width} × {height} pixels, more than {MAX_TEXTURE_SIDE} on a side")
+
+
 def _read_image(path: Path) -> np.ndarray:
     import imagecodecs
+    from PIL import Image
 
     data = _file_start(path)
     kind = _image_format(path, data)
+    if kind != "PNG":  # a PNG's size was read from its header; PIL reads a JPEG's or TIFF's without decoding it
+        try:
+            with Image.open(io.BytesIO(data)) as header:
+                _check_side(path, *header.size)
+        except Image.DecompressionBombError as error:
+            raise TextureError(f"texture {path}: too large to decode: {error}") from None
+        except OSError:
+            pass  # a header PIL cannot read: the decoder below names what is wrong
     decode = {"PNG": imagecodecs.png_decode, "JPEG": imagecodecs.jpeg_decode, "TIFF": imagecodecs.tiff_decode}[kind]
     try:
         with _native_stderr():

@@ -118,6 +118,9 @@ TEXTURES = {
     "zero_by_zero.png": (lambda p: b"\x89PNG\r\n\x1a\n" + png_chunk(b"IHDR", struct.pack(">IIBBBBB", 0, 0, 8, 2, 0, 0, 0))
                          + png_chunk(b"IDAT", zlib.compress(b"")) + png_chunk(b"IEND", b""), "the PNG is 0 × 0 pixels"),
     "empty.png": (lambda p: b"", "the file is empty (0 bytes)"),
+    "huge.png": (lambda p: b"\x89PNG\r\n\x1a\n" + png_chunk(b"IHDR", struct.pack(">IIBBBBB", 100000, 100000, 8, 2, 0, 0, 0))
+                 + png_chunk(b"IDAT", zlib.compress(b"")) + png_chunk(b"IEND", b""),
+                 "100000 × 100000 pixels, more than 16384 on a side"),  # refused before 28 GiB are allocated
     "truncated.png": (lambda p: (d := good_png())[:len(d) // 2], "PNG chunk IDAT at byte 33 runs past the end of the file"),
     "truncated.jpg": (lambda p: imagecodecs.jpeg8_encode(np.zeros((8, 8, 3), np.uint8))[:100], "cannot decode the JPEG image"),
     "truncated.exr": (truncated_exr, "cannot read the EXR: (EXR_ERR_"),

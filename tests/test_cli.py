@@ -94,9 +94,16 @@ def test_cli_missing_scene_file(tmp_path):
     assert completed.returncode == 2 and "file not found" in completed.stderr
 
 
-def test_cli_unknown_flag_exits_2(tmp_path):
-    completed = run_cli("render", "--methd", "reference", cwd=tmp_path)
-    assert completed.returncode == 2 and "unrecognized arguments" in completed.stderr
+@pytest.mark.parametrize("arguments, expected", [
+    (["render", "--methd", "reference"], "unrecognized arguments: --methd"),
+    (["view", "--scene", "glass"], "unrecognized arguments: --scene"),
+    (["view"], "the following arguments are required: scene"),
+    (["lobe", "--n", "many"], "argument --n: invalid float value: 'many'"),
+])
+def test_a_bad_command_line_is_one_line_and_exit_2(tmp_path, arguments, expected):
+    completed = run_cli(*arguments, cwd=tmp_path)
+    assert completed.returncode == 2 and completed.stderr.count("\n") == 1, completed.stderr
+    assert expected in completed.stderr and "--help)" in completed.stderr
 
 
 def test_cli_bench_quick_writes_table_and_chart(tmp_path):
