@@ -346,8 +346,8 @@ def load_scene(path: str | Path, overrides: Sequence[str | Override] = ()) -> Sc
     except OSError as error:
         raise SceneError(source, "", f"cannot read the file ({error.strerror})") from None
     if text.startswith("\ufeff"):
-        raise SceneError(source, "", "starts with a UTF-8 byte-order mark (BOM), which TOML and JSON do not allow: "
-                                     "save it as UTF-8 without BOM")
+        raise SceneError(source, "", "starts with a UTF-8 byte-order mark (BOM), which the scene reader does not "
+                                     "take (nor do TOML's readers): save it as UTF-8 without BOM")
     suffix = path.suffix.lower()
     try:
         if suffix == ".toml":

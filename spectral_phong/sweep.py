@@ -24,6 +24,7 @@ import itertools
 import json
 import math
 import re
+import shutil
 import time
 from collections import Counter
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -285,6 +286,7 @@ def render_variant(scene: Scene, folder: Path, stem: str, method: str | None, re
     from PIL import Image
 
     started = time.perf_counter()
+    earlier = _recorded_outputs(folder)
     result = render(scene, method=method)
     written = list(write_outputs(folder, stem, result, scene.render))
     if "zarr" in scene.render.outputs:
@@ -301,7 +303,20 @@ def render_variant(scene: Scene, folder: Path, stem: str, method: str | None, re
                     "mean_Z": float(mean[2]), "error": ""}
     with atomic_path(folder / _RECORD) as temporary:
         temporary.write_text(json.dumps(row, indent=1), encoding="utf-8")
+    for name in earlier - set(row["outputs"]):  # an earlier render's files this one did not write: another -f
+        stale = folder / name
+        shutil.rmtree(stale) if stale.is_dir() else stale.unlink(missing_ok=True)
     return row
+
+
+def _recorded_outputs(folder: Path) -> set[str]:
+    """The files an earlier render of the variant in ``folder`` recorded in its variant.json (plain names only)."""
+    try:
+        outputs = json.loads((folder / _RECORD).read_text(encoding="utf-8")).get("outputs", [])
+    except (OSError, ValueError, AttributeError):
+        return set()
+    return {name for name in outputs if isinstance(name, str) and name and Path(name).name == name
+            and name not in (_RECORD, _THUMBNAIL)} if isinstance(outputs, list) else set()
 
 
 def run_sweep(path: Path, axes: list[tuple[str, list[str]]], outdir: Path, common: Sequence[Override | str] = (),

@@ -168,6 +168,15 @@ def test_a_rerun_renders_exactly_the_variants_whose_resolved_scene_changed(swept
         assert {row["status"] for row in csv.DictReader(table)} == {"ok"}
 
 
+def test_a_rerun_with_other_outputs_leaves_no_file_of_the_earlier_render(swept, tmp_path):
+    folder = tmp_path / "copy"
+    shutil.copytree(swept, folder)
+    completed = run_cli("sweep", "ball.toml", *replaced("-f", "exr"), cwd=folder)
+    assert completed.returncode == 0 and "(outputs changed)" in completed.stdout, (completed.stdout, completed.stderr)
+    for variant in (folder / "out").glob("0*"):
+        assert sorted(path.name for path in variant.iterdir()) == ["ball.exr", "thumbnail.png", "variant.json"]
+
+
 def test_sigterm_ends_a_large_sweep_within_seconds_keeping_what_finished(tmp_path):
     env = {key: value for key, value in os.environ.items() if key != "CI"}
     sweep = subprocess.Popen([sys.executable, "-m", "spectral_phong.cli", "sweep", "--scene", "default", "--set",
