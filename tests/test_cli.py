@@ -205,3 +205,26 @@ def test_import_spectral_phong_loads_nothing_heavy_until_a_name_is_used(tmp_path
     assert [name for name in before if name.split(".")[0] in _HEAVY] == []
     assert not colour_after_grid  # the wavelength grid needs numpy alone
     assert render_callable
+
+
+def test_the_first_compile_is_announced_once_and_names_the_recursive_kernel(capsys):
+    """What a user on a terminal reads while the kernels compile (the listener render installs there): one line, at the
+    first compile event, saying minutes where the recursion's kernel is the one compiling."""
+    from numba.core import event as numba_event
+
+    from spectral_phong._kernels import transport
+    from spectral_phong.cli import _compile_notice
+
+    def started(function):
+        return numba_event.Event("numba:compile", numba_event.EventStatus.START,
+                                 data={"dispatcher": type("Dispatcher", (), {"py_func": function})()})
+
+    kernel = getattr(transport.transport_pixels, "py_func", transport.transport_pixels)
+    notice = _compile_notice(numba_event)
+    notice.notify(started(kernel))
+    notice.notify(started(kernel))
+    lines = capsys.readouterr().err.splitlines()
+    assert lines == ["compiling the recursive kernel (first run only: this takes minutes; later runs load it from the "
+                     "numba cache)"]
+    _compile_notice(numba_event).notify(started(test_the_first_compile_is_announced_once_and_names_the_recursive_kernel))
+    assert capsys.readouterr().err.startswith("compiling the kernels (first run only;")
