@@ -25,6 +25,7 @@ from .geometry import TILE
 from .method_names import METHOD_NAMES
 from .methods import METHODS, Illumination, choose_method, unbounded_causes
 from .scene import Scene, SceneError
+from .schema import field_rules
 
 __all__ = ["PreparedRender", "RenderResult", "RenderedRows", "auto_method", "band_rows", "chosen_method", "prepare_render", "render",
            "render_rows", "result_of"]
@@ -205,9 +206,12 @@ def _bound_text(scene: Scene, bound: float) -> str:
     if math.isinf(bound):
         return "truncation unbounded: " + "; ".join(unbounded_causes(scene))
     text = f"truncation ≤ {bound:.2g} of the white's Y in any of X, Y, Z"
-    if bound > _VISIBLE_TRUNCATION:
-        text += (f": visible; raise render.max_depth ({scene.render.max_depth}) or lower render.min_weight "
-                 f"({scene.render.min_weight:g}) to trace further")
+    settings = scene.render
+    deepest = field_rules(type(settings))["max_depth"].high
+    further = ([f"raise render.max_depth ({settings.max_depth})"] if settings.max_depth < deepest else []) \
+        + ([f"lower render.min_weight ({settings.min_weight:g})"] if settings.min_weight > 0.0 else [])
+    if bound > _VISIBLE_TRUNCATION and further:
+        text += f": visible; {' or '.join(further)} to trace further"
     return text
 
 

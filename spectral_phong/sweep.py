@@ -286,7 +286,7 @@ def render_variant(scene: Scene, folder: Path, stem: str, method: str | None, re
     from PIL import Image
 
     started = time.perf_counter()
-    earlier = _recorded_outputs(folder)
+    earlier = _recorded_outputs(folder) & set(_output_names(stem))
     result = render(scene, method=method)
     written = list(write_outputs(folder, stem, result, scene.render))
     if "zarr" in scene.render.outputs:
@@ -305,18 +305,25 @@ def render_variant(scene: Scene, folder: Path, stem: str, method: str | None, re
         temporary.write_text(json.dumps(row, indent=1), encoding="utf-8")
     for name in earlier - set(row["outputs"]):  # an earlier render's files this one did not write: another -f
         stale = folder / name
-        shutil.rmtree(stale) if stale.is_dir() else stale.unlink(missing_ok=True)
+        try:
+            shutil.rmtree(stale) if stale.is_dir() and not stale.is_symlink() else stale.unlink(missing_ok=True)
+        except OSError:
+            pass  # left as it was: variant.json no longer names it
     return row
 
 
+def _output_names(stem: str) -> tuple[str, ...]:
+    """Every file a variant's render can write (write_outputs, and the Zarr cube)."""
+    return f"{stem}.exr", f"{stem}_spectral.exr", f"{stem}.png", f"{stem}.zarr"
+
+
 def _recorded_outputs(folder: Path) -> set[str]:
-    """The files an earlier render of the variant in ``folder`` recorded in its variant.json (plain names only)."""
+    """The names an earlier render of the variant in ``folder`` recorded in its variant.json."""
     try:
         outputs = json.loads((folder / _RECORD).read_text(encoding="utf-8")).get("outputs", [])
     except (OSError, ValueError, AttributeError):
         return set()
-    return {name for name in outputs if isinstance(name, str) and name and Path(name).name == name
-            and name not in (_RECORD, _THUMBNAIL)} if isinstance(outputs, list) else set()
+    return {name for name in outputs if isinstance(name, str)} if isinstance(outputs, list) else set()
 
 
 def run_sweep(path: Path, axes: list[tuple[str, list[str]]], outdir: Path, common: Sequence[Override | str] = (),
@@ -440,7 +447,7 @@ def remove_temporaries(plan: SweepPlan) -> None:
     for index in plan.why:
         folder = plan.outdir / plan.points[index].name
         if folder.is_dir():
-            for name in (f"{stem}.exr", f"{stem}_spectral.exr", f"{stem}.png", f"{stem}.zarr", _THUMBNAIL, _RECORD):
+            for name in (*_output_names(stem), _THUMBNAIL, _RECORD):
                 remove_stale_temporaries(folder / name)
 
 

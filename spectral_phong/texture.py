@@ -32,6 +32,7 @@ import re
 import struct
 import sys
 import tempfile
+import warnings
 import weakref
 import zlib
 from collections.abc import Iterator, Sequence
@@ -55,7 +56,9 @@ __all__ = ["Texture", "TextureError", "TextureMaps", "cached_rank", "checker_tex
            "mip_levels", "texture_file", "texture_maps",
            "texture_palette"]
 
-MAX_TEXTURE_SIDE = 16384  # pixels on a side: an image's decoded RGB is at most 768 MiB at 8 bits
+# An image's decoded RGB is then at most 192 MiB at 8 bits; and PIL, which reads a JPEG's or TIFF's size, warns of a
+# decompression bomb only above it.
+MAX_TEXTURE_PIXELS = 8192 * 8192
 
 _SIGNATURES = {"PNG": (b"\x89PNG\r\n\x1a\n",), "JPEG": (b"\xff\xd8\xff",), "TIFF": (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+"),
                "OpenEXR": (b"v/1\x01",)}
@@ -219,7 +222,7 @@ def _check_png(path: Path, data: bytes) -> None:
     width, height = struct.unpack_from(">II", data, 16)
     if width == 0 or height == 0:
         raise TextureError(f"texture {path}: the PNG is {width} × {height} pixels")
-    _check_side(path, width, height)
+    _check_size(path, width, height)
     position, kinds = 8, set()
     while "IEND" not in kinds:
         if position + 12 > len(data):
@@ -239,10 +242,10 @@ def _check_png(path: Path, data: bytes) -> None:
         raise TextureError(f"texture {path}: the PNG has no image data (IDAT chunk)")
 
 
-def _check_side(path: Path, width: int, height: int) -> None:
-    """TextureError for an image wider or taller than MAX_TEXTURE_SIDE, before it is decoded into memory."""
-    if max(width, height) > MAX_TEXTURE_SIDE:
-        raise TextureError(f"texture {path}: {width} × {height} pixels, more than {MAX_TEXTURE_SIDE} on a side")
+def _check_size(path: Path, width: int, height: int) -> None:
+    """TextureError for an image of more than MAX_TEXTURE_PIXELS, before it is decoded into memory."""
+    if width * height > MAX_TEXTURE_PIXELS:
+        raise TextureError(f"texture {path}: {width} × {height} pixels, more than {MAX_TEXTURE_PIXELS} (8192²)")
 
 
 def _read_image(path: Path) -> np.ndarray:
@@ -253,12 +256,15 @@ def _read_image(path: Path) -> np.ndarray:
     kind = _image_format(path, data)
     if kind != "PNG":  # a PNG's size was read from its header; PIL reads a JPEG's or TIFF's without decoding it
         try:
-            with Image.open(io.BytesIO(data)) as header:
-                _check_side(path, *header.size)
-        except Image.DecompressionBombError as error:
-            raise TextureError(f"texture {path}: too large to decode: {error}") from None
-        except OSError:
-            pass  # a header PIL cannot read: the decoder below names what is wrong
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+                with Image.open(io.BytesIO(data)) as header:
+                    size = header.size
+        except Image.DecompressionBombError:  # PIL's own limit, above ours
+            raise TextureError(f"texture {path}: more than {MAX_TEXTURE_PIXELS} (8192²) pixels") from None
+        except Exception:  # a header PIL cannot read: the decoder below names what is wrong
+            size = (0, 0)
+        _check_size(path, *size)
     decode = {"PNG": imagecodecs.png_decode, "JPEG": imagecodecs.jpeg_decode, "TIFF": imagecodecs.tiff_decode}[kind]
     try:
         with _native_stderr():

@@ -112,6 +112,14 @@ MESHES = {
     "folder.ply": (None, "a directory, not a mesh file"),
 }
 
+def jpeg_declaring(width, height):
+    """A small JPEG whose frame header (SOF0) declares width × height."""
+    data = bytearray(imagecodecs.jpeg8_encode(np.zeros((8, 8, 3), np.uint8)))
+    frame = data.index(b"\xff\xc0")
+    data[frame + 5:frame + 9] = struct.pack(">HH", height, width)
+    return bytes(data)
+
+
 TEXTURES = {
     "damaged.png": (lambda p: (d := good_png())[:29] + bytes([d[29] ^ 0xFF]) + d[30:], "PNG chunk IHDR at byte 8 fails its checksum"),
     "garbage.png": (lambda p: bytes(range(7, 107)), "not a PNG, JPEG or TIFF image"),
@@ -120,7 +128,9 @@ TEXTURES = {
     "empty.png": (lambda p: b"", "the file is empty (0 bytes)"),
     "huge.png": (lambda p: b"\x89PNG\r\n\x1a\n" + png_chunk(b"IHDR", struct.pack(">IIBBBBB", 100000, 100000, 8, 2, 0, 0, 0))
                  + png_chunk(b"IDAT", zlib.compress(b"")) + png_chunk(b"IEND", b""),
-                 "100000 × 100000 pixels, more than 16384 on a side"),  # refused before 28 GiB are allocated
+                 "100000 × 100000 pixels, more than 67108864 (8192²)"),  # refused before 28 GiB are allocated
+    "large.jpg": (lambda p: jpeg_declaring(9000, 9000), "9000 × 9000 pixels, more than 67108864 (8192²)"),
+    "huge.jpg": (lambda p: jpeg_declaring(65535, 65535), "more than 67108864 (8192²) pixels"),  # PIL's bomb limit
     "truncated.png": (lambda p: (d := good_png())[:len(d) // 2], "PNG chunk IDAT at byte 33 runs past the end of the file"),
     "truncated.jpg": (lambda p: imagecodecs.jpeg8_encode(np.zeros((8, 8, 3), np.uint8))[:100], "cannot decode the JPEG image"),
     "truncated.exr": (truncated_exr, "cannot read the EXR: (EXR_ERR_"),

@@ -228,10 +228,12 @@ def test_a_sweep_of_one_variant_keeps_its_values_and_one_value_is_no_axis(tmp_pa
 
 
 def test_checking_a_long_sweep_without_a_progress_bar_says_how_far_it_is(tmp_path, monkeypatch):
-    """Piped or logged, a sweep whose checking takes seconds states its count and progress; a short one says nothing."""
+    """Piped or logged, a sweep whose checking takes seconds states its count and progress; one checked sooner says
+    nothing."""
     heard = []
+    monkeypatch.setattr(sweep, "_LOG_FIRST", 3600.0)
     plan_sweep(builtin_scene_path("default"), parse_axes(["materials.0.n=1,2,3"]), tmp_path, log=heard.append)
-    assert heard == []  # checked within the first seconds
+    assert heard == []  # checked before the first line is due
     monkeypatch.setattr(sweep, "_LOG_FIRST", 0.0)
     plan_sweep(builtin_scene_path("default"), parse_axes(["materials.0.n=1,2,3"]), tmp_path, log=heard.append)
     assert heard and heard[0].startswith("checking the 3 variants of ") and "0 checked" in heard[0]

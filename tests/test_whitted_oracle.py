@@ -217,7 +217,8 @@ def test_the_filtered_shadow_of_a_glass_sphere(absorption):
 @pytest.mark.parametrize("ior", [1.5, "glass:BK7"], ids=["n 1.5", "BK7"])
 @pytest.mark.parametrize("max_depth, min_weight", [(0, 0.0), (1, 0.0), (2, 0.0), (5, 1e-4), (5, 0.05), (3, 0.3)])
 def test_the_truncation_rule(max_depth, min_weight, ior):
-    """max_depth bounces after the camera ray, and no branch whose largest weight over λ is below min_weight: the weights
+    """max_depth bounces after the camera ray, and a branch whose largest weight over λ is below min_weight traced to its
+    next surface and no further: the weights
     of a gold mirror and of absorbing glass vary with λ, on paths shared by all λ (n 1.5) or one per λ (BK7)."""
     scene = scene_of([{"name": "glass", "k_t": 0.9, "k_r": 0.1, "ior": ior,
                        "absorption": {"wavelengths": [380, 780], "values": [3.0, 0.3]}} | NO_DIRECT,

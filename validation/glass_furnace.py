@@ -2,8 +2,9 @@
 radiance B are invisible, and so are perfect mirror spheres: every pixel equals B to within the
 render's stated truncation bound (the branches that min_weight and max_depth did not trace), for
 reference and, where every path weight is a scalar, for factorized; one sphere and two, seen from
-outside and, for glass, from inside one of them. At the default min_weight and max_depth the
-error itself stays below 1e-3 of B (the defaults check).
+outside and, for glass, from inside one of them, and at max_depth 8 (a large bound, still
+tight). At the default min_weight and max_depth the error itself stays below 1e-3 of B (the
+defaults check).
 
 The camera inside sits nearer a sphere's centre than R/n: in a sphere a ray keeps its angle of
 incidence, so from further out the rays that pass the centre beyond R/n are totally reflected
@@ -11,6 +12,7 @@ for ever and see no background; inside a closed mirror no ray does."""
 
 import itertools
 from collections.abc import Iterator
+from dataclasses import replace
 from functools import cache
 
 import numpy as np
@@ -25,8 +27,8 @@ TOLERANCE = 1e-12
 REASON = "every branch traced sees B and weighs F + (1 − F) = 1 in all: float64 rounding beyond the truncation bound"
 DEFAULTS_NAME = "glass_furnace_defaults"
 DEFAULTS_TOLERANCE = 1e-3
-DEFAULTS_REASON = ("the defaults' promise (docs/equation.md, \"Recursion\"): a weak branch traced to its next surface "
-                   "leaves out less than 1e-3 of B, even among thousands of internal reflections")
+DEFAULTS_REASON = ("what the defaults promise (docs/equation.md): a weak branch traced to its next surface leaves "
+                   "out less than 1e-3 of B, even among thousands of internal reflections")
 SPHERES = {
     "BK7 (dispersive)": {"k_t": 1.0, "ior": "glass:BK7"},
     "n = 1.5": {"k_t": 1.0, "ior": 1.5},
@@ -64,6 +66,15 @@ def furnace_cases(size: int) -> Iterator[tuple[str, sp.Scene]]:
             yield f"{label}, {layout_name}, {camera_name}", furnace(sphere, size, camera, layout)
 
 
+def limited_cases(size: int) -> Iterator[tuple[str, sp.Scene]]:
+    """Dielectric spheres at max_depth 8 and min_weight 0, where the bound is large: the bound must still be tight."""
+    for label, sphere in SPHERES.items():
+        if "k_t" in sphere:
+            scene = furnace(sphere, size)
+            yield f"{label}, one sphere, outside, max_depth 8", replace(
+                scene, render=replace(scene.render, max_depth=8, min_weight=0.0))
+
+
 def furnace_radiance() -> np.ndarray:
     """B's XYZ: the D65 background of Y = 1."""
     d65 = sp.spectrum("illuminant:D65").on_grid()
@@ -71,11 +82,12 @@ def furnace_radiance() -> np.ndarray:
 
 
 @cache
-def _errors(quick: bool, renderer: Renderer) -> tuple[list[tuple[str, float, float]], int]:
-    """(case, max |ΔXYZ| from B, stated bound) of every furnace case, at ``renderer`` and, where it claims exactness,
-    factorized; and the image size. Both checks read it: one set of renders."""
+def _errors(quick: bool, renderer: Renderer, limited: bool) -> tuple[list[tuple[str, float, float]], int]:
+    """(case, max |ΔXYZ| from B, stated bound) of every furnace case (``limited``: of the limited ones), at ``renderer``
+    and, where it claims exactness, factorized; and the image size. Both checks read the default cases: one set of
+    renders."""
     size, background, cases = (16 if quick else 48), furnace_radiance(), []
-    for case, scene in furnace_cases(size):
+    for case, scene in (limited_cases if limited else furnace_cases)(size):
         xyz, bound = rendered_with_bound(scene, renderer)
         cases.append((case, float(np.max(np.abs(xyz - background))), bound))
         if not scalar_path_weights(scene):
@@ -87,18 +99,22 @@ def _errors(quick: bool, renderer: Renderer) -> tuple[list[tuple[str, float, flo
 
 def run(quick: bool = False, renderer: Renderer = reference_renderer) -> CheckResult:
     def measure() -> tuple[float, str]:
-        cases, size = _errors(quick, renderer)
+        (defaults, size), (limited, _) = _errors(quick, renderer, False), _errors(quick, renderer, True)
+        cases = defaults + limited
         excess = max(error - bound for _, error, bound in cases)
         worst = max(cases, key=lambda case: case[1] - case[2])
-        return max(excess, 0.0), (f"{size}² pixels, {len(cases)} cases at the default limits; nearest its bound: "
-                                  f"{worst[0]}: |ΔXYZ| ≤ {worst[1]:.2e}, bound {worst[2]:.2e}")
+        widest = max(cases, key=lambda case: case[2])
+        return max(excess, 0.0), (f"{size}² pixels, {len(defaults)} cases at the default limits and {len(limited)} at "
+                                  f"max_depth 8; nearest its bound: {worst[0]}: |ΔXYZ| ≤ {worst[1]:.2e}, bound "
+                                  f"{worst[2]:.2e}; largest bound: {widest[0]}: |ΔXYZ| ≤ {widest[1]:.2e}, bound "
+                                  f"{widest[2]:.2e}")
 
     return timed_check(NAME, TOLERANCE, REASON, measure)
 
 
 def run_defaults(quick: bool = False, renderer: Renderer = reference_renderer) -> CheckResult:
     def measure() -> tuple[float, str]:
-        cases, size = _errors(quick, renderer)
+        cases, size = _errors(quick, renderer, False)
         worst = max(cases, key=lambda case: case[1])
         return worst[1], (f"{size}² pixels, {len(cases)} cases; largest: {worst[0]}: |ΔXYZ| ≤ {worst[1]:.2e} "
                           f"(bound {worst[2]:.2e}), B's Y = 1; the renders of {NAME}, timed there")
