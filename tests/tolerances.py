@@ -114,8 +114,8 @@ FILTER_ROUNDING = 1e-9
 
 # The floor seen in a mirror ball or through a glass ball where the path lands ≥ 8 units away (minified: the cone
 # covers dozens of squares there): the share of B within this of ½. The box filter's bound there is below 1e-4; the
-# glass's Fresnel-reflected and internal branches land on the same far floor or in the black sky (measured 1.3e-4
-# through glass, 1.2e-5 in the mirror, 0.5 unfiltered at every such pixel).
+# glass's Fresnel-reflected and internal branches land on the same far floor or in the black sky, so they move it
+# little; unfiltered, each such pixel reads one square, a share of 0 or 1, ½ away.
 MINIFIED_SHARE = 0.01
 
 # The top of a mip pyramid is the mean of a texture's texels (each level an area average of the one below): a floor
