@@ -103,6 +103,12 @@ def _parser() -> argparse.ArgumentParser:
     report.add_argument("-o", "--outdir", type=Path, default=Path("reports"),
                         help="output folder (default: reports; a scene's or lamp's report goes into a folder named after it)")
     _scene_changes(report)
+    explore = commands.add_parser("explore", help="the live explorer: a local page with a control for every material and light key")
+    explore.add_argument("scene", nargs="?", type=Path, help="scene file (.toml or .json; default: the built-in 'default' scene)")
+    explore.add_argument("--scene", dest="builtin", metavar="NAME", help="explore a built-in scene (see 'scenes')")
+    explore.add_argument("--port", type=int, default=5006, help="port on 127.0.0.1 (default 5006)")
+    explore.add_argument("-o", "--outdir", type=Path, default=Path("out"), help="folder the page's save button writes into "
+                                                                               "(default: out)")
     bench = commands.add_parser("bench", help="chart speed against accuracy for every method into reports/")
     bench.add_argument("--quick", action="store_true", help="small images and few repeats (CI)")
     bench.add_argument("-o", "--outdir", type=Path, default=Path("reports"), help="output folder (default: reports)")
@@ -444,6 +450,26 @@ def _validate(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def _explore(args: argparse.Namespace) -> int:
+    path = _scene_path(args, "default")
+    assert path is not None
+    if not 1 <= args.port <= 65535:
+        raise SceneError(f"--port {args.port}", "", "expected a port number in 1–65535")
+    _output_folder(args.outdir)
+    from .explore_page import start_server
+
+    _Activity.now = f"starting the explorer of {path}"
+    server = start_server(path, args.port, args.outdir)
+    print(f"exploring {path} at {server.url} (127.0.0.1 only; Ctrl-C stops)", flush=True)
+    try:
+        while True:
+            time.sleep(3600.0)
+    except _Interrupted as interruption:
+        server.stop()
+        print(f"explorer stopped ({signal.Signals(interruption.signum).name})", flush=True)
+        return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     handled = (signal.SIGINT, signal.SIGTERM)
@@ -491,6 +517,8 @@ def _command(args: argparse.Namespace) -> int:
             return _report(args)
         if args.command == "sweep":
             return _sweep(args)
+        if args.command == "explore":
+            return _explore(args)
         if args.command == "bench":
             from .bench import run_benchmark
 

@@ -45,6 +45,7 @@ __all__ = [
     "builtin_scene_names",
     "builtin_scene_path",
     "load_scene",
+    "read_scene_data",
     "with_lamp",
 ]
 
@@ -331,8 +332,8 @@ def _signed_volume(vertices: FloatArray, triangles: np.ndarray) -> float:
     return float(np.einsum("ij,ij->", a, np.cross(b, c))) / 6.0
 
 
-def load_scene(path: str | Path, overrides: Sequence[str | Override] = ()) -> Scene:
-    """Read a scene from a .toml or .json file, with ``overrides`` (``Override`` or ``KEY=VALUE``) applied."""
+def read_scene_data(path: str | Path) -> dict[str, Any]:
+    """The raw tables of a .toml or .json scene file, before any key is checked (SceneError if unreadable)."""
     path = Path(path)
     source = str(path)
     try:
@@ -362,6 +363,14 @@ def load_scene(path: str | Path, overrides: Sequence[str | Override] = ()) -> Sc
         raise SceneError(source, "", f"malformed JSON: {error.msg} at line {error.lineno}, column {error.colno}") from None
     if not isinstance(data, dict):
         raise SceneError(source, "", "the top level must be a table of [render], [camera], … sections")
+    return data
+
+
+def load_scene(path: str | Path, overrides: Sequence[str | Override] = ()) -> Scene:
+    """Read a scene from a .toml or .json file, with ``overrides`` (``Override`` or ``KEY=VALUE``) applied."""
+    path = Path(path)
+    source = str(path)
+    data = read_scene_data(path)
     if not overrides:
         return Scene.from_dict(data, source, path.parent)
     data = copy.deepcopy(data)
