@@ -51,7 +51,8 @@ _SPECULARS = {"constant": "constant", "schlick": "schlick",
               **{f"conductor metal:{metal}": {"fresnel": "conductor", "ior": f"metal:{metal}"} for metal in METALS}}
 _GLASSES = ("glass:BK7", "glass:fused-silica")
 # A material's keys that have a control only where the material sets the key named: those of a dielectric or an emitter.
-_OPTIONAL_MATERIAL_KEYS = {"ior": "ior", "absorption": "absorption", "emission": "emission", "emission_intensity": "emission"}
+_OPTIONAL_MATERIAL_KEYS = {"ior": "ior", "k_t": "ior", "absorption": "absorption", "emission": "emission",
+                          "emission_intensity": "emission"}
 
 
 def toml_value(value: Any) -> str:
