@@ -26,6 +26,7 @@ from .fresnel import METALS, fresnel_reflectance, schlick_reflectance
 from .geometry import MISS, trace
 from .grid import REFERENCE_GRID
 from .method_names import METHOD_NAMES
+from .methods import METHODS
 from .output import atomic_path, write_exr, write_png
 from .pipeline import RenderResult, chosen_method, prepare_render, render_rows, result_of
 from .scene import SECTIONS, Override, Scene, load_scene, read_scene_data
@@ -237,6 +238,18 @@ class Explorer:
         self.path = Path(path)
         self.changes: dict[str, Override] = {}
         self.scene = load_scene(self.path)
+        self.live_method = self._live_method()
+        if self.live_method:
+            self.apply(f"render.method={self.live_method}")
+
+    def _live_method(self) -> str:
+        """``factorized`` where the scene leaves the method to auto and factorized is exact on it (the fastest exact
+        method: auto would measure the others on every change), else "" (the scene's method stays)."""
+        factorized = METHODS["factorized"]
+        scene = self.scene
+        if scene.render.method != "auto" or factorized.refusal(scene) or factorized.exact_on(scene) is None:
+            return ""
+        return "factorized"
 
     @property
     def data(self) -> dict[str, Any]:

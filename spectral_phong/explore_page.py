@@ -84,7 +84,7 @@ class _Page:
                         for name in ("radiance", "light", "reflectance", "fresnel")}
         self.message = Div(text="", name="message", styles={"color": "#b00020"})
         self.summary = Div(text="loading…", name="summary", width=_SHOWN_SIDE)
-        self.pixel = Div(text="click a pixel to plot its spectrum", name="pixel")
+        self.pixel = Div(text="click a pixel to plot its spectrum", name="pixel", width=420)
         self.saved = Div(text="", name="saved")
         presets = [(str(path), path.stem)] if path.resolve() not in {builtin_scene_path(s).resolve() for s in PRESETS.values()} else []
         presets += [(str(builtin_scene_path(scene)), label) for label, scene in PRESETS.items()]
@@ -120,15 +120,17 @@ class _Page:
         picture.axis.visible = False
         picture.grid.visible = False
         picture.on_event(Tap, self._tapped)
-        spectrum = figure(width=420, height=320, toolbar_location=None, x_axis_label="wavelength (nm)",
+        spectrum = figure(width=420, height=360, toolbar_location=None, x_axis_label="wavelength (nm)",
                           y_axis_label="relative value", name="spectrum", x_range=(380, 780), y_range=(0, 1.05))
         colours = {"radiance": "#000000", "light": "#e69f00", "reflectance": "#d55e00", "fresnel": "#0072b2"}
         labels = {"radiance": "pixel radiance (reference)", "light": "light (peak 1)", "reflectance": "O_d (peak 1)",
                   "fresnel": "F(θ, λ)"}
         for name, source in self.spectra.items():
             spectrum.line("x", "y", source=source, color=colours[name], line_width=2, legend_label=labels[name])
-        spectrum.legend.location = "top_left"
-        spectrum.legend.label_text_font_size = "9pt"
+        legend = spectrum.legend[0]
+        legend.label_text_font_size = "9pt"
+        legend.orientation = "horizontal"
+        spectrum.add_layout(legend, "below")
         return picture, spectrum
 
     def _layout(self) -> Any:
@@ -263,6 +265,8 @@ class _Page:
         scale = _SHOWN_SIDE / max(shown_width, shown_height)
         self.figure.frame_width, self.figure.frame_height = round(shown_width * scale), round(shown_height * scale)
         text = _summary(result, stage, seconds)
+        if self.explorer.live_method and self.explorer.scene.render.method == self.explorer.live_method:
+            text += f"; {self.explorer.live_method} set by the explorer: exact on this scene (auto would probe on every change)"
         if delta_e is not None:
             text += f"; showing ΔE2000 of rgb: largest {float(delta_e.max()):.3g}, mean {float(delta_e.mean()):.3g} (magma, 0 to " \
                     f"{max(1.0, float(delta_e.max())):.3g})"

@@ -35,10 +35,6 @@ def control(explorer, group, key, widget=None):
     return next(c for c in explorer.controls(group) if c.key == key and (widget is None or c.widget == widget))
 
 
-def library_pixels(name, settings):
-    return srgb_pixels(render(load_scene(builtin_scene_path(name), settings), spectral=False))
-
-
 # One change per control type: (scene, group, key, widget, the widget's new value).
 CONTROL_CHANGES = [
     ("default", "materials.5", "materials.5.k_s", "slider", 0.9),
@@ -48,7 +44,7 @@ CONTROL_CHANGES = [
     ("default", "lights.0", "lights.0.spectrum", "temperature", 3200.0),
     ("lambert_ambient", "lights.0", "lights.0.shadows", "toggle", True),  # its low side light: each sphere shadows the next
     ("default", "lights.0", "lights.0.intensity", "slider", 2.5),
-    ("default", "render", "render.method", "choice", "factorized"),
+    ("default", "render", "render.method", "choice", "rgb"),
     ("materials", "materials.4", "materials.4.diffuse_fresnel", "toggle", False),
     ("lambert_ambient", "ambient", "ambient.intensity", "slider", 0.6),
 ]
@@ -57,15 +53,15 @@ CONTROL_CHANGES = [
 @pytest.mark.parametrize("name, group, key, widget, shown", CONTROL_CHANGES, ids=lambda v: str(v))
 def test_each_control_type_renders_what_the_library_renders_for_the_same_scene(name, group, key, widget, shown):
     explorer = small_explorer(name)
+    before = render(load_scene(builtin_scene_path(name), explorer.settings), spectral=False)
     chosen = control(explorer, group, key, widget)
     assert explorer.change(key, chosen.written(shown)) is None
     # One row per band: the progressive render's bands put together must still be the library's render, bit for bit.
     shown_image = render_progressively(explorer.scene, band_seconds=0.0)
-    expected = render(load_scene(builtin_scene_path(name), [*SMALL, *explorer.settings[len(SMALL):]]), spectral=False)
+    expected = render(load_scene(builtin_scene_path(name), explorer.settings), spectral=False)
     assert np.array_equal(shown_image.xyz, expected.xyz)
     assert np.array_equal(srgb_pixels(shown_image), srgb_pixels(expected))
-    before = library_pixels(name, SMALL)
-    assert not np.array_equal(srgb_pixels(shown_image), before), f"changing {key} left the image as it was"
+    assert not np.array_equal(shown_image.xyz, before.xyz), f"changing {key} left the image as it was"
 
 
 def test_a_refused_value_shows_the_schemas_message_and_leaves_the_scene_as_it_was():
@@ -198,6 +194,15 @@ def test_a_progressive_render_that_is_overtaken_returns_nothing():
     result = render_progressively(explorer.scene, overtaken=lambda: len(bands) >= 2,
                                   progress=lambda rows, xyz: bands.append(rows), band_seconds=0.0)
     assert result is None and bands == [1, 2]
+
+
+def test_a_slow_scene_shows_its_progress_band_by_band():
+    explorer = Explorer(builtin_scene_path("glass"))  # recursive and dispersive: auto, not factorized
+    assert explorer.live_method == "" and explorer.apply("render.width=32") is None and explorer.apply("render.height=18") is None
+    bands = []
+    result = render_progressively(explorer.scene, progress=lambda rows, xyz: bands.append((rows, xyz.shape[0])), band_seconds=0.0)
+    assert bands == [(row, row) for row in range(1, 19)]
+    assert np.array_equal(result.xyz, render(load_scene(builtin_scene_path("glass"), explorer.settings), spectral=False).xyz)
 
 
 def test_memory_stays_flat_over_500_slider_moves():

@@ -13,7 +13,8 @@ VALIDATION = Path(__file__).resolve().parents[1] / "validation"
 # check a method's name).
 LAYERS = ["_types", "_jit", "_kernels", "_provenance", "_tables", "schema", "scenes", "grid", "spectra", "colorimetry", "texture",
           "fresnel", "illumination", "geometry", "mesh_files", "mesh", "method_names", "scene", "methods", "pipeline", "output",
-          "cube", "distributed", "sweep", "validation", "bench", "report", "scene_report", "view", "cli", "__init__"]
+          "cube", "distributed", "sweep", "validation", "bench", "report", "scene_report", "view", "explore",
+          "explore_page", "cli", "__init__"]
 METHOD_LAYERS = ["sampling", "quadrature", "factorized", "shading", "transport", "strategies", "registry", "auto", "__init__"]
 KERNEL_IMPORTS = {"numpy", "math", "cmath", "numba", "typing"}  # typing: the NamedTuples of a kernel's own state
 MODULES = sorted(PACKAGE.glob("*.py")) + sorted((PACKAGE / "methods").glob("*.py")) + sorted(VALIDATION.glob("*.py"))
