@@ -11,6 +11,7 @@ import asyncio
 import socket
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
@@ -35,6 +36,7 @@ PRESETS = {
 }
 _SHOWN_SIDE = 512  # CSS pixels of the image's longer side on the page
 _ERROR_STYLE = "color:#b00020"
+_RENDERS_KEPT = 1000
 
 
 def _rgba(srgb_pixels: np.ndarray) -> np.ndarray:
@@ -53,9 +55,15 @@ def _delta_e_pixels(delta_e: np.ndarray) -> np.ndarray:
     return (colormaps["magma"](np.clip(delta_e / scale, 0.0, 1.0))[..., :3] * 255.0).round().astype(np.uint8)
 
 
-def _summary(result: RenderResult, stage: str, seconds: float) -> str:
+def _summary(result: RenderResult, scene: Any, stage: str, seconds: float) -> str:
+    """The method and why, its error bound (exact where the registry says so; auto's reason has its measured bound), the
+    size, the wavelengths and the time from the change."""
+    from .methods import METHODS
+
     height, width = result.xyz.shape[:2]
-    return (f"<b>{result.method}</b> ({result.reason}); {width}×{height}, {result.n_wavelengths} wavelengths; "
+    exact = METHODS[result.method].exact_on(scene)
+    bound = "" if not exact or "ΔE2000 ≤" in result.reason else f"; {exact}" if exact.startswith("exact") else f"; exact ({exact})"
+    return (f"<b>{result.method}</b> ({result.reason}){bound}; {width}×{height}, {result.n_wavelengths} wavelengths; "
             f"{stage} in {seconds * 1000.0:.0f} ms")
 
 
@@ -72,10 +80,11 @@ class _Frame:
 class _Page:
     """One browser tab: the widgets, the Explorer they change and the render thread."""
 
-    def __init__(self, document: Any, path: Path, outdir: Path, on_render: Callable[[str, float], None]) -> None:
+    def __init__(self, document: Any, path: Path, outdir: Path, on_render: Callable[[str, float], None],
+                 on_close: Callable[[_Page], None]) -> None:
         from bokeh.models import Button, CheckboxGroup, ColumnDataSource, Div, Select, TextInput
 
-        self.document, self.outdir, self.on_render = document, outdir, on_render
+        self.document, self.outdir, self.on_render, self.on_close = document, outdir, on_render, on_close
         self.explorer = Explorer(path)
         self.worker = LatestOnly()
         self.frame = _Frame()
@@ -102,12 +111,17 @@ class _Page:
         self.save.on_click(self._save)
         self.controls: Any = None
         self.render_controls: Any = None
+        self._syncing = False
         self.figure, self.spectrum_plot = self._figures()
         self.layout = self._layout()
         document.add_root(self.layout)
         document.title = "spectral-phong explore"
-        document.on_session_destroyed(lambda context: self.worker.close())
+        document.on_session_destroyed(lambda context: self.close())
         self._load(path)
+
+    def close(self) -> None:
+        self.worker.close()
+        self.on_close(self)
 
     # ----------------------------------------------------------- layout ---
 
@@ -129,7 +143,7 @@ class _Page:
             spectrum.line("x", "y", source=source, color=colours[name], line_width=2, legend_label=labels[name])
         legend = spectrum.legend[0]
         legend.label_text_font_size = "9pt"
-        legend.orientation = "horizontal"
+        legend.ncols = 2
         spectrum.add_layout(legend, "below")
         return picture, spectrum
 
@@ -185,15 +199,31 @@ class _Page:
     # ---------------------------------------------------------- changes ---
 
     def _moved(self, control: Control, widget: Any, attribute: str, attr: str, old: Any, new: Any) -> None:
+        if self._syncing:
+            return
         shown = bool(new) if attribute == "active" else new
         message = self.explorer.change(control.key, control.written(shown))
-        if message:
-            self.message.text = message
-            return
-        self.message.text = ""
-        if control.widget == "choice" and "blackbody" in str(control.written(shown)):
-            self._show_controls()
-        self._render()
+        self.message.text = message or ""
+        self._sync_widgets()  # a refused value goes back to the scene's; a spectrum's list and temperature agree
+        if not message:
+            self._render()
+
+    def _sync_widgets(self) -> None:
+        """Set every shown widget to the scene's current value, without their callbacks."""
+        current = {c.key + (":temperature" if c.widget == "temperature" else ""): c
+                   for c in [*self.explorer.controls(self.group.value), *self.explorer.controls("render")]}
+        self._syncing = True
+        try:
+            for widget in [*self.controls.children, *self.render_controls.children]:
+                control = current.get(widget.name)
+                if control is None:
+                    continue
+                if control.widget == "toggle":
+                    widget.active = [0] if control.value else []
+                elif widget.value != control.value:
+                    widget.value = control.value
+        finally:
+            self._syncing = False
 
     def _changed(self, change: Callable[[], str | None]) -> None:
         message = change()
@@ -264,7 +294,7 @@ class _Page:
         self.figure.x_range.end, self.figure.y_range.end = shown_width, shown_height
         scale = _SHOWN_SIDE / max(shown_width, shown_height)
         self.figure.frame_width, self.figure.frame_height = round(shown_width * scale), round(shown_height * scale)
-        text = _summary(result, stage, seconds)
+        text = _summary(result, self.explorer.scene, stage, seconds)
         if self.explorer.live_method and self.explorer.scene.render.method == self.explorer.live_method:
             text += f"; {self.explorer.live_method} set by the explorer: exact on this scene (auto would probe on every change)"
         if delta_e is not None:
@@ -312,12 +342,12 @@ class _Page:
 
 @dataclass
 class ExplorerServer:
-    """A running explorer: its address, and ``stop()``. ``renders`` lists (stage, seconds from change to image) of every
-    image shown, ``pages`` the open tabs."""
+    """A running explorer: its address, and ``stop()``. ``renders`` holds (stage, seconds from change to image) of the
+    latest images shown, ``pages`` the open tabs."""
 
     url: str
     stop: Callable[[], None]
-    renders: list[tuple[str, float]]
+    renders: deque[tuple[str, float]]
     pages: list[_Page]
 
 
@@ -338,13 +368,14 @@ def start_server(path: Path, port: int, outdir: Path) -> ExplorerServer:
 
     Explorer(path)  # a bad scene fails here, before the server starts
     _check_port(port)
-    renders: list[tuple[str, float]] = []
+    renders: deque[tuple[str, float]] = deque(maxlen=_RENDERS_KEPT)
     pages: list[_Page] = []
     started = threading.Event()
     running: dict[str, Any] = {}
 
     def document(doc: Any) -> None:
-        pages.append(_Page(doc, path, outdir, lambda stage, seconds: renders.append((stage, seconds))))
+        pages.append(_Page(doc, path, outdir, lambda stage, seconds: renders.append((stage, seconds)),
+                           lambda page: page in pages and pages.remove(page)))
 
     def serve() -> None:
         asyncio.set_event_loop(asyncio.new_event_loop())
@@ -375,7 +406,7 @@ def start_server(path: Path, port: int, outdir: Path) -> ExplorerServer:
 
         server.io_loop.add_callback(halt)
         thread.join(timeout=10.0)
-        for page in pages:
-            page.worker.close()
+        for page in list(pages):
+            page.close()
 
     return ExplorerServer(f"http://127.0.0.1:{port}/", stop, renders, pages)

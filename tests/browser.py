@@ -65,6 +65,11 @@ const rect = view.el.getBoundingClientRect(), frame = view.frame.bbox;
 return [rect.x + frame.x + (column + 0.5) * frame.width / width, rect.y + frame.y + (row + 0.5) * frame.height / height];
 """
 
+_MODEL_CENTRE = """
+const rect = Bokeh.index.find_one(Bokeh.documents[0].get_model_by_name(arguments[0])).el.getBoundingClientRect();
+return [rect.x + rect.width / 2, rect.y + rect.height / 2];
+"""
+
 
 def chromium_missing() -> str | None:
     """Why the browser tests cannot run here, or None."""
@@ -152,6 +157,16 @@ class Page:
         # At one CSS pixel per image pixel a centre lies on an edge of the pointer's whole-pixel grid: the edge belongs to
         # the image pixel right of it and to the one above it (Bokeh's y points up), so x rounds down and y up.
         actions.w3c_actions.pointer_action.move_to_location(math.floor(x), math.ceil(y))
+        actions.w3c_actions.pointer_action.click()
+        actions.perform()
+
+    def click_model(self, name: str) -> None:
+        """A real click at the centre of the widget named ``name`` (Bokeh draws its widgets in shadow roots)."""
+        from selenium.webdriver.common.action_chains import ActionChains
+
+        x, y = self.driver.execute_script(_MODEL_CENTRE, name)
+        actions = ActionChains(self.driver)
+        actions.w3c_actions.pointer_action.move_to_location(int(x), int(y))
         actions.w3c_actions.pointer_action.click()
         actions.perform()
 

@@ -83,6 +83,11 @@ def test_a_refused_value_shows_the_schemas_message(page):
     page.driver.execute_script("Bokeh.documents[0].get_model_by_name('setting').value = 'materials.0.k_s=2'")
     message = page.wait_for("message", "text", lambda text: bool(text))
     assert "materials[0].k_s: expected a number in [0, 1], got 2" in message
+    # A check box the other keys refuse (diffuse_fresnel needs a Fresnel W): the message, and the box back unchecked.
+    page.driver.execute_script("Bokeh.documents[0].get_model_by_name('materials.0.diffuse_fresnel').active = [0]")
+    message = page.wait_for("message", "text", lambda text: "diffuse_fresnel" in text)
+    assert "needs specular 'schlick'" in message
+    page.wait_for("materials.0.diffuse_fresnel", "active.length", lambda n: n == 0)
 
 
 def test_the_console_has_no_errors_and_a_screenshot_is_saved(page, tmp_path):
@@ -96,3 +101,35 @@ def test_the_console_has_no_errors_and_a_screenshot_is_saved(page, tmp_path):
     wanted = os.environ.get("EXPLORER_SCREENSHOT")  # docs/images/explorer.png is written this way
     if wanted:
         shutil.copyfile(shot, Path(wanted))
+
+
+def test_the_delta_e_map_replaces_the_image_while_checked(page):
+    shown = page.image_hash()
+    page.set("delta_e", [0], attribute="active")
+    summary = page.wait_for("summary", "text", lambda text: "ΔE2000 of rgb" in text)
+    assert "largest" in summary and page.image_hash() != shown
+    page.set("delta_e", [], attribute="active")
+    page.wait_for("summary", "text", lambda text: "ΔE2000 of rgb" not in text and "full" in text)
+    assert page.image_hash() == shown
+
+
+def test_the_save_button_writes_the_scene_and_the_image(page, server):
+    page.click_model("save")
+    text = page.wait_for("saved", "text", lambda text: text.startswith("wrote"))
+    written = [Path(part.strip()) for part in text.removeprefix("wrote ").split(",")]
+    assert [p.suffix for p in written] == [".toml", ".png", ".exr"] and all(p.is_file() for p in written)
+
+
+def test_a_preset_loads_its_scene(page):
+    presets = page.model("preset", "options")
+    lambert = next(value for value, label in presets if "Lambertian" in label)
+    before = page.frame()[1]
+    page.driver.execute_script("Bokeh.documents[0].get_model_by_name('preset').value = arguments[0]", lambert)
+    page.wait_for("image", "data.serial[0]", lambda serial: serial > before + 1)
+    page.wait_for_full()
+    assert page.model("image", "data.dh[0]") == 256 and page.model("image", "data.dw[0]") == 512
+
+
+def test_the_console_stays_clean_after_every_control(page):
+    problems = page.console_problems()
+    assert not problems, problems
