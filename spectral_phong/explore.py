@@ -42,8 +42,7 @@ _BLACKBODY = "blackbody"
 
 # Display ranges of the keys whose schema bound is open-ended: the slider spans [schema low, this], inside the
 # schema's range. Intensities scale with the scene, so theirs also reach past the scene's own value.
-_OPEN_HIGH = {"n": 1000.0, "tolerance": 2.0, "intensity": 4.0, "emission_intensity": 8.0, "ior": 3.0, "c": 4.0,
-              "c1": 4.0, "c2": 4.0, "c3": 4.0}
+_OPEN_HIGH = {"n": 1000.0, "tolerance": 2.0, "intensity": 4.0, "emission_intensity": 8.0, "ior": 3.0}
 _STEPS = {"n": 1.0, "tolerance": 0.01, "ior": 0.005}
 _TEMPERATURE = (1000.0, 20000.0, 100.0)  # blackbody slider: low, high, step in K (Planck's law takes any T > 0)
 _REFLECTANCES = ("constant:0.2", "constant:0.5", "constant:0.8", "constant:1")
@@ -200,8 +199,9 @@ def _peak_normalised(values: np.ndarray) -> np.ndarray:
 def render_progressively(scene: Scene, overtaken: Callable[[], bool] = lambda: False,
                          progress: Callable[[int, np.ndarray], None] = lambda rows, xyz: None,
                          band_seconds: float = _BAND_SECONDS, spectral: bool = False) -> RenderResult | None:
-    """``render(scene, spectral=spectral)``, bit for bit, in bands of rows sized to take about ``band_seconds`` each:
-    after each band ``progress(rows done, their XYZ)`` is told, and None is returned as soon as ``overtaken()``."""
+    """``render(scene, spectral=spectral)``, bit for bit, in bands of rows growing (at most doubling) towards about
+    ``band_seconds`` each: after each band ``progress(rows done, their XYZ)`` is told, and None is returned as soon as
+    ``overtaken()``. Auto's choice, before the first band, runs whole."""
     scene, method, reason, choosing = chosen_method(scene, None, spectral)
     prepared = prepare_render(scene, method, reason, spectral)
     height = scene.render.height
@@ -218,7 +218,7 @@ def render_progressively(scene: Scene, overtaken: Callable[[], bool] = lambda: F
         for stage, value in rows.seconds.items():
             seconds[stage] += value
         row = stop
-        band = max(1, min(height, int(band * band_seconds / max(elapsed, 1e-6))))
+        band = max(1, min(2 * band, height, int(band * band_seconds / max(elapsed, 1e-6))))  # at most doubling
         progress(row, np.concatenate([p.xyz for p in parts]))
     result = result_of(prepared, np.concatenate([p.xyz for p in parts]), np.concatenate([p.spectral for p in parts]),
                        prepared.seconds | seconds, bound)
@@ -232,31 +232,40 @@ def srgb_pixels(result: RenderResult) -> np.ndarray:
 
 
 class Explorer:
-    """One scene file and the changes made to it in the page (each an override, the last per key kept)."""
+    """One scene file and the changes made to it in the page (each an override, the last per key kept).
+
+    Where the file leaves the method to auto and nobody has chosen one, the explorer renders with factorized while
+    factorized is exact on the scene (``live_method``), and with auto as soon as a change makes it inexact.
+    """
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.changes: dict[str, Override] = {}
+        self.method_chosen = False
+        self.live_method = ""
         self.scene = load_scene(self.path)
-        self.live_method = self._live_method()
-        if self.live_method:
-            self.apply(f"render.method={self.live_method}")
+        self.file_size = (self.scene.render.width, self.scene.render.height)
+        self.scene = self._with_live_method(self.scene, self.changes, chosen=False)
 
-    def _live_method(self) -> str:
-        """``factorized`` where the scene leaves the method to auto and factorized is exact on it (the fastest exact
-        method: auto would measure the others on every change), else "" (the scene's method stays)."""
+    def _with_live_method(self, scene: Scene, changes: dict[str, Override], chosen: bool) -> Scene:
+        """``scene`` (read with ``changes``) with factorized where it is exact and the method is auto's to pick."""
         factorized = METHODS["factorized"]
-        scene = self.scene
-        if scene.render.method != "auto" or factorized.refusal(scene) or factorized.exact_on(scene) is None:
-            return ""
-        return "factorized"
+        live = not chosen and scene.render.method == "auto" and not factorized.refusal(scene) and factorized.exact_on(scene)
+        self.live_method = "factorized" if live else ""
+        return load_scene(self.path, [*changes.values(), Override("render.method=factorized")]) if live else scene
+
+    @property
+    def settings(self) -> list[str]:
+        """The changes as ``KEY=VALUE`` lines, in the order made, and the live method where there is one."""
+        return [override.setting for override in self.changes.values()] + (
+            [f"render.method={self.live_method}"] if self.live_method else [])
 
     @property
     def data(self) -> dict[str, Any]:
-        """The scene file's tables with the changes applied (what ``save_scene`` writes)."""
+        """The scene file's tables with the changes applied (what ``save`` writes)."""
         data = copy.deepcopy(read_scene_data(self.path))
-        for override in self.changes.values():
-            override.apply(data)
+        for setting in self.settings:
+            Override(setting).apply(data)
         return data
 
     def change(self, key: str, value: Any) -> str | None:
@@ -266,26 +275,27 @@ class Explorer:
     def apply(self, setting: str) -> str | None:
         """Apply ``KEY=VALUE`` (as ``--set``): None, or the one-line message if refused (the scene unchanged)."""
         try:
-            override = Override(setting, f"{setting}")
+            override = Override(setting, setting)
             changes = {**self.changes, override.key: override}
+            chosen = self.method_chosen or override.key == "render.method"
             scene = load_scene(self.path, list(changes.values()))
         except InputError as error:
             return str(error)
-        self.changes, self.scene = changes, scene
+        method = scene.render.method
+        why = METHODS[method].refusal(scene) if method != "auto" else ""
+        if why:
+            return f"{setting}: render.method: '{method}' cannot render this scene ({why}); choose another method or auto"
+        self.changes, self.method_chosen = changes, chosen
+        self.scene = self._with_live_method(scene, changes, chosen)
         return None
 
     def resize(self, longer_side: int) -> str | None:
-        """Scale the image so that its longer side is ``longer_side`` pixels, keeping the scene's aspect ratio."""
-        width, height = self.scene.render.width, self.scene.render.height
+        """Scale the image so that its longer side is ``longer_side`` pixels, keeping the scene file's aspect ratio."""
+        width, height = self.file_size
         scale = longer_side / max(width, height)
         changed = [self.apply(f"render.width={max(1, round(width * scale))}"),
                    self.apply(f"render.height={max(1, round(height * scale))}")]
         return next((message for message in changed if message), None)
-
-    @property
-    def settings(self) -> list[str]:
-        """The changes as ``KEY=VALUE`` lines, in the order made."""
-        return [override.setting for override in self.changes.values()]
 
     def groups(self) -> dict[str, str]:
         """The tables whose controls the page shows one at a time, by key prefix: label (``render``'s are always shown)."""
@@ -324,7 +334,8 @@ class Explorer:
         return controls
 
     def sizes(self) -> tuple[int, ...]:
-        return tuple(sorted({*SIZES, max(self.scene.render.width, self.scene.render.height)}))
+        """The image sizes on offer (the longer side): the usual ones and the scene file's own."""
+        return tuple(sorted({*SIZES, max(self.file_size)}))
 
     def preview_scene(self) -> Scene:
         """The scene at a quarter of the width and height."""
@@ -361,12 +372,13 @@ class Explorer:
             fresnel = np.interp(wavelengths, grid, np.asarray(weight(cos_theta, n, k), dtype=np.float64).reshape(-1))
         return PixelSpectra(row, column, wavelengths, radiance, light, reflectance, fresnel, material.name, theta)
 
-    def delta_e_map(self, spectral_xyz: np.ndarray, scene: Scene | None = None) -> np.ndarray:
-        """(H, W) ΔE2000 of the rgb method's render against ``spectral_xyz``, a spectral method's render of ``scene``."""
+    def delta_e_map(self, spectral_xyz: np.ndarray, scene: Scene | None = None,
+                    overtaken: Callable[[], bool] = lambda: False) -> np.ndarray | None:
+        """(H, W) ΔE2000 of the rgb method's render against ``spectral_xyz``, a spectral method's render of ``scene``
+        (None if ``overtaken()``)."""
         scene = scene or self.scene
-        rgb = render_progressively(replace(scene, render=replace(scene.render, method="rgb")))
-        assert rgb is not None
-        return delta_e_2000(rgb.xyz, spectral_xyz, scene.white_xyz())
+        rgb = render_progressively(replace(scene, render=replace(scene.render, method="rgb")), overtaken)
+        return None if rgb is None else delta_e_2000(rgb.xyz, spectral_xyz, scene.white_xyz())
 
     def save(self, folder: Path, result: RenderResult) -> list[Path]:
         """Write the scene (TOML, file paths made absolute so that it loads from anywhere) and ``result`` (PNG and
@@ -410,7 +422,7 @@ class LatestOnly:
         self._running = False
         self._closed = False
         self.dropped = 0  # jobs replaced before they ran
-        self.failures: list[BaseException] = []
+        self.failure: BaseException | None = None  # the last job's error that the job did not handle itself
         self._thread = threading.Thread(target=self._work, name="explorer-render", daemon=True)
         self._thread.start()
 
@@ -434,8 +446,8 @@ class LatestOnly:
                 self._pending, self._running = None, True
             try:
                 job(lambda: self._generation != generation or self._closed)
-            except BaseException as error:  # noqa: BLE001  (the page shows it; the thread serves the next job)
-                self.failures.append(error)
+            except Exception as error:  # noqa: BLE001  (kept for the caller; the thread serves the next job)
+                self.failure = error
             with self._ready:
                 self._running = False
                 self._ready.notify_all()
@@ -451,8 +463,10 @@ class LatestOnly:
                 self._ready.wait(left)
         return True
 
-    def close(self) -> None:
+    def close(self, wait: bool = True) -> None:
+        """Stop after the running job's next check of ``overtaken()``; ``wait``: until then."""
         with self._ready:
             self._closed = True
             self._ready.notify_all()
-        self._thread.join(timeout=30.0)
+        if wait:
+            self._thread.join(timeout=30.0)

@@ -13,7 +13,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -69,16 +69,24 @@ def _summary(result: RenderResult, scene: Any, stage: str, seconds: float) -> st
 
 @dataclass
 class _Frame:
-    """What the page shows: the serial number of its image, and the last full render with the changes it is of."""
+    """What the page shows: the serial number of its image, and the last full render with the scene it is of."""
 
     serial: int = 0
     result: RenderResult | None = None
-    settings: tuple[str, ...] = ()
+    scene_of: tuple[str, tuple[str, ...]] = ("", ())  # (scene file, settings)
     delta_e: np.ndarray | None = None
 
 
+_first_recursive_render = [True]  # a recursive scene's first render in this process may compile its kernel
+
+
 class _Page:
-    """One browser tab: the widgets, the Explorer they change and the render thread."""
+    """One browser tab: the widgets, the Explorer they change and the render thread.
+
+    Widgets are made once per scene key and control type and reconfigured when shown again (a new widget per
+    change would pile up in the browser's document). Every callback of a widget runs on the server's IOLoop, as
+    do ``_show`` and ``_show_message``, which drop what belongs to a change that a later one has overtaken.
+    """
 
     def __init__(self, document: Any, path: Path, outdir: Path, on_render: Callable[[str, float], None],
                  on_close: Callable[[_Page], None]) -> None:
@@ -88,6 +96,10 @@ class _Page:
         self.explorer = Explorer(path)
         self.worker = LatestOnly()
         self.frame = _Frame()
+        self.asked = 0  # the number of the latest change: what _show accepts
+        self.widgets: dict[tuple[str, str], Any] = {}
+        self.shown: dict[str, Control] = {}  # widget name → its control, for the widgets on the page
+        self._syncing = False
         self.image = ColumnDataSource({"image": [], "dw": [], "dh": [], "stage": [], "serial": []}, name="image")
         self.spectra = {name: ColumnDataSource({"x": [], "y": []}, name=f"spectrum:{name}")
                         for name in ("radiance", "light", "reflectance", "fresnel")}
@@ -98,30 +110,35 @@ class _Page:
         presets = [(str(path), path.stem)] if path.resolve() not in {builtin_scene_path(s).resolve() for s in PRESETS.values()} else []
         presets += [(str(builtin_scene_path(scene)), label) for label, scene in PRESETS.items()]
         self.preset = Select(title="scene", value=str(path), options=presets, name="preset")
-        self.preset.on_change("value", lambda attr, old, new: self._load(Path(new)))
+        self.preset.on_change("value", self._guarded(lambda new: self._load(Path(new))))
         self.group = Select(title="edit", name="group")
-        self.group.on_change("value", lambda attr, old, new: self._show_controls())
+        self.group.on_change("value", self._guarded(lambda new: self._show_controls()))
         self.size = Select(title="image size (longer side)", name="size")
-        self.size.on_change("value", lambda attr, old, new: self._changed(lambda: self.explorer.resize(int(new))))
+        self.size.on_change("value", self._guarded(lambda new: self._changed(self.explorer.resize(int(new)))))
         self.delta_toggle = CheckboxGroup(labels=["ΔE2000 map: rgb against the spectral render"], active=[], name="delta_e")
-        self.delta_toggle.on_change("active", lambda attr, old, new: self._render())
+        self.delta_toggle.on_change("active", self._guarded(lambda new: self._render()))
         self.setting = TextInput(title="set KEY=VALUE (as --set)", name="setting")
-        self.setting.on_change("value", lambda attr, old, new: new and self._changed(lambda: self.explorer.apply(new.strip())))
+        self.setting.on_change("value", self._guarded(lambda new: new.strip() and self._changed(self.explorer.apply(new.strip()))))
         self.save = Button(label="save scene (TOML), PNG and EXR", name="save")
         self.save.on_click(self._save)
-        self.controls: Any = None
-        self.render_controls: Any = None
-        self._syncing = False
         self.figure, self.spectrum_plot = self._figures()
         self.layout = self._layout()
         document.add_root(self.layout)
         document.title = "spectral-phong explore"
-        document.on_session_destroyed(lambda context: self.close())
+        document.on_session_destroyed(lambda context: self.close(wait=False))
         self._load(path)
 
-    def close(self) -> None:
-        self.worker.close()
+    def close(self, wait: bool = True) -> None:
+        self.worker.close(wait)
         self.on_close(self)
+
+    def _guarded(self, callback: Callable[[Any], Any]) -> Callable[[str, Any, Any], None]:
+        """A widget callback that does nothing while the page itself sets widgets (``_syncing``)."""
+        def changed(attr: str, old: Any, new: Any) -> None:
+            if not self._syncing:
+                callback(new)
+
+        return changed
 
     # ----------------------------------------------------------- layout ---
 
@@ -162,138 +179,159 @@ class _Page:
         except InputError as error:
             self.message.text = str(error)
             return
-        self.explorer, self.message.text = explorer, ""
-        self.preset.value = str(path)
+        self.explorer, self.message.text, self.frame.result = explorer, "", None
         groups = explorer.groups()
-        self.group.options = list(groups.items())
-        self.group.value = next(iter(groups))
+        self._syncing = True
+        try:
+            self.preset.value = str(path)
+            self.group.options = list(groups.items())
+            self.group.value = next(iter(groups))
+        finally:
+            self._syncing = False
         self._show_controls()
         self._render()
 
     def _show_controls(self) -> None:
-        self.controls.children = [self._widget(c) for c in self.explorer.controls(self.group.value)]
-        self.render_controls.children = [self._widget(c) for c in self.explorer.controls("render")]
-        settings = self.explorer.scene.render
-        sizes = self.explorer.sizes()
-        self.size.options = [str(s) for s in sizes]
-        self.size.value = str(max(settings.width, settings.height))
+        """Show the chosen group's controls and the render's, each widget set to the scene's value."""
+        explorer = self.explorer
+        group_controls, render_controls = explorer.controls(self.group.value), explorer.controls("render")
+        self.shown = {self._name(c): c for c in [*group_controls, *render_controls]}
+        self._syncing = True
+        try:
+            self.controls.children = [self._widget(c) for c in group_controls]
+            self.render_controls.children = [self._widget(c) for c in render_controls]
+            self.size.options = [str(s) for s in explorer.sizes()]
+            self.size.value = str(max(explorer.scene.render.width, explorer.scene.render.height))
+        finally:
+            self._syncing = False
+
+    @staticmethod
+    def _name(control: Control) -> str:
+        return f"{control.key}:temperature" if control.widget == "temperature" else control.key
 
     def _widget(self, control: Control) -> Any:
+        """The widget of ``control``'s key and type (made on first use), set to its range and value; call while syncing."""
         from bokeh.models import CheckboxGroup, Select, Slider
 
-        name = f"{control.key}:temperature" if control.widget == "temperature" else control.key
-        if control.widget in ("slider", "temperature"):
-            widget = Slider(start=control.low, end=control.high, step=control.step, value=control.value, title=control.label,
-                            name=name, width=280)
-            widget.on_change("value", partial(self._moved, control, widget, "value"))
-        elif control.widget == "choice":
-            widget = Select(title=control.label, value=control.value, options=list(control.choices), name=name, width=280)
-            widget.on_change("value", partial(self._moved, control, widget, "value"))
+        name = self._name(control)
+        kind = "slider" if control.widget == "temperature" else control.widget
+        widget = self.widgets.get((name, kind))
+        if widget is None:
+            if kind == "slider":
+                widget = Slider(start=control.low, end=control.high, step=control.step, value=control.value, title=control.label,
+                                name=name, width=280)
+            elif kind == "choice":
+                widget = Select(title=control.label, value=control.value, options=list(control.choices), name=name, width=280)
+            else:
+                widget = CheckboxGroup(labels=[control.label], active=[], name=name)
+            attribute = "active" if kind == "toggle" else "value"
+            widget.on_change(attribute, partial(self._moved, name))
+            self.widgets[(name, kind)] = widget
+        if kind == "slider":
+            widget.update(start=control.low, end=control.high, step=control.step, value=control.value, title=control.label)
+        elif kind == "choice":
+            widget.update(options=list(control.choices), value=control.value, title=control.label)
         else:
-            widget = CheckboxGroup(labels=[control.label], active=[0] if control.value else [], name=name)
-            widget.on_change("active", partial(self._moved, control, widget, "active"))
+            widget.update(labels=[control.label], active=[0] if control.value else [])
         if control.help and "description" in widget.properties():  # the inputs' help icon (sliders have none)
             widget.description = control.help
         return widget
 
     # ---------------------------------------------------------- changes ---
 
-    def _moved(self, control: Control, widget: Any, attribute: str, attr: str, old: Any, new: Any) -> None:
-        if self._syncing:
+    def _moved(self, name: str, attr: str, old: Any, new: Any) -> None:
+        control = self.shown.get(name)
+        if self._syncing or control is None:
             return
-        shown = bool(new) if attribute == "active" else new
-        message = self.explorer.change(control.key, control.written(shown))
-        self.message.text = message or ""
-        self._sync_widgets()  # a refused value goes back to the scene's; a spectrum's list and temperature agree
-        if not message:
-            self._render()
+        written = control.written(bool(new) if control.widget == "toggle" else new)
+        temperature = self.shown.get(f"{control.key}:temperature")
+        if control.widget == "choice" and isinstance(written, str) and written.startswith("blackbody:") and temperature:
+            written = f"blackbody:{float(temperature.value):g}"  # the list's blackbody at the slider's temperature
+        self._changed(self.explorer.change(control.key, written))
 
-    def _sync_widgets(self) -> None:
-        """Set every shown widget to the scene's current value, without their callbacks."""
-        current = {c.key + (":temperature" if c.widget == "temperature" else ""): c
-                   for c in [*self.explorer.controls(self.group.value), *self.explorer.controls("render")]}
-        self._syncing = True
-        try:
-            for widget in [*self.controls.children, *self.render_controls.children]:
-                control = current.get(widget.name)
-                if control is None:
-                    continue
-                if control.widget == "toggle":
-                    widget.active = [0] if control.value else []
-                elif widget.value != control.value:
-                    widget.value = control.value
-        finally:
-            self._syncing = False
-
-    def _changed(self, change: Callable[[], str | None]) -> None:
-        message = change()
+    def _changed(self, message: str | None) -> None:
+        """After a change: its refusal shown (the widgets back at the scene's values), or a render."""
         self.message.text = message or ""
+        self._show_controls()
         if not message:
-            self._show_controls()
             self._render()
 
     # ---------------------------------------------------------- renders ---
 
     def _render(self) -> None:
         explorer = self.explorer
-        scene, preview, settings = explorer.scene, explorer.preview_scene(), tuple(explorer.settings)
+        scene, preview = explorer.scene, explorer.preview_scene()
+        scene_of = (str(explorer.path), tuple(explorer.settings))
         with_delta_e = bool(self.delta_toggle.active)
-        asked = time.perf_counter()
+        self.asked += 1
+        number, asked = self.asked, time.perf_counter()
+        size = (scene.render.width, scene.render.height)
 
         def job(overtaken: Callable[[], bool]) -> None:
-            small = render_progressively(preview, overtaken)
-            if small is None:
-                return
-            self._publish(small, "preview", asked, settings, None)
-            showing = partial(self._progress, scene.render.height, asked)
-            full = render_progressively(scene, overtaken, showing, spectral=False)
-            if full is None:
-                return
-            delta_e = None
-            if with_delta_e:
-                delta_e = explorer.delta_e_map(full.xyz if full.method != "rgb" else self._spectral(scene).xyz, scene)
-            if not overtaken():
-                self._publish(full, "full", asked, settings, delta_e)
+            try:
+                small = render_progressively(preview, overtaken)
+                if small is None:
+                    return
+                self._publish(small, "preview", asked, number, size, scene_of, None)
+                full = render_progressively(scene, overtaken, partial(self._progress, number, scene.render.height, asked))
+                if full is None:
+                    return
+                delta_e = None
+                if with_delta_e:
+                    spectral = full if full.method != "rgb" else render_progressively(
+                        replace(scene, render=replace(scene.render, method="reference")), overtaken)
+                    delta_e = None if spectral is None else explorer.delta_e_map(spectral.xyz, scene, overtaken)
+                    if delta_e is None:
+                        return
+                if scene.recursive:
+                    _first_recursive_render[0] = False
+                self._publish(full, "full", asked, number, size, scene_of, delta_e)
+            except InputError as error:
+                self.document.add_next_tick_callback(partial(self._show_message, number, str(error)))
+            except Exception as error:  # noqa: BLE001  (one line in the page; the server serves the next change)
+                self.document.add_next_tick_callback(partial(self._show_message, number,
+                                                             f"render failed: {type(error).__name__}: {error}"))
 
-        self.summary.text = "rendering…" + (" (a first render of a recursive scene compiles its kernel: minutes)"
-                                            if scene.recursive else "")
+        compiling = " (a first render of a recursive scene compiles its kernel: minutes)" if (
+            scene.recursive and _first_recursive_render[0]) else ""
+        self.summary.text = "rendering…" + compiling
         self.worker.submit(job)
 
-    @staticmethod
-    def _spectral(scene: Any) -> RenderResult:
-        from dataclasses import replace
-
-        result = render_progressively(replace(scene, render=replace(scene.render, method="reference")))
-        assert result is not None
-        return result
-
-    def _progress(self, height: int, asked: float, rows: int, xyz: np.ndarray) -> None:
+    def _progress(self, number: int, height: int, asked: float, rows: int, xyz: np.ndarray) -> None:
         if rows < height:
-            self.document.add_next_tick_callback(partial(self._show_progress, rows, height, time.perf_counter() - asked))
+            self.document.add_next_tick_callback(partial(self._show_progress, number, rows, height, time.perf_counter() - asked))
 
-    def _show_progress(self, rows: int, height: int, seconds: float) -> None:
-        self.summary.text = f"rendering… {rows} of {height} rows ({100 * rows / height:.0f} %, {seconds:.1f} s)"
+    def _show_progress(self, number: int, rows: int, height: int, seconds: float) -> None:
+        if number == self.asked:
+            self.summary.text = f"rendering… {rows} of {height} rows ({100 * rows / height:.0f} %, {seconds:.1f} s)"
 
-    def _publish(self, result: RenderResult, stage: str, asked: float, settings: tuple[str, ...], delta_e: np.ndarray | None) -> None:
+    def _show_message(self, number: int, message: str) -> None:
+        if number == self.asked:
+            self.message.text = message
+            self.summary.text = "no image: the render was refused (above)"
+
+    def _publish(self, result: RenderResult, stage: str, asked: float, number: int, size: tuple[int, int],
+                 scene_of: tuple[str, tuple[str, ...]], delta_e: np.ndarray | None) -> None:
         from .explore import srgb_pixels
 
         pixels = _delta_e_pixels(delta_e) if delta_e is not None else srgb_pixels(result)
         seconds = time.perf_counter() - asked
-        self.document.add_next_tick_callback(partial(self._show, _rgba(pixels), result, stage, seconds, settings, delta_e))
+        self.document.add_next_tick_callback(partial(self._show, number, _rgba(pixels), result, stage, seconds, size, scene_of,
+                                                     delta_e))
 
-    def _show(self, image: np.ndarray, result: RenderResult, stage: str, seconds: float, settings: tuple[str, ...],
-              delta_e: np.ndarray | None) -> None:
-        height, width = image.shape
-        settings_now = self.explorer.scene.render
+    def _show(self, number: int, image: np.ndarray, result: RenderResult, stage: str, seconds: float, size: tuple[int, int],
+              scene_of: tuple[str, tuple[str, ...]], delta_e: np.ndarray | None) -> None:
+        if number != self.asked:  # a later change has been made: its render will show
+            return
         frame = self.frame
         frame.serial += 1
         if stage == "full":
-            frame.result, frame.settings, frame.delta_e = result, settings, delta_e
-        shown_width, shown_height = settings_now.width, settings_now.height
-        self.image.data = {"image": [image], "dw": [shown_width], "dh": [shown_height], "stage": [stage], "serial": [frame.serial]}
-        self.figure.x_range.end, self.figure.y_range.end = shown_width, shown_height
-        scale = _SHOWN_SIDE / max(shown_width, shown_height)
-        self.figure.frame_width, self.figure.frame_height = round(shown_width * scale), round(shown_height * scale)
+            frame.result, frame.scene_of, frame.delta_e = result, scene_of, delta_e
+        width, height = size  # the render's image, the preview stretched over it
+        self.image.data = {"image": [image], "dw": [width], "dh": [height], "stage": [stage], "serial": [frame.serial]}
+        self.figure.x_range.end, self.figure.y_range.end = width, height
+        scale = _SHOWN_SIDE / max(width, height)
+        self.figure.frame_width, self.figure.frame_height = round(width * scale), round(height * scale)
         text = _summary(result, self.explorer.scene, stage, seconds)
         if self.explorer.live_method and self.explorer.scene.render.method == self.explorer.live_method:
             text += f"; {self.explorer.live_method} set by the explorer: exact on this scene (auto would probe on every change)"
@@ -314,6 +352,9 @@ class _Page:
             spectra = self.explorer.pixel_spectra(row, column)
         except IndexError:
             return
+        except InputError as error:
+            self.message.text = str(error)
+            return
         self._plot(spectra)
 
     def _plot(self, spectra: PixelSpectra) -> None:
@@ -329,11 +370,13 @@ class _Page:
 
     def _save(self) -> None:
         frame, explorer = self.frame, self.explorer
-        result = frame.result if frame.result is not None and frame.settings == tuple(explorer.settings) else None
-        if result is None:
-            result = render_progressively(explorer.scene)
+        current = (str(explorer.path), tuple(explorer.settings))
         try:
+            result = frame.result if frame.result is not None and frame.scene_of == current else render_progressively(explorer.scene)
             written = explorer.save(self.outdir, result)
+        except InputError as error:
+            self.saved.text = f"<span style='{_ERROR_STYLE}'>{error}</span>"
+            return
         except OSError as error:
             self.saved.text = f"<span style='{_ERROR_STYLE}'>cannot write: {error}</span>"
             return
@@ -353,6 +396,7 @@ class ExplorerServer:
 
 def _check_port(port: int) -> None:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the server's own socket: a port in TIME_WAIT is free
         try:
             probe.bind(("127.0.0.1", port))
         except OSError as error:
@@ -364,8 +408,10 @@ def start_server(path: Path, port: int, outdir: Path) -> ExplorerServer:
     from bokeh.application import Application
     from bokeh.application.handlers.function import FunctionHandler
     from bokeh.server.server import Server
+    from bokeh.settings import settings
     from tornado.ioloop import IOLoop
 
+    settings.resources.set_value("server")  # Bokeh's JavaScript from this server, whatever BOKEH_RESOURCES says: no CDN
     Explorer(path)  # a bad scene fails here, before the server starts
     _check_port(port)
     renders: deque[tuple[str, float]] = deque(maxlen=_RENDERS_KEPT)

@@ -47,6 +47,9 @@ CONTROL_CHANGES = [
     ("default", "render", "render.method", "choice", "rgb"),
     ("materials", "materials.4", "materials.4.diffuse_fresnel", "toggle", False),
     ("lambert_ambient", "ambient", "ambient.intensity", "slider", 0.6),
+    ("default", "lights.0", "lights.0.attenuation.model", "choice", "inverse_square"),
+    ("glass", "materials.1", "materials.1.ior", "slider", 1.7),  # a number IOR
+    ("glass", "materials.0", "materials.0.ior", "choice", "glass:fused-silica"),  # a library glass
 ]
 
 
@@ -62,6 +65,26 @@ def test_each_control_type_renders_what_the_library_renders_for_the_same_scene(n
     assert np.array_equal(shown_image.xyz, expected.xyz)
     assert np.array_equal(srgb_pixels(shown_image), srgb_pixels(expected))
     assert not np.array_equal(shown_image.xyz, before.xyz), f"changing {key} left the image as it was"
+
+
+def test_the_explorer_renders_with_factorized_while_it_is_exact_and_auto_where_it_is_not():
+    explorer = small_explorer()
+    assert explorer.live_method == "factorized" and explorer.scene.render.method == "factorized"
+    # An exact Fresnel weight: factorized reads it from a table (not exact), so auto chooses again.
+    assert explorer.change("materials.3.specular", {"fresnel": "conductor", "ior": "metal:Au"}) is None
+    assert explorer.live_method == "" and explorer.scene.render.method == "auto"
+    assert explorer.change("materials.3.specular", "constant") is None
+    assert explorer.scene.render.method == "factorized"
+    assert explorer.change("render.method", "auto") is None  # chosen: kept from now on
+    assert explorer.change("materials.3.k_s", 0.4) is None and explorer.scene.render.method == "auto"
+
+
+def test_a_method_that_cannot_render_the_scene_is_refused_with_its_reason():
+    explorer = Explorer(builtin_scene_path("glass"))
+    scene = explorer.scene
+    message = explorer.change("render.method", "factorized")
+    assert "render.method: 'factorized' cannot render this scene (the dielectric 'BK7' disperses)" in message
+    assert explorer.scene is scene
 
 
 def test_a_refused_value_shows_the_schemas_message_and_leaves_the_scene_as_it_was():
@@ -185,7 +208,7 @@ def test_a_render_overtaken_while_it_waits_is_dropped_and_one_running_stops():
     release.set()
     assert worker.wait_idle(10)
     worker.close()
-    assert ran == ["latest"] and worker.dropped == 1 and stopped_early == [True] and not worker.failures
+    assert ran == ["latest"] and worker.dropped == 1 and stopped_early == [True] and worker.failure is None
 
 
 def test_a_progressive_render_that_is_overtaken_returns_nothing():
@@ -210,12 +233,13 @@ def test_memory_stays_flat_over_500_slider_moves():
     for setting in ["render.width=128", "render.height=128", "render.method=factorized"]:
         explorer.apply(setting)
     worker = LatestOnly()
-    shown = []
+    shown = {}  # the latest images only, as the page keeps them
 
     def move(value):
         assert explorer.change("materials.5.k_s", value) is None
         scene, preview = explorer.scene, explorer.preview_scene()
-        worker.submit(lambda overtaken: shown.append((render_progressively(preview, overtaken), render_progressively(scene, overtaken))))
+        worker.submit(lambda overtaken: shown.update(preview=render_progressively(preview, overtaken),
+                                                     full=render_progressively(scene, overtaken)))
 
     for value in np.linspace(0.0, 1.0, 50):  # warm: kernels loaded, buffers and caches at their size
         move(float(value))
@@ -262,7 +286,8 @@ def test_the_server_listens_on_127_0_0_1_only(tmp_path):
         server.stop()
 
 
-def test_the_page_uses_no_file_from_another_host(tmp_path):
+def test_the_page_uses_no_file_from_another_host(tmp_path, monkeypatch):
+    monkeypatch.setenv("BOKEH_RESOURCES", "cdn")  # Bokeh's own switch to a CDN: the explorer overrides it
     port = free_port()
     server = start_server(builtin_scene_path("default"), port, tmp_path)
     try:
@@ -270,6 +295,7 @@ def test_the_page_uses_no_file_from_another_host(tmp_path):
             html = page.read().decode()
     finally:
         server.stop()
+    assert "cdn.bokeh.org" not in html and "https://" not in html
     sources = [part.split('"')[1] for part in html.split("src=")[1:]]
     assert sources and all(s.startswith("static/") or s.startswith("/static/") or s.startswith(f"http://127.0.0.1:{port}/")
                            for s in sources), sources

@@ -120,7 +120,21 @@ def test_the_save_button_writes_the_scene_and_the_image(page, server):
     assert [p.suffix for p in written] == [".toml", ".png", ".exr"] and all(p.is_file() for p in written)
 
 
-def test_a_preset_loads_its_scene(page):
+def test_widgets_are_reused_when_a_group_is_shown_again(page):
+    groups = [value for value, label in page.model("group", "options")]
+    for group in ("lights.0", "materials.1", "materials.0"):
+        assert group in groups
+        page.driver.execute_script("Bokeh.documents[0].get_model_by_name('group').value = arguments[0]", group)
+        page.wait_for("controls", "children.length", lambda n: n > 0)
+    # One model per name in the browser's document (get_model_by_name refuses duplicates), and it still drives renders.
+    preview, full = page.set("materials.0.k_s", 0.3)
+    assert full is not None
+    count = page.driver.execute_script(
+        "return [...Bokeh.documents[0]._all_models.values()].filter(m => m.name === 'render.method').length")
+    assert count == 1
+
+
+def test_a_preset_loads_its_scene(page, server):
     presets = page.model("preset", "options")
     lambert = next(value for value, label in presets if "Lambertian" in label)
     before = page.frame()[1]
@@ -128,6 +142,7 @@ def test_a_preset_loads_its_scene(page):
     page.wait_for("image", "data.serial[0]", lambda serial: serial > before + 1)
     page.wait_for_full()
     assert page.model("image", "data.dh[0]") == 256 and page.model("image", "data.dw[0]") == 512
+    assert page.image_hash() == shown_scene_hash(server)  # the new scene's image, not the old one's stretched
 
 
 def test_the_console_stays_clean_after_every_control(page):
