@@ -379,9 +379,22 @@ def _csv(text: str, base_dir: Path | None) -> Spectrum:
     return load_spectrum(path)
 
 
+CORNELL_SPECTRA = ("white", "red", "green", "light")
+
+
+def _cornell(key: str) -> Spectrum:
+    """The Cornell box's published spectra (spectra/cornell_*.csv): the walls' reflectances, and its light's emission
+    scaled to unit luminance as the illuminants are."""
+    if key not in CORNELL_SPECTRA:
+        raise SpectrumError(f"unknown Cornell box spectrum '{key}'; known: {', '.join(CORNELL_SPECTRA)}")
+    sd = load_spectrum(data_file(f"cornell_{key}.csv"))
+    return _unit_luminance(sd, f"{sd.provenance['processing']}; scaled to unit luminance") if key == "light" else sd
+
+
 _FAMILIES = {
     "illuminant": _illuminant,
     "colorchecker": _colorchecker_patch,
+    "cornell": _cornell,
     "blackbody": _blackbody,
     "constant": _constant,
     "monochromatic": _monochromatic,
@@ -392,6 +405,7 @@ def library_names() -> list[str]:
     """Every fixed library name (families with a free parameter show an example)."""
     names = [f"illuminant:{key}" for key in stored_index()[ILLUMINANTS]["names"]]
     names += [f"colorchecker:{key}" for key in stored_index()[COLORCHECKER]["names"]]
+    names += [f"cornell:{key}" for key in CORNELL_SPECTRA]
     return names + ["blackbody:6500", "constant:1", "monochromatic:550", "csv:<path>"]
 
 

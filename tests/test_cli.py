@@ -61,7 +61,8 @@ def test_cli_renders_the_builtin_default_scene(tmp_path):
 
 def test_cli_lists_builtin_scenes(tmp_path):
     completed = run_cli("scenes", cwd=tmp_path)
-    assert completed.returncode == 0 and completed.stdout.startswith("default")
+    names = [line.split("\t")[0] for line in completed.stdout.splitlines()]
+    assert completed.returncode == 0 and names == sorted(names) and {"cornell", "default"} <= set(names)
 
 
 BAD_SCENES = {
@@ -130,8 +131,8 @@ def test_cli_renders_the_builtin_mesh_scene(tmp_path):
     assert completed.returncode == 0, completed.stderr
     assert (tmp_path / "images" / "meshes.png").stat().st_size > 1000
     listing = run_cli("scenes", cwd=tmp_path).stdout
-    assert {line.split()[0] for line in listing.splitlines()} == {"default", "glass", "lambert_ambient", "materials", "meshes",
-                                                                        "textured"}
+    assert {line.split()[0] for line in listing.splitlines()} == {"cornell", "default", "glass", "lambert_ambient", "materials",
+                                                                        "meshes", "textured"}
 
 
 def test_cli_summary_accounts_for_the_whole_wall_time(tmp_path):
