@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Set up the project and run it: ``python3 dev.py render [ARGS]`` or ``python3 dev.py test [PYTEST ARGS]``.
+"""Set up the project and run it: ``python3 dev.py render [ARGS]``, ``python3 dev.py test [PYTEST ARGS]`` or
+``python3 dev.py explore [ARGS]`` (the live page).
 
 Creates ``.venv`` beside this file on first use (and again whenever
 pyproject.toml changes), installs the project with its test extras into it,
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import signal
 import subprocess
 import sys
 import venv
@@ -22,9 +24,14 @@ STAMP = VENV / ".installed-from"
 
 
 def _run(*command: str | Path) -> None:
-    completed = subprocess.run([str(part) for part in command], cwd=ROOT)
-    if completed.returncode:
-        sys.exit(completed.returncode)
+    # Ctrl-C reaches the child too (same process group): this process waits for it to stop and exits with its status.
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        returncode = subprocess.run([str(part) for part in command], cwd=ROOT).returncode
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if returncode:
+        sys.exit(returncode)
 
 
 def _ensure_environment() -> None:
@@ -42,7 +49,8 @@ def _ensure_environment() -> None:
 
 
 def main() -> None:
-    commands = {"render": ("spectral-phong", "render"), "test": ("python", "-m", "pytest")}
+    commands = {"render": ("spectral-phong", "render"), "test": ("python", "-m", "pytest"),
+                "explore": ("spectral-phong", "explore")}
     if len(sys.argv) < 2 or sys.argv[1] not in commands:
         sys.exit(f"usage: python3 dev.py {{{'|'.join(commands)}}} [ARGS...]")
     _ensure_environment()
