@@ -25,11 +25,15 @@ STAMP = VENV / ".installed-from"
 
 def _run(*command: str | Path) -> None:
     # Ctrl-C reaches the child too (same process group): this process waits for it to stop and exits with its status.
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # A SIGTERM sent to this process alone is passed on, so that the child stops as cleanly and none is left behind.
+    child = subprocess.Popen([str(part) for part in command], cwd=ROOT)
+    previous = {signal.SIGINT: signal.signal(signal.SIGINT, signal.SIG_IGN),
+                signal.SIGTERM: signal.signal(signal.SIGTERM, lambda signum, frame: child.send_signal(signum))}
     try:
-        returncode = subprocess.run([str(part) for part in command], cwd=ROOT).returncode
+        returncode = child.wait()
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for number, handler in previous.items():
+            signal.signal(number, handler)
     if returncode:
         sys.exit(returncode)
 
