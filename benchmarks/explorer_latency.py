@@ -16,14 +16,13 @@ import time
 from pathlib import Path
 
 import numpy as np
-import psutil
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from spectral_phong.explore_page import start_server  # noqa: E402
 from spectral_phong.scenes import builtin_scene_path  # noqa: E402
-from tests.browser import Page, chromium_missing, free_port, open_browser  # noqa: E402
+from tests.browser import Page, chromium_missing, free_port, open_browser, resident_memory  # noqa: E402
 
 _MEMORY_MOVES = 500
 
@@ -50,11 +49,10 @@ def main() -> None:
         times = [page.set("materials.0.k_s", float(v)) for v in values]
         previews = [t[0] for t in times if t[0] is not None]
         fulls = [t[1] for t in times if t[1] is not None]
-        process = psutil.Process()
-        rss_before = process.memory_info().rss
+        rss_before = resident_memory()  # after the timed moves: kernels, caches and buffers at their size
         for value in np.resize(values, _MEMORY_MOVES):
             page.set("materials.0.k_s", float(value))
-        rss_after = process.memory_info().rss
+        rss_after = resident_memory()
         chromium = f"Chromium {driver.capabilities.get('browserVersion', '(version unknown)')}"
     finally:
         driver.quit()
@@ -79,7 +77,8 @@ def main() -> None:
         f"{args.moves - len(fulls)}.",
         "",
         f"Server memory over {_MEMORY_MOVES} further moves: resident set {rss_before / 1e6:.0f} MB → {rss_after / 1e6:.0f} MB, "
-        f"growth {(rss_after - rss_before) / 1e6:+.1f} MB (target ≤ 50 MB).",
+        f"growth {(rss_after - rss_before) / 1e6:+.1f} MB (target ≤ 50 MB; each read after a garbage collection and glibc's "
+        "malloc_trim, without which freed memory the allocator keeps swings the reading by tens of MB).",
         "",
     ]
     args.output.write_text("\n".join(lines), encoding="utf-8")

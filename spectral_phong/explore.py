@@ -38,6 +38,7 @@ __all__ = ["Control", "Explorer", "LatestOnly", "PixelSpectra", "render_progress
 PREVIEW_DIVISOR = 4  # the preview's width and height are the image's over this
 SIZES = (128, 256, 384, 512, 768, 1024)  # the image's longer side, a choice of the page
 _BAND_SECONDS = 0.2  # a progressive render shows its progress (and can be dropped) this often
+_FIRST_BAND, _BAND_GROWTH = 8, 8  # rows of its first band; the most its bands grow from one to the next
 _BLACKBODY = "blackbody"
 
 # Display ranges of the keys whose schema bound is open-ended: the slider spans [schema low, this], inside the
@@ -199,13 +200,13 @@ def _peak_normalised(values: np.ndarray) -> np.ndarray:
 def render_progressively(scene: Scene, overtaken: Callable[[], bool] = lambda: False,
                          progress: Callable[[int, np.ndarray], None] = lambda rows, xyz: None,
                          band_seconds: float = _BAND_SECONDS, spectral: bool = False) -> RenderResult | None:
-    """``render(scene, spectral=spectral)``, bit for bit, in bands of rows growing (at most doubling) towards about
-    ``band_seconds`` each: after each band ``progress(rows done, their XYZ)`` is told, and None is returned as soon as
+    """``render(scene, spectral=spectral)``, bit for bit, in bands of rows (the first of 8, then growing at most 8-fold)
+    towards about ``band_seconds`` each: after each band ``progress(rows done, their XYZ)`` is told, and None is returned as soon as
     ``overtaken()``. Auto's choice, before the first band, runs whole."""
     scene, method, reason, choosing = chosen_method(scene, None, spectral)
     prepared = prepare_render(scene, method, reason, spectral)
     height = scene.render.height
-    parts, bound, seconds, row, band = [], 0.0, {"geometry": 0.0, "illumination": 0.0}, 0, 1
+    parts, bound, seconds, row, band = [], 0.0, {"geometry": 0.0, "illumination": 0.0}, 0, min(_FIRST_BAND, height)
     while row < height:
         if overtaken():
             return None
@@ -218,17 +219,13 @@ def render_progressively(scene: Scene, overtaken: Callable[[], bool] = lambda: F
         for stage, value in rows.seconds.items():
             seconds[stage] += value
         row = stop
-        band = max(1, min(2 * band, height, int(band * band_seconds / max(elapsed, 1e-6))))  # at most doubling
+        # Towards band_seconds, growing at most _BAND_GROWTH-fold: a band of cheap rows (the sky) says little of the next.
+        band = max(1, min(_BAND_GROWTH * band, height, int(band * band_seconds / max(elapsed, 1e-6))))
         progress(row, np.concatenate([p.xyz for p in parts]))
     result = result_of(prepared, np.concatenate([p.xyz for p in parts]), np.concatenate([p.spectral for p in parts]),
                        prepared.seconds | seconds, bound)
     result.seconds["auto"] = choosing
     return result
-
-
-def srgb_pixels(result: RenderResult) -> np.ndarray:
-    """(H, W, 3) uint8: the PNG's pixels (output.write_png)."""
-    return np.round(result.srgb * 255.0).astype(np.uint8)
 
 
 class Explorer:
@@ -244,6 +241,7 @@ class Explorer:
         self.method_chosen = False
         self.live_method = ""
         self.scene = load_scene(self.path)
+        self._file_data = read_scene_data(self.path)
         self.file_size = (self.scene.render.width, self.scene.render.height)
         self.scene = self._with_live_method(self.scene, self.changes, chosen=False)
 
@@ -252,7 +250,7 @@ class Explorer:
         factorized = METHODS["factorized"]
         live = not chosen and scene.render.method == "auto" and not factorized.refusal(scene) and factorized.exact_on(scene)
         self.live_method = "factorized" if live else ""
-        return load_scene(self.path, [*changes.values(), Override("render.method=factorized")]) if live else scene
+        return replace(scene, render=replace(scene.render, method="factorized")) if live else scene
 
     @property
     def settings(self) -> list[str]:
@@ -263,7 +261,7 @@ class Explorer:
     @property
     def data(self) -> dict[str, Any]:
         """The scene file's tables with the changes applied (what ``save`` writes)."""
-        data = copy.deepcopy(read_scene_data(self.path))
+        data = copy.deepcopy(self._file_data)
         for setting in self.settings:
             Override(setting).apply(data)
         return data

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from .explore import Control, Explorer, LatestOnly, PixelSpectra, render_progressively
+from .output import png_pixels
 from .pipeline import RenderResult
 from .scenes import builtin_scene_path
 from .schema import InputError
@@ -39,11 +40,11 @@ _ERROR_STYLE = "color:#b00020"
 _RENDERS_KEPT = 1000
 
 
-def _rgba(srgb_pixels: np.ndarray) -> np.ndarray:
+def _rgba(pixels: np.ndarray) -> np.ndarray:
     """(H, W) uint32 RGBA of (H, W, 3) uint8 pixels, bottom row first (Bokeh's images start at y = 0)."""
-    height, width, _ = srgb_pixels.shape
+    height, width, _ = pixels.shape
     rgba = np.empty((height, width, 4), dtype=np.uint8)
-    rgba[..., :3], rgba[..., 3] = srgb_pixels[::-1], 255
+    rgba[..., :3], rgba[..., 3] = pixels[::-1], 255
     return rgba.view(np.uint32).reshape(height, width)
 
 
@@ -244,15 +245,21 @@ class _Page:
         if self._syncing or control is None:
             return
         written = control.written(bool(new) if control.widget == "toggle" else new)
-        temperature = self.shown.get(f"{control.key}:temperature")
+        temperature = self.widgets.get((f"{control.key}:temperature", "slider"))
         if control.widget == "choice" and isinstance(written, str) and written.startswith("blackbody:") and temperature:
             written = f"blackbody:{float(temperature.value):g}"  # the list's blackbody at the slider's temperature
-        self._changed(self.explorer.change(control.key, written))
+        method = self.explorer.scene.render.method
+        message = self.explorer.change(control.key, written)
+        # The other widgets follow only where they can have moved: a refusal (this one back), a spectrum's list and
+        # temperature, the live method handed to auto or back.
+        in_step = not message and temperature is None and self.explorer.scene.render.method == method
+        self._changed(message, resync=not in_step)
 
-    def _changed(self, message: str | None) -> None:
+    def _changed(self, message: str | None, resync: bool = True) -> None:
         """After a change: its refusal shown (the widgets back at the scene's values), or a render."""
         self.message.text = message or ""
-        self._show_controls()
+        if resync:
+            self._show_controls()
         if not message:
             self._render()
 
@@ -312,9 +319,7 @@ class _Page:
 
     def _publish(self, result: RenderResult, stage: str, asked: float, number: int, size: tuple[int, int],
                  scene_of: tuple[str, tuple[str, ...]], delta_e: np.ndarray | None) -> None:
-        from .explore import srgb_pixels
-
-        pixels = _delta_e_pixels(delta_e) if delta_e is not None else srgb_pixels(result)
+        pixels = _delta_e_pixels(delta_e) if delta_e is not None else png_pixels(result)  # as the PNG holds them
         seconds = time.perf_counter() - asked
         self.document.add_next_tick_callback(partial(self._show, number, _rgba(pixels), result, stage, seconds, size, scene_of,
                                                      delta_e))

@@ -34,8 +34,8 @@ from .pipeline import RenderResult
 from .scene import DEFAULT_EXR_COMPRESSION, EXR_COMPRESSIONS, OUTPUTS, SPECTRAL_DTYPES, RenderSettings
 from .schema import InputError
 
-__all__ = ["EMISSIVE_UNITS", "SPECTRAL_UNITS", "atomic_path", "remove_stale_temporaries", "spectral_channel_name",
-           "write_exr", "write_outputs", "write_png", "write_spectral_exr"]
+__all__ = ["EMISSIVE_UNITS", "SPECTRAL_UNITS", "atomic_path", "png_pixels", "remove_stale_temporaries",
+           "spectral_channel_name", "write_exr", "write_outputs", "write_png", "write_spectral_exr"]
 
 SPECTRAL_UNITS = {
     "relative": "relative spectral radiance: a white diffuser lit by the scene's white reads the white's spectrum "
@@ -166,9 +166,14 @@ def write_spectral_exr(path: str | Path, result: RenderResult, compression: str 
     return Path(path)
 
 
+def png_pixels(result: RenderResult) -> np.ndarray:
+    """(H, W, 3) uint8: ``result.srgb`` (already encoded and clipped) as the PNG stores it."""
+    return np.round(result.srgb * 255.0).astype(np.uint8)
+
+
 def write_png(path: str | Path, result: RenderResult) -> Path:
-    """8-bit sRGB PNG of ``result.srgb`` (already encoded and clipped)."""
-    pixels = np.round(result.srgb * 255.0).astype(np.uint8)
+    """8-bit sRGB PNG of ``result.srgb`` (``png_pixels``)."""
+    pixels = png_pixels(result)
     path = Path(path)
     with atomic_path(path) as temporary:
         Image.fromarray(pixels).save(temporary, format="PNG")

@@ -1,6 +1,7 @@
 """The explorer's page in headless Chromium (Debian's chromium and chromium-driver, driven by Selenium).
 
-Used by tests/test_explore_browser.py and benchmarks/explorer_latency.py. Times are taken in the page
+Used by tests/test_explore_browser.py, tests/test_explore.py (``resident_memory``) and
+benchmarks/explorer_latency.py. Times are taken in the page
 (performance.now()), from the model change a slider makes to the animation frame after the image's data
 arrives: what a user sees, network, render and transfer included.
 """
@@ -95,6 +96,22 @@ def free_port() -> int:
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         return probe.getsockname()[1]
+
+
+def resident_memory() -> int:
+    """This process's resident set in bytes, after a garbage collection and (glibc) ``malloc_trim``: freed memory
+    that the allocator still holds would otherwise swing the figure by tens of MB from one reading to the next."""
+    import ctypes
+    import ctypes.util
+    import gc
+
+    import psutil
+
+    gc.collect()
+    libc = ctypes.util.find_library("c")
+    if libc and hasattr(ctypes.CDLL(libc), "malloc_trim"):
+        ctypes.CDLL(libc).malloc_trim(0)
+    return psutil.Process().memory_info().rss
 
 
 def image_hash(rgba: np.ndarray) -> int:

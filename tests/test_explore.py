@@ -1,7 +1,6 @@
 """The explorer's model and server without a browser: each control type renders what the library renders, refused
 values give the schema's message, overtaken renders are dropped, the server listens on 127.0.0.1 alone."""
 
-import gc
 import math
 import os
 import signal
@@ -15,11 +14,13 @@ import numpy as np
 import psutil
 import pytest
 
-from spectral_phong.explore import Explorer, LatestOnly, render_progressively, srgb_pixels
+from spectral_phong.explore import Explorer, LatestOnly, render_progressively
 from spectral_phong.explore_page import PRESETS, start_server
+from spectral_phong.output import png_pixels
 from spectral_phong.pipeline import render
 from spectral_phong.scene import SECTIONS, load_scene
 from spectral_phong.scenes import builtin_scene_path
+from tests.browser import free_port, resident_memory
 
 SMALL = ["render.width=48", "render.height=40"]
 
@@ -59,11 +60,11 @@ def test_each_control_type_renders_what_the_library_renders_for_the_same_scene(n
     before = render(load_scene(builtin_scene_path(name), explorer.settings), spectral=False)
     chosen = control(explorer, group, key, widget)
     assert explorer.change(key, chosen.written(shown)) is None
-    # One row per band: the progressive render's bands put together must still be the library's render, bit for bit.
+    # 8 rows, then one row per band: the bands put together must still be the library's render, bit for bit.
     shown_image = render_progressively(explorer.scene, band_seconds=0.0)
     expected = render(load_scene(builtin_scene_path(name), explorer.settings), spectral=False)
     assert np.array_equal(shown_image.xyz, expected.xyz)
-    assert np.array_equal(srgb_pixels(shown_image), srgb_pixels(expected))
+    assert np.array_equal(png_pixels(shown_image), png_pixels(expected))
     assert not np.array_equal(shown_image.xyz, before.xyz), f"changing {key} left the image as it was"
 
 
@@ -182,10 +183,10 @@ def test_the_saved_scene_loads_back_to_the_same_image(tmp_path):
     moved = elsewhere / "copy.toml"
     moved.write_text(written[0].read_text())
     again = render(load_scene(moved), spectral=False)
-    assert np.array_equal(srgb_pixels(again), srgb_pixels(result))
+    assert np.array_equal(png_pixels(again), png_pixels(result))
     from PIL import Image
 
-    assert np.array_equal(np.asarray(Image.open(written[1])), srgb_pixels(result))
+    assert np.array_equal(np.asarray(Image.open(written[1])), png_pixels(result))
 
 
 def test_a_render_overtaken_while_it_waits_is_dropped_and_one_running_stops():
@@ -216,7 +217,7 @@ def test_a_progressive_render_that_is_overtaken_returns_nothing():
     bands = []
     result = render_progressively(explorer.scene, overtaken=lambda: len(bands) >= 2,
                                   progress=lambda rows, xyz: bands.append(rows), band_seconds=0.0)
-    assert result is None and bands == [1, 2]
+    assert result is None and bands == [8, 9]  # a first band of 8 rows, then one row a band (band_seconds 0)
 
 
 def test_a_slow_scene_shows_its_progress_band_by_band():
@@ -224,7 +225,7 @@ def test_a_slow_scene_shows_its_progress_band_by_band():
     assert explorer.live_method == "" and explorer.apply("render.width=32") is None and explorer.apply("render.height=18") is None
     bands = []
     result = render_progressively(explorer.scene, progress=lambda rows, xyz: bands.append((rows, xyz.shape[0])), band_seconds=0.0)
-    assert bands == [(row, row) for row in range(1, 19)]
+    assert bands == [(row, row) for row in range(8, 19)]  # 8 rows, then one a band
     assert np.array_equal(result.xyz, render(load_scene(builtin_scene_path("glass"), explorer.settings), spectral=False).xyz)
 
 
@@ -244,22 +245,14 @@ def test_memory_stays_flat_over_500_slider_moves():
     for value in np.linspace(0.0, 1.0, 50):  # warm: kernels loaded, buffers and caches at their size
         move(float(value))
     worker.wait_idle()
-    gc.collect()
-    rss = psutil.Process().memory_info().rss
+    rss = resident_memory()
     for value in np.linspace(0.0, 1.0, 500):
         move(float(value))
     worker.wait_idle()
     shown.clear()
-    gc.collect()
-    growth = psutil.Process().memory_info().rss - rss
+    growth = resident_memory() - rss
     worker.close()
     assert growth <= 50e6, f"RSS grew {growth / 1e6:.1f} MB over 500 moves"
-
-
-def free_port():
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
 
 
 def other_local_addresses():

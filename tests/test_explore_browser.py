@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spectral_phong.explore import render_progressively, srgb_pixels
+from spectral_phong.explore import render_progressively
 from spectral_phong.explore_page import _rgba, start_server
+from spectral_phong.output import png_pixels
 from spectral_phong.scenes import builtin_scene_path
 from tests.browser import Page, chromium_missing, free_port, image_hash, open_browser
 
@@ -46,7 +47,7 @@ def page(browser, server):
 def shown_scene_hash(server):
     """The hash of the library's render of the scene the page holds now, as the page shows it."""
     result = render_progressively(server.pages[-1].explorer.scene)
-    return image_hash(_rgba(srgb_pixels(result)))
+    return image_hash(_rgba(png_pixels(result)))
 
 
 def test_moving_a_k_s_slider_changes_the_image_within_a_second(page, server, record_property, tmp_path):
