@@ -11,7 +11,6 @@ import asyncio
 import socket
 import threading
 import time
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from functools import partial
@@ -37,7 +36,6 @@ PRESETS = {
 }
 _SHOWN_SIDE = 512  # CSS pixels of the image's longer side on the page
 _ERROR_STYLE = "color:#b00020"
-_RENDERS_KEPT = 1000
 
 
 def _rgba(pixels: np.ndarray) -> np.ndarray:
@@ -75,7 +73,6 @@ class _Frame:
     serial: int = 0
     result: RenderResult | None = None
     scene_of: tuple[str, tuple[str, ...]] = ("", ())  # (scene file, settings)
-    delta_e: np.ndarray | None = None
 
 
 _first_recursive_render = [True]  # a recursive scene's first render in this process may compile its kernel
@@ -89,11 +86,10 @@ class _Page:
     do ``_show`` and ``_show_message``, which drop what belongs to a change that a later one has overtaken.
     """
 
-    def __init__(self, document: Any, path: Path, outdir: Path, on_render: Callable[[str, float], None],
-                 on_close: Callable[[_Page], None]) -> None:
+    def __init__(self, document: Any, path: Path, outdir: Path, on_close: Callable[[_Page], None]) -> None:
         from bokeh.models import Button, CheckboxGroup, ColumnDataSource, Div, Select, TextInput
 
-        self.document, self.outdir, self.on_render, self.on_close = document, outdir, on_render, on_close
+        self.document, self.outdir, self.on_close = document, outdir, on_close
         self.explorer = Explorer(path)
         self.worker = LatestOnly()
         self.frame = _Frame()
@@ -331,7 +327,7 @@ class _Page:
         frame = self.frame
         frame.serial += 1
         if stage == "full":
-            frame.result, frame.scene_of, frame.delta_e = result, scene_of, delta_e
+            frame.result, frame.scene_of = result, scene_of
         width, height = size  # the render's image, the preview stretched over it
         self.image.data = {"image": [image], "dw": [width], "dh": [height], "stage": [stage], "serial": [frame.serial]}
         self.figure.x_range.end, self.figure.y_range.end = width, height
@@ -344,7 +340,6 @@ class _Page:
             text += f"; showing ΔE2000 of rgb: largest {float(delta_e.max()):.3g}, mean {float(delta_e.mean()):.3g} (magma, 0 to " \
                     f"{max(1.0, float(delta_e.max())):.3g})"
         self.summary.text = text
-        self.on_render(stage, seconds)
 
     # ----------------------------------------------------- looking closer ---
 
@@ -390,12 +385,10 @@ class _Page:
 
 @dataclass
 class ExplorerServer:
-    """A running explorer: its address, and ``stop()``. ``renders`` holds (stage, seconds from change to image) of the
-    latest images shown, ``pages`` the open tabs."""
+    """A running explorer: its address, ``stop()``, and ``pages`` the open tabs."""
 
     url: str
     stop: Callable[[], None]
-    renders: deque[tuple[str, float]]
     pages: list[_Page]
 
 
@@ -419,14 +412,12 @@ def start_server(path: Path, port: int, outdir: Path) -> ExplorerServer:
     settings.resources.set_value("server")  # Bokeh's JavaScript from this server, whatever BOKEH_RESOURCES says: no CDN
     Explorer(path)  # a bad scene fails here, before the server starts
     _check_port(port)
-    renders: deque[tuple[str, float]] = deque(maxlen=_RENDERS_KEPT)
     pages: list[_Page] = []
     started = threading.Event()
     running: dict[str, Any] = {}
 
     def document(doc: Any) -> None:
-        pages.append(_Page(doc, path, outdir, lambda stage, seconds: renders.append((stage, seconds)),
-                           lambda page: page in pages and pages.remove(page)))
+        pages.append(_Page(doc, path, outdir, lambda page: page in pages and pages.remove(page)))
 
     def serve() -> None:
         asyncio.set_event_loop(asyncio.new_event_loop())
@@ -460,4 +451,4 @@ def start_server(path: Path, port: int, outdir: Path) -> ExplorerServer:
         for page in list(pages):
             page.close()
 
-    return ExplorerServer(f"http://127.0.0.1:{port}/", stop, renders, pages)
+    return ExplorerServer(f"http://127.0.0.1:{port}/", stop, pages)
