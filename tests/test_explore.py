@@ -21,6 +21,7 @@ from spectral_phong.pipeline import render
 from spectral_phong.scene import SECTIONS, load_scene
 from spectral_phong.scenes import builtin_scene_path
 from tests.browser import free_port, resident_memory
+from tests.test_cli import run_cli
 
 SMALL = ["render.width=48", "render.height=40"]
 
@@ -294,12 +295,6 @@ def test_the_page_uses_no_file_from_another_host(tmp_path, monkeypatch):
                            for s in sources), sources
 
 
-def run_cli(*args, cwd):
-    env = {key: value for key, value in os.environ.items() if key != "CI"}
-    return subprocess.run([sys.executable, "-m", "spectral_phong.cli", "explore", *args], cwd=cwd, capture_output=True,
-                          text=True, env=env, timeout=120)
-
-
 @pytest.mark.parametrize("args, expected", [
     (["--port", "0"], "--port 0: expected a port number in 1–65535"),
     (["missing.toml"], "missing.toml: file not found"),
@@ -307,7 +302,7 @@ def run_cli(*args, cwd):
     (["--port", "x"], "invalid int value"),
 ])
 def test_bad_explore_arguments_are_one_line_and_exit_2(tmp_path, args, expected):
-    completed = run_cli(*args, cwd=tmp_path)
+    completed = run_cli("explore", *args, cwd=tmp_path)
     assert completed.returncode == 2
     assert expected in completed.stderr and len(completed.stderr.strip().splitlines()) == 1, completed.stderr
 
@@ -316,7 +311,7 @@ def test_a_port_in_use_is_one_line_and_exit_2(tmp_path):
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))
         taken.listen()
-        completed = run_cli("--port", str(taken.getsockname()[1]), cwd=tmp_path)
+        completed = run_cli("explore", "--port", str(taken.getsockname()[1]), cwd=tmp_path)
     assert completed.returncode == 2
     assert "cannot listen on 127.0.0.1" in completed.stderr and len(completed.stderr.strip().splitlines()) == 1
 
