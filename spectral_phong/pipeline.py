@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from ._jit import in_threads, workers
 from ._types import FloatArray
-from .colorimetry import xyz_to_srgb
+from .colorimetry import delta_e_2000, xyz_to_srgb
 from .geometry import TILE
 from .method_names import METHOD_NAMES
 from .methods import METHODS, Illumination, choose_method, unbounded_causes
@@ -55,6 +55,8 @@ class RenderResult:
     truncation_bound : the largest over pixels and X, Y, Z of the bound on what the branches that
         recursion did not trace (``render.max_depth``, ``render.min_weight``) would have added
         (0: none cut, or a scene without recursion; inf: the scene's radiance has no bound).
+    standard_error : (H, W, 3) the standard error of each pixel's XYZ, from its paths (path mode; inf with one
+        path per pixel), or None where the render is deterministic.
     """
 
     xyz: FloatArray
@@ -68,6 +70,7 @@ class RenderResult:
     texture_error: float = 0.0
     truncation_bound: float = 0.0
     units: str = "relative"
+    standard_error: FloatArray | None = None
 
     @cached_property
     def srgb(self) -> FloatArray:
@@ -156,7 +159,8 @@ def prepare_render(scene: Scene, method: str, reason: str, spectral: bool, probe
     tick = time.perf_counter()
     illumination = METHODS[method].prepare(scene, spectral, probe)
     seconds = {"setup": time.perf_counter() - tick}
-    supersample = int(round(np.sqrt(settings.samples_per_pixel)))
+    # Path mode draws its samples_per_pixel paths per pixel itself.
+    supersample = 1 if settings.indirect == "path" else int(round(np.sqrt(settings.samples_per_pixel)))
     tick = time.perf_counter()
     gouraud_vertices = scene.triangle_soup.gouraud_vertices  # the soup is built by the first render of these objects
     seconds["bvh"] = time.perf_counter() - tick
@@ -168,18 +172,22 @@ def prepare_render(scene: Scene, method: str, reason: str, spectral: bool, probe
 def _render(scene: Scene, method: str, reason: str, spectral: bool, progress: bool,
             band_pixels: int = _BAND_PIXELS, probe: bool = False) -> RenderResult:
     prepared = prepare_render(scene, method, reason, spectral, probe)
-    xyz, spectral_image, seconds, bound = render_rows(prepared, 0, scene.render.height, progress, band_pixels)
-    return result_of(prepared, xyz, spectral_image, prepared.seconds | seconds, bound)
+    rows = render_rows(prepared, 0, scene.render.height, progress, band_pixels)
+    return result_of(prepared, rows.xyz, rows.spectral, prepared.seconds | rows.seconds, rows.truncation_bound,
+                     rows.standard_error)
 
 
 def result_of(prepared: PreparedRender, xyz: FloatArray, spectral_image: np.ndarray, seconds: dict[str, float],
-              truncation_bound: float = 0.0) -> RenderResult:
-    """The RenderResult of a whole image rendered from ``prepared`` (``truncation_bound``: the largest of its bands')."""
+              truncation_bound: float = 0.0, standard_error: FloatArray | None = None) -> RenderResult:
+    """The RenderResult of a whole image rendered from ``prepared`` (``truncation_bound``: the largest of its bands';
+    ``standard_error``: its pixels', where the method estimates it)."""
     scene, centres = prepared.scene, prepared.band_centres
     error, reason = prepared.illumination.texture_error, prepared.reason
     if error > 0.0 and "projection" not in reason:
         reason += f"; textures' projection on their leading basis spectra ΔE2000 ≤ {error:.2g}"
-    if scene.recursive:
+    if standard_error is not None:
+        reason += "; " + noise_text(scene, xyz, standard_error)
+    elif scene.recursive:
         reason += (f"; recursion to weight {scene.render.min_weight:g} (depth ≤ {scene.render.max_depth}), "
                    f"{_bound_text(scene, truncation_bound)}")
     return RenderResult(
@@ -194,7 +202,21 @@ def result_of(prepared: PreparedRender, xyz: FloatArray, spectral_image: np.ndar
         texture_error=prepared.illumination.texture_error,
         truncation_bound=truncation_bound,
         units=scene.render.units,
+        standard_error=standard_error,
     )
+
+
+def noise_text(scene: Scene, xyz: FloatArray, standard_error: FloatArray) -> str:
+    """The path tracer's settings and its noise: the largest and median ΔE2000 between each pixel's XYZ and that
+    XYZ moved by its standard error in every channel (the colour difference one standard error makes)."""
+    settings = scene.render
+    text = (f"global illumination by path tracing: {settings.samples_per_pixel} path(s) per pixel, "
+            f"{settings.light_samples} emitter sample(s) per vertex, Russian roulette after {settings.min_bounces} bounces "
+            f"(at most {settings.max_bounces})")
+    if not np.isfinite(standard_error).all():
+        return text + "; standard error unknown (one path per pixel)"
+    moved = delta_e_2000(xyz, xyz + standard_error, scene.white_xyz())
+    return text + f"; noise: one standard error is ΔE2000 {np.max(moved):.2g} at most, {np.median(moved):.2g} median"
 
 
 # A truncation bound above 1 % of the white's Y can be seen: about one ΔE2000 on a mid grey.
@@ -217,12 +239,14 @@ def _bound_text(scene: Scene, bound: float) -> str:
 
 class RenderedRows(NamedTuple):
     """What ``render_rows`` returns: XYZ (R, W, 3), float32 spectral bands (R, W, B), the geometry and
-    illumination seconds, and the rows' truncation bound (``RenderResult.truncation_bound``)."""
+    illumination seconds, the rows' truncation bound (``RenderResult.truncation_bound``) and their pixels' standard
+    error (R, W, 3), or None (``RenderResult.standard_error``)."""
 
     xyz: FloatArray
     spectral: np.ndarray
     seconds: dict[str, float]
     truncation_bound: float
+    standard_error: FloatArray | None = None
 
 
 def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progress: bool = False,
@@ -235,6 +259,7 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
     first, last = row_start * supersample, row_stop * supersample
     xyz = np.empty((last - first, width, 3))
     spectral_image = np.empty((last - first, width, centres.size), dtype=np.float32)
+    standard_error = np.empty((last - first, width, 3)) if illumination.estimates_error else None
     # At least _BANDS_PER_WORKER bands a worker where the image allows, so that uneven bands balance.
     threads = workers()
     rows_per_band = band_rows(width, supersample, min(band_pixels, width * (last - first) // (_BANDS_PER_WORKER * threads)))
@@ -259,9 +284,13 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
                 band_stop = min(band_start + rows_per_band, last)
                 n_band = (band_stop - band_start) * width
                 rows = slice(band_start - first, band_stop - first)
-                geometry = illumination.render_rows(scene, width, height, band_start, band_stop, xyz[rows].reshape(n_band, 3),
-                                                    spectral_image[rows].reshape(n_band, centres.size), bound[:n_band],
-                                                    parallel=share_bands)
+                outputs = (xyz[rows].reshape(n_band, 3), spectral_image[rows].reshape(n_band, centres.size), bound[:n_band])
+                if standard_error is None:
+                    geometry = illumination.render_rows(scene, width, height, band_start, band_stop, *outputs,
+                                                        parallel=share_bands)
+                else:
+                    geometry = illumination.render_rows(scene, width, height, band_start, band_stop, *outputs,
+                                                        parallel=share_bands, error_out=standard_error[rows].reshape(n_band, 3))
                 bounds[worker] = max(bounds[worker], float(bound[:n_band].max()))
                 stage_seconds[worker] += geometry, time.perf_counter() - tick - geometry
                 bar.update()
@@ -287,7 +316,8 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
     if supersample > 1:
         xyz = _box_downsample(xyz, supersample)
         spectral_image = _box_downsample(spectral_image, supersample).astype(np.float32)
-    return RenderedRows(xyz, spectral_image, {"geometry": geometry, "illumination": shading}, float(bounds.max()))
+    return RenderedRows(xyz, spectral_image, {"geometry": geometry, "illumination": shading}, float(bounds.max()),
+                        standard_error)
 
 
 def band_rows(width: int, supersample: int = 1, band_pixels: int = _BAND_PIXELS) -> int:

@@ -52,6 +52,11 @@ __all__ = [
 _MAX_PIXELS_PER_SIDE = 16384
 
 
+INDIRECT_MODES = ("ambient", "path", "auto")
+_MOST_SUPERSAMPLES = 256  # a k×k grid of rays per pixel, k ≤ 16
+_MOST_PATHS_PER_PIXEL = 1 << 16
+
+
 def _perfect_square(count: int) -> bool:
     return math.isqrt(count) ** 2 == count
 
@@ -76,8 +81,9 @@ class RenderSettings:
     white: Spectrum | None = rule("white", "spectrum", None, "the spectrum that normalises Y to 1 (none: the first light)",
                                   field_default=None, low=0.0)
     observer: str = rule("observer", "choice", OBSERVERS[0], "CIE standard observer of the CMFs", choices=OBSERVERS)
-    samples_per_pixel: int = rule("samples_per_pixel", "integer", 1, "rays per pixel, a k×k grid", low=1, high=256,
-                                  condition=(_perfect_square, "a perfect square (1, 4, 9, 16, …: a k×k grid per pixel)"))
+    samples_per_pixel: int = rule("samples_per_pixel", "integer", 1, "rays per pixel: a k×k grid (at most 256), or in "
+                                  "path mode paths per pixel, any count (stratified when a square)", low=1,
+                                  high=_MOST_PATHS_PER_PIXEL)
     adapt: bool = rule("adapt", "boolean", False, "adapt from the white to D65 (Bradford) before sRGB")
     spectral_step_nm: float = rule("spectral_step", "number", 10.0, "band width of the spectral image in nm (0: none)",
                                    low=0.0, high=470.0)
@@ -108,9 +114,25 @@ class RenderSettings:
     min_weight: float = rule("min_weight", "number", 3e-5,
                              "recursion: a branch weighing less than this (its largest weight per λ) is traced to its "
                              "next surface, no further", low=0.0, high=1.0, high_open=True)
+    indirect: str = rule("indirect", "choice", "ambient", "indirect light: ambient (the local model's I_a k_a O_d), path "
+                         "(global illumination by spectral path tracing) or auto (ambient where it is within tolerance)",
+                         choices=INDIRECT_MODES)
+    light_samples: int = rule("light_samples", "integer", 16, "path mode: samples of each emitter per path vertex",
+                              low=0, high=4096)
+    min_bounces: int = rule("min_bounces", "integer", 3, "path mode: bounces before Russian roulette may end a path",
+                            low=0, high=1024)
+    max_bounces: int = rule("max_bounces", "integer", 64, "path mode: a safety cap on a path's bounces", low=0, high=1024)
 
     def __post_init__(self) -> None:
         check_fields(self)
+        if self.indirect != "path" and not _perfect_square(self.samples_per_pixel):
+            raise RuleError("samples_per_pixel", f"expected a perfect square (1, 4, 9, 16, …: a k×k grid per pixel) where "
+                                                 f"render.indirect is not \"path\", got {self.samples_per_pixel}")
+        if self.indirect != "path" and self.samples_per_pixel > _MOST_SUPERSAMPLES:
+            raise RuleError("samples_per_pixel", f"expected at most {_MOST_SUPERSAMPLES} rays per pixel where "
+                                                 f"render.indirect is not \"path\", got {self.samples_per_pixel}")
+        if self.min_bounces > self.max_bounces:
+            raise RuleError("min_bounces", f"expected at most render.max_bounces ({self.max_bounces}), got {self.min_bounces}")
         if self.spectral_step_nm:
             return
         if self.outputs == DEFAULT_OUTPUTS:  # no spectral image asked for: the default outputs lose theirs
@@ -503,10 +525,38 @@ class _Parser:
         scene = Scene(render, camera, ambient, lights, materials, objects, self.source, background)
         if scene.recursive:
             scene = replace(scene, objects=self.recursive_objects(scene))
+        if scene.render.indirect != "ambient":
+            self.check_paths(scene)
         if not scene.white().integral() > 0.0:
             raise self.fail("render.white", "the scene has no white to normalise by: give render.white, a light or an "
                                             "ambient with intensity > 0")
         return scene
+
+    def check_paths(self, scene: Scene) -> None:
+        """What path tracing (render.indirect "path" or "auto") needs of a scene: an energy-conserving lobe, emitters
+        with an area to sample, normals at every point, and one direction per path through a dielectric."""
+        why = f'render.indirect = "{scene.render.indirect}" traces paths'
+        for index, material in enumerate(scene.materials):
+            key = f"materials[{index}]"
+            if material.k_s > 0.0 and material.model == "classic":
+                raise self.fail(f"{key}.model", f"{why}, and the classic specular lobe k_s (R·V)^n is not energy-conserving "
+                                                f"(it can reflect more than it receives): write model = \"normalized\", or "
+                                                f"k_s = 0")
+            if material.texture is not None:
+                raise self.fail(f"{key}.diffuse", f"{why}, which does not read textures yet: give a spectrum, or use "
+                                                  f"render.indirect = \"ambient\"")
+            if material.dispersive:
+                raise self.fail(f"{key}.ior", f"{why}, each carrying one direction for all its wavelengths, and material "
+                                              f"'{material.name}' disperses: give a constant ior, or use "
+                                              f"render.indirect = \"ambient\"")
+        for index, shape in enumerate(scene.objects):
+            if isinstance(shape, Plane) and scene.materials[shape.material].emits:
+                raise self.fail(f"objects[{index}].material", f"{why}, and an emitter lights the scene by its area, which an "
+                                                              f"infinite plane does not bound: make the emitter a sphere or "
+                                                              f"a mesh (e.g. a quad)")
+            if isinstance(shape, Mesh) and shape.shading == "gouraud":
+                raise self.fail(f"objects[{index}].shading", f"{why}, shading each point it meets, and gouraud shades "
+                                                             f"only at the vertices: use phong or flat")
 
     def recursive_objects(self, scene: Scene) -> tuple[Sphere | Plane | Mesh, ...]:
         """The objects as recursion needs them: no Gouraud shading; a dielectric mesh closed, and wound

@@ -5,7 +5,7 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
@@ -40,6 +40,7 @@ class Illumination:
     n_wavelengths: int
     maps: TextureMaps = field(kw_only=True)
     texture_error: float = field(kw_only=True, default=0.0)
+    estimates_error: ClassVar[bool] = False  # a Monte Carlo estimate: render_rows also takes error_out (N, 3)
 
     def render_rows(self, scene: Scene, width: int, height: int, row_start: int, row_stop: int, xyz_out: FloatArray,
                     spectral_out: np.ndarray, bound_out: FloatArray, parallel: bool = True) -> float:

@@ -18,6 +18,7 @@ from ..texture import texture_maps
 from .factorized import factorized_terms, scalar_path_weights, texture_ranks
 from .sampling import EmittedSpectra, SpectralSampling, disperses, hero_cdf, reference_sampling
 from .shading import DirectIllumination, FactorizedIllumination, Illumination, SampledIllumination
+from .path import PathIllumination
 from .transport import FactorizedTransport, TransportIllumination
 
 if TYPE_CHECKING:
@@ -55,8 +56,8 @@ class Strategy:
         return ""
 
     def prepare(self, scene: Scene, keep_spectral: bool) -> Illumination:
-        """The set-up of one render: direct light, or the recursion where the scene has mirrors, glass, emitters or a
-        background."""
+        """The set-up of one render: direct light, the recursion where the scene has mirrors, glass, emitters or a
+        background, or path tracing where render.indirect is "path"."""
         raise NotImplementedError
 
     def prepare_direct(self, scene: Scene, keep_spectral: bool) -> DirectIllumination:
@@ -85,6 +86,8 @@ class SampledStrategy(Strategy):
         return _pixels(scene) * samples * (4 + 2 * len(scene.lights) * fresnel)
 
     def prepare(self, scene: Scene, keep_spectral: bool) -> Illumination:
+        if scene.render.indirect == "path":
+            return PathIllumination.of(scene, self.sample(scene, keep_spectral), **self._path_options(scene))
         if scene.recursive:
             return TransportIllumination.of(scene, self.sample(scene, keep_spectral), keep_spectral,
                                             **self._transport_options(scene))
@@ -94,7 +97,7 @@ class SampledStrategy(Strategy):
         """Where factorized is exact on a direct-light scene, the sampled sum is evaluated through the factorized terms
         of the method's own sampling: the same sum in another order (equal to float rounding), and no sampled
         kernel is compiled just to be ruled out."""
-        if scene.recursive or FactorizedStrategy.exactness(scene) is None:
+        if scene.recursive or scene.render.indirect == "path" or FactorizedStrategy.exactness(scene) is None:
             return self.prepare(scene, False)
         sampling, _ = self.sample(scene, False)
         terms = factorized_terms(scene, False, sampling)
@@ -103,6 +106,9 @@ class SampledStrategy(Strategy):
 
     def _transport_options(self, scene: Scene) -> dict[str, object]:
         return {"scalar_paths": True}
+
+    def _path_options(self, scene: Scene) -> dict[str, object]:
+        return {}
 
     def prepare_direct(self, scene: Scene, keep_spectral: bool) -> DirectIllumination:
         sampling, _ = self.sample(scene, keep_spectral)
@@ -123,6 +129,9 @@ class HeroStrategy(SampledStrategy):
 
     def _transport_options(self, scene: Scene) -> dict[str, object]:
         return {"hero_samples": scene.render.samples, "hero_policy": self.policy, "scalar_paths": False}
+
+    def _path_options(self, scene: Scene) -> dict[str, object]:
+        return {"hero_samples": scene.render.samples}
 
     def prepare_direct(self, scene: Scene, keep_spectral: bool) -> DirectIllumination:
         sampling, _ = self.sample(scene, keep_spectral)
@@ -160,11 +169,15 @@ class FactorizedStrategy(Strategy):
         return _pixels(scene) * outputs * (1 + 2 * lights) + setup
 
     def refusal(self, scene: Scene) -> str:
-        """Where a path's weight varies with λ (scalar_path_weights), which its products cannot carry."""
+        """Where a path's weight varies with λ (scalar_path_weights), which its products cannot carry, and path mode,
+        whose products per sequence of materials are not tabled."""
+        if scene.render.indirect == "path":
+            return ("global illumination by path tracing needs the products of each path's sequence of materials, which "
+                    "factorized does not table")
         return scalar_path_weights(scene)
 
     def prepare(self, scene: Scene, keep_spectral: bool) -> Illumination:
-        if not scene.recursive:
+        if not scene.recursive and scene.render.indirect != "path":
             return self.prepare_direct(scene, keep_spectral)
         why = self.refusal(scene)
         if why:
@@ -183,7 +196,7 @@ class FactorizedStrategy(Strategy):
     @staticmethod
     def exactness(scene: Scene) -> str | None:
         """Why factorized is exact on ``scene``, or None where it is not."""
-        if has_exact_fresnel(scene) or (scene.recursive and scalar_path_weights(scene)):
+        if scene.render.indirect == "path" or has_exact_fresnel(scene) or (scene.recursive and scalar_path_weights(scene)):
             return None
         if scene.recursive and not scene.textures:
             return "exact: every path weight is a scalar, so each path node's XYZ of spectral products is summed with it"

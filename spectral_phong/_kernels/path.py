@@ -1,0 +1,628 @@
+"""Spectral path tracing: global illumination, every surface lighting every other (render.indirect = "path").
+
+Values are π × radiance relative to the white, as everywhere (docs/equation.md, "Global illumination"): an
+emitter of emission E shows E, a Lambertian k_d O_d under irradiance E shows k_d O_d E. A path carries K channels,
+each a spectral sample of the method (all of a SpectralSampling's, or hero's k wavelengths drawn per path), and one
+direction for all of them. Its estimate of a pixel's value per channel is
+
+    L = Σ_vertices β [E + Σ_lights π f I_p f_att cos θ T + Σ_emitters w_l f E cos θ_x / p_l + w_b E at a BRDF hit]
+
+with β the path throughput (f cos θ / p of each bounce, the delta lobes' weights, e^(−σ d) inside a dielectric,
+divided by Russian roulette's survival), f the normalised Phong BRDF k_d O_dλ/π (× (1 − F) where the body is
+Fresnel-weighted) + W(θ, λ)(n + 2)/(2π) cos^n α [LafortuneWillems1994], and w_l, w_b the power-heuristic weights of
+emitter and BRDF sampling [Veach1997] §9.2 with the emitter's render.light_samples counted in. Spheres are sampled by
+the cone they subtend (by area from inside), meshes by area [PharrJakobHumphreys2023] §12.2; a sphere emits on both
+sides, a mesh on the side its triangles' winding faces (outward for a closed mesh). An escaping ray sees the
+background, and after a diffuse or glossy bounce the ambient environment as well. Russian roulette after
+min_bounces survives with the largest channel throughput; max_bounces caps a path.
+
+Random numbers come from (seed, pixel, path, counter) alone (_uniform), so any split of the image into bands and
+tasks renders each pixel alike. Per pixel, the kernel writes the mean of its paths' XYZ, their standard error and
+the mean radiance per spectral band.
+
+Inputs: ``scene``, ``mesh`` as the other kernels' (geometry.TraceScene, MeshArrays); ``constants`` the
+ShadingConstants; ``sampling`` a SpectralSampling; ``paths`` the recursion's PathConstants (material rows PATH_*,
+n_λ, σ_λ, E_λ, B_λ); ``tracing`` a spectral_phong.methods.path.PathTracing (the emitters, lobe probabilities and
+limits); ``hero_cdf`` hero's cumulative density over the samples (empty: every sample on every path).
+"""
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from .._jit import PARALLEL_TASKS, borrowed, jit
+from .bvh import _STACK
+from .fresnel import fresnel_exact, fresnel_schlick
+from .geometry import _SPHERE, _TRIANGLE, CAMERA_ASPECT, CAMERA_HALF_HEIGHT, MISS, SPHERE_CENTRE, SPHERE_RADIUS, _ray, \
+    _shadow_lift, _sphere_t
+from .phong import (
+    ATTENUATION_C1,
+    ATTENUATION_C2,
+    ATTENUATION_C3,
+    ATTENUATION_MODEL,
+    DIFFUSE_FRESNEL,
+    K_D,
+    K_S,
+    SHININESS,
+    SPECULAR_CONSTANT,
+    SPECULAR_EXACT,
+    SPECULAR_MODE,
+    SPECULAR_SCHLICK,
+    _uniform,
+    attenuation_factor,
+)
+from .transport import (
+    PATH_EMISSIVE,
+    PATH_K_R,
+    PATH_K_T,
+    SHADOW_BLOCKED,
+    SHADOW_CLEAR,
+    SHADOW_FILTERED,
+    _to_light,
+    _winding_normal,
+    dielectric_fresnel,
+    hit_frame,
+    nearest_hit,
+    refracted,
+    shadow_transmittance,
+)
+
+# Columns of a material's lobe row: the probability of continuing by each lobe (they sum to 1, or all 0 for a
+# surface that reflects nothing), and whether the material's body term is weighted by 1 − F.
+LOBE_DIFFUSE, LOBE_SPECULAR, LOBE_MIRROR, LOBE_TRANSMIT = range(4)
+LOBE_COLUMNS = 4
+# The draws a path may take per bounce: at most this many before the next bounce's are reached.
+_DRAWS_FIXED = 8  # the lobe, its two directions, Russian roulette, spare
+_PIXEL_BLOCK = 4  # pixels dealt to a task at a time: a path-traced pixel is heavy, small blocks balance the threads
+_INV_PI = 1.0 / math.pi
+_SHADOW_SHRINK = 1e-7  # × the distance: a shadow ray towards an emitter's point stops short of that surface
+
+
+class PathScratch(NamedTuple):
+    """A worker's arrays: bvh (_STACK,) the BVH walk's stack; per channel k < K: sample (its spectral sample),
+    xyz (K, 3) its XYZ weights on this path, throughput, value (the path's), pixel_value (the pixel's sum),
+    transmittance (a filtered shadow's), brdf (f at one direction); path_xyz (2, 3) the pixel's sums of its paths'
+    XYZ and of their squares; uv (1, 3) a hit's texture coordinates (hit_frame writes them; path mode reads none)."""
+
+    bvh: np.ndarray
+    sample: np.ndarray
+    xyz: np.ndarray
+    throughput: np.ndarray
+    value: np.ndarray
+    pixel_value: np.ndarray
+    transmittance: np.ndarray
+    brdf: np.ndarray
+    path_xyz: np.ndarray
+    uv: np.ndarray
+
+
+@jit(inline=True)
+def _onb(nx, ny, nz):
+    """Two unit vectors completing n to a right-handed orthonormal frame [Duff2017]."""
+    sign = 1.0 if nz >= 0.0 else -1.0
+    a = -1.0 / (sign + nz)
+    b = nx * ny * a
+    return 1.0 + sign * nx * nx * a, sign * b, -sign * nx, b, sign + ny * ny * a, -ny
+
+
+@jit(inline=True)
+def _around(nx, ny, nz, cos_t, sin_t, phi):
+    """The unit direction at polar cos_t, sin_t and azimuth phi about unit n."""
+    tx, ty, tz, bx, by, bz = _onb(nx, ny, nz)
+    c, s = math.cos(phi) * sin_t, math.sin(phi) * sin_t
+    return c * tx + s * bx + cos_t * nx, c * ty + s * by + cos_t * ny, c * tz + s * bz + cos_t * nz
+
+
+@jit(inline=True)
+def _lobe_weight(mode, k_s, cos_i, f0, ior_n, ior_k):
+    """W(θ, λ): k_s, or k_s times F of Schlick or of the exact complex index."""
+    if mode == SPECULAR_SCHLICK:
+        return k_s * fresnel_schlick(cos_i, f0)
+    if mode == SPECULAR_EXACT:
+        return k_s * fresnel_exact(cos_i, ior_n, ior_k)
+    return k_s
+
+
+@jit(inline=True)
+def _lobe(n, nx, ny, nz, vx, vy, vz, lx, ly, lz, cos_l):
+    """The normalised Phong lobe (n + 2)/(2π) cos^n α, α between v and the mirror of l about n."""
+    cos_alpha = max((2.0 * cos_l * nx - lx) * vx + (2.0 * cos_l * ny - ly) * vy + (2.0 * cos_l * nz - lz) * vz, 0.0)
+    return (n + 2.0) * 0.5 * _INV_PI * cos_alpha ** n
+
+
+@jit(inline=True)
+def _plain(coefficients, m):
+    """Whether f = k_d O_dλ/π + k_s lobe: W is the constant k_s and the body is not Fresnel-weighted."""
+    return int(coefficients[m, SPECULAR_MODE]) == SPECULAR_CONSTANT and not coefficients[m, DIFFUSE_FRESNEL] > 0.0
+
+
+@jit(inline=True)
+def _brdf(constants, sampling, scratch, m, n_channels, nx, ny, nz, vx, vy, vz, lx, ly, lz):
+    """scratch.brdf[k] = f(l, v) per channel of material m at shading normal n (v towards the viewer, l towards the
+    light); returns cos θ_l = n·l (f is 0 where l or v is below the surface)."""
+    coefficients, attenuation = constants
+    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
+     texture_basis) = sampling
+    brdf = scratch.brdf
+    cos_l = nx * lx + ny * ly + nz * lz
+    cos_v = nx * vx + ny * vy + nz * vz
+    if cos_l <= 0.0 or cos_v <= 0.0:
+        for k in range(n_channels):
+            brdf[k] = 0.0
+        return cos_l
+    k_d, k_s = coefficients[m, K_D], coefficients[m, K_S]
+    mode, body_fresnel = int(coefficients[m, SPECULAR_MODE]), coefficients[m, DIFFUSE_FRESNEL] > 0.0
+    lobe = _lobe(coefficients[m, SHININESS], nx, ny, nz, vx, vy, vz, lx, ly, lz, cos_l) if k_s > 0.0 else 0.0
+    plain = _plain(coefficients, m)
+    for k in range(n_channels):
+        s = scratch.sample[k]
+        if plain:
+            brdf[k] = k_d * diffuse[m, s] * _INV_PI + k_s * lobe
+            continue
+        w = _lobe_weight(mode, k_s, cos_l, f0[m, s], ior_n[m, s], ior_k[m, s])
+        body = 1.0 - w / k_s if body_fresnel and k_s > 0.0 else 1.0
+        brdf[k] = k_d * diffuse[m, s] * _INV_PI * body + w * lobe
+    return cos_l
+
+
+@jit(inline=True)
+def _continuous_pdf(lobes, constants, m, nx, ny, nz, vx, vy, vz, lx, ly, lz):
+    """Density per solid angle of the BRDF sampling of material m at l: cosine-weighted diffuse and the Phong
+    lobe about the mirror of v, each by its lobe probability."""
+    coefficients, attenuation = constants
+    cos_l = nx * lx + ny * ly + nz * lz
+    if cos_l <= 0.0:
+        return 0.0
+    pdf = lobes[m, LOBE_DIFFUSE] * cos_l * _INV_PI
+    if lobes[m, LOBE_SPECULAR] > 0.0:
+        n = coefficients[m, SHININESS]
+        cos_v = nx * vx + ny * vy + nz * vz
+        cos_alpha = max((2.0 * cos_v * nx - vx) * lx + (2.0 * cos_v * ny - vy) * ly + (2.0 * cos_v * nz - vz) * lz, 0.0)
+        pdf += lobes[m, LOBE_SPECULAR] * (n + 1.0) * 0.5 * _INV_PI * cos_alpha ** n
+    return pdf
+
+
+@jit(inline=True)
+def _power_heuristic(a, b):
+    """a² / (a² + b²) [Veach1997] (9.13), with 0/0 = 1 (b never drawn)."""
+    if b <= 0.0:
+        return 1.0
+    return a * a / (a * a + b * b)
+
+
+@jit(inline=True)
+def _sphere_emitter_pdf(spheres, s, px, py, pz, qx, qy, qz):
+    """Density per solid angle, seen from p, of sampling sphere s towards its point q: uniform in the cone it
+    subtends from outside, by area from inside or on it."""
+    cx, cy, cz, r = spheres[s, SPHERE_CENTRE], spheres[s, SPHERE_CENTRE + 1], spheres[s, SPHERE_CENTRE + 2], spheres[s, SPHERE_RADIUS]
+    wx, wy, wz = cx - px, cy - py, cz - pz
+    centre2 = wx * wx + wy * wy + wz * wz
+    if centre2 > r * r * (1.0 + 1e-9):
+        sin2 = r * r / centre2
+        cos_max = math.sqrt(max(1.0 - sin2, 0.0))
+        return 1.0 / (2.0 * math.pi * (sin2 / (1.0 + cos_max)))
+    dx, dy, dz = qx - px, qy - py, qz - pz
+    distance2 = dx * dx + dy * dy + dz * dz
+    cos_e = abs((qx - cx) * dx + (qy - cy) * dy + (qz - cz) * dz) / (r * math.sqrt(distance2))
+    return distance2 / max(cos_e * 4.0 * math.pi * r * r, 1e-300)
+
+
+@jit(inline=True)
+def _triangle_emitter_pdf(area, distance2, cos_e):
+    """Density per solid angle of sampling a mesh emitter of total ``area`` by area, at distance² and |cos θ_e|."""
+    return distance2 / max(cos_e * area, 1e-300)
+
+
+@jit(inline=True)
+def _sample_emitter(scene, mesh, tracing, e, px, py, pz, u1, u2):
+    """A point q of emitter e drawn from p (u1, u2 uniform): (unit direction to q, distance, density per solid
+    angle); a density of 0 where none can be drawn."""
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     mesh_uv, light_vectors, light_directional, light_shadows) = scene
+    vertices, triangles, order, node_min, node_max, child, leaf, edges = mesh
+    (lobes, emitter_sphere, emitter_first, emitter_stop, emitter_triangles, emitter_cdf, emitter_area, sphere_emitter,
+     triangle_emitter, light_samples, min_bounces, max_bounces, paths_per_pixel, seed, hero_samples) = tracing
+    s = emitter_sphere[e]
+    if s >= 0:
+        cx, cy, cz = spheres[s, SPHERE_CENTRE], spheres[s, SPHERE_CENTRE + 1], spheres[s, SPHERE_CENTRE + 2]
+        r = spheres[s, SPHERE_RADIUS]
+        wx, wy, wz = cx - px, cy - py, cz - pz
+        centre2 = wx * wx + wy * wy + wz * wz
+        if centre2 > r * r * (1.0 + 1e-9):
+            centre = math.sqrt(centre2)
+            sin2 = r * r / centre2
+            cos_max = math.sqrt(max(1.0 - sin2, 0.0))
+            one_minus = u1 * sin2 / (1.0 + cos_max)  # 1 − cos θ, uniform in [0, 1 − cos θ_max]
+            cos_t = 1.0 - one_minus
+            sin_t = math.sqrt(max(one_minus * (2.0 - one_minus), 0.0))
+            dx, dy, dz = _around(wx / centre, wy / centre, wz / centre, cos_t, sin_t, 2.0 * math.pi * u2)
+            t = _sphere_t(px, py, pz, dx, dy, dz, cx, cy, cz, r, 0.0)
+            if not t < math.inf:
+                return dx, dy, dz, 0.0, 0.0
+            return dx, dy, dz, t, 1.0 / (2.0 * math.pi * (sin2 / (1.0 + cos_max)))
+        z = 1.0 - 2.0 * u1
+        ring = math.sqrt(max(1.0 - z * z, 0.0))
+        phi = 2.0 * math.pi * u2
+        qx, qy, qz = cx + r * ring * math.cos(phi), cy + r * ring * math.sin(phi), cz + r * z
+    else:
+        first, stop = emitter_first[e], emitter_stop[e]
+        low, high = first, stop - 1
+        while low < high:  # the triangle whose cell of the cumulative area holds u1
+            middle = (low + high) // 2
+            if emitter_cdf[middle] <= u1:
+                low = middle + 1
+            else:
+                high = middle
+        below = emitter_cdf[low - 1] if low > first else 0.0
+        u1 = min(max((u1 - below) / max(emitter_cdf[low] - below, 1e-300), 0.0), 1.0)
+        i = emitter_triangles[low]
+        a, b, c = triangles[i, 0], triangles[i, 1], triangles[i, 2]
+        root = math.sqrt(u1)
+        wa, wb = 1.0 - root, u2 * root
+        wc = 1.0 - wa - wb
+        qx = wa * vertices[a, 0] + wb * vertices[b, 0] + wc * vertices[c, 0]
+        qy = wa * vertices[a, 1] + wb * vertices[b, 1] + wc * vertices[c, 1]
+        qz = wa * vertices[a, 2] + wb * vertices[b, 2] + wc * vertices[c, 2]
+    dx, dy, dz = qx - px, qy - py, qz - pz
+    distance2 = dx * dx + dy * dy + dz * dz
+    if not distance2 > 0.0:
+        return 0.0, 0.0, 1.0, 0.0, 0.0
+    distance = math.sqrt(distance2)
+    dx, dy, dz = dx / distance, dy / distance, dz / distance
+    if s >= 0:
+        return dx, dy, dz, distance, _sphere_emitter_pdf(spheres, s, px, py, pz, qx, qy, qz)
+    gx, gy, gz, _ = _winding_normal(vertices, a, b, c)
+    cos_e = -(gx * dx + gy * dy + gz * dz)  # a mesh emits on the side its winding faces
+    if not cos_e > 0.0:
+        return dx, dy, dz, distance, 0.0
+    return dx, dy, dz, distance, _triangle_emitter_pdf(emitter_area[e], distance2, cos_e)
+
+
+@jit(inline=True)
+def _emitter_pdf_at(scene, mesh, tracing, e, px, py, pz, qx, qy, qz, gx, gy, gz):
+    """The density _sample_emitter gives, from p, to emitter e's point q of unit geometric normal g."""
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     mesh_uv, light_vectors, light_directional, light_shadows) = scene
+    (lobes, emitter_sphere, emitter_first, emitter_stop, emitter_triangles, emitter_cdf, emitter_area, sphere_emitter,
+     triangle_emitter, light_samples, min_bounces, max_bounces, paths_per_pixel, seed, hero_samples) = tracing
+    s = emitter_sphere[e]
+    if s >= 0:
+        return _sphere_emitter_pdf(spheres, s, px, py, pz, qx, qy, qz)
+    dx, dy, dz = qx - px, qy - py, qz - pz
+    distance2 = dx * dx + dy * dy + dz * dz
+    cos_e = abs(gx * dx + gy * dy + gz * dz) / math.sqrt(distance2)
+    return _triangle_emitter_pdf(emitter_area[e], distance2, cos_e)
+
+
+@jit(inline=True)
+def _hit_emitter(tracing, kind, index):
+    """The emitter id of the surface hit (-1: none of the sampled emitters)."""
+    (lobes, emitter_sphere, emitter_first, emitter_stop, emitter_triangles, emitter_cdf, emitter_area, sphere_emitter,
+     triangle_emitter, light_samples, min_bounces, max_bounces, paths_per_pixel, seed, hero_samples) = tracing
+    if kind == _SPHERE:
+        return sphere_emitter[index]
+    if kind == _TRIANGLE:
+        return triangle_emitter[index]
+    return -1
+
+
+@jit(inline=True)
+def _add(scratch, n_channels, scale, spectrum, row):
+    """The path's value += β × scale × spectrum[row, sample] per channel."""
+    for k in range(n_channels):
+        scratch.value[k] += scratch.throughput[k] * scale * spectrum[row, scratch.sample[k]]
+
+
+@jit(inline=True)
+def _add_lit(scratch, n_channels, scale, spectrum, row, filtered):
+    """The path's value += β × f × scale × spectrum[row, sample] (× the filtered shadow's transmittance)."""
+    for k in range(n_channels):
+        light = scale * spectrum[row, scratch.sample[k]] * scratch.brdf[k]
+        if filtered:
+            light *= scratch.transmittance[k]
+        scratch.value[k] += scratch.throughput[k] * light
+
+
+@jit(inline=True)
+def _point_lights(scene, mesh, constants, sampling, paths, scratch, n_channels, m, px, py, pz, gx, gy, gz, nx, ny, nz,
+                  vx, vy, vz, lift):
+    """Next-event estimation of every point and directional light: π f I_p f_att cos θ, through the filtered shadow
+    (k_t (1 − F) e^(−σ d) at each dielectric crossed, as in the local model)."""
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     mesh_uv, light_vectors, light_directional, light_shadows) = scene
+    coefficients, attenuation = constants
+    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
+     texture_basis) = sampling
+    for p in range(light_vectors.shape[0]):
+        lx, ly, lz, distance = _to_light(light_vectors, light_directional, p, px, py, pz)
+        if gx * lx + gy * ly + gz * lz <= 0.0:
+            continue
+        cos_l = _brdf(constants, sampling, scratch, m, n_channels, nx, ny, nz, vx, vy, vz, lx, ly, lz)
+        if cos_l <= 0.0:
+            continue
+        status = SHADOW_CLEAR
+        if light_shadows[p]:
+            status = shadow_transmittance(px + lift * gx, py + lift * gy, pz + lift * gz, lx, ly, lz, distance, 0, n_channels,
+                                          scene, mesh, paths, scratch)
+            if status == SHADOW_BLOCKED:
+                continue
+        f_att = attenuation_factor(int(attenuation[p, ATTENUATION_MODEL]), attenuation[p, ATTENUATION_C1],
+                                   attenuation[p, ATTENUATION_C2], attenuation[p, ATTENUATION_C3], distance)
+        _add_lit(scratch, n_channels, math.pi * f_att * cos_l, light_spd, p, status == SHADOW_FILTERED)
+
+
+@jit(inline=True)
+def _emitters(scene, mesh, constants, sampling, paths, tracing, scratch, n_channels, m, px, py, pz, gx, gy, gz, nx, ny, nz,
+              vx, vy, vz, lift, count, key, draw):
+    """Next-event estimation of every emitter by ``count`` stratified draws, each weighted by the power heuristic
+    against BRDF sampling; returns the next draw. Where f = k_d O_dλ/π + k_s lobe, the draws' geometric
+    factors (w cos θ / p, and times the lobe) are summed first and the spectra multiplied once per emitter."""
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     mesh_uv, light_vectors, light_directional, light_shadows) = scene
+    coefficients, attenuation = constants
+    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
+     texture_basis) = sampling
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette) = paths
+    (lobes, emitter_sphere, emitter_first, emitter_stop, emitter_triangles, emitter_cdf, emitter_area, sphere_emitter,
+     triangle_emitter, light_samples, min_bounces, max_bounces, paths_per_pixel, seed, hero_samples) = tracing
+    ox, oy, oz = px + lift * gx, py + lift * gy, pz + lift * gz
+    plain = _plain(coefficients, m)
+    k_d, k_s, shininess = coefficients[m, K_D], coefficients[m, K_S], coefficients[m, SHININESS]
+    if nx * vx + ny * vy + nz * vz <= 0.0:
+        return draw + 2 * count * emitter_first.shape[0]
+    for e in range(emitter_first.shape[0]):
+        s = emitter_sphere[e]
+        emitter_material = sphere_material[s] if s >= 0 else mesh_material[emitter_triangles[emitter_first[e]]]
+        geometric, lobed = 0.0, 0.0
+        for j in range(count):
+            u1 = (j + _uniform(key, draw)) / count
+            u2 = _uniform(key, draw + 1)
+            draw += 2
+            lx, ly, lz, distance, pdf = _sample_emitter(scene, mesh, tracing, e, ox, oy, oz, u1, u2)
+            cos_l = nx * lx + ny * ly + nz * lz
+            if not pdf > 0.0 or gx * lx + gy * ly + gz * lz <= 0.0 or cos_l <= 0.0:
+                continue
+            reach = distance * (1.0 - _SHADOW_SHRINK) - lift
+            t, kind, index, _, _ = nearest_hit(ox, oy, oz, lx, ly, lz, reach, scene, mesh, scratch.bvh)
+            if kind != MISS:
+                continue
+            weight = _power_heuristic(count * pdf, _continuous_pdf(lobes, constants, m, nx, ny, nz, vx, vy, vz, lx, ly, lz))
+            scale = weight * cos_l / (pdf * count)
+            if plain:
+                geometric += scale
+                if k_s > 0.0:
+                    lobed += scale * _lobe(shininess, nx, ny, nz, vx, vy, vz, lx, ly, lz, cos_l)
+            else:
+                _brdf(constants, sampling, scratch, m, n_channels, nx, ny, nz, vx, vy, vz, lx, ly, lz)
+                _add_lit(scratch, n_channels, scale, emission, emitter_material, False)
+        if plain and geometric > 0.0:
+            for k in range(n_channels):
+                sample = scratch.sample[k]
+                f_sum = k_d * diffuse[m, sample] * _INV_PI * geometric + k_s * lobed
+                scratch.value[k] += scratch.throughput[k] * f_sum * emission[emitter_material, sample]
+    return draw
+
+
+@jit(inline=True)
+def _start_path(sampling, tracing, hero_cdf, scratch, key):
+    """The path's channels: every sample, weighted by its XYZ weights, or hero's k wavelengths drawn by the
+    visible response's density (a rotation of one uniform), each weighted by its XYZ weights over k × its
+    probability. Returns the channel count."""
+    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
+     texture_basis) = sampling
+    hero_samples = tracing[-1]
+    n_channels = hero_samples if hero_samples > 0 else wavelengths.shape[0]
+    u = _uniform(key, 0)
+    for k in range(n_channels):
+        s = k
+        scale = 1.0
+        if hero_samples > 0:
+            v = u + k / hero_samples
+            v = v - 1.0 if v >= 1.0 else v
+            s = min(np.searchsorted(hero_cdf, v, side="right"), wavelengths.shape[0] - 1)
+            scale = 1.0 / (hero_samples * (hero_cdf[s] - (hero_cdf[s - 1] if s > 0 else 0.0)))
+        scratch.sample[k] = s
+        for c in range(3):
+            scratch.xyz[k, c] = cmf_weights[s, c] * scale
+        scratch.throughput[k] = 1.0
+        scratch.value[k] = 0.0
+    return n_channels
+
+
+@jit(inline=True)
+def _largest_throughput(scratch, n_channels):
+    largest = 0.0
+    for k in range(n_channels):
+        largest = max(largest, scratch.throughput[k])
+    return largest
+
+
+@jit(inline=True)
+def _trace_path(scene, mesh, constants, sampling, paths, tracing, scratch, n_channels, ox, oy, oz, dx, dy, dz, key):
+    """One path from the camera ray o + t d: its value per channel in scratch.value (_start_path set its channels)."""
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     mesh_uv, light_vectors, light_directional, light_shadows) = scene
+    coefficients, attenuation = constants
+    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
+     texture_basis) = sampling
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette) = paths
+    (lobes, emitter_sphere, emitter_first, emitter_stop, emitter_triangles, emitter_cdf, emitter_area, sphere_emitter,
+     triangle_emitter, light_samples, min_bounces, max_bounces, paths_per_pixel, seed, hero_samples) = tracing
+    throughput = scratch.throughput
+    draw = 1
+    delta_only = True  # every bounce so far a delta lobe (or none): what the path sees is seen as in the local model
+    last_continuous = False  # the last bounce drew from the BRDF's continuous lobes: an emitter it hits is weighed by MIS
+    # The last continuous bounce's density, point and emitter draws: the first vertex, which every pixel sample
+    # has, takes render.light_samples per emitter (soft shadows without noise), the later ones one each.
+    previous_pdf, qx, qy, qz, previous_count = 0.0, ox, oy, oz, 0
+    medium = -1  # the dielectric the ray travels inside
+    for bounce in range(max_bounces + 1):
+        t, kind, index, u, v = nearest_hit(ox, oy, oz, dx, dy, dz, math.inf, scene, mesh, scratch.bvh)
+        if kind == MISS:
+            for k in range(n_channels):
+                s = scratch.sample[k]
+                seen = background[s] if delta_only else background[s] + ambient_spd[s]
+                scratch.value[k] += throughput[k] * seen
+            return
+        px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
+        gx, gy, gz, nx, ny, nz, m = hit_frame(kind, index, u, v, px, py, pz, scene, mesh, scratch.uv)
+        if medium >= 0:
+            for k in range(n_channels):
+                throughput[k] *= math.exp(-absorption[medium, scratch.sample[k]] * t)
+        leaving = gx * dx + gy * dy + gz * dz > 0.0
+        if leaving:  # normals facing the ray
+            gx, gy, gz, nx, ny, nz = -gx, -gy, -gz, -nx, -ny, -nz
+        if nx * dx + ny * dy + nz * dz > 0.0:  # an interpolated normal turned away: the geometric one instead
+            nx, ny, nz = gx, gy, gz
+        if materials[m, PATH_EMISSIVE] > 0.0 and (kind == _SPHERE or not leaving):  # a mesh emits on its winding's side
+            e = _hit_emitter(tracing, kind, index)
+            weight = 1.0
+            if e >= 0 and last_continuous and previous_count > 0:
+                weight = _power_heuristic(previous_pdf, previous_count * _emitter_pdf_at(scene, mesh, tracing, e, qx, qy, qz,
+                                                                                        px, py, pz, gx, gy, gz))
+            _add(scratch, n_channels, weight, emission, m)
+        if bounce == max_bounces:
+            return
+        vx, vy, vz = -dx, -dy, -dz
+        lift = _shadow_lift(px, py, pz)
+        count = light_samples if delta_only else min(light_samples, 1)
+        if lobes[m, LOBE_DIFFUSE] + lobes[m, LOBE_SPECULAR] > 0.0:
+            _point_lights(scene, mesh, constants, sampling, paths, scratch, n_channels, m, px, py, pz, gx, gy, gz, nx, ny,
+                          nz, vx, vy, vz, lift)
+            draw = _emitters(scene, mesh, constants, sampling, paths, tracing, scratch, n_channels, m, px, py, pz, gx, gy,
+                             gz, nx, ny, nz, vx, vy, vz, lift, count, key, draw)
+        pick = _uniform(key, draw)
+        u1, u2 = _uniform(key, draw + 1), _uniform(key, draw + 2)
+        survive = _uniform(key, draw + 3)
+        draw += _DRAWS_FIXED
+        p_diffuse, p_specular = lobes[m, LOBE_DIFFUSE], lobes[m, LOBE_SPECULAR]
+        p_mirror, p_transmit = lobes[m, LOBE_MIRROR], lobes[m, LOBE_TRANSMIT]
+        if pick < p_diffuse + p_specular:
+            if pick < p_diffuse:
+                sin_t = math.sqrt(u1)
+                dx, dy, dz = _around(nx, ny, nz, math.sqrt(max(1.0 - u1, 0.0)), sin_t, 2.0 * math.pi * u2)
+            else:
+                cos_n = vx * nx + vy * ny + vz * nz
+                rx, ry, rz = 2.0 * cos_n * nx - vx, 2.0 * cos_n * ny - vy, 2.0 * cos_n * nz - vz
+                cos_t = u1 ** (1.0 / (coefficients[m, SHININESS] + 1.0))
+                dx, dy, dz = _around(rx, ry, rz, cos_t, math.sqrt(max(1.0 - cos_t * cos_t, 0.0)), 2.0 * math.pi * u2)
+            pdf = _continuous_pdf(lobes, constants, m, nx, ny, nz, vx, vy, vz, dx, dy, dz)
+            if gx * dx + gy * dy + gz * dz <= 0.0 or not pdf > 0.0:
+                return
+            cos_l = _brdf(constants, sampling, scratch, m, n_channels, nx, ny, nz, vx, vy, vz, dx, dy, dz)
+            for k in range(n_channels):
+                throughput[k] *= scratch.brdf[k] * cos_l / pdf
+            delta_only, last_continuous, previous_pdf, qx, qy, qz, previous_count = False, True, pdf, px, py, pz, count
+            ox, oy, oz = px + lift * gx, py + lift * gy, pz + lift * gz
+        elif pick < p_diffuse + p_specular + p_mirror:
+            cos_v = vx * nx + vy * ny + vz * nz
+            dx, dy, dz = 2.0 * cos_v * nx - vx, 2.0 * cos_v * ny - vy, 2.0 * cos_v * nz - vz
+            last_continuous = False
+            k_r, mode = materials[m, PATH_K_R], int(coefficients[m, SPECULAR_MODE])
+            for k in range(n_channels):
+                s = scratch.sample[k]
+                w_r = 1.0 if mode == SPECULAR_CONSTANT else _lobe_weight(mode, 1.0, cos_v, f0[m, s], ior_n[m, s], ior_k[m, s])
+                throughput[k] *= k_r * w_r / p_mirror
+            ox, oy, oz = px + lift * gx, py + lift * gy, pz + lift * gz
+        elif pick < p_diffuse + p_specular + p_mirror + p_transmit:
+            cos_v = min(vx * nx + vy * ny + vz * nz, 1.0)
+            n = refraction_n[m, scratch.sample[0]]  # one n for every channel: path mode refuses dispersive glass
+            eta = n if leaving else 1.0 / n
+            f, _ = dielectric_fresnel(cos_v, eta)
+            scale = materials[m, PATH_K_T] / p_transmit
+            last_continuous = False
+            if u1 < f:
+                dx, dy, dz = 2.0 * cos_v * nx - vx, 2.0 * cos_v * ny - vy, 2.0 * cos_v * nz - vz
+                ox, oy, oz = px + lift * gx, py + lift * gy, pz + lift * gz
+            else:
+                dx, dy, dz = refracted(dx, dy, dz, nx, ny, nz, cos_v, eta)
+                ox, oy, oz = px - lift * gx, py - lift * gy, pz - lift * gz
+                medium = -1 if leaving else m
+            for k in range(n_channels):
+                throughput[k] *= scale
+        else:
+            return
+        if bounce + 1 >= min_bounces:
+            q = min(_largest_throughput(scratch, n_channels), 1.0)
+            if not survive < q:
+                return
+            for k in range(n_channels):
+                throughput[k] /= q
+
+
+@jit
+def trace_paths(scene, mesh, constants, sampling, paths, tracing, hero_cdf, pixel_offset, row_start, row_stop, xyz_out,
+                error_out, spectral_out, worker, workers):
+    """Pixels of image rows [row_start, row_stop), numbered from ``pixel_offset`` in the image: xyz_out (N, 3) the
+    mean XYZ of their render.samples_per_pixel paths, error_out (N, 3) its standard error (inf with one path), and
+    spectral_out (N, B) the mean radiance per band (all-sample methods only); every ``workers``-th block of pixels."""
+    scene, mesh, constants, sampling = borrowed(scene), borrowed(mesh), borrowed(constants), borrowed(sampling)
+    paths, tracing = borrowed(paths), borrowed(tracing)
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     mesh_uv, light_vectors, light_directional, light_shadows) = scene
+    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
+     texture_basis) = sampling
+    (lobes, emitter_sphere, emitter_first, emitter_stop, emitter_triangles, emitter_cdf, emitter_area, sphere_emitter,
+     triangle_emitter, light_samples, min_bounces, max_bounces, paths_per_pixel, seed, hero_samples) = tracing
+    n_samples = wavelengths.shape[0]
+    scratch = PathScratch(np.empty(_STACK, np.int64), np.zeros(n_samples, np.int64), np.zeros((n_samples, 3)),
+                          np.zeros(n_samples), np.zeros(n_samples), np.zeros(n_samples), np.ones(n_samples),
+                          np.zeros(n_samples), np.zeros((2, 3)), np.zeros((1, 3)))
+    half_height, aspect = camera[CAMERA_HALF_HEIGHT], camera[CAMERA_ASPECT]
+    x_step, y_step = 2.0 * half_height * aspect / width, 2.0 * half_height / height
+    n_pixels = (row_stop - row_start) * width
+    side = int(math.sqrt(paths_per_pixel) + 0.5)
+    stratified = side * side == paths_per_pixel
+    keep_spectral = spectral_out.shape[1] > 0 and hero_samples == 0
+    blocks = (n_pixels + _PIXEL_BLOCK - 1) // _PIXEL_BLOCK
+    tasks = min(blocks, PARALLEL_TASKS)
+    for task in range(worker, tasks, workers):
+        for b in range(task, blocks, tasks):
+            for pixel in range(b * _PIXEL_BLOCK, min((b + 1) * _PIXEL_BLOCK, n_pixels)):
+                row, column = row_start + pixel // width, pixel % width
+                sums = scratch.path_xyz
+                sums[:] = 0.0
+                for k in range(n_samples):
+                    scratch.pixel_value[k] = 0.0
+                for j in range(paths_per_pixel):
+                    key = np.uint64(_uniform(seed, (pixel_offset + pixel) * paths_per_pixel + j) * 9007199254740992.0)
+                    n_channels = _start_path(sampling, tracing, hero_cdf, scratch, key)
+                    jx, jy = _uniform(key, 1 << 40), _uniform(key, (1 << 40) + 1)
+                    if stratified:
+                        jx, jy = ((j % side) + jx) / side, ((j // side) + jy) / side
+                    ox, oy, oz, dx, dy, dz = _ray(camera, (column + jx) * x_step - half_height * aspect,
+                                                  half_height - (row + jy) * y_step)
+                    _trace_path(scene, mesh, constants, sampling, paths, tracing, scratch, n_channels, ox, oy, oz, dx, dy, dz,
+                                key)
+                    x, y, z = 0.0, 0.0, 0.0
+                    for k in range(n_channels):
+                        value = scratch.value[k]
+                        x += value * scratch.xyz[k, 0]
+                        y += value * scratch.xyz[k, 1]
+                        z += value * scratch.xyz[k, 2]
+                        scratch.pixel_value[k] += value
+                    sums[0, 0] += x
+                    sums[0, 1] += y
+                    sums[0, 2] += z
+                    sums[1, 0] += x * x
+                    sums[1, 1] += y * y
+                    sums[1, 2] += z * z
+                for c in range(3):
+                    mean = sums[0, c] / paths_per_pixel
+                    xyz_out[pixel, c] = mean
+                    if paths_per_pixel > 1:
+                        variance = (sums[1, c] - paths_per_pixel * mean * mean) / (paths_per_pixel * (paths_per_pixel - 1.0))
+                        error_out[pixel, c] = math.sqrt(max(variance, 0.0))
+                    else:
+                        error_out[pixel, c] = math.inf
+                if keep_spectral:
+                    for c in range(spectral_out.shape[1]):
+                        spectral_out[pixel, c] = 0.0
+                    for k in range(n_samples):
+                        if bands[k] >= 0:
+                            spectral_out[pixel, bands[k]] += scratch.pixel_value[k] / paths_per_pixel * band_scale[bands[k]]
