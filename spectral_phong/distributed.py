@@ -126,8 +126,9 @@ def task_rows(scene: Scene, client: Any, most_rows: int) -> int:
 
 
 def rendered_bands(prepared: PreparedRender, rows_per_band: int, client: Any = None, progress: bool = False
-                   ) -> Iterator[tuple[int, FloatArray, np.ndarray, dict[str, float], float]]:
-    """(first row, XYZ, spectral bands, seconds, truncation bound) of each band of ``rows_per_band`` rows of the render: in
+                   ) -> Iterator[tuple[int, FloatArray, np.ndarray, dict[str, float], float, FloatArray | None]]:
+    """(first row, XYZ, spectral bands, seconds, truncation bound, standard error or None) of each band of
+    ``rows_per_band`` rows of the render: in
     order in this process (``client`` None), else as the cluster's tasks finish, a bounded number in flight."""
     height = prepared.scene.render.height
     starts = list(range(0, height, rows_per_band))
@@ -184,14 +185,17 @@ def render_distributed(scene: Scene, client: Any, method: str | None = None, spe
     seconds = {"tasks": 0.0, "geometry on workers": 0.0, "illumination on workers": 0.0}
     tick = time.perf_counter()
     bound = 0.0
-    for start, band_xyz, band_spectral, spent, band_bound in rendered_bands(prepared, rows, client, progress):
+    standard_error = np.empty_like(xyz) if prepared.illumination.estimates_error else None
+    for start, band_xyz, band_spectral, spent, band_bound, band_error in rendered_bands(prepared, rows, client, progress):
         bound = max(bound, band_bound)
         xyz[start:start + band_xyz.shape[0]] = band_xyz
         spectral_image[start:start + band_xyz.shape[0]] = band_spectral
+        if standard_error is not None:
+            standard_error[start:start + band_xyz.shape[0]] = band_error
         seconds["geometry on workers"] += spent["geometry"]  # summed over the workers
         seconds["illumination on workers"] += spent["illumination"]
     seconds["tasks"] = time.perf_counter() - tick  # wall time: the workers' start-up, transfers and work
-    return result_of(prepared, xyz, spectral_image, {"auto": choosing} | prepared.seconds | seconds, bound)
+    return result_of(prepared, xyz, spectral_image, {"auto": choosing} | prepared.seconds | seconds, bound, standard_error)
 
 
 @dataclass(frozen=True)
@@ -233,7 +237,7 @@ def stream_to_zarr(scene: Scene, path: str | Path, client: Any = None, progress:
             concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="zarr writer") as writer:
         tick = time.perf_counter()
         pending, bound = None, 0.0
-        for start, xyz, spectral, spent, band_bound in rendered_bands(prepared, rows, client, progress):
+        for start, xyz, spectral, spent, band_bound, _ in rendered_bands(prepared, rows, client, progress):
             bound = max(bound, band_bound)
             if pending is not None:
                 pending.result()

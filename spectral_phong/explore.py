@@ -222,8 +222,9 @@ def render_progressively(scene: Scene, overtaken: Callable[[], bool] = lambda: F
         # Towards band_seconds, growing at most _BAND_GROWTH-fold: a band of cheap rows (the sky) says little of the next.
         band = max(1, min(_BAND_GROWTH * band, height, int(band * band_seconds / max(elapsed, 1e-6))))
         progress(row, np.concatenate([p.xyz for p in parts]))
+    errors = None if parts[0].standard_error is None else np.concatenate([p.standard_error for p in parts])
     result = result_of(prepared, np.concatenate([p.xyz for p in parts]), np.concatenate([p.spectral for p in parts]),
-                       prepared.seconds | seconds, bound)
+                       prepared.seconds | seconds, bound, errors)
     result.seconds["auto"] = choosing
     return result
 

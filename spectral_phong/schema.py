@@ -9,6 +9,7 @@ scene parser reads every key through the same rule, and ``docs/scene.md`` lists 
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -100,7 +101,9 @@ class Rule:
                 raise RuleError(self.key, f"expected true or false, got {value!r}")
         elif self.kind == "choice":
             if value not in self.choices:
-                raise RuleError(self.key, f"expected one of {', '.join(repr(c) for c in self.choices)}, got {value!r}")
+                close = difflib.get_close_matches(str(value), self.choices, n=1)
+                hint = f"; did you mean {close[0]!r}?" if close else ""
+                raise RuleError(self.key, f"expected one of {', '.join(repr(c) for c in self.choices)}, got {value!r}{hint}")
         elif self.kind == "choices":
             if (isinstance(value, str) or not isinstance(value, Sequence) or not value or len(set(value)) != len(value)
                     or any(v not in self.choices for v in value)):

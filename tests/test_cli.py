@@ -131,8 +131,8 @@ def test_cli_renders_the_builtin_mesh_scene(tmp_path):
     assert completed.returncode == 0, completed.stderr
     assert (tmp_path / "images" / "meshes.png").stat().st_size > 1000
     listing = run_cli("scenes", cwd=tmp_path).stdout
-    assert {line.split()[0] for line in listing.splitlines()} == {"cornell", "default", "glass", "lambert_ambient", "materials",
-                                                                        "meshes", "textured"}
+    assert {line.split()[0] for line in listing.splitlines()} == {"cornell", "cornell_local", "default", "glass",
+                                                                        "lambert_ambient", "materials", "meshes", "textured"}
 
 
 def test_cli_summary_accounts_for_the_whole_wall_time(tmp_path):

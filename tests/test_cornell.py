@@ -1,4 +1,5 @@
-"""The built-in ``cornell`` scene holds the Cornell box as published: its spectra, its geometry, its camera."""
+"""The built-in ``cornell`` and ``cornell_local`` scenes hold the Cornell box as published: its spectra, its geometry,
+its camera; ``cornell`` path-traces it, ``cornell_local`` renders it in the local model."""
 
 import math
 
@@ -21,6 +22,11 @@ CEILING_MM = 548.8
 
 @pytest.fixture(scope="module")
 def scene():
+    return load_scene(builtin_scene_path("cornell_local"))
+
+
+@pytest.fixture(scope="module")
+def traced():
     return load_scene(builtin_scene_path("cornell"))
 
 
@@ -79,9 +85,33 @@ def test_the_camera_is_the_published_pinhole(scene):
     assert math.isclose(scene.camera.fov_deg, math.degrees(2.0 * math.atan(12.5 / 35.0)), abs_tol=1e-4)
 
 
-def test_the_red_wall_is_left_and_the_green_wall_right():
-    result = render(load_scene(builtin_scene_path("cornell"), ["render.width=48", "render.height=48"]), spectral=False)
+def test_the_traced_box_is_the_local_box_lit_by_its_panel_alone(scene, traced):
+    assert traced.render.indirect == "path" and not traced.lights and traced.ambient.intensity == 0.0
+    assert [o.vertices.tolist() for o in traced.objects] == [o.vertices.tolist() for o in scene.objects]
+    assert [m.diffuse for m in traced.materials] == [m.diffuse for m in scene.materials]
+    assert traced.materials[3].emission_intensity == scene.materials[3].emission_intensity
+
+
+def test_the_traced_ceiling_is_lit_by_the_walls_and_the_local_one_by_the_ambient_alone():
+    # The ceiling in front of the light (pixel rows 0-1 of 24): no direct light in either; in path mode the floor's and
+    # the walls' light reaches it, more than the local model's ambient stand-in, 0.1 × its reflectance, gives it.
+    changes = ["render.width=24", "render.height=24", "render.samples_per_pixel=64"]
+    traced = render(load_scene(builtin_scene_path("cornell"), changes), spectral=False)
+    local = render(load_scene(builtin_scene_path("cornell_local"), changes), spectral=False)
+    ceiling = (slice(0, 2), slice(4, 20))
+    assert np.all(np.isfinite(traced.xyz)) and np.all(np.isfinite(traced.standard_error))
+    errors = traced.standard_error[ceiling][..., 1]
+    mean, error = traced.xyz[ceiling][..., 1].mean(), np.sqrt((errors**2).sum()) / errors.size
+    assert mean - 4.0 * error > local.xyz[ceiling][..., 1].mean()  # 4 σ: Monte Carlo noise of the traced mean
+
+
+@pytest.mark.parametrize("name", ["cornell", "cornell_local"])
+def test_the_red_wall_is_left_and_the_green_wall_right(name):
+    result = render(load_scene(builtin_scene_path(name), ["render.width=48", "render.height=48",
+                                                          "render.samples_per_pixel=4"]), spectral=False)
     rgb = xyz_to_srgb(result.xyz, encode=False)
     assert np.all(np.isfinite(result.xyz))
-    left, right = rgb[24, 3], rgb[24, 44]  # under the unadapted warm light: red stays red, green stays greener than red
+    # Under the unadapted warm light red stays red and green greener than red; means over patches of the walls, which
+    # in path mode hold 64 paths each (a single pixel's noise can tip the green wall's G below its R).
+    left, right = rgb[20:28, 2:5].mean(axis=(0, 1)), rgb[20:28, 43:46].mean(axis=(0, 1))
     assert left[0] > 2.0 * left[1] and left[0] > 2.0 * left[2] and right[1] > right[0] and right[1] > right[2]

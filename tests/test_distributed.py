@@ -63,7 +63,7 @@ def test_forked_workers_take_their_share_of_the_cores_and_render_the_same(tmp_pa
     assert completed.stdout.split() == [f"[{max(1, threads // 2)}]", "True", str(threads), "True"]
 
 
-@pytest.mark.parametrize("name", ["default", "materials", "meshes", "glass"])
+@pytest.mark.parametrize("name", ["default", "materials", "meshes", "glass", "cornell"])
 def test_distributed_render_equals_the_single_process_render_bit_for_bit(client, name):
     scene = load_scene(builtin_scene_path(name), ["render.width=120", "render.height=80", "render.samples_per_pixel=4"])
     alone = render(scene)
@@ -73,6 +73,8 @@ def test_distributed_render_equals_the_single_process_render_bit_for_bit(client,
     np.testing.assert_array_equal(spread.xyz, alone.xyz)
     np.testing.assert_array_equal(spread.spectral, alone.spectral)
     assert spread.truncation_bound == alone.truncation_bound
+    if name == "cornell":  # path-traced: each band's pixels draw from their own streams
+        np.testing.assert_array_equal(spread.standard_error, alone.standard_error)
 
 
 def test_cli_render_on_two_workers_writes_the_same_files_and_a_zarr_cube(tmp_path):

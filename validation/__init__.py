@@ -38,6 +38,12 @@ CHECKS: dict[str, tuple[str, str]] = {
     "snell_dispersion": ("snell_dispersion", "run"),
     "fresnel_energy": ("fresnel_energy", "run"),
     "depth_convergence": ("depth_convergence", "run"),
+    "interreflection_furnace": ("interreflection_furnace", "run"),
+    "sphere_emitter": ("global_illumination", "run_sphere_emitter"),
+    "small_emitter_limit": ("global_illumination", "run_small_emitter"),
+    "path_ambient_limit": ("global_illumination", "run_ambient_limit"),
+    "path_energy": ("global_illumination", "run_energy"),
+    "path_unbiased": ("global_illumination", "run_unbiased"),
 }
 
 

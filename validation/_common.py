@@ -96,3 +96,24 @@ def directional(theta_deg: float, phi_deg: float = 0.0, spectrum: str = "illumin
 def unit(theta_deg: float, phi_deg: float = 0.0) -> np.ndarray:
     t, p = np.radians(theta_deg), np.radians(phi_deg)
     return np.array([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)])
+
+
+def path_methods(scene: sp.Scene) -> list[str]:
+    """The methods that trace ``scene``'s paths (every registered one but auto and those that refuse it)."""
+    from spectral_phong.methods import METHODS
+
+    return [name for name, method in METHODS.items() if not method.refusal(scene)]
+
+
+def path_mean(result: sp.RenderResult, mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The mean XYZ of a path-traced render's pixels (those of ``mask``) and its standard error: the pixels' own
+    standard errors combined, each pixel an independent estimate."""
+    xyz, error = result.xyz.reshape(-1, 3), result.standard_error.reshape(-1, 3)
+    if mask is not None:
+        xyz, error = xyz[mask.reshape(-1)], error[mask.reshape(-1)]
+    return xyz.mean(axis=0), np.sqrt((error**2).sum(axis=0)) / len(xyz)
+
+
+def scene_xyz(values: np.ndarray, white: str = "illuminant:D65") -> np.ndarray:
+    """XYZ of a spectrum on the 1 nm grid, relative to ``white``'s Y, as renders state it."""
+    return sp.spectral_to_xyz(values, sp.REFERENCE_GRID.wavelengths, white=sp.spectrum(white).on_grid())

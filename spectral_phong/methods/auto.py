@@ -96,6 +96,8 @@ def choose_method(scene: Scene, spectral: bool, probe: Callable[[Scene, str, tup
     """
     tolerance = scene.render.tolerance
     needs_spectral = spectral and scene.render.spectral_step_nm > 0
+    if scene.render.indirect == "path":
+        return _choose_for_paths(scene, needs_spectral)
     # Where costs tie (rgb and quadrature at 3 samples, quadrature at 12 and a 40 nm grid), the
     # later registry entry is tried first: the sort is stable over the reversed registry.
     # Factorized's products describe a path only where its weights are scalars (scalar_path_weights). A
@@ -152,6 +154,48 @@ def choose_method(scene: Scene, spectral: bool, probe: Callable[[Scene, str, tup
         error = max(errors)
         if error <= tolerance:
             return candidate, method.name, _auto_reason(label, f"measured ΔE2000 ≤ {error:.3g} {where}", cost, rejected)
+        rejected.append(f"{label} ΔE2000 {error:.3g}")
+    raise AssertionError("reference is always a candidate")  # pragma: no cover
+
+
+def _path_term_xyz(scene: Scene, spectra: tuple[SpectralSampling, EmittedSpectra]) -> FloatArray:
+    """XYZ of what paths carry, per source (each light, the ambient environment, each emission, the background)
+    reflected by each material's O_dλ once and by each ordered pair twice: the spectral products of up to two bounces
+    that a method's samples must integrate."""
+    sampling, emitted = spectra
+    sources = [*sampling.light_spd, sampling.ambient_spd, emitted.background,
+               *(emitted.emission[m] for m, material in enumerate(scene.materials) if material.emits)]
+    reflectances = [sampling.diffuse[m] for m, material in enumerate(scene.materials) if material.k_d > 0.0]
+    terms = list(sources)
+    terms += [source * first for source in sources for first in reflectances]
+    terms += [source * first * second for source in sources for first in reflectances for second in reflectances]
+    return np.array(terms).reshape(-1, sampling.wavelengths.size) @ sampling.cmf_weights
+
+
+def _choose_for_paths(scene: Scene, needs_spectral: bool) -> tuple[Scene, str, str]:
+    """auto in path mode: the cheapest method whose error on the path terms (``_path_term_xyz``) is within the
+    tolerance. No probe render: the paths' noise would hide the spectral error, which is what the choice is about;
+    the noise is stated apart (RenderResult.standard_error). Hero is no candidate: it adds colour noise."""
+    options = [(method, _with_render(scene, **settings)) for method in reversed(METHODS.values())
+               if (method.spectral_image or not needs_spectral) and not method.refusal(scene) and method.name != "hero"
+               for settings in method.auto_settings]
+    options.sort(key=lambda option: option[0].cost(option[1]))
+    reference = METHODS["reference"]
+    reference_terms = _path_term_xyz(scene, spectra_for(scene, reference.name, False))
+    white, rejected, tried = scene.white_xyz(), [], set()
+    for method, candidate in options:
+        label, cost = method.label(candidate), method.cost(candidate) / reference.cost(scene)
+        if label in tried:  # settings that only matter elsewhere (adaptive's dispersion step): the same samples
+            continue
+        tried.add(label)
+        exact = method.exact_on(candidate)
+        if exact is not None:
+            return candidate, method.name, _auto_reason(label, exact, cost, rejected)
+        error = float(np.max(delta_e_2000(_path_term_xyz(candidate, method.spectra(candidate)), reference_terms, white)))
+        if error <= scene.render.tolerance:
+            return candidate, method.name, _auto_reason(
+                label, f"measured ΔE2000 ≤ {error:.3g} on the light its paths carry (each source through up to two "
+                       f"reflectances)", cost, rejected)
         rejected.append(f"{label} ΔE2000 {error:.3g}")
     raise AssertionError("reference is always a candidate")  # pragma: no cover
 
