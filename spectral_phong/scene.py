@@ -95,7 +95,7 @@ class RenderSettings:
                                    "adaptive method: a dispersive refraction's 1 nm paths traced every this many nm",
                                    low=1, high=470)
     samples: int = rule("samples", "integer", 8, "quadrature nodes, or hero wavelengths per pixel", low=1, high=471)
-    seed: int = rule("seed", "integer", 0, "hero: seed of the per-pixel random numbers", low=0, high=2**63 - 1)
+    seed: int = rule("seed", "integer", 0, "hero and path mode: seed of the per-pixel random numbers", low=0, high=2**63 - 1)
     exr_compression: str = rule("exr_compression", "choice", DEFAULT_EXR_COMPRESSION,
                                 "lossless compression of the EXR files (docs/cli.md: size and time of each)",
                                 choices=EXR_COMPRESSIONS)

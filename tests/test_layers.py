@@ -15,7 +15,7 @@ LAYERS = ["_types", "_jit", "_kernels", "_provenance", "_tables", "schema", "sce
           "fresnel", "illumination", "geometry", "mesh_files", "mesh", "method_names", "scene", "methods", "pipeline", "output",
           "cube", "distributed", "sweep", "validation", "bench", "report", "scene_report", "view", "explore",
           "explore_page", "cli", "__init__"]
-METHOD_LAYERS = ["sampling", "quadrature", "factorized", "shading", "transport", "strategies", "registry", "auto", "__init__"]
+METHOD_LAYERS = ["sampling", "quadrature", "factorized", "shading", "transport", "path", "strategies", "registry", "auto", "__init__"]
 KERNEL_IMPORTS = {"numpy", "math", "cmath", "numba", "typing"}  # typing: the NamedTuples of a kernel's own state
 MODULES = sorted(PACKAGE.glob("*.py")) + sorted((PACKAGE / "methods").glob("*.py")) + sorted(VALIDATION.glob("*.py"))
 

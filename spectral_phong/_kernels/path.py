@@ -34,8 +34,18 @@ import numpy as np
 from .._jit import PARALLEL_TASKS, borrowed, jit
 from .bvh import _STACK
 from .fresnel import fresnel_exact, fresnel_schlick
-from .geometry import _SPHERE, _TRIANGLE, CAMERA_ASPECT, CAMERA_HALF_HEIGHT, MISS, SPHERE_CENTRE, SPHERE_RADIUS, _ray, \
-    _shadow_lift, _sphere_t
+from .geometry import (
+    _SPHERE,
+    _TRIANGLE,
+    CAMERA_ASPECT,
+    CAMERA_HALF_HEIGHT,
+    MISS,
+    SPHERE_CENTRE,
+    SPHERE_RADIUS,
+    _ray,
+    _shadow_lift,
+    _sphere_t,
+)
 from .phong import (
     ATTENUATION_C1,
     ATTENUATION_C2,

@@ -16,9 +16,9 @@ from ..illumination import ShadingConstants
 from ..schema import SceneError
 from ..texture import texture_maps
 from .factorized import factorized_terms, scalar_path_weights, texture_ranks
+from .path import PathIllumination
 from .sampling import EmittedSpectra, SpectralSampling, disperses, hero_cdf, reference_sampling
 from .shading import DirectIllumination, FactorizedIllumination, Illumination, SampledIllumination
-from .path import PathIllumination
 from .transport import FactorizedTransport, TransportIllumination
 
 if TYPE_CHECKING:
