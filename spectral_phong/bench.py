@@ -411,6 +411,58 @@ def _pareto_chart(rows: list[Row], picks: dict[str, dict[float, str]], path: Pat
     plt.close(figure)
 
 
+
+
+def path_convergence(outdir: Path, quick: bool = False, chart_link: str = "path_convergence.png") -> list[str]:
+    """The Cornell box path-traced at rising paths per pixel by each method charted: warm time against the
+    mean ΔE2000 to a converged reference render (another seed), charted into ``outdir``; returns the report's lines."""
+    size, counts, converged_paths = (24, (1, 4, 16), 256) if quick else (128, (1, 4, 16, 64, 256), 4096)
+    base = load_scene(builtin_scene_path("cornell"), [f"render.width={size}", f"render.height={size}"])
+    white = base.white_xyz()
+
+    def with_settings(method: str, paths: int, seed: int, **settings: float) -> Scene:
+        return replace(base, render=replace(base.render, method=method, samples_per_pixel=paths, seed=seed, **settings))
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    converged = render(with_settings("reference", converged_paths, 1 << 20), spectral=False)
+    floor = float(np.mean(delta_e_2000(converged.xyz, converged.xyz + converged.standard_error, white)))
+    rows = []
+    for method, settings in charted("path convergence"):  # reference's 471 λ a path, quadrature's nodes, hero's 4 λ, rgb
+        render(with_settings(method, 1, 0, **settings), spectral=False)  # compile or load the kernel first
+        for paths in counts:
+            tick = time.perf_counter()
+            result = render(with_settings(method, paths, 1, **settings), spectral=False)
+            seconds = time.perf_counter() - tick
+            rows.append((setting_label(method, settings), paths, seconds,
+                         float(np.mean(delta_e_2000(result.xyz, converged.xyz, white)))))
+    figure, axes = plt.subplots(figsize=(6.4, 4.4), dpi=100)
+    for label in dict.fromkeys(row[0] for row in rows):
+        own = [row for row in rows if row[0] == label]
+        axes.loglog([r[2] for r in own], [r[3] for r in own], "o-", label=label)
+        for r in own:
+            axes.annotate(str(r[1]), (r[2], r[3]), textcoords="offset points", xytext=(3, 3), fontsize=7)
+    axes.axhline(floor, color="grey", linestyle=":", label="the converged render's own noise")
+    axes.set_xlabel("warm render time, s")
+    axes.set_ylabel("mean ΔE2000 against the converged render")
+    axes.set_title(f"Cornell box {size}², path mode (labels: paths per pixel)")
+    axes.legend(fontsize=8)
+    figure.tight_layout()
+    outdir.mkdir(parents=True, exist_ok=True)
+    figure.savefig(outdir / chart_link)
+    plt.close(figure)
+    return ["## Path tracing: convergence", "",
+            f"The Cornell box at {size}², path-traced by each method at {', '.join(map(str, counts))} paths per pixel: "
+            f"warm time (one render after the method's first) against the mean ΔE2000 to a reference render of "
+            f"{converged_paths} paths per pixel with another seed, whose own noise (one standard error, as ΔE2000, "
+            f"mean {floor:.2g}) is the floor.", "", f"![convergence chart]({chart_link})", "",
+            "| method | paths per pixel | seconds | mean ΔE2000 |", "| --- | ---: | ---: | ---: |",
+            *[f"| {label} | {paths} | {seconds:.3f} | {error:.3g} |" for label, paths, seconds, error in rows], ""]
+
+
 def run_benchmark(outdir: Path, quick: bool = False, progress: bool = True) -> Path:
     """Run everything and write ``benchmark.md`` and ``benchmark_pareto.png`` into ``outdir``."""
     size, repeats = (48, 3) if quick else (256, 5)
@@ -460,6 +512,7 @@ def run_benchmark(outdir: Path, quick: bool = False, progress: bool = True) -> P
         lines += [f"| CLI render of the default scene, empty numba cache (JIT included) | {cold:.2f} | target ≤ 15 s |",
                   f"| the same, numba cache warm | {warm:.2f} | target ≤ 1.5 s |", "",
                   *_ratio_lines(repeats)]
+    lines += ["", *path_convergence(outdir, quick)]
     report = outdir / "benchmark.md"
     report.write_text("\n".join(lines) + "\n")
     return report

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import NamedTuple
 
@@ -112,11 +112,44 @@ def chosen_method(scene: Scene, method: str | None, spectral: bool) -> tuple[Sce
     if requested not in METHOD_NAMES:
         raise SceneError(scene.source, "render.method", f"expected one of {', '.join(METHOD_NAMES)}, got {requested!r}")
     tick = time.perf_counter()
+    indirect = ""
+    if scene.render.indirect == "auto":
+        scene, indirect = auto_indirect(scene, None if requested == "auto" else requested)
     if requested == "auto":
         scene, requested, reason = auto_method(scene, spectral)
     else:
         reason = "requested"
-    return scene, requested, reason, time.perf_counter() - tick
+    return scene, requested, indirect + reason, time.perf_counter() - tick
+
+
+# indirect = "auto" compares the two models on a probe of this many pixels a side and paths per pixel, at the
+# percentile of its pixels' ΔE2000 (a high one: a shadow or a corner the ambient term misses counts, one noisy
+# pixel does not), less the ΔE2000 that two standard errors of the path probe make at that pixel.
+_INDIRECT_PROBE_SIZE, _INDIRECT_PROBE_PATHS, _INDIRECT_PERCENTILE = 24, 16, 90
+_INDIRECT_PROBE_METHOD = "grid"  # 5 nm: its spectral error is far below the differences between the models
+
+
+def auto_indirect(scene: Scene, method: str | None) -> tuple[Scene, str]:
+    """``render.indirect = "auto"``: the scene with "ambient" where the local model's probe render is within
+    ``render.tolerance`` (ΔE2000) of the path-traced one, counting the path probe's noise, else with "path"; and why.
+    The probes render with ``method`` (None: a 5 nm grid)."""
+    def probe(indirect: str) -> RenderResult:
+        settings = replace(scene.render, indirect=indirect, width=_INDIRECT_PROBE_SIZE, height=_INDIRECT_PROBE_SIZE,
+                           samples_per_pixel=_INDIRECT_PROBE_PATHS if indirect == "path" else 1)
+        return _render(replace(scene, render=settings), method or _INDIRECT_PROBE_METHOD, "probe", False, False)
+
+    ambient, path = probe("ambient"), probe("path")
+    white = scene.white_xyz()
+    difference = delta_e_2000(ambient.xyz, path.xyz, white)
+    noise = delta_e_2000(path.xyz, path.xyz + 2.0 * path.standard_error, white)
+    excess = float(np.percentile(difference - noise, _INDIRECT_PERCENTILE))
+    measured = (f"ambient's ΔE2000 against path {float(np.percentile(difference, _INDIRECT_PERCENTILE)):.3g} at the "
+                f"{_INDIRECT_PERCENTILE}th-percentile pixel of a {_INDIRECT_PROBE_SIZE}² probe, "
+                f"{excess:.3g} beyond 2 standard errors of its {_INDIRECT_PROBE_PATHS} paths per pixel")
+    chosen = "ambient" if excess <= scene.render.tolerance else "path"
+    verdict = "within" if chosen == "ambient" else "over"
+    return (replace(scene, render=replace(scene.render, indirect=chosen)),
+            f"indirect auto: {chosen}, {measured}, {verdict} the tolerance {scene.render.tolerance:g}; ")
 
 
 def auto_method(scene: Scene, spectral: bool = True) -> tuple[Scene, str, str]:

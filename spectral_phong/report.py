@@ -624,14 +624,15 @@ def run_report(outdir: Path, quick: bool = False, progress: bool = True) -> list
                 + _textures_markdown(textures),
                 "stability.md": _stability_markdown(quick)}
     html_sections = markdown | {"benchmark.md": benchmark.read_text().splitlines()}
-    images["benchmark_pareto.png"] = (outdir / "benchmark_pareto.png").read_bytes()
+    charts = ("benchmark_pareto.png", "path_convergence.png")  # written by run_benchmark
+    images |= {name: (outdir / name).read_bytes() for name in charts}
     written = []
     for name, data in images.items():
-        if name != "benchmark_pareto.png":
+        if name not in charts:
             (outdir / name).write_bytes(data)
             written.append(outdir / name)
     for name, lines in markdown.items():
         (outdir / name).write_text("\n".join(lines) + "\n")
         written.append(outdir / name)
     (outdir / "report.html").write_text(html_page(html_sections, images))
-    return [*written, benchmark, outdir / "benchmark_pareto.png", outdir / "report.html"]
+    return [*written, benchmark, *(outdir / name for name in charts), outdir / "report.html"]

@@ -139,3 +139,26 @@ def test_bad_path_mode_input_is_one_line_exit_2_and_no_file(tmp_path, case):
     (tmp_path / "scene.toml").write_text(text)
     _one_line_refusal(run_cli("render", "scene.toml", "-o", "images", cwd=tmp_path), "scene.toml", *expected)
     assert not (tmp_path / "images").exists()
+
+
+def _ball_under_ambient(indirect):
+    return sp.Scene.from_dict({
+        "render": {"width": 16, "height": 16, "indirect": indirect, "white": "illuminant:D65"},
+        "camera": {"position": [0, 0, 6], "look_at": [0, 0, 0], "up": [0, 1, 0], "fov": 25},
+        "ambient": {"spectrum": "illuminant:D65", "intensity": 0.8},
+        "background": {"spectrum": "illuminant:D65", "intensity": 0.0},
+        "materials": [{"name": "ball", "diffuse": "colorchecker:red", "k_a": 1.0, "k_d": 1.0, "k_s": 0.0}],
+        "objects": [{"type": "sphere", "center": [0, 0, 0], "radius": 1.0, "material": "ball"}],
+    }, source="test")
+
+
+def test_indirect_auto_keeps_ambient_where_it_is_the_same_light():
+    # A convex ball under the ambient alone: the environment reaches every point whole, so the local model is exact.
+    result = render(_ball_under_ambient("auto"))
+    assert result.reason.startswith("indirect auto: ambient") and result.standard_error is None
+
+
+def test_indirect_auto_traces_paths_where_the_ambient_stand_in_is_wrong():
+    result = render(cornell("render.indirect=auto", "render.samples_per_pixel=4"))
+    assert result.reason.startswith("indirect auto: path, ambient's ΔE2000 against path")
+    assert result.standard_error is not None

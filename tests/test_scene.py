@@ -144,7 +144,7 @@ def test_unknown_builtin_scene_lists_the_known_ones():
 
 
 @pytest.mark.parametrize("cls, field, value, key", [
-    (sp.scene.Camera, "fov_deg", 180.0, "fov"), (sp.scene.RenderSettings, "samples_per_pixel", 3, "samples_per_pixel"),
+    (sp.scene.Camera, "fov_deg", 180.0, "fov"), (sp.scene.RenderSettings, "samples_per_pixel", 0, "samples_per_pixel"),
     (sp.scene.Transform, "scale", 0.0, "scale"),
 ])
 def test_dataclass_and_parser_apply_one_rule(cls, field, value, key):

@@ -124,7 +124,7 @@ _METHOD_LIST = (
         auto_settings=({},),
         strategy=SampledStrategy(reference_sampling),
         exact_on=lambda scene: "exact on the 1 nm grid",
-        charts={"benchmark": ({},)},
+        charts={"benchmark": ({},), "path convergence": ({},)},
     ),
     Method(
         "grid",
@@ -167,7 +167,8 @@ _METHOD_LIST = (
         tuned_by="samples",
         charts={"benchmark": _settings("samples", 2, 4, 8, 16, 24, 32), "accuracy": _settings("samples", 4, 8, 16, 32),
                 "accuracy, quick": _settings("samples", 4), "convergence": _settings("samples", 2, 4, 8, 16, 24, 32),
-                "scene report": _settings("samples", 16), "line spectra": _settings("samples", 8)},
+                "scene report": _settings("samples", 16), "line spectra": _settings("samples", 8),
+                "path convergence": _settings("samples", 16)},
     ),
     # hero is never a candidate of auto: its per-pixel error is random, and its maximum over
     # an image grows with the pixel count, so no bound measured on a probe holds.
@@ -181,7 +182,8 @@ _METHOD_LIST = (
         strategy=HeroStrategy(lambda scene, keep: reference_sampling(scene, False)),
         tuned_by="samples",
         charts={"benchmark": _settings("samples", 1, 2, 4, 8, 16, 32), "accuracy": _settings("samples", 4, 16),
-                "convergence": _settings("samples", 1, 2, 4, 8, 16, 32), "scene report": _settings("samples", 16)},
+                "convergence": _settings("samples", 1, 2, 4, 8, 16, 32), "scene report": _settings("samples", 16),
+                "path convergence": _settings("samples", 4)},
     ),
     Method(
         "rgb",
@@ -190,7 +192,8 @@ _METHOD_LIST = (
         samples=lambda scene: 3,
         auto_settings=({},),
         strategy=SampledStrategy(rgb_sampling),
-        charts={"benchmark": ({},), "accuracy": ({},), "accuracy, quick": ({},), "scene report": ({},)},
+        charts={"benchmark": ({},), "accuracy": ({},), "accuracy, quick": ({},), "scene report": ({},),
+                "path convergence": ({},)},
     ),
     Method(
         "factorized",
@@ -220,5 +223,6 @@ def charted(chart: str) -> list[tuple[str, dict[str, float]]]:
     """(method, render settings) of every rendering of ``chart``, in the registry's order: "benchmark" (speed against
     accuracy, ``spectral-phong bench``), "accuracy" and "accuracy, quick" (the ColorChecker colour-accuracy report),
     "convergence" (its error as the samples rise), "line spectra" (the report's table of lamps with emission lines),
-    "scene report" (``spectral-phong report SCENE``'s default)."""
+    "scene report" (``spectral-phong report SCENE``'s default), "path convergence" (path mode's error against time,
+    ``spectral-phong bench``)."""
     return [(name, dict(settings)) for name, method in METHODS.items() for settings in method.charts.get(chart, ())]
