@@ -162,3 +162,51 @@ def test_indirect_auto_traces_paths_where_the_ambient_stand_in_is_wrong():
     result = render(cornell("render.indirect=auto", "render.samples_per_pixel=4"))
     assert result.reason.startswith("indirect auto: path, ambient's ΔE2000 against path")
     assert result.standard_error is not None
+
+
+def _ball(material, lights, ambient=0.0):
+    return {"render": {"width": 20, "height": 20, "white": "illuminant:D65", "spectral_step": 0},
+            "camera": {"position": [0, 1, 6], "look_at": [0, 0, 0], "up": [0, 1, 0], "fov": 24},
+            "ambient": {"spectrum": "illuminant:D65", "intensity": ambient},
+            "background": {"spectrum": "illuminant:D65", "intensity": 0.0}, "lights": lights,
+            "materials": [{"name": "ball", "diffuse": "colorchecker:orange", "model": "normalized"} | material],
+            "objects": [{"type": "sphere", "center": [0, 0, 0], "radius": 1.0, "material": "ball"}]}
+
+
+@pytest.mark.parametrize("material", [
+    {"k_d": 0.8, "k_s": 0.0},
+    {"k_d": 0.8, "k_s": 0.0, "diffuse_fresnel": True, "specular": {"fresnel": "dielectric", "ior": 3.0}},
+    {"k_d": 0.5, "k_s": 0.5, "n": 40, "diffuse_fresnel": True, "specular": {"fresnel": "schlick", "ior": 1.5}},
+    {"k_d": 0.1, "k_s": 0.9, "n": 30, "specular": {"fresnel": "conductor", "ior": "metal:Au"}},
+], ids=["lambert", "fresnel body, no lobe", "schlick", "gold"])
+def test_a_plane_under_directional_lights_alone_is_the_local_model_in_path_mode(material):
+    # Nothing but the lights reaches a plane that sees a black world, so each path's only light is its first vertex's
+    # shadow rays: the local model's sum, per λ. Directional lights and an orthographic camera make every point of the
+    # plane alike, so the paths' jitter within a pixel changes nothing (float rounding: the sums run in other orders).
+    lights = [{"type": "directional", "direction": [0.3, 0.4, 1], "intensity": 1.2},
+              {"type": "directional", "direction": [-1, 0.5, 1], "spectrum": "illuminant:A", "intensity": 0.7}]
+    scene = {"render": {"width": 6, "height": 6, "white": "illuminant:D65", "spectral_step": 0},
+             "camera": {"type": "orthographic", "position": [1, -0.5, 4], "look_at": [0, 0, 0], "up": [0, 1, 0],
+                        "height": 1.0},
+             "ambient": {"spectrum": "illuminant:D65", "intensity": 0.0},
+             "background": {"spectrum": "illuminant:D65", "intensity": 0.0}, "lights": lights,
+             "materials": [{"name": "patch", "diffuse": "colorchecker:orange", "model": "normalized"} | material],
+             "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "patch"}]}
+    local = render(sp.Scene.from_dict(scene, source="test"), "reference").xyz
+    scene["render"] |= {"indirect": "path", "samples_per_pixel": 2}
+    traced = render(sp.Scene.from_dict(scene, source="test"), "reference").xyz
+    assert local[..., 1].min() > 0.0
+    np.testing.assert_allclose(traced, local, rtol=1e-12)
+
+
+def test_a_constant_lobe_of_exponent_0_reflects_the_whole_environment():
+    # n = 0: (n + 2)/(2π) cos⁰ α = 1/π on the hemisphere, the albedo k_s exactly; sampled cosine-weighted, every path
+    # returns k_s × the environment (float rounding).
+    scene = _ball({"k_d": 0.0, "k_s": 0.9, "n": 0}, [], ambient=0.6)
+    scene["render"] |= {"indirect": "path", "samples_per_pixel": 4}
+    result = render(sp.Scene.from_dict(scene, source="test"), "reference")
+    environment = 0.6 * sp.spectral_to_xyz(sp.spectrum("illuminant:D65").on_grid(), sp.REFERENCE_GRID.wavelengths,
+                                           white=sp.spectrum("illuminant:D65").on_grid())
+    covered = result.xyz[..., 1] > 0.0
+    inside = covered & np.roll(covered, 1, 0) & np.roll(covered, -1, 0) & np.roll(covered, 1, 1) & np.roll(covered, -1, 1)
+    np.testing.assert_allclose(result.xyz[inside], np.broadcast_to(0.9 * environment, result.xyz[inside].shape), rtol=1e-12)

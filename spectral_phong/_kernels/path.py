@@ -170,22 +170,25 @@ def _brdf(constants, sampling, scratch, m, n_channels, nx, ny, nz, vx, vy, vz, l
         if plain:
             brdf[k] = k_d * diffuse[m, s] * _INV_PI + k_s * lobe
             continue
-        w = _lobe_weight(mode, k_s, cos_l, f0[m, s], ior_n[m, s], ior_k[m, s])
-        body = 1.0 - w / k_s if body_fresnel and k_s > 0.0 else 1.0
-        brdf[k] = k_d * diffuse[m, s] * _INV_PI * body + w * lobe
+        f = _lobe_weight(mode, 1.0, cos_l, f0[m, s], ior_n[m, s], ior_k[m, s])
+        body = 1.0 - f if body_fresnel else 1.0
+        brdf[k] = k_d * diffuse[m, s] * _INV_PI * body + k_s * f * lobe
     return cos_l
 
 
 @jit(inline=True)
 def _continuous_pdf(lobes, constants, m, nx, ny, nz, vx, vy, vz, lx, ly, lz):
     """Density per solid angle of the BRDF sampling of material m at l: cosine-weighted diffuse and the Phong
-    lobe about the mirror of v, each by its lobe probability."""
+    lobe about the mirror of v (cosine-weighted too where n = 0: the lobe is then constant, 0⁰ = 1 as in the local
+    model), each by its lobe probability."""
     coefficients, attenuation = constants
     cos_l = nx * lx + ny * ly + nz * lz
     if cos_l <= 0.0:
         return 0.0
     pdf = lobes[m, LOBE_DIFFUSE] * cos_l * _INV_PI
-    if lobes[m, LOBE_SPECULAR] > 0.0:
+    if lobes[m, LOBE_SPECULAR] > 0.0 and coefficients[m, SHININESS] == 0.0:  # cos^0 α = 1 on the whole hemisphere
+        pdf += lobes[m, LOBE_SPECULAR] * cos_l * _INV_PI
+    elif lobes[m, LOBE_SPECULAR] > 0.0:
         n = coefficients[m, SHININESS]
         cos_v = nx * vx + ny * vy + nz * vz
         cos_alpha = max((2.0 * cos_v * nx - vx) * lx + (2.0 * cos_v * ny - vy) * ly + (2.0 * cos_v * nz - vz) * lz, 0.0)
@@ -195,10 +198,14 @@ def _continuous_pdf(lobes, constants, m, nx, ny, nz, vx, vy, vz, lx, ly, lz):
 
 @jit(inline=True)
 def _power_heuristic(a, b):
-    """a² / (a² + b²) [Veach1997] (9.13), with 0/0 = 1 (b never drawn)."""
+    """a² / (a² + b²) [Veach1997] (9.13), as 1 / (1 + (b/a)²) so that large densities do not overflow; 1 where b
+    is never drawn."""
     if b <= 0.0:
         return 1.0
-    return a * a / (a * a + b * b)
+    if a <= 0.0:
+        return 0.0
+    ratio = b / a
+    return 1.0 / (1.0 + ratio * ratio)
 
 
 @jit(inline=True)
@@ -395,7 +402,7 @@ def _emitters(scene, mesh, constants, sampling, paths, tracing, scratch, n_chann
             cos_l = nx * lx + ny * ly + nz * lz
             if not pdf > 0.0 or gx * lx + gy * ly + gz * lz <= 0.0 or cos_l <= 0.0:
                 continue
-            reach = distance * (1.0 - _SHADOW_SHRINK) - lift
+            reach = distance * (1.0 - _SHADOW_SHRINK)  # from the lifted origin
             t, kind, index, _, _ = nearest_hit(ox, oy, oz, lx, ly, lz, reach, scene, mesh, scratch.bvh)
             if kind != MISS:
                 continue
@@ -446,7 +453,7 @@ def _start_path(sampling, tracing, hero_cdf, scratch, key):
 def _largest_throughput(scratch, n_channels):
     largest = 0.0
     for k in range(n_channels):
-        largest = max(largest, scratch.throughput[k])
+        largest = max(largest, abs(scratch.throughput[k]))  # rgb's channels can go negative out of gamut
     return largest
 
 
@@ -513,7 +520,7 @@ def _trace_path(scene, mesh, constants, sampling, paths, tracing, scratch, n_cha
         p_diffuse, p_specular = lobes[m, LOBE_DIFFUSE], lobes[m, LOBE_SPECULAR]
         p_mirror, p_transmit = lobes[m, LOBE_MIRROR], lobes[m, LOBE_TRANSMIT]
         if pick < p_diffuse + p_specular:
-            if pick < p_diffuse:
+            if pick < p_diffuse or coefficients[m, SHININESS] == 0.0:
                 sin_t = math.sqrt(u1)
                 dx, dy, dz = _around(nx, ny, nz, math.sqrt(max(1.0 - u1, 0.0)), sin_t, 2.0 * math.pi * u2)
             else:
@@ -527,11 +534,13 @@ def _trace_path(scene, mesh, constants, sampling, paths, tracing, scratch, n_cha
             cos_l = _brdf(constants, sampling, scratch, m, n_channels, nx, ny, nz, vx, vy, vz, dx, dy, dz)
             for k in range(n_channels):
                 throughput[k] *= scratch.brdf[k] * cos_l / pdf
-            delta_only, last_continuous, previous_pdf, qx, qy, qz, previous_count = False, True, pdf, px, py, pz, count
             ox, oy, oz = px + lift * gx, py + lift * gy, pz + lift * gz
+            delta_only, last_continuous, previous_pdf, qx, qy, qz, previous_count = False, True, pdf, ox, oy, oz, count
         elif pick < p_diffuse + p_specular + p_mirror:
             cos_v = vx * nx + vy * ny + vz * nz
             dx, dy, dz = 2.0 * cos_v * nx - vx, 2.0 * cos_v * ny - vy, 2.0 * cos_v * nz - vz
+            if gx * dx + gy * dy + gz * dz <= 0.0:  # an interpolated normal sent it into its own surface
+                return
             last_continuous = False
             k_r, mode = materials[m, PATH_K_R], int(coefficients[m, SPECULAR_MODE])
             for k in range(n_channels):
@@ -548,10 +557,14 @@ def _trace_path(scene, mesh, constants, sampling, paths, tracing, scratch, n_cha
             last_continuous = False
             if u1 < f:
                 dx, dy, dz = 2.0 * cos_v * nx - vx, 2.0 * cos_v * ny - vy, 2.0 * cos_v * nz - vz
-                ox, oy, oz = px + lift * gx, py + lift * gy, pz + lift * gz
+                side = 1.0
             else:
                 dx, dy, dz = refracted(dx, dy, dz, nx, ny, nz, cos_v, eta)
-                ox, oy, oz = px - lift * gx, py - lift * gy, pz - lift * gz
+                side = -1.0
+            if side * (gx * dx + gy * dy + gz * dz) <= 0.0:  # an interpolated normal turned it to the wrong side
+                return
+            ox, oy, oz = px + side * lift * gx, py + side * lift * gy, pz + side * lift * gz
+            if side < 0.0:
                 medium = -1 if leaving else m
             for k in range(n_channels):
                 throughput[k] *= scale
