@@ -45,6 +45,7 @@ __all__ = [
     "builtin_scene_names",
     "builtin_scene_path",
     "load_scene",
+    "path_refusal",
     "read_scene_data",
     "with_lamp",
 ]
@@ -415,6 +416,30 @@ def with_lamp(scene: Scene, lamp: Spectrum) -> Scene:
                    render=replace(scene.render, white=None), source=f"{scene.source} under {lamp.name}")
 
 
+def path_refusal(scene: Scene) -> tuple[str, str] | None:
+    """(key, why) where path tracing cannot render ``scene`` (None: it can): it needs an energy-conserving lobe,
+    emitters with an area to sample, a normal at every point, and one direction per path through a dielectric."""
+    why = "path tracing" if scene.render.indirect == "ambient" else f'render.indirect = "{scene.render.indirect}" traces paths'
+    for index, material in enumerate(scene.materials):
+        key = f"materials[{index}]"
+        if material.k_s > 0.0 and material.model == "classic":
+            return (f"{key}.model", f"{why}, and the classic specular lobe k_s (R·V)^n is not energy-conserving (it can "
+                                    f"reflect more than it receives): write model = \"normalized\", or k_s = 0")
+        if material.texture is not None:
+            return f"{key}.diffuse", f"{why}, which does not read textures yet: give a spectrum, or use render.indirect = \"ambient\""
+        if material.dispersive:
+            return (f"{key}.ior", f"{why}, each carrying one direction for all its wavelengths, and material "
+                                  f"'{material.name}' disperses: give a constant ior, or use render.indirect = \"ambient\"")
+    for index, shape in enumerate(scene.objects):
+        if isinstance(shape, Plane) and scene.materials[shape.material].emits:
+            return (f"objects[{index}].material", f"{why}, and an emitter lights the scene by its area, which an infinite "
+                                                  f"plane does not bound: make the emitter a sphere or a mesh (e.g. a quad)")
+        if isinstance(shape, Mesh) and shape.shading == "gouraud":
+            return (f"objects[{index}].shading", f"{why}, shading each point it meets, and gouraud shades only at the "
+                                                 f"vertices: use phong or flat")
+    return None
+
+
 class _Parser:
     """Walks the scene mapping, keeping the key path for error messages."""
 
@@ -525,38 +550,12 @@ class _Parser:
         scene = Scene(render, camera, ambient, lights, materials, objects, self.source, background)
         if scene.recursive:
             scene = replace(scene, objects=self.recursive_objects(scene))
-        if scene.render.indirect != "ambient":
-            self.check_paths(scene)
+        if scene.render.indirect != "ambient" and (refusal := path_refusal(scene)):
+            raise self.fail(*refusal)
         if not scene.white().integral() > 0.0:
             raise self.fail("render.white", "the scene has no white to normalise by: give render.white, a light or an "
                                             "ambient with intensity > 0")
         return scene
-
-    def check_paths(self, scene: Scene) -> None:
-        """What path tracing (render.indirect "path" or "auto") needs of a scene: an energy-conserving lobe, emitters
-        with an area to sample, normals at every point, and one direction per path through a dielectric."""
-        why = f'render.indirect = "{scene.render.indirect}" traces paths'
-        for index, material in enumerate(scene.materials):
-            key = f"materials[{index}]"
-            if material.k_s > 0.0 and material.model == "classic":
-                raise self.fail(f"{key}.model", f"{why}, and the classic specular lobe k_s (R·V)^n is not energy-conserving "
-                                                f"(it can reflect more than it receives): write model = \"normalized\", or "
-                                                f"k_s = 0")
-            if material.texture is not None:
-                raise self.fail(f"{key}.diffuse", f"{why}, which does not read textures yet: give a spectrum, or use "
-                                                  f"render.indirect = \"ambient\"")
-            if material.dispersive:
-                raise self.fail(f"{key}.ior", f"{why}, each carrying one direction for all its wavelengths, and material "
-                                              f"'{material.name}' disperses: give a constant ior, or use "
-                                              f"render.indirect = \"ambient\"")
-        for index, shape in enumerate(scene.objects):
-            if isinstance(shape, Plane) and scene.materials[shape.material].emits:
-                raise self.fail(f"objects[{index}].material", f"{why}, and an emitter lights the scene by its area, which an "
-                                                              f"infinite plane does not bound: make the emitter a sphere or "
-                                                              f"a mesh (e.g. a quad)")
-            if isinstance(shape, Mesh) and shape.shading == "gouraud":
-                raise self.fail(f"objects[{index}].shading", f"{why}, shading each point it meets, and gouraud shades "
-                                                             f"only at the vertices: use phong or flat")
 
     def recursive_objects(self, scene: Scene) -> tuple[Sphere | Plane | Mesh, ...]:
         """The objects as recursion needs them: no Gouraud shading; a dielectric mesh closed, and wound

@@ -38,7 +38,7 @@ from .report import (
     png_bytes,
     provenance,
 )
-from .scene import RenderSettings, Scene, with_lamp
+from .scene import RenderSettings, Scene, path_refusal, with_lamp
 from .schema import RuleError, SceneError
 from .spectra import Spectrum, SpectrumError, spectrum
 
@@ -217,7 +217,42 @@ def _scene_section(name: str, scene: Scene, lamp: str, methods: list[tuple[str, 
         values = shift[covered]
         lines += [f"![{image}]({image})", "", "render.adapt is set: what the Bradford adaptation from the scene white to D65 "
                   f"changes, ΔE2000 in CIELAB of D65: mean {values.mean():.3g}, max {values.max():.3g}.", ""]
-    return lines + _table(errors) + [""], images
+    more_lines, more_images = _ambient_against_paths(name, scene, lamp, reference, stem)
+    return lines + _table(errors) + [""] + more_lines, images | more_images
+
+
+_REPORT_PATHS = 16  # paths per pixel of the report's global-illumination render, at the least
+
+
+def _ambient_against_paths(name: str, scene: Scene, lamp: str, reference: RenderResult, stem: str
+                           ) -> tuple[list[str], dict[str, bytes]]:
+    """The local model (``reference``: render.indirect "ambient", the ambient term for the light between surfaces,
+    emitters only seen) against global illumination (path-traced, reference's samples on every path): the ΔE2000
+    map, and the path render's own noise beside it."""
+    title = [f"### {name} under {lamp}: ambient against global illumination", ""]
+    settings = scene.render
+    if settings.indirect == "path":
+        return title + ["The scene is path-traced already (render.indirect = \"path\").", ""], {}
+    traced_settings = replace(settings, indirect="path", samples_per_pixel=max(settings.samples_per_pixel, _REPORT_PATHS))
+    traced_scene = replace(scene, render=traced_settings)
+    refusal = path_refusal(traced_scene)
+    if refusal is not None:
+        return title + [f"Not path-traced: {refusal[0]}: {refusal[1]}.", ""], {}
+    local = reference if settings.indirect == "ambient" else render(
+        replace(scene, render=replace(settings, indirect="ambient")), "reference", spectral=False)
+    traced = render(traced_scene, "reference", spectral=False)
+    covered = np.ones(local.xyz.shape[:2], bool)
+    white = scene.white_xyz()
+    delta_e = delta_e_map(local.xyz, traced.xyz, covered, white)
+    noise = delta_e_map(traced.xyz, traced.xyz + traced.standard_error, covered, white)
+    image = f"{stem}_ambient_against_paths.png"
+    figure = _map_figure(f"{name} under {lamp}: ambient (local model) against global illumination", local.srgb,
+                         traced.srgb, delta_e, ("ambient", "path-traced"))
+    return title + [f"![{image}]({image})", "",
+                    f"Reference on both; the path-traced render at {traced_settings.samples_per_pixel} paths per pixel. "
+                    f"ΔE2000 of the local model against it: mean {delta_e.mean():.3g}, 95th percentile "
+                    f"{np.percentile(delta_e, 95):.3g}, max {delta_e.max():.3g}; the path render's noise, one standard "
+                    f"error as ΔE2000: median {np.median(noise):.3g}, mean {noise.mean():.3g}.", ""], {image: figure}
 
 
 @dataclass(frozen=True)

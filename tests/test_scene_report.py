@@ -113,8 +113,21 @@ def test_scene_report_writes_its_page(tmp_path):
     assert "## materials under illuminant:FL11" in markdown and "## materials under blackbody:2700" in markdown
     assert markdown.count("| rgb |") == 2 and markdown.count("| quadrature samples=16 |") == 2
     html = (folder / "report.html").read_text()
-    assert html.count("data:image/png;base64,") == 4 and html.index("<img") < html.index("<table>")
+    # Per lamp: the two methods' maps and the map of ambient against global illumination.
+    assert html.count("data:image/png;base64,") == 6 and html.index("<img") < html.index("<table>")
     assert not [p for p in folder.iterdir() if p.name.startswith(".")]  # no temporary left
+
+
+def test_scene_report_maps_ambient_against_global_illumination(tmp_path):
+    code = cli.main(["report", "--scene", "cornell_local", "--size", "24x24", "--methods", "rgb", "-o", str(tmp_path)])
+    assert code == 0
+    markdown = (tmp_path / "cornell_local" / "report.md").read_text()
+    assert "### cornell_local under its own lights: ambient against global illumination" in markdown
+    assert "ΔE2000 of the local model against it: mean" in markdown and "16 paths per pixel" in markdown
+    assert (tmp_path / "cornell_local" / "cornell_local_its-own-lights_ambient_against_paths.png").is_file()
+    # A scene that path tracing refuses says why instead (the default scene's classic lobes).
+    code = cli.main(["report", "--scene", "default", "--size", "32x18", "--methods", "rgb", "-o", str(tmp_path)])
+    assert code == 0 and "Not path-traced: materials[0].model" in (tmp_path / "default" / "report.md").read_text()
 
 
 def test_scene_report_maps_the_adaptation_where_the_scene_adapts(tmp_path):

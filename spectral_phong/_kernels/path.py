@@ -32,7 +32,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import PARALLEL_TASKS, borrowed, jit
-from .bvh import _STACK
+from .bvh import _STACK, any_triangle
 from .fresnel import fresnel_exact, fresnel_schlick
 from .geometry import (
     _SPHERE,
@@ -42,6 +42,7 @@ from .geometry import (
     MISS,
     SPHERE_CENTRE,
     SPHERE_RADIUS,
+    _plane_t,
     _ray,
     _shadow_lift,
     _sphere_t,
@@ -313,6 +314,22 @@ def _emitter_pdf_at(scene, mesh, tracing, e, px, py, pz, qx, qy, qz, gx, gy, gz)
 
 
 @jit(inline=True)
+def _blocked(ox, oy, oz, dx, dy, dz, reach, scene, mesh, stack):
+    """Whether any surface lies on the ray before ``reach``: an emitter's shadow ray, which any hit ends."""
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     mesh_uv, light_vectors, light_directional, light_shadows) = scene
+    vertices, triangles, order, node_min, node_max, child, leaf, edges = mesh
+    for s in range(spheres.shape[0]):
+        if _sphere_t(ox, oy, oz, dx, dy, dz, spheres[s, SPHERE_CENTRE], spheres[s, SPHERE_CENTRE + 1],
+                     spheres[s, SPHERE_CENTRE + 2], spheres[s, SPHERE_RADIUS], 0.0) < reach:
+            return True
+    for s in range(planes.shape[0]):
+        if _plane_t(ox, oy, oz, dx, dy, dz, planes, s, 0.0) < reach:
+            return True
+    return any_triangle(ox, oy, oz, dx, dy, dz, reach, edges, order, node_min, node_max, child, leaf, stack)
+
+
+@jit(inline=True)
 def _hit_emitter(tracing, kind, index):
     """The emitter id of the surface hit (-1: none of the sampled emitters)."""
     (lobes, emitter_sphere, emitter_first, emitter_stop, emitter_triangles, emitter_cdf, emitter_area, sphere_emitter,
@@ -403,8 +420,7 @@ def _emitters(scene, mesh, constants, sampling, paths, tracing, scratch, n_chann
             if not pdf > 0.0 or gx * lx + gy * ly + gz * lz <= 0.0 or cos_l <= 0.0:
                 continue
             reach = distance * (1.0 - _SHADOW_SHRINK)  # from the lifted origin
-            t, kind, index, _, _ = nearest_hit(ox, oy, oz, lx, ly, lz, reach, scene, mesh, scratch.bvh)
-            if kind != MISS:
+            if _blocked(ox, oy, oz, lx, ly, lz, reach, scene, mesh, scratch.bvh):
                 continue
             weight = _power_heuristic(count * pdf, _continuous_pdf(lobes, constants, m, nx, ny, nz, vx, vy, vz, lx, ly, lz))
             scale = weight * cos_l / (pdf * count)
@@ -455,6 +471,65 @@ def _largest_throughput(scratch, n_channels):
     for k in range(n_channels):
         largest = max(largest, abs(scratch.throughput[k]))  # rgb's channels can go negative out of gamut
     return largest
+
+
+@jit(inline=True)
+def _continuous_bounce(constants, sampling, tracing, scratch, n_channels, m, gx, gy, gz, nx, ny, nz, vx, vy, vz, pick, u1,
+                       u2):
+    """The next direction by the diffuse lobe (cosine-weighted) or the Phong lobe about the mirror of v, picked by
+    ``pick`` against their probabilities; the throughput times f cos θ / p with p the lobes' mixed density. Returns
+    the direction and p (0: below the surface, the path ends)."""
+    coefficients, attenuation = constants
+    lobes = tracing[0]
+    if pick < lobes[m, LOBE_DIFFUSE] or coefficients[m, SHININESS] == 0.0:
+        dx, dy, dz = _around(nx, ny, nz, math.sqrt(max(1.0 - u1, 0.0)), math.sqrt(u1), 2.0 * math.pi * u2)
+    else:
+        cos_n = vx * nx + vy * ny + vz * nz
+        rx, ry, rz = 2.0 * cos_n * nx - vx, 2.0 * cos_n * ny - vy, 2.0 * cos_n * nz - vz
+        cos_t = u1 ** (1.0 / (coefficients[m, SHININESS] + 1.0))
+        dx, dy, dz = _around(rx, ry, rz, cos_t, math.sqrt(max(1.0 - cos_t * cos_t, 0.0)), 2.0 * math.pi * u2)
+    pdf = _continuous_pdf(lobes, constants, m, nx, ny, nz, vx, vy, vz, dx, dy, dz)
+    if gx * dx + gy * dy + gz * dz <= 0.0 or not pdf > 0.0:
+        return dx, dy, dz, 0.0
+    cos_l = _brdf(constants, sampling, scratch, m, n_channels, nx, ny, nz, vx, vy, vz, dx, dy, dz)
+    for k in range(n_channels):
+        scratch.throughput[k] *= scratch.brdf[k] * cos_l / pdf
+    return dx, dy, dz, pdf
+
+
+@jit(inline=True)
+def _mirror_bounce(constants, sampling, paths, tracing, scratch, n_channels, m, nx, ny, nz, vx, vy, vz):
+    """The mirror direction of v; the throughput times k_r W_r(θ_v, λ) over the mirror lobe's probability."""
+    coefficients, attenuation = constants
+    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
+     texture_basis) = sampling
+    materials, lobes = paths[0], tracing[0]
+    cos_v = vx * nx + vy * ny + vz * nz
+    k_r, mode = materials[m, PATH_K_R], int(coefficients[m, SPECULAR_MODE])
+    for k in range(n_channels):
+        s = scratch.sample[k]
+        w_r = 1.0 if mode == SPECULAR_CONSTANT else _lobe_weight(mode, 1.0, cos_v, f0[m, s], ior_n[m, s], ior_k[m, s])
+        scratch.throughput[k] *= k_r * w_r / lobes[m, LOBE_MIRROR]
+    return 2.0 * cos_v * nx - vx, 2.0 * cos_v * ny - vy, 2.0 * cos_v * nz - vz
+
+
+@jit(inline=True)
+def _dielectric_bounce(paths, tracing, scratch, n_channels, m, leaving, nx, ny, nz, dx, dy, dz, u1):
+    """Reflected with probability F, else refracted (Snell, n of the first channel: path mode refuses dispersive
+    glass); the throughput times k_t over the lobe's probability. Returns the direction and the side it leaves on:
+    1 (reflected) or -1 (refracted)."""
+    materials, refraction_n, lobes = paths[0], paths[1], tracing[0]
+    cos_v = min(-(nx * dx + ny * dy + nz * dz), 1.0)
+    n = refraction_n[m, scratch.sample[0]]
+    eta = n if leaving else 1.0 / n
+    f, _ = dielectric_fresnel(cos_v, eta)
+    scale = materials[m, PATH_K_T] / lobes[m, LOBE_TRANSMIT]
+    for k in range(n_channels):
+        scratch.throughput[k] *= scale
+    if u1 < f:
+        return dx + 2.0 * cos_v * nx, dy + 2.0 * cos_v * ny, dz + 2.0 * cos_v * nz, 1.0
+    rx, ry, rz = refracted(dx, dy, dz, nx, ny, nz, cos_v, eta)
+    return rx, ry, rz, -1.0
 
 
 @jit(inline=True)
@@ -517,57 +592,26 @@ def _trace_path(scene, mesh, constants, sampling, paths, tracing, scratch, n_cha
         u1, u2 = _uniform(key, draw + 1), _uniform(key, draw + 2)
         survive = _uniform(key, draw + 3)
         draw += _DRAWS_FIXED
-        p_diffuse, p_specular = lobes[m, LOBE_DIFFUSE], lobes[m, LOBE_SPECULAR]
-        p_mirror, p_transmit = lobes[m, LOBE_MIRROR], lobes[m, LOBE_TRANSMIT]
-        if pick < p_diffuse + p_specular:
-            if pick < p_diffuse or coefficients[m, SHININESS] == 0.0:
-                sin_t = math.sqrt(u1)
-                dx, dy, dz = _around(nx, ny, nz, math.sqrt(max(1.0 - u1, 0.0)), sin_t, 2.0 * math.pi * u2)
-            else:
-                cos_n = vx * nx + vy * ny + vz * nz
-                rx, ry, rz = 2.0 * cos_n * nx - vx, 2.0 * cos_n * ny - vy, 2.0 * cos_n * nz - vz
-                cos_t = u1 ** (1.0 / (coefficients[m, SHININESS] + 1.0))
-                dx, dy, dz = _around(rx, ry, rz, cos_t, math.sqrt(max(1.0 - cos_t * cos_t, 0.0)), 2.0 * math.pi * u2)
-            pdf = _continuous_pdf(lobes, constants, m, nx, ny, nz, vx, vy, vz, dx, dy, dz)
-            if gx * dx + gy * dy + gz * dz <= 0.0 or not pdf > 0.0:
+        p_continuous, p_mirror = lobes[m, LOBE_DIFFUSE] + lobes[m, LOBE_SPECULAR], lobes[m, LOBE_MIRROR]
+        if pick < p_continuous:
+            dx, dy, dz, pdf = _continuous_bounce(constants, sampling, tracing, scratch, n_channels, m, gx, gy, gz, nx, ny,
+                                                 nz, vx, vy, vz, pick, u1, u2)
+            if not pdf > 0.0:
                 return
-            cos_l = _brdf(constants, sampling, scratch, m, n_channels, nx, ny, nz, vx, vy, vz, dx, dy, dz)
-            for k in range(n_channels):
-                throughput[k] *= scratch.brdf[k] * cos_l / pdf
             ox, oy, oz = px + lift * gx, py + lift * gy, pz + lift * gz
             delta_only, last_continuous, previous_pdf, qx, qy, qz, previous_count = False, True, pdf, ox, oy, oz, count
-        elif pick < p_diffuse + p_specular + p_mirror:
-            cos_v = vx * nx + vy * ny + vz * nz
-            dx, dy, dz = 2.0 * cos_v * nx - vx, 2.0 * cos_v * ny - vy, 2.0 * cos_v * nz - vz
+        elif pick < p_continuous + p_mirror:
+            dx, dy, dz = _mirror_bounce(constants, sampling, paths, tracing, scratch, n_channels, m, nx, ny, nz, vx, vy, vz)
             if gx * dx + gy * dy + gz * dz <= 0.0:  # an interpolated normal sent it into its own surface
                 return
-            last_continuous = False
-            k_r, mode = materials[m, PATH_K_R], int(coefficients[m, SPECULAR_MODE])
-            for k in range(n_channels):
-                s = scratch.sample[k]
-                w_r = 1.0 if mode == SPECULAR_CONSTANT else _lobe_weight(mode, 1.0, cos_v, f0[m, s], ior_n[m, s], ior_k[m, s])
-                throughput[k] *= k_r * w_r / p_mirror
-            ox, oy, oz = px + lift * gx, py + lift * gy, pz + lift * gz
-        elif pick < p_diffuse + p_specular + p_mirror + p_transmit:
-            cos_v = min(vx * nx + vy * ny + vz * nz, 1.0)
-            n = refraction_n[m, scratch.sample[0]]  # one n for every channel: path mode refuses dispersive glass
-            eta = n if leaving else 1.0 / n
-            f, _ = dielectric_fresnel(cos_v, eta)
-            scale = materials[m, PATH_K_T] / p_transmit
-            last_continuous = False
-            if u1 < f:
-                dx, dy, dz = 2.0 * cos_v * nx - vx, 2.0 * cos_v * ny - vy, 2.0 * cos_v * nz - vz
-                side = 1.0
-            else:
-                dx, dy, dz = refracted(dx, dy, dz, nx, ny, nz, cos_v, eta)
-                side = -1.0
+            ox, oy, oz, last_continuous = px + lift * gx, py + lift * gy, pz + lift * gz, False
+        elif pick < p_continuous + p_mirror + lobes[m, LOBE_TRANSMIT]:
+            dx, dy, dz, side = _dielectric_bounce(paths, tracing, scratch, n_channels, m, leaving, nx, ny, nz, dx, dy, dz, u1)
             if side * (gx * dx + gy * dy + gz * dz) <= 0.0:  # an interpolated normal turned it to the wrong side
                 return
-            ox, oy, oz = px + side * lift * gx, py + side * lift * gy, pz + side * lift * gz
+            ox, oy, oz, last_continuous = px + side * lift * gx, py + side * lift * gy, pz + side * lift * gz, False
             if side < 0.0:
                 medium = -1 if leaving else m
-            for k in range(n_channels):
-                throughput[k] *= scale
         else:
             return
         if bounce + 1 >= min_bounces:

@@ -3,7 +3,7 @@
 A method's strategy gives its spectral samples; here they become the channels every path carries (all of them for
 reference, grid, quadrature and rgb; hero's k wavelengths drawn per path), and the scene's emitters become lights:
 each emitting sphere one emitter sampled by the cone it subtends, each emitting mesh one emitter sampled by area.
-What path mode refuses, and why, is ``path_refusal``.
+What path mode refuses, and why, is ``scene.path_refusal``.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from .transport import PathConstants, _kernel_tuple, path_constants
 if TYPE_CHECKING:
     from ..scene import Scene
 
-__all__ = ["PathIllumination", "PathTracing", "path_refusal", "path_tracing"]
+__all__ = ["PathIllumination", "PathTracing", "path_tracing"]
 
 
 class PathTracing(NamedTuple):
@@ -55,17 +55,6 @@ class PathTracing(NamedTuple):
     paths_per_pixel: int
     seed: int
     hero_samples: int
-
-
-def path_refusal(scene: Scene) -> str:
-    """Why path mode cannot render ``scene`` as it is ("": it can)."""
-    for m in scene.materials:
-        if m.texture is not None:
-            return f"material '{m.name}' is textured, which path mode does not read yet: use render.indirect = \"ambient\""
-        if m.dispersive:
-            return (f"material '{m.name}' disperses (its n varies with λ), and a path carries one direction for all its "
-                    f"wavelengths: give it a constant ior, or use render.indirect = \"ambient\"")
-    return ""
 
 
 def lobe_probabilities(scene: Scene, sampling: SpectralSampling) -> FloatArray:
