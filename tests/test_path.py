@@ -101,15 +101,15 @@ def test_the_normalised_brdf_is_reciprocal():
     rng = np.random.default_rng(3)
     coefficients = np.zeros((1, 8))
     coefficients[0, [1, 2, 3]] = 0.4, 0.6, 30.0  # k_d, k_s, n
-    sampling = (np.zeros(2), np.zeros((2, 3)), np.array([[0.2, 0.9]]), np.zeros((1, 2)), np.ones((1, 2)), np.zeros((1, 2)),
-                np.zeros((0, 2)), np.zeros(2), np.zeros(0), np.zeros(2, np.int64), np.zeros(0), np.zeros((0, 0, 2)))
+    channels = _path.Channels(np.array([[0.2, 0.9]]), np.zeros((1, 2)), np.ones((1, 2)), np.zeros((1, 2)), np.zeros((0, 2)),
+                              np.zeros(2), np.zeros((1, 2)), np.zeros(2), np.zeros((1, 2)))
     scratch = _path.PathScratch(np.zeros(256, np.int64), np.arange(2, dtype=np.int64), np.zeros((2, 3)), np.ones(2),
                                 np.zeros(2), np.zeros(2), np.ones(2), np.zeros(2), np.zeros((2, 3)), np.zeros((1, 3)))
     for _ in range(20):
         l, v = (d / np.linalg.norm(d) for d in rng.normal(size=(2, 3)) + [0, 0, 1.5])
-        _path._brdf((coefficients, np.zeros((0, 4))), sampling, scratch, 0, 2, 0.0, 0.0, 1.0, *v, *l)
+        _path._brdf((coefficients, np.zeros((0, 4))), channels, scratch, 0, 2, 0.0, 0.0, 1.0, *v, *l)
         forward = scratch.brdf.copy()
-        _path._brdf((coefficients, np.zeros((0, 4))), sampling, scratch, 0, 2, 0.0, 0.0, 1.0, *l, *v)
+        _path._brdf((coefficients, np.zeros((0, 4))), channels, scratch, 0, 2, 0.0, 0.0, 1.0, *l, *v)
         np.testing.assert_allclose(scratch.brdf, forward, rtol=1e-12)  # float rounding of the two R·V
 
 

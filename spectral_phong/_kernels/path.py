@@ -90,6 +90,22 @@ _INV_PI = 1.0 / math.pi
 _SHADOW_SHRINK = 1e-7  # × the distance: a shadow ray towards an emitter's point stops short of that surface
 
 
+class Channels(NamedTuple):
+    """The spectra a path's channels read, indexed [..., k] by channel: diffuse O_dλ, f0, ior_n, ior_k (M, K), light
+    I_pλ (P, K), ambient I_aλ (K,), emission E_λ (M, K), background B_λ (K,), absorption σ_λ (M, K). A sampling's own
+    arrays where every path carries all its samples; hero's gathered per path at the wavelengths it drew."""
+
+    diffuse: np.ndarray
+    f0: np.ndarray
+    ior_n: np.ndarray
+    ior_k: np.ndarray
+    light: np.ndarray
+    ambient: np.ndarray
+    emission: np.ndarray
+    background: np.ndarray
+    absorption: np.ndarray
+
+
 class PathScratch(NamedTuple):
     """A worker's arrays: bvh (_STACK,) the BVH walk's stack; per channel k < K: sample (its spectral sample),
     xyz (K, 3) its XYZ weights on this path, throughput, value (the path's), pixel_value (the pixel's sum),
@@ -149,12 +165,11 @@ def _plain(coefficients, m):
 
 
 @jit(inline=True)
-def _brdf(constants, sampling, scratch, m, n_channels, nx, ny, nz, vx, vy, vz, lx, ly, lz):
+def _brdf(constants, channels, scratch, m, n_channels, nx, ny, nz, vx, vy, vz, lx, ly, lz):
     """scratch.brdf[k] = f(l, v) per channel of material m at shading normal n (v towards the viewer, l towards the
     light); returns cos θ_l = n·l (f is 0 where l or v is below the surface)."""
     coefficients, attenuation = constants
-    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
-     texture_basis) = sampling
+    diffuse, f0, ior_n, ior_k, light, ambient, emission, background, absorption = channels
     brdf = scratch.brdf
     cos_l = nx * lx + ny * ly + nz * lz
     cos_v = nx * vx + ny * vy + nz * vz
@@ -166,14 +181,14 @@ def _brdf(constants, sampling, scratch, m, n_channels, nx, ny, nz, vx, vy, vz, l
     mode, body_fresnel = int(coefficients[m, SPECULAR_MODE]), coefficients[m, DIFFUSE_FRESNEL] > 0.0
     lobe = _lobe(coefficients[m, SHININESS], nx, ny, nz, vx, vy, vz, lx, ly, lz, cos_l) if k_s > 0.0 else 0.0
     plain = _plain(coefficients, m)
+    if plain:
+        for k in range(n_channels):
+            brdf[k] = k_d * diffuse[m, k] * _INV_PI + k_s * lobe
+        return cos_l
     for k in range(n_channels):
-        s = scratch.sample[k]
-        if plain:
-            brdf[k] = k_d * diffuse[m, s] * _INV_PI + k_s * lobe
-            continue
-        f = _lobe_weight(mode, 1.0, cos_l, f0[m, s], ior_n[m, s], ior_k[m, s])
+        f = _lobe_weight(mode, 1.0, cos_l, f0[m, k], ior_n[m, k], ior_k[m, k])
         body = 1.0 - f if body_fresnel else 1.0
-        brdf[k] = k_d * diffuse[m, s] * _INV_PI * body + k_s * f * lobe
+        brdf[k] = k_d * diffuse[m, k] * _INV_PI * body + k_s * f * lobe
     return cos_l
 
 
@@ -343,36 +358,34 @@ def _hit_emitter(tracing, kind, index):
 
 @jit(inline=True)
 def _add(scratch, n_channels, scale, spectrum, row):
-    """The path's value += β × scale × spectrum[row, sample] per channel."""
+    """The path's value += β × scale × spectrum[row, k] per channel k."""
     for k in range(n_channels):
-        scratch.value[k] += scratch.throughput[k] * scale * spectrum[row, scratch.sample[k]]
+        scratch.value[k] += scratch.throughput[k] * scale * spectrum[row, k]
 
 
 @jit(inline=True)
 def _add_lit(scratch, n_channels, scale, spectrum, row, filtered):
-    """The path's value += β × f × scale × spectrum[row, sample] (× the filtered shadow's transmittance)."""
+    """The path's value += β × f × scale × spectrum[row, k] (× the filtered shadow's transmittance)."""
     for k in range(n_channels):
-        light = scale * spectrum[row, scratch.sample[k]] * scratch.brdf[k]
+        light = scale * spectrum[row, k] * scratch.brdf[k]
         if filtered:
             light *= scratch.transmittance[k]
         scratch.value[k] += scratch.throughput[k] * light
 
 
 @jit(inline=True)
-def _point_lights(scene, mesh, constants, sampling, paths, scratch, n_channels, m, px, py, pz, gx, gy, gz, nx, ny, nz,
+def _point_lights(scene, mesh, constants, channels, paths, scratch, n_channels, m, px, py, pz, gx, gy, gz, nx, ny, nz,
                   vx, vy, vz, lift):
     """Next-event estimation of every point and directional light: π f I_p f_att cos θ, through the filtered shadow
     (k_t (1 − F) e^(−σ d) at each dielectric crossed, as in the local model)."""
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
      mesh_uv, light_vectors, light_directional, light_shadows) = scene
     coefficients, attenuation = constants
-    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
-     texture_basis) = sampling
     for p in range(light_vectors.shape[0]):
         lx, ly, lz, distance = _to_light(light_vectors, light_directional, p, px, py, pz)
         if gx * lx + gy * ly + gz * lz <= 0.0:
             continue
-        cos_l = _brdf(constants, sampling, scratch, m, n_channels, nx, ny, nz, vx, vy, vz, lx, ly, lz)
+        cos_l = _brdf(constants, channels, scratch, m, n_channels, nx, ny, nz, vx, vy, vz, lx, ly, lz)
         if cos_l <= 0.0:
             continue
         status = SHADOW_CLEAR
@@ -383,11 +396,11 @@ def _point_lights(scene, mesh, constants, sampling, paths, scratch, n_channels, 
                 continue
         f_att = attenuation_factor(int(attenuation[p, ATTENUATION_MODEL]), attenuation[p, ATTENUATION_C1],
                                    attenuation[p, ATTENUATION_C2], attenuation[p, ATTENUATION_C3], distance)
-        _add_lit(scratch, n_channels, math.pi * f_att * cos_l, light_spd, p, status == SHADOW_FILTERED)
+        _add_lit(scratch, n_channels, math.pi * f_att * cos_l, channels.light, p, status == SHADOW_FILTERED)
 
 
 @jit(inline=True)
-def _emitters(scene, mesh, constants, sampling, paths, tracing, scratch, n_channels, m, px, py, pz, gx, gy, gz, nx, ny, nz,
+def _emitters(scene, mesh, constants, channels, tracing, scratch, n_channels, m, px, py, pz, gx, gy, gz, nx, ny, nz,
               vx, vy, vz, lift, count, key, draw):
     """Next-event estimation of every emitter by ``count`` stratified draws, each weighted by the power heuristic
     against BRDF sampling; returns the next draw. Where f = k_d O_dλ/π + k_s lobe, the draws' geometric
@@ -395,11 +408,7 @@ def _emitters(scene, mesh, constants, sampling, paths, tracing, scratch, n_chann
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
      mesh_uv, light_vectors, light_directional, light_shadows) = scene
     coefficients, attenuation = constants
-    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
-     texture_basis) = sampling
-    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
-     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = paths
+    diffuse, f0, ior_n, ior_k, light, ambient, emission, background, absorption = channels
     (lobes, emitter_sphere, emitter_first, emitter_stop, emitter_triangles, emitter_cdf, emitter_area, sphere_emitter,
      triangle_emitter, light_samples, min_bounces, max_bounces, paths_per_pixel, seed, hero_samples) = tracing
     ox, oy, oz = px + lift * gx, py + lift * gy, pz + lift * gz
@@ -429,23 +438,23 @@ def _emitters(scene, mesh, constants, sampling, paths, tracing, scratch, n_chann
                 if k_s > 0.0:
                     lobed += scale * _lobe(shininess, nx, ny, nz, vx, vy, vz, lx, ly, lz, cos_l)
             else:
-                _brdf(constants, sampling, scratch, m, n_channels, nx, ny, nz, vx, vy, vz, lx, ly, lz)
+                _brdf(constants, channels, scratch, m, n_channels, nx, ny, nz, vx, vy, vz, lx, ly, lz)
                 _add_lit(scratch, n_channels, scale, emission, emitter_material, False)
         if plain and geometric > 0.0:
+            body, lobe = k_d * _INV_PI * geometric, k_s * lobed
             for k in range(n_channels):
-                sample = scratch.sample[k]
-                f_sum = k_d * diffuse[m, sample] * _INV_PI * geometric + k_s * lobed
-                scratch.value[k] += scratch.throughput[k] * f_sum * emission[emitter_material, sample]
+                scratch.value[k] += scratch.throughput[k] * (body * diffuse[m, k] + lobe) * emission[emitter_material, k]
     return draw
 
 
 @jit(inline=True)
-def _start_path(sampling, tracing, hero_cdf, scratch, key):
+def _start_path(sampling, paths, tracing, hero_cdf, gathered, scratch, key):
     """The path's channels: every sample, weighted by its XYZ weights, or hero's k wavelengths drawn by the
     visible response's density (a rotation of one uniform), each weighted by its XYZ weights over k × its
-    probability. Returns the channel count."""
+    probability, their spectra gathered into ``gathered`` (Channels). Returns the channel count."""
     (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
      texture_basis) = sampling
+    emission, background, absorption = paths[3], paths[4], paths[2]
     hero_samples = tracing[-1]
     n_channels = hero_samples if hero_samples > 0 else wavelengths.shape[0]
     u = _uniform(key, 0)
@@ -457,6 +466,13 @@ def _start_path(sampling, tracing, hero_cdf, scratch, key):
             v = v - 1.0 if v >= 1.0 else v
             s = min(np.searchsorted(hero_cdf, v, side="right"), wavelengths.shape[0] - 1)
             scale = 1.0 / (hero_samples * (hero_cdf[s] - (hero_cdf[s - 1] if s > 0 else 0.0)))
+            for m in range(diffuse.shape[0]):
+                gathered.diffuse[m, k], gathered.f0[m, k] = diffuse[m, s], f0[m, s]
+                gathered.ior_n[m, k], gathered.ior_k[m, k] = ior_n[m, s], ior_k[m, s]
+                gathered.emission[m, k], gathered.absorption[m, k] = emission[m, s], absorption[m, s]
+            for p in range(light_spd.shape[0]):
+                gathered.light[p, k] = light_spd[p, s]
+            gathered.ambient[k], gathered.background[k] = ambient_spd[s], background[s]
         scratch.sample[k] = s
         for c in range(3):
             scratch.xyz[k, c] = cmf_weights[s, c] * scale
@@ -474,7 +490,7 @@ def _largest_throughput(scratch, n_channels):
 
 
 @jit(inline=True)
-def _continuous_bounce(constants, sampling, tracing, scratch, n_channels, m, gx, gy, gz, nx, ny, nz, vx, vy, vz, pick, u1,
+def _continuous_bounce(constants, channels, tracing, scratch, n_channels, m, gx, gy, gz, nx, ny, nz, vx, vy, vz, pick, u1,
                        u2):
     """The next direction by the diffuse lobe (cosine-weighted) or the Phong lobe about the mirror of v, picked by
     ``pick`` against their probabilities; the throughput times f cos θ / p with p the lobes' mixed density. Returns
@@ -491,24 +507,23 @@ def _continuous_bounce(constants, sampling, tracing, scratch, n_channels, m, gx,
     pdf = _continuous_pdf(lobes, constants, m, nx, ny, nz, vx, vy, vz, dx, dy, dz)
     if gx * dx + gy * dy + gz * dz <= 0.0 or not pdf > 0.0:
         return dx, dy, dz, 0.0
-    cos_l = _brdf(constants, sampling, scratch, m, n_channels, nx, ny, nz, vx, vy, vz, dx, dy, dz)
+    cos_l = _brdf(constants, channels, scratch, m, n_channels, nx, ny, nz, vx, vy, vz, dx, dy, dz)
+    scale = cos_l / pdf
     for k in range(n_channels):
-        scratch.throughput[k] *= scratch.brdf[k] * cos_l / pdf
+        scratch.throughput[k] *= scratch.brdf[k] * scale
     return dx, dy, dz, pdf
 
 
 @jit(inline=True)
-def _mirror_bounce(constants, sampling, paths, tracing, scratch, n_channels, m, nx, ny, nz, vx, vy, vz):
+def _mirror_bounce(constants, channels, paths, tracing, scratch, n_channels, m, nx, ny, nz, vx, vy, vz):
     """The mirror direction of v; the throughput times k_r W_r(θ_v, λ) over the mirror lobe's probability."""
     coefficients, attenuation = constants
-    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
-     texture_basis) = sampling
+    f0, ior_n, ior_k = channels.f0, channels.ior_n, channels.ior_k
     materials, lobes = paths[0], tracing[0]
     cos_v = vx * nx + vy * ny + vz * nz
     k_r, mode = materials[m, PATH_K_R], int(coefficients[m, SPECULAR_MODE])
     for k in range(n_channels):
-        s = scratch.sample[k]
-        w_r = 1.0 if mode == SPECULAR_CONSTANT else _lobe_weight(mode, 1.0, cos_v, f0[m, s], ior_n[m, s], ior_k[m, s])
+        w_r = 1.0 if mode == SPECULAR_CONSTANT else _lobe_weight(mode, 1.0, cos_v, f0[m, k], ior_n[m, k], ior_k[m, k])
         scratch.throughput[k] *= k_r * w_r / lobes[m, LOBE_MIRROR]
     return 2.0 * cos_v * nx - vx, 2.0 * cos_v * ny - vy, 2.0 * cos_v * nz - vz
 
@@ -533,16 +548,13 @@ def _dielectric_bounce(paths, tracing, scratch, n_channels, m, leaving, nx, ny, 
 
 
 @jit(inline=True)
-def _trace_path(scene, mesh, constants, sampling, paths, tracing, scratch, n_channels, ox, oy, oz, dx, dy, dz, key):
-    """One path from the camera ray o + t d: its value per channel in scratch.value (_start_path set its channels)."""
+def _trace_path(scene, mesh, constants, channels, paths, tracing, scratch, n_channels, ox, oy, oz, dx, dy, dz, key):
+    """One path from the camera ray o + t d: its value per channel in scratch.value (_start_path set its channels,
+    whose spectra ``channels`` holds)."""
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
      mesh_uv, light_vectors, light_directional, light_shadows) = scene
     coefficients, attenuation = constants
-    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
-     texture_basis) = sampling
-    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
-     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = paths
+    materials, emission, absorption = paths[0], channels.emission, channels.absorption
     (lobes, emitter_sphere, emitter_first, emitter_stop, emitter_triangles, emitter_cdf, emitter_area, sphere_emitter,
      triangle_emitter, light_samples, min_bounces, max_bounces, paths_per_pixel, seed, hero_samples) = tracing
     throughput = scratch.throughput
@@ -556,16 +568,15 @@ def _trace_path(scene, mesh, constants, sampling, paths, tracing, scratch, n_cha
     for bounce in range(max_bounces + 1):
         t, kind, index, u, v = nearest_hit(ox, oy, oz, dx, dy, dz, math.inf, scene, mesh, scratch.bvh)
         if kind == MISS:
+            environment = 0.0 if delta_only else 1.0
             for k in range(n_channels):
-                s = scratch.sample[k]
-                seen = background[s] if delta_only else background[s] + ambient_spd[s]
-                scratch.value[k] += throughput[k] * seen
+                scratch.value[k] += throughput[k] * (channels.background[k] + environment * channels.ambient[k])
             return
         px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
         gx, gy, gz, nx, ny, nz, m = hit_frame(kind, index, u, v, px, py, pz, scene, mesh, scratch.uv)
         if medium >= 0:
             for k in range(n_channels):
-                throughput[k] *= math.exp(-absorption[medium, scratch.sample[k]] * t)
+                throughput[k] *= math.exp(-absorption[medium, k] * t)
         leaving = gx * dx + gy * dy + gz * dz > 0.0
         if leaving:  # normals facing the ray
             gx, gy, gz, nx, ny, nz = -gx, -gy, -gz, -nx, -ny, -nz
@@ -584,9 +595,9 @@ def _trace_path(scene, mesh, constants, sampling, paths, tracing, scratch, n_cha
         lift = _shadow_lift(px, py, pz)
         count = light_samples if delta_only else min(light_samples, 1)
         if lobes[m, LOBE_DIFFUSE] + lobes[m, LOBE_SPECULAR] > 0.0:
-            _point_lights(scene, mesh, constants, sampling, paths, scratch, n_channels, m, px, py, pz, gx, gy, gz, nx, ny,
+            _point_lights(scene, mesh, constants, channels, paths, scratch, n_channels, m, px, py, pz, gx, gy, gz, nx, ny,
                           nz, vx, vy, vz, lift)
-            draw = _emitters(scene, mesh, constants, sampling, paths, tracing, scratch, n_channels, m, px, py, pz, gx, gy,
+            draw = _emitters(scene, mesh, constants, channels, tracing, scratch, n_channels, m, px, py, pz, gx, gy,
                              gz, nx, ny, nz, vx, vy, vz, lift, count, key, draw)
         pick = _uniform(key, draw)
         u1, u2 = _uniform(key, draw + 1), _uniform(key, draw + 2)
@@ -594,14 +605,14 @@ def _trace_path(scene, mesh, constants, sampling, paths, tracing, scratch, n_cha
         draw += _DRAWS_FIXED
         p_continuous, p_mirror = lobes[m, LOBE_DIFFUSE] + lobes[m, LOBE_SPECULAR], lobes[m, LOBE_MIRROR]
         if pick < p_continuous:
-            dx, dy, dz, pdf = _continuous_bounce(constants, sampling, tracing, scratch, n_channels, m, gx, gy, gz, nx, ny,
+            dx, dy, dz, pdf = _continuous_bounce(constants, channels, tracing, scratch, n_channels, m, gx, gy, gz, nx, ny,
                                                  nz, vx, vy, vz, pick, u1, u2)
             if not pdf > 0.0:
                 return
             ox, oy, oz = px + lift * gx, py + lift * gy, pz + lift * gz
             delta_only, last_continuous, previous_pdf, qx, qy, qz, previous_count = False, True, pdf, ox, oy, oz, count
         elif pick < p_continuous + p_mirror:
-            dx, dy, dz = _mirror_bounce(constants, sampling, paths, tracing, scratch, n_channels, m, nx, ny, nz, vx, vy, vz)
+            dx, dy, dz = _mirror_bounce(constants, channels, paths, tracing, scratch, n_channels, m, nx, ny, nz, vx, vy, vz)
             if gx * dx + gy * dy + gz * dz <= 0.0:  # an interpolated normal sent it into its own surface
                 return
             ox, oy, oz, last_continuous = px + lift * gx, py + lift * gy, pz + lift * gz, False
@@ -640,6 +651,14 @@ def trace_paths(scene, mesh, constants, sampling, paths, tracing, hero_cdf, pixe
     scratch = PathScratch(np.empty(_STACK, np.int64), np.zeros(n_samples, np.int64), np.zeros((n_samples, 3)),
                           np.zeros(n_samples), np.zeros(n_samples), np.zeros(n_samples), np.ones(n_samples),
                           np.zeros(n_samples), np.zeros((2, 3)), np.zeros((1, 3)))
+    n_materials, n_lights, heroes = diffuse.shape[0], light_spd.shape[0], max(hero_samples, 0)
+    gathered = Channels(np.zeros((n_materials, heroes)), np.zeros((n_materials, heroes)), np.zeros((n_materials, heroes)),
+                        np.zeros((n_materials, heroes)), np.zeros((n_lights, heroes)), np.zeros(heroes),
+                        np.zeros((n_materials, heroes)), np.zeros(heroes), np.zeros((n_materials, heroes)))
+    if hero_samples > 0:
+        channels = gathered
+    else:
+        channels = Channels(diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, paths[3], paths[4], paths[2])
     half_height, aspect = camera[CAMERA_HALF_HEIGHT], camera[CAMERA_ASPECT]
     x_step, y_step = 2.0 * half_height * aspect / width, 2.0 * half_height / height
     n_pixels = (row_stop - row_start) * width
@@ -658,13 +677,13 @@ def trace_paths(scene, mesh, constants, sampling, paths, tracing, hero_cdf, pixe
                     scratch.pixel_value[k] = 0.0
                 for j in range(paths_per_pixel):
                     key = np.uint64(_uniform(seed, (pixel_offset + pixel) * paths_per_pixel + j) * 9007199254740992.0)
-                    n_channels = _start_path(sampling, tracing, hero_cdf, scratch, key)
+                    n_channels = _start_path(sampling, paths, tracing, hero_cdf, gathered, scratch, key)
                     jx, jy = _uniform(key, 1 << 40), _uniform(key, (1 << 40) + 1)
                     if stratified:
                         jx, jy = ((j % side) + jx) / side, ((j // side) + jy) / side
                     ox, oy, oz, dx, dy, dz = _ray(camera, (column + jx) * x_step - half_height * aspect,
                                                   half_height - (row + jy) * y_step)
-                    _trace_path(scene, mesh, constants, sampling, paths, tracing, scratch, n_channels, ox, oy, oz, dx, dy, dz,
+                    _trace_path(scene, mesh, constants, channels, paths, tracing, scratch, n_channels, ox, oy, oz, dx, dy, dz,
                                 key)
                     x, y, z = 0.0, 0.0, 0.0
                     for k in range(n_channels):
