@@ -323,6 +323,8 @@ def _compile_notice(numba_event: Any) -> Any:
             module = getattr(getattr(event.data.get("dispatcher"), "py_func", None), "__module__", "")
             what = ("the recursive kernel (first run only: this takes minutes; later runs load it from the numba cache)"
                     if module.endswith(".transport") else
+                    "the path tracer (first run only: about a minute; later runs load it from the numba cache)"
+                    if module.endswith("._kernels.path") else
                     "the kernels (first run only; later runs load them from the numba cache)")
             tqdm.write(f"compiling {what}", file=sys.stderr)
 
