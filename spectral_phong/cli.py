@@ -341,7 +341,9 @@ def _render_scene(args: argparse.Namespace, path: Path, starting: Any) -> int:
 
     start_up = _seconds_since_start()  # interpreter, imports and argument parsing
     changes = _overrides(args)
+    tick = time.perf_counter()
     scene = load_scene(path, changes)
+    loading = time.perf_counter() - tick  # parsing it, reading its meshes (VTK's import included) and spectra
     settings = scene.render
     _Activity.now = f"rendering {path}"
     progress = not args.quiet and sys.stderr.isatty()
@@ -354,7 +356,8 @@ def _render_scene(args: argparse.Namespace, path: Path, starting: Any) -> int:
         if progress:
             stack.enter_context(numba_event.install_listener("numba:compile", _compile_notice(numba_event)))
         if settings.outputs == ("zarr",):
-            return _stream_to_zarr(args, path, scene, changes, client, progress, start_up, started, compiled, cluster_start)
+            return _stream_to_zarr(args, path, scene, changes, client, progress, start_up + loading, started, compiled,
+                                   cluster_start)
         if client is not None:
             from .distributed import render_distributed
 
@@ -386,7 +389,7 @@ def _render_scene(args: argparse.Namespace, path: Path, starting: Any) -> int:
     total = _seconds_since_start()
     print(f"{path.stem}: {result.method} ({result.reason}), {result.xyz.shape[1]}×{result.xyz.shape[0]}, "
           f"{result.n_wavelengths} wavelengths; "
-          f"{_summary(total, start_up, elapsed, sum(compiled), result.seconds, files, sum(compiled_for_files))}")
+          f"{_summary(total, start_up, loading, elapsed, sum(compiled), result.seconds, files, sum(compiled_for_files))}")
     return 0
 
 
@@ -410,15 +413,16 @@ def _stream_to_zarr(args: argparse.Namespace, path: Path, scene: Any, changes: l
     return 0
 
 
-def _summary(total: float, start_up: float, rendering: float, compiling: float, stages: dict[str, float],
+def _summary(total: float, start_up: float, loading: float, rendering: float, compiling: float, stages: dict[str, float],
              files: dict[str, float], compiling_for_files: float = 0.0) -> str:
-    """``T s: start-up …, render … (numba compile …; stages …), files … (numba compile …; each, with its
-    colour conversion), other …`` — the parts add up to the wall time T the user waited."""
+    """``T s: start-up …, scene file …, render … (numba compile …; stages …), files … (numba compile …; each, with
+    its colour conversion), other …`` — the parts add up to the wall time T the user waited."""
     writing = sum(files.values())
     split = ", ".join(f"{stage} {seconds:.2f} s" for stage, seconds in stages.items())
     each = ", ".join(f"{Path(name).name} {seconds:.2f} s" for name, seconds in files.items())
-    other = total - start_up - rendering - writing
-    return (f"{total:.2f} s: start-up {start_up:.2f} s, render {rendering:.2f} s (numba compile {compiling:.2f} s; {split}), "
+    other = total - start_up - loading - rendering - writing
+    return (f"{total:.2f} s: start-up {start_up:.2f} s, scene file {loading:.2f} s, render {rendering:.2f} s "
+            f"(numba compile {compiling:.2f} s; {split}), "
             f"files {writing:.2f} s (numba compile {compiling_for_files:.2f} s; {each}), other {other:.2f} s → {', '.join(files)}")
 
 

@@ -145,24 +145,25 @@ def test_cli_summary_accounts_for_the_whole_wall_time(tmp_path):
     assert completed.returncode == 0, completed.stderr
     summary = completed.stdout.strip().splitlines()[-1]
     total = float(re.search(r"; ([\d.]+) s: start-up", summary)[1])
-    parts = [float(re.search(rf"{name} ([\d.]+) s", summary)[1]) for name in ("start-up", "render", "files", "other")]
+    parts = [float(re.search(rf"{name} ([\d.]+) s", summary)[1]) for name in ("start-up", "scene file", "render", "files",
+                                                                                 "other")]
     stages = [float(x) for x in re.findall(r"(?:setup|geometry|illumination|bvh|auto) ([\d.]+) s", summary)]
     files = [float(x) for x in re.findall(r"ball(?:_spectral)?\.(?:exr|png) ([\d.]+) s", summary)]
     # Each figure is rounded to 0.01 s: a sum of n of them may be off from the rounded figure they add up to by
     # (n + 1) × 0.005 (that figure's own rounding too), and by a float's rounding of the difference.
     rounding = 0.005 + 1e-9
     assert abs(sum(parts) - total) <= (len(parts) + 1) * rounding, summary
-    assert sum(stages) <= parts[1] + (len(stages) + 1) * rounding, summary
-    assert abs(sum(files) - parts[2]) <= (len(files) + 1) * rounding, summary
+    assert sum(stages) <= parts[2] + (len(stages) + 1) * rounding, summary
+    assert abs(sum(files) - parts[3]) <= (len(files) + 1) * rounding, summary
     compiles = [float(x) for x in re.findall(r"\(numba compile ([\d.]+) s", summary)]
-    assert len(compiles) == 2 and compiles[0] <= parts[1] + 0.005 and compiles[1] <= parts[2] + 0.005, summary
+    assert len(compiles) == 2 and compiles[0] <= parts[2] + 0.005 and compiles[1] <= parts[3] + 0.005, summary
     # The total runs from the process's own start (/proc: in clock ticks, 10 ms) to the last file
     # written: inside the wait give or take a tick and the rounding, short of it by no more than
     # the interpreter's start and exit.
     tick = 1.0 / os.sysconf("SC_CLK_TCK")
     assert waited - 1.0 <= total <= waited + tick + 0.005, (total, waited)
-    # What no part names (reading a small scene file, printing) is a sliver of the files' time.
-    assert parts[2] >= 0.02 and parts[3] <= 0.1, summary
+    # What no part names (printing) is a sliver of the files' time.
+    assert parts[3] >= 0.02 and parts[4] <= 0.1, summary
 
 
 _HEAVY = ("matplotlib", "pyvista", "colour", "numba", "scipy", "spectral_phong._kernels")
