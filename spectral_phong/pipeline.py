@@ -317,13 +317,10 @@ def render_rows(prepared: PreparedRender, row_start: int, row_stop: int, progres
                 band_stop = min(band_start + rows_per_band, last)
                 n_band = (band_stop - band_start) * width
                 rows = slice(band_start - first, band_stop - first)
-                outputs = (xyz[rows].reshape(n_band, 3), spectral_image[rows].reshape(n_band, centres.size), bound[:n_band])
-                if standard_error is None:
-                    geometry = illumination.render_rows(scene, width, height, band_start, band_stop, *outputs,
-                                                        parallel=share_bands)
-                else:
-                    geometry = illumination.render_rows(scene, width, height, band_start, band_stop, *outputs,
-                                                        parallel=share_bands, error_out=standard_error[rows].reshape(n_band, 3))
+                estimate = {} if standard_error is None else {"error_out": standard_error[rows].reshape(n_band, 3)}
+                geometry = illumination.render_rows(scene, width, height, band_start, band_stop, xyz[rows].reshape(n_band, 3),
+                                                    spectral_image[rows].reshape(n_band, centres.size), bound[:n_band],
+                                                    parallel=share_bands, **estimate)
                 bounds[worker] = max(bounds[worker], float(bound[:n_band].max()))
                 stage_seconds[worker] += geometry, time.perf_counter() - tick - geometry
                 bar.update()
