@@ -95,14 +95,21 @@ def borrowed(typingctx, arrays):  # type: ignore[no-untyped-def]
     if not isinstance(arrays, types.BaseTuple):
         return None
 
-    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
-        (value,) = args
-        for index, member in enumerate(arrays.types):
-            if isinstance(member, types.Array):
-                array = cgutils.create_struct_proxy(member)(context, builder, value=builder.extract_value(value, index))
-                array.meminfo = cgutils.get_null_value(array.meminfo.type)
-                value = builder.insert_value(value, array._getvalue(), index)
+    def detached(context, builder, member, value):  # type: ignore[no-untyped-def]
+        """``value`` of type ``member`` with every array's meminfo null, in nested tuples too: an array left counted
+        would be released at the end of the kernel's scope without having been retained."""
+        if isinstance(member, types.Array):
+            array = cgutils.create_struct_proxy(member)(context, builder, value=value)
+            array.meminfo = cgutils.get_null_value(array.meminfo.type)
+            return array._getvalue()
+        if isinstance(member, types.BaseTuple):
+            for index, inner in enumerate(member.types):
+                value = builder.insert_value(value, detached(context, builder, inner, builder.extract_value(value, index)),
+                                             index)
         return value
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        return detached(context, builder, arrays, args[0])
 
     return arrays(arrays), codegen
 

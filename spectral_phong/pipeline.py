@@ -23,7 +23,7 @@ from ._types import FloatArray
 from .colorimetry import delta_e_2000, xyz_to_srgb
 from .geometry import TILE
 from .method_names import METHOD_NAMES
-from .methods import METHODS, Illumination, choose_method, unbounded_causes
+from .methods import METHODS, Illumination, choose_method, lit_by_emitters, unbounded_causes
 from .scene import Scene, SceneError
 from .schema import field_rules
 
@@ -223,6 +223,9 @@ def result_of(prepared: PreparedRender, xyz: FloatArray, spectral_image: np.ndar
     elif scene.recursive:
         reason += (f"; recursion to weight {scene.render.min_weight:g} (depth ≤ {scene.render.max_depth}), "
                    f"{_bound_text(scene, truncation_bound)}")
+        if draws := lit_by_emitters(scene):
+            reason += (f"; emitters light by {scene.render.light_samples} draw(s) each per shading point ({draws} "
+                       f"lights; their geometric factor estimated)")
     return RenderResult(
         xyz=xyz,
         spectral=spectral_image if centres.size else None,

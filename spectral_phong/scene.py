@@ -118,7 +118,8 @@ class RenderSettings:
     indirect: str = rule("indirect", "choice", "ambient", "indirect light: ambient (the local model's I_a k_a O_d), path "
                          "(global illumination by spectral path tracing) or auto (ambient where it is within tolerance)",
                          choices=INDIRECT_MODES)
-    light_samples: int = rule("light_samples", "integer", 16, "path mode: samples of each emitter per path vertex",
+    light_samples: int = rule("light_samples", "integer", 16, "draws of each emitter per shading point (path mode: at "
+                              "a path's first vertex); 0: none, and the local model's emitters light nothing",
                               low=0, high=4096)
     min_bounces: int = rule("min_bounces", "integer", 3, "path mode: bounces before Russian roulette may end a path",
                             low=0, high=1024)
@@ -440,6 +441,20 @@ def path_refusal(scene: Scene) -> tuple[str, str] | None:
     return None
 
 
+def emitting_plane(scene: Scene) -> tuple[str, str] | None:
+    """(key, why) where an emitting plane would light the scene (render.light_samples > 0), which it cannot: an
+    emitter lights by its area, and an infinite plane does not bound it (None: no such plane)."""
+    if not scene.render.light_samples:
+        return None
+    for index, shape in enumerate(scene.objects):
+        if isinstance(shape, Plane) and scene.materials[shape.material].emits:
+            return (f"objects[{index}].material", f"an emitter lights the scene by its area (render.light_samples = "
+                                                  f"{scene.render.light_samples}), which an infinite plane does not bound: "
+                                                  f"make the emitter a sphere or a mesh (e.g. a quad), or set "
+                                                  f"render.light_samples = 0 to keep emitters seen but not lighting")
+    return None
+
+
 class _Parser:
     """Walks the scene mapping, keeping the key path for error messages."""
 
@@ -551,6 +566,8 @@ class _Parser:
         if scene.recursive:
             scene = replace(scene, objects=self.recursive_objects(scene))
         if scene.render.indirect != "ambient" and (refusal := path_refusal(scene)):
+            raise self.fail(*refusal)
+        if refusal := emitting_plane(scene):
             raise self.fail(*refusal)
         if not scene.white().integral() > 0.0:
             raise self.fail("render.white", "the scene has no white to normalise by: give render.white, a light or an "

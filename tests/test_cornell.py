@@ -73,11 +73,12 @@ def test_the_walls_face_into_the_box_and_the_light_faces_down(scene):
     assert np.all(np.cross(b - a, c - a)[:, 1] < 0.0)
 
 
-def test_the_stand_in_point_light_has_the_panels_power(scene):
-    # A panel of emission E (radiance E/π) and area A sends E A/π along its normal: the point light's intensity.
+def test_the_panel_alone_lights_the_local_box_and_the_floor_below_shows_its_reflectance(scene):
+    # A panel of emission E (radiance E/π) and area A gives a point d below its centre about E A/(π d²): E is chosen
+    # so that this is 1 at the floor, d = 548.8 mm (validation emitter_light_polygon checks the exact irradiance).
     panel = scene.materials[3]
-    assert math.isclose(panel.emission_intensity * 130.0 * 105.0 / math.pi, scene.lights[0].intensity, rel_tol=1e-4)
-    assert math.isclose(scene.lights[0].intensity, CEILING_MM**2, rel_tol=1e-6)  # the floor below shows its reflectance
+    assert not scene.lights and scene.render.light_samples > 0 and scene.render.indirect == "ambient"
+    assert math.isclose(panel.emission_intensity * 130.0 * 105.0 / math.pi, CEILING_MM**2, rel_tol=1e-4)
 
 
 def test_the_camera_is_the_published_pinhole(scene):

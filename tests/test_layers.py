@@ -15,7 +15,8 @@ LAYERS = ["_types", "_jit", "_kernels", "_provenance", "_tables", "schema", "sce
           "fresnel", "illumination", "geometry", "mesh_files", "mesh", "method_names", "scene", "methods", "pipeline", "output",
           "cube", "distributed", "sweep", "validation", "bench", "report", "scene_report", "view", "explore",
           "explore_page", "cli", "__init__"]
-METHOD_LAYERS = ["sampling", "quadrature", "factorized", "shading", "transport", "path", "strategies", "registry", "auto", "__init__"]
+METHOD_LAYERS = ["sampling", "quadrature", "factorized", "emitters", "shading", "transport", "path", "strategies", "registry",
+                 "auto", "__init__"]
 KERNEL_IMPORTS = {"numpy", "math", "cmath", "numba", "typing"}  # typing: the NamedTuples of a kernel's own state
 MODULES = sorted(PACKAGE.glob("*.py")) + sorted((PACKAGE / "methods").glob("*.py")) + sorted(VALIDATION.glob("*.py"))
 
@@ -116,15 +117,19 @@ def test_a_second_method_list_is_detected(tmp_path):
 def kernel_unpackings():
     """(kernel file, argument, names) of every ``a, b, … = argument`` (or ``= borrowed(argument)``) unpacking
     of a kernel input."""
+    from spectral_phong._kernels.path import Channels
     from spectral_phong._kernels.transport import FineLeaves
     from spectral_phong.geometry import GeometryBuffer, MeshArrays, TraceScene
     from spectral_phong.illumination import ShadingConstants
     from spectral_phong.methods import FactorizedTerms, PathConstants, PathNodes, SpectralSampling
+    from spectral_phong.methods.emitters import Emitters
+    from spectral_phong.methods.path import PathTracing
     from spectral_phong.texture import TextureMaps
 
     inputs = {"scene": TraceScene, "mesh": MeshArrays, "out": GeometryBuffer, "geometry": GeometryBuffer,
               "constants": ShadingConstants, "sampling": SpectralSampling, "terms": FactorizedTerms, "maps": TextureMaps,
-              "paths": PathConstants, "nodes": PathNodes, "leaves": FineLeaves}
+              "paths": PathConstants, "nodes": PathNodes, "leaves": FineLeaves, "emitters": Emitters, "tracing": PathTracing,
+              "channels": Channels}
     found = []
     for path in sorted((PACKAGE / "_kernels").glob("*.py")):
         for node in ast.walk(ast.parse(path.read_text())):
@@ -143,6 +148,7 @@ def test_kernels_unpack_their_inputs_under_the_field_names():
     # Kernels receive the named tuples as plain ones: the names at the unpacking are the contract.
     unpackings = kernel_unpackings()
     assert {argument for _, argument, _, _ in unpackings} == {"scene", "mesh", "out", "geometry", "constants", "sampling",
-                                                               "terms", "maps", "paths", "nodes", "leaves"}
+                                                               "terms", "maps", "paths", "nodes", "leaves", "emitters",
+                                                               "tracing", "channels"}
     for path, argument, names, fields in unpackings:
         assert names == fields, (path, argument)

@@ -70,7 +70,9 @@ def ior_on_grid(ior) -> np.ndarray:
 
 
 def scene_of(materials, objects, render=None, base_dir=None, **sections):
-    settings = {"width": 1, "height": 1, "spectral_step": 0, "white": "illuminant:D65", "min_weight": 0.0} | (render or {})
+    # light_samples 0: the emitting planes here are seen, and light nothing (an infinite plane has no area to draw from)
+    settings = {"width": 1, "height": 1, "spectral_step": 0, "white": "illuminant:D65", "min_weight": 0.0,
+                "light_samples": 0} | (render or {})
     return sp.Scene.from_dict({"render": settings, "materials": materials, "objects": objects} | sections, source="planted",
                               base_dir=base_dir)
 

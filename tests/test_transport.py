@@ -282,9 +282,10 @@ def test_a_path_of_scalar_weight_adds_the_sums_its_samples_would(method):
 
 
 def test_adaptive_sums_a_scalar_weighted_path_on_the_1_nm_grid():
-    # Unshadowed, the floor seen directly is lit along paths of scalar weight: adaptive adds their terms' 1 nm sums,
+    # Unshadowed (and unlit by the slit, whose shadow rays cross glass), the floor seen directly is lit along paths of
+    # scalar weight: adaptive adds their terms' 1 nm sums,
     # reference's to rounding, where its coarse nodes alone (the sampled evaluation at 5 nm) err by far more.
-    scene = glass_scene(32, "render.spectral_step=0", "lights.0.shadows=false")
+    scene = glass_scene(32, "render.spectral_step=0", "lights.0.shadows=false", "render.light_samples=0")
     floor = (scene_materials_hit(scene) == [m.name for m in scene.materials].index("floor")).reshape(-1)
     reference = sp.render(scene, "reference", spectral=False).xyz.reshape(-1, 3)[floor]
     illumination = prepare_transport(scene, "adaptive", spectral=False)

@@ -58,7 +58,10 @@ STABLE_FRACTION = 0.85
 
 
 def scene_of(materials, objects, size=12, render=None, **sections):
-    data = {"render": {"width": size, "height": size, "white": "illuminant:D65", "max_depth": 8, "min_weight": 0.0}
+    # light_samples 0: the oracle's emitters are seen and light nothing; their light is checked against closed forms
+    # (tests/test_emitter_lights.py, validation/emitter_lights.py)
+    data = {"render": {"width": size, "height": size, "white": "illuminant:D65", "max_depth": 8, "min_weight": 0.0,
+                       "light_samples": 0}
             | (render or {}), "materials": materials, "objects": objects} | sections
     return sp.Scene.from_dict(data, source="test")
 

@@ -38,6 +38,8 @@ CHECKS: dict[str, tuple[str, str]] = {
     "snell_dispersion": ("snell_dispersion", "run"),
     "fresnel_energy": ("fresnel_energy", "run"),
     "depth_convergence": ("depth_convergence", "run"),
+    "emitter_light_sphere": ("emitter_lights", "run_sphere"),
+    "emitter_light_polygon": ("emitter_lights", "run_polygon"),
     "interreflection_furnace": ("interreflection_furnace", "run"),
     "sphere_emitter": ("global_illumination", "run_sphere_emitter"),
     "small_emitter_limit": ("global_illumination", "run_small_emitter"),

@@ -105,6 +105,13 @@ def path_methods(scene: sp.Scene) -> list[str]:
     return [name for name, method in METHODS.items() if not method.refusal(scene)]
 
 
+def exact_methods(scene: sp.Scene) -> list[str]:
+    """The methods exact on ``scene`` by construction (the registry's exact_on)."""
+    from spectral_phong.methods import METHODS
+
+    return [name for name, method in METHODS.items() if method.exact_on(scene) is not None]
+
+
 def path_mean(result: sp.RenderResult, mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The mean XYZ of a path-traced render's pixels (those of ``mask``) and its standard error: the pixels' own
     standard errors combined, each pixel an independent estimate."""

@@ -242,6 +242,17 @@ _SPHERE, _PLANE, _TRIANGLE = 0, 1, 2  # kinds of primary hit
 
 
 @jit(inline=True)
+def winding_normal(vertices, a, b, c):
+    """Unit normal (b − a) × (c − a) of the triangle abc (out of a closed mesh wound anticlockwise from outside), and
+    |(b − a) × (c − a)|."""
+    e1x, e1y, e1z = vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1], vertices[b, 2] - vertices[a, 2]
+    e2x, e2y, e2z = vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1], vertices[c, 2] - vertices[a, 2]
+    gx, gy, gz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+    length = math.sqrt(gx * gx + gy * gy + gz * gz)
+    return gx / length, gy / length, gz / length, length
+
+
+@jit(inline=True)
 def camera_cone(camera, height):
     """(width at the camera, spread per unit of t) of a pixel's ray cone [AkenineMoller2019]: a pixel's height
     2 tan(fov/2) / H as its spread (perspective), or as its width (orthographic)."""

@@ -22,7 +22,7 @@ the mean radiance per spectral band.
 
 Inputs: ``scene``, ``mesh`` as the other kernels' (geometry.TraceScene, MeshArrays); ``constants`` the
 ShadingConstants; ``sampling`` a SpectralSampling; ``paths`` the recursion's PathConstants (material rows PATH_*,
-n_λ, σ_λ, E_λ, B_λ); ``tracing`` a spectral_phong.methods.path.PathTracing (the emitters, lobe probabilities and
+n_λ, σ_λ, E_λ, B_λ); ``tracing`` a spectral_phong.methods.path.PathTracing (the lobe probabilities and
 limits); ``hero_cdf`` hero's cumulative density over the samples (empty: every sample on every path).
 """
 
@@ -33,10 +33,10 @@ import numpy as np
 
 from .._jit import PARALLEL_TASKS, borrowed, jit
 from .bvh import _STACK, any_triangle
+from .emitters import EMITTER_SHRINK, around, emitter_pdf_at, hit_emitter, sample_emitter
 from .fresnel import fresnel_exact, fresnel_schlick
 from .geometry import (
     _SPHERE,
-    _TRIANGLE,
     CAMERA_ASPECT,
     CAMERA_HALF_HEIGHT,
     MISS,
@@ -71,7 +71,6 @@ from .transport import (
     SHADOW_CLEAR,
     SHADOW_FILTERED,
     _to_light,
-    _winding_normal,
     dielectric_fresnel,
     hit_frame,
     nearest_hit,
@@ -87,7 +86,6 @@ LOBE_COLUMNS = 4
 _DRAWS_FIXED = 8  # the lobe, its two directions, Russian roulette, spare
 _PIXEL_BLOCK = 4  # pixels dealt to a task at a time: a path-traced pixel is heavy, small blocks balance the threads
 _INV_PI = 1.0 / math.pi
-_SHADOW_SHRINK = 1e-7  # × the distance: a shadow ray towards an emitter's point stops short of that surface
 
 
 class Channels(NamedTuple):
@@ -122,23 +120,6 @@ class PathScratch(NamedTuple):
     brdf: np.ndarray
     path_xyz: np.ndarray
     uv: np.ndarray
-
-
-@jit(inline=True)
-def _onb(nx, ny, nz):
-    """Two unit vectors completing n to a right-handed orthonormal frame [Duff2017]."""
-    sign = 1.0 if nz >= 0.0 else -1.0
-    a = -1.0 / (sign + nz)
-    b = nx * ny * a
-    return 1.0 + sign * nx * nx * a, sign * b, -sign * nx, b, sign + ny * ny * a, -ny
-
-
-@jit(inline=True)
-def _around(nx, ny, nz, cos_t, sin_t, phi):
-    """The unit direction at polar cos_t, sin_t and azimuth phi about unit n."""
-    tx, ty, tz, bx, by, bz = _onb(nx, ny, nz)
-    c, s = math.cos(phi) * sin_t, math.sin(phi) * sin_t
-    return c * tx + s * bx + cos_t * nx, c * ty + s * by + cos_t * ny, c * tz + s * bz + cos_t * nz
 
 
 @jit(inline=True)
@@ -225,110 +206,6 @@ def _power_heuristic(a, b):
 
 
 @jit(inline=True)
-def _sphere_emitter_pdf(spheres, s, px, py, pz, qx, qy, qz):
-    """Density per solid angle, seen from p, of sampling sphere s towards its point q: uniform in the cone it
-    subtends from outside, by area from inside or on it."""
-    cx, cy, cz, r = spheres[s, SPHERE_CENTRE], spheres[s, SPHERE_CENTRE + 1], spheres[s, SPHERE_CENTRE + 2], spheres[s, SPHERE_RADIUS]
-    wx, wy, wz = cx - px, cy - py, cz - pz
-    centre2 = wx * wx + wy * wy + wz * wz
-    if centre2 > r * r * (1.0 + 1e-9):
-        sin2 = r * r / centre2
-        cos_max = math.sqrt(max(1.0 - sin2, 0.0))
-        return 1.0 / (2.0 * math.pi * (sin2 / (1.0 + cos_max)))
-    dx, dy, dz = qx - px, qy - py, qz - pz
-    distance2 = dx * dx + dy * dy + dz * dz
-    cos_e = abs((qx - cx) * dx + (qy - cy) * dy + (qz - cz) * dz) / (r * math.sqrt(distance2))
-    return distance2 / max(cos_e * 4.0 * math.pi * r * r, 1e-300)
-
-
-@jit(inline=True)
-def _triangle_emitter_pdf(area, distance2, cos_e):
-    """Density per solid angle of sampling a mesh emitter of total ``area`` by area, at distance² and |cos θ_e|."""
-    return distance2 / max(cos_e * area, 1e-300)
-
-
-@jit(inline=True)
-def _sample_emitter(scene, mesh, tracing, e, px, py, pz, u1, u2):
-    """A point q of emitter e drawn from p (u1, u2 uniform): (unit direction to q, distance, density per solid
-    angle); a density of 0 where none can be drawn."""
-    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
-     mesh_uv, light_vectors, light_directional, light_shadows) = scene
-    vertices, triangles, order, node_min, node_max, child, leaf, edges = mesh
-    (lobes, emitter_sphere, emitter_first, emitter_stop, emitter_triangles, emitter_cdf, emitter_area, sphere_emitter,
-     triangle_emitter, light_samples, min_bounces, max_bounces, paths_per_pixel, seed, hero_samples) = tracing
-    s = emitter_sphere[e]
-    if s >= 0:
-        cx, cy, cz = spheres[s, SPHERE_CENTRE], spheres[s, SPHERE_CENTRE + 1], spheres[s, SPHERE_CENTRE + 2]
-        r = spheres[s, SPHERE_RADIUS]
-        wx, wy, wz = cx - px, cy - py, cz - pz
-        centre2 = wx * wx + wy * wy + wz * wz
-        if centre2 > r * r * (1.0 + 1e-9):
-            centre = math.sqrt(centre2)
-            sin2 = r * r / centre2
-            cos_max = math.sqrt(max(1.0 - sin2, 0.0))
-            one_minus = u1 * sin2 / (1.0 + cos_max)  # 1 − cos θ, uniform in [0, 1 − cos θ_max]
-            cos_t = 1.0 - one_minus
-            sin_t = math.sqrt(max(one_minus * (2.0 - one_minus), 0.0))
-            dx, dy, dz = _around(wx / centre, wy / centre, wz / centre, cos_t, sin_t, 2.0 * math.pi * u2)
-            t = _sphere_t(px, py, pz, dx, dy, dz, cx, cy, cz, r, 0.0)
-            if not t < math.inf:
-                return dx, dy, dz, 0.0, 0.0
-            return dx, dy, dz, t, 1.0 / (2.0 * math.pi * (sin2 / (1.0 + cos_max)))
-        z = 1.0 - 2.0 * u1
-        ring = math.sqrt(max(1.0 - z * z, 0.0))
-        phi = 2.0 * math.pi * u2
-        qx, qy, qz = cx + r * ring * math.cos(phi), cy + r * ring * math.sin(phi), cz + r * z
-    else:
-        first, stop = emitter_first[e], emitter_stop[e]
-        low, high = first, stop - 1
-        while low < high:  # the triangle whose cell of the cumulative area holds u1
-            middle = (low + high) // 2
-            if emitter_cdf[middle] <= u1:
-                low = middle + 1
-            else:
-                high = middle
-        below = emitter_cdf[low - 1] if low > first else 0.0
-        u1 = min(max((u1 - below) / max(emitter_cdf[low] - below, 1e-300), 0.0), 1.0)
-        i = emitter_triangles[low]
-        a, b, c = triangles[i, 0], triangles[i, 1], triangles[i, 2]
-        root = math.sqrt(u1)
-        wa, wb = 1.0 - root, u2 * root
-        wc = 1.0 - wa - wb
-        qx = wa * vertices[a, 0] + wb * vertices[b, 0] + wc * vertices[c, 0]
-        qy = wa * vertices[a, 1] + wb * vertices[b, 1] + wc * vertices[c, 1]
-        qz = wa * vertices[a, 2] + wb * vertices[b, 2] + wc * vertices[c, 2]
-    dx, dy, dz = qx - px, qy - py, qz - pz
-    distance2 = dx * dx + dy * dy + dz * dz
-    if not distance2 > 0.0:
-        return 0.0, 0.0, 1.0, 0.0, 0.0
-    distance = math.sqrt(distance2)
-    dx, dy, dz = dx / distance, dy / distance, dz / distance
-    if s >= 0:
-        return dx, dy, dz, distance, _sphere_emitter_pdf(spheres, s, px, py, pz, qx, qy, qz)
-    gx, gy, gz, _ = _winding_normal(vertices, a, b, c)
-    cos_e = -(gx * dx + gy * dy + gz * dz)  # a mesh emits on the side its winding faces
-    if not cos_e > 0.0:
-        return dx, dy, dz, distance, 0.0
-    return dx, dy, dz, distance, _triangle_emitter_pdf(emitter_area[e], distance2, cos_e)
-
-
-@jit(inline=True)
-def _emitter_pdf_at(scene, mesh, tracing, e, px, py, pz, qx, qy, qz, gx, gy, gz):
-    """The density _sample_emitter gives, from p, to emitter e's point q of unit geometric normal g."""
-    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
-     mesh_uv, light_vectors, light_directional, light_shadows) = scene
-    (lobes, emitter_sphere, emitter_first, emitter_stop, emitter_triangles, emitter_cdf, emitter_area, sphere_emitter,
-     triangle_emitter, light_samples, min_bounces, max_bounces, paths_per_pixel, seed, hero_samples) = tracing
-    s = emitter_sphere[e]
-    if s >= 0:
-        return _sphere_emitter_pdf(spheres, s, px, py, pz, qx, qy, qz)
-    dx, dy, dz = qx - px, qy - py, qz - pz
-    distance2 = dx * dx + dy * dy + dz * dz
-    cos_e = abs(gx * dx + gy * dy + gz * dz) / math.sqrt(distance2)
-    return _triangle_emitter_pdf(emitter_area[e], distance2, cos_e)
-
-
-@jit(inline=True)
 def _blocked(ox, oy, oz, dx, dy, dz, reach, scene, mesh, stack):
     """Whether any surface lies on the ray before ``reach``: an emitter's shadow ray, which any hit ends."""
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
@@ -342,18 +219,6 @@ def _blocked(ox, oy, oz, dx, dy, dz, reach, scene, mesh, stack):
         if _plane_t(ox, oy, oz, dx, dy, dz, planes, s, 0.0) < reach:
             return True
     return any_triangle(ox, oy, oz, dx, dy, dz, reach, edges, order, node_min, node_max, child, leaf, stack)
-
-
-@jit(inline=True)
-def _hit_emitter(tracing, kind, index):
-    """The emitter id of the surface hit (-1: none of the sampled emitters)."""
-    (lobes, emitter_sphere, emitter_first, emitter_stop, emitter_triangles, emitter_cdf, emitter_area, sphere_emitter,
-     triangle_emitter, light_samples, min_bounces, max_bounces, paths_per_pixel, seed, hero_samples) = tracing
-    if kind == _SPHERE:
-        return sphere_emitter[index]
-    if kind == _TRIANGLE:
-        return triangle_emitter[index]
-    return -1
 
 
 @jit(inline=True)
@@ -400,7 +265,7 @@ def _point_lights(scene, mesh, constants, channels, paths, scratch, n_channels, 
 
 
 @jit(inline=True)
-def _emitters(scene, mesh, constants, channels, tracing, scratch, n_channels, m, px, py, pz, gx, gy, gz, nx, ny, nz,
+def _emitters(scene, mesh, constants, channels, lobes, emitters, scratch, n_channels, m, px, py, pz, gx, gy, gz, nx, ny, nz,
               vx, vy, vz, lift, count, key, draw):
     """Next-event estimation of every emitter by ``count`` stratified draws, each weighted by the power heuristic
     against BRDF sampling; returns the next draw. Where f = k_d O_dλ/π + k_s lobe, the draws' geometric
@@ -409,26 +274,25 @@ def _emitters(scene, mesh, constants, channels, tracing, scratch, n_channels, m,
      mesh_uv, light_vectors, light_directional, light_shadows) = scene
     coefficients, attenuation = constants
     diffuse, f0, ior_n, ior_k, light, ambient, emission, background, absorption = channels
-    (lobes, emitter_sphere, emitter_first, emitter_stop, emitter_triangles, emitter_cdf, emitter_area, sphere_emitter,
-     triangle_emitter, light_samples, min_bounces, max_bounces, paths_per_pixel, seed, hero_samples) = tracing
+    (emitter_sphere, emitter_first, emitter_stop, emitter_triangles, emitter_cdf, emitter_area, sphere_emitter,
+     triangle_emitter, emitter_material, light_samples) = emitters
     ox, oy, oz = px + lift * gx, py + lift * gy, pz + lift * gz
     plain = _plain(coefficients, m)
     k_d, k_s, shininess = coefficients[m, K_D], coefficients[m, K_S], coefficients[m, SHININESS]
     if nx * vx + ny * vy + nz * vz <= 0.0:
         return draw + 2 * count * emitter_first.shape[0]
     for e in range(emitter_first.shape[0]):
-        s = emitter_sphere[e]
-        emitter_material = sphere_material[s] if s >= 0 else mesh_material[emitter_triangles[emitter_first[e]]]
+        source = emitter_material[e]
         geometric, lobed = 0.0, 0.0
         for j in range(count):
             u1 = (j + _uniform(key, draw)) / count
             u2 = _uniform(key, draw + 1)
             draw += 2
-            lx, ly, lz, distance, pdf = _sample_emitter(scene, mesh, tracing, e, ox, oy, oz, u1, u2)
+            lx, ly, lz, distance, pdf = sample_emitter(scene, mesh, emitters, e, ox, oy, oz, u1, u2)
             cos_l = nx * lx + ny * ly + nz * lz
             if not pdf > 0.0 or gx * lx + gy * ly + gz * lz <= 0.0 or cos_l <= 0.0:
                 continue
-            reach = distance * (1.0 - _SHADOW_SHRINK)  # from the lifted origin
+            reach = distance * (1.0 - EMITTER_SHRINK)  # from the lifted origin
             if _blocked(ox, oy, oz, lx, ly, lz, reach, scene, mesh, scratch.bvh):
                 continue
             weight = _power_heuristic(count * pdf, _continuous_pdf(lobes, constants, m, nx, ny, nz, vx, vy, vz, lx, ly, lz))
@@ -439,11 +303,11 @@ def _emitters(scene, mesh, constants, channels, tracing, scratch, n_channels, m,
                     lobed += scale * _lobe(shininess, nx, ny, nz, vx, vy, vz, lx, ly, lz, cos_l)
             else:
                 _brdf(constants, channels, scratch, m, n_channels, nx, ny, nz, vx, vy, vz, lx, ly, lz)
-                _add_lit(scratch, n_channels, scale, emission, emitter_material, False)
+                _add_lit(scratch, n_channels, scale, emission, source, False)
         if plain and geometric > 0.0:
             body, lobe = k_d * _INV_PI * geometric, k_s * lobed
             for k in range(n_channels):
-                scratch.value[k] += scratch.throughput[k] * (body * diffuse[m, k] + lobe) * emission[emitter_material, k]
+                scratch.value[k] += scratch.throughput[k] * (body * diffuse[m, k] + lobe) * emission[source, k]
     return draw
 
 
@@ -498,12 +362,12 @@ def _continuous_bounce(constants, channels, tracing, scratch, n_channels, m, gx,
     coefficients, attenuation = constants
     lobes = tracing[0]
     if pick < lobes[m, LOBE_DIFFUSE] or coefficients[m, SHININESS] == 0.0:
-        dx, dy, dz = _around(nx, ny, nz, math.sqrt(max(1.0 - u1, 0.0)), math.sqrt(u1), 2.0 * math.pi * u2)
+        dx, dy, dz = around(nx, ny, nz, math.sqrt(max(1.0 - u1, 0.0)), math.sqrt(u1), 2.0 * math.pi * u2)
     else:
         cos_n = vx * nx + vy * ny + vz * nz
         rx, ry, rz = 2.0 * cos_n * nx - vx, 2.0 * cos_n * ny - vy, 2.0 * cos_n * nz - vz
         cos_t = u1 ** (1.0 / (coefficients[m, SHININESS] + 1.0))
-        dx, dy, dz = _around(rx, ry, rz, cos_t, math.sqrt(max(1.0 - cos_t * cos_t, 0.0)), 2.0 * math.pi * u2)
+        dx, dy, dz = around(rx, ry, rz, cos_t, math.sqrt(max(1.0 - cos_t * cos_t, 0.0)), 2.0 * math.pi * u2)
     pdf = _continuous_pdf(lobes, constants, m, nx, ny, nz, vx, vy, vz, dx, dy, dz)
     if gx * dx + gy * dy + gz * dz <= 0.0 or not pdf > 0.0:
         return dx, dy, dz, 0.0
@@ -555,8 +419,9 @@ def _trace_path(scene, mesh, constants, channels, paths, tracing, scratch, n_cha
      mesh_uv, light_vectors, light_directional, light_shadows) = scene
     coefficients, attenuation = constants
     materials, emission, absorption = paths[0], channels.emission, channels.absorption
-    (lobes, emitter_sphere, emitter_first, emitter_stop, emitter_triangles, emitter_cdf, emitter_area, sphere_emitter,
-     triangle_emitter, light_samples, min_bounces, max_bounces, paths_per_pixel, seed, hero_samples) = tracing
+    lobes, min_bounces, max_bounces, paths_per_pixel, seed, hero_samples = tracing
+    emitters = paths[-1]
+    light_samples = emitters[-1]
     throughput = scratch.throughput
     draw = 1
     delta_only = True  # every bounce so far a delta lobe (or none): what the path sees is seen as in the local model
@@ -583,10 +448,10 @@ def _trace_path(scene, mesh, constants, channels, paths, tracing, scratch, n_cha
         if nx * dx + ny * dy + nz * dz > 0.0:  # an interpolated normal turned away: the geometric one instead
             nx, ny, nz = gx, gy, gz
         if materials[m, PATH_EMISSIVE] > 0.0 and (kind == _SPHERE or not leaving):  # a mesh emits on its winding's side
-            e = _hit_emitter(tracing, kind, index)
+            e = hit_emitter(emitters, kind, index)
             weight = 1.0
             if e >= 0 and last_continuous and previous_count > 0:
-                weight = _power_heuristic(previous_pdf, previous_count * _emitter_pdf_at(scene, mesh, tracing, e, qx, qy, qz,
+                weight = _power_heuristic(previous_pdf, previous_count * emitter_pdf_at(scene, mesh, emitters, e, qx, qy, qz,
                                                                                         px, py, pz, gx, gy, gz))
             _add(scratch, n_channels, weight, emission, m)
         if bounce == max_bounces:
@@ -597,7 +462,7 @@ def _trace_path(scene, mesh, constants, channels, paths, tracing, scratch, n_cha
         if lobes[m, LOBE_DIFFUSE] + lobes[m, LOBE_SPECULAR] > 0.0:
             _point_lights(scene, mesh, constants, channels, paths, scratch, n_channels, m, px, py, pz, gx, gy, gz, nx, ny,
                           nz, vx, vy, vz, lift)
-            draw = _emitters(scene, mesh, constants, channels, tracing, scratch, n_channels, m, px, py, pz, gx, gy,
+            draw = _emitters(scene, mesh, constants, channels, lobes, emitters, scratch, n_channels, m, px, py, pz, gx, gy,
                              gz, nx, ny, nz, vx, vy, vz, lift, count, key, draw)
         pick = _uniform(key, draw)
         u1, u2 = _uniform(key, draw + 1), _uniform(key, draw + 2)
@@ -645,8 +510,7 @@ def trace_paths(scene, mesh, constants, sampling, paths, tracing, hero_cdf, pixe
      mesh_uv, light_vectors, light_directional, light_shadows) = scene
     (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
      texture_basis) = sampling
-    (lobes, emitter_sphere, emitter_first, emitter_stop, emitter_triangles, emitter_cdf, emitter_area, sphere_emitter,
-     triangle_emitter, light_samples, min_bounces, max_bounces, paths_per_pixel, seed, hero_samples) = tracing
+    lobes, min_bounces, max_bounces, paths_per_pixel, seed, hero_samples = tracing
     n_samples = wavelengths.shape[0]
     scratch = PathScratch(np.empty(_STACK, np.int64), np.zeros(n_samples, np.int64), np.zeros((n_samples, 3)),
                           np.zeros(n_samples), np.zeros(n_samples), np.zeros(n_samples), np.ones(n_samples),

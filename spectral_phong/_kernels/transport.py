@@ -49,6 +49,7 @@ import numpy as np
 
 from .._jit import PARALLEL_TASKS, borrowed, jit
 from .bvh import _STACK, nearest_triangle
+from .emitters import EMITTER_SHRINK, sample_emitter
 from .geometry import (
     _PLANE,
     _SPHERE,
@@ -73,6 +74,7 @@ from .geometry import (
     plane_density,
     sphere_uv,
     triangle_density,
+    winding_normal,
 )
 from .phong import (
     ATTENUATION_C1,
@@ -126,10 +128,11 @@ MARKER_DEPTH = -1  # the depth of adaptive's marker entry, which starts the next
 # A pixel's flags and adaptive's bisection (TransportScratch.pixel): whether its shared entries hold per-sample
 # radiance (else scalar_out alone), whether a split used the 1 nm entries; the 1 nm path being traced (-1: none), the
 # next sample of the first pass, the last it traced, the intervals waiting, and the traced path's signature, terms
-# and whether it can still be interpolated; the split's material, its depth, whether its paths leave the material.
+# and whether it can still be interpolated; the split's material, its depth, whether its paths leave the material;
+# the key of the pixel's emitter draws (_draw_emitter).
 (PIXEL_PER_SAMPLE, PIXEL_SPLIT_USED, FINE_CURRENT, FINE_NEXT, FINE_PREVIOUS, FINE_INTERVALS, FINE_SIGNATURE, FINE_LEAVES,
- FINE_INTERPOLABLE, SPLIT_MATERIAL, SPLIT_DEPTH, SPLIT_LEAVING) = range(12)
-PIXEL_COLUMNS = 12
+ FINE_INTERPOLABLE, SPLIT_MATERIAL, SPLIT_DEPTH, SPLIT_LEAVING, PIXEL_DRAWS) = range(13)
+PIXEL_COLUMNS = 13
 # A pixel's sums (TransportScratch.pixel_sums): the weight truncated on scalar-weight paths, the traced 1 nm path's
 # truncated weight and radiance when it started; the split's point, ray direction, shading and geometric normals
 # facing the ray, cos θ_v, lift off the surface and k_t, and the cone's width, spread and the surface's curvature there.
@@ -159,6 +162,7 @@ _UNCHECKED, _CHECKED, _VERIFIED = 0, 1, 2
 # reports/benchmark.md (its adaptive rows).
 _MIDPOINT_TOLERANCE = 2.5e-3
 _CHORD_TEXELS = 0.25
+_KEY_SCALE = 9007199254740992.0  # 2⁵³: a uniform double as an integer key of further draws
 _PIXEL_BLOCK = 16  # pixels dealt to a task at a time: heavy work in round-robin blocks balances the threads
 
 
@@ -212,17 +216,6 @@ def nearest_hit(ox, oy, oz, dx, dy, dz, t_max, scene, mesh, stack):
 
 
 @jit(inline=True)
-def _winding_normal(vertices, a, b, c):
-    """Unit normal (b − a) × (c − a) of the triangle abc (out of a closed mesh wound anticlockwise from outside), and
-    |(b − a) × (c − a)|."""
-    e1x, e1y, e1z = vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1], vertices[b, 2] - vertices[a, 2]
-    e2x, e2y, e2z = vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1], vertices[c, 2] - vertices[a, 2]
-    gx, gy, gz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
-    length = math.sqrt(gx * gx + gy * gy + gz * gz)
-    return gx / length, gy / length, gz / length, length
-
-
-@jit(inline=True)
 def hit_frame(kind, index, u, v, px, py, pz, scene, mesh, uv):
     """Outward unit geometric normal g, unit shading normal, material and texture coordinates (written to
     uv[0, :2], their density per scene unit to uv[0, 2]) of the hit at p (a triangle's g follows its winding, which
@@ -248,7 +241,7 @@ def hit_frame(kind, index, u, v, px, py, pz, scene, mesh, uv):
         uv[0, 2] = plane_density(planes, index)
         return gx, gy, gz, gx, gy, gz, plane_material[index]
     a, b, c = triangles[index, 0], triangles[index, 1], triangles[index, 2]
-    gx, gy, gz, doubled_area = _winding_normal(vertices, a, b, c)
+    gx, gy, gz, doubled_area = winding_normal(vertices, a, b, c)
     uv[0, 2] = triangle_density(mesh_uv, a, b, c, doubled_area)
     w = 1.0 - u - v
     uv[0, 0] = w * mesh_uv[a, 0] + u * mesh_uv[b, 0] + v * mesh_uv[c, 0]
@@ -277,7 +270,7 @@ def _crossing_cosine(kind, index, hx, hy, hz, lx, ly, lz, scene, mesh):
     if kind == _PLANE:
         return plane_material[index], (planes[index, PLANE_NORMAL] * lx + planes[index, PLANE_NORMAL + 1] * ly
                                        + planes[index, PLANE_NORMAL + 2] * lz)
-    gx, gy, gz, _ = _winding_normal(vertices, triangles[index, 0], triangles[index, 1], triangles[index, 2])
+    gx, gy, gz, _ = winding_normal(vertices, triangles[index, 0], triangles[index, 1], triangles[index, 2])
     return mesh_material[index], gx * lx + gy * ly + gz * lz
 
 
@@ -289,7 +282,7 @@ def shadow_transmittance(px, py, pz, lx, ly, lz, reach, first, stop, scene, mesh
     first ≤ k < stop (entries scratch.sample[k]). A filtered shadow, without refraction: no caustics."""
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = paths
+     palette, emitters) = paths
     sample, transmittance = scratch.sample, scratch.transmittance
     status = SHADOW_CLEAR
     travelled, entered = 0.0, 0.0
@@ -342,7 +335,7 @@ def follow_refraction(scene, mesh, paths, ray, sample, most_surfaces, out):
     scene, mesh, paths = borrowed(scene), borrowed(mesh), borrowed(paths)
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = paths
+     palette, emitters) = paths
     stack = np.empty(_STACK, dtype=np.int64)
     uv = np.zeros((1, 3))
     ox, oy, oz, dx, dy, dz = ray[0], ray[1], ray[2], ray[3], ray[4], ray[5]
@@ -526,13 +519,21 @@ def _leaf(scratch, leaves, source, weight, reflected, material, texture, u, v, f
     """Records on the 1 nm path being traced (pixel[FINE_CURRENT]) a term (``weight`` + ``reflected`` × O_dλ) × (the
     spectrum of ``source``), O_dλ the diffuse colour of ``material`` (-1: none) or of ``texture`` at (u, v) over
     ``footprint`` where it is textured; a path with more than _LEAVES terms, or landing on a texture where its coordinates are not finite,
-    can no longer be interpolated."""
+    can no longer be interpolated. A term of the same source, material and landing as the last one (an emitter's
+    draws at one hit) adds to it."""
     pixel = scratch.pixel
     n_leaves = pixel[FINE_LEAVES]
+    path = pixel[FINE_CURRENT]
+    last = n_leaves - 1
+    if (n_leaves > 0 and leaves.leaf_source[path, last] == source and leaves.leaf_material[path, last] == material
+            and leaves.leaf_texture[path, last] == texture and leaves.leaf_uv[path, last, 0] == u
+            and leaves.leaf_uv[path, last, 1] == v and leaves.leaf_uv[path, last, 2] == footprint):
+        leaves.leaf_weight[path, last] += weight
+        leaves.leaf_reflected[path, last] += reflected
+        return
     if n_leaves == _LEAVES or (texture >= 0 and not (math.isfinite(u) and math.isfinite(v))):
         pixel[FINE_INTERPOLABLE] = 0
         return
-    path = pixel[FINE_CURRENT]
     leaves.leaf_source[path, n_leaves], leaves.leaf_weight[path, n_leaves] = source, weight
     leaves.leaf_reflected[path, n_leaves] = reflected
     leaves.leaf_material[path, n_leaves], leaves.leaf_texture[path, n_leaves] = material, texture
@@ -805,6 +806,7 @@ def _start_pixel(sampling, scratch, setup, cdf, pixel):
     for c in range(setup.n_outputs):
         scratch.scalar_out[c] = 0.0
     scratch.pixel[:] = 0
+    scratch.pixel[PIXEL_DRAWS] = np.int64(_uniform(setup.seed, setup.pixel_offset + pixel) * _KEY_SCALE)
     scratch.pixel_sums[:] = 0.0
     scratch.pixel[PIXEL_PER_SAMPLE] = 0 if setup.scalar_nodes else 1
     scratch.pixel[FINE_CURRENT], scratch.pixel[FINE_PREVIOUS], scratch.pixel[FINE_INTERPOLABLE] = -1, -1, 1
@@ -826,11 +828,13 @@ def _add_emitted(spectrum, outputs, source, scratch, leaves, first, stop, scalar
 
 
 @jit(inline=True)
-def _emit_node(scene, mesh, paths, nodes, scratch, hit, pixel_index, count):
+def _emit_node(scene, mesh, constants, paths, nodes, scratch, setup, hit, pixel_index, count):
     """Writes the hit as path node ``count`` (up to the capacity of ``nodes``, a PathNodes) for the factorized
-    kernel to shade, with its straight-line visibility of each light; returns count + 1."""
+    kernel to shade, with its straight-line visibility of each light and of each emitter draw (that times the draw's
+    weight, its f_att being 1); returns count + 1."""
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
      mesh_uv, light_vectors, light_directional, light_shadows) = scene
+    emitters = paths[-1]
     pixel, weight, material_id, normal, to_viewer, to_light, light_distance, visibility, uv, footprint = nodes
     if count >= pixel.shape[0]:
         return count + 1
@@ -841,18 +845,21 @@ def _emit_node(scene, mesh, paths, nodes, scratch, hit, pixel_index, count):
     uv[count, 0], uv[count, 1], footprint[count] = scratch.uv[0, 0], scratch.uv[0, 1], scratch.uv[0, 2]
     lift = _shadow_lift(px, py, pz)
     sx, sy, sz = px + lift * gx, py + lift * gy, pz + lift * gz
-    for p in range(light_vectors.shape[0]):
-        lx, ly, lz, distance = _to_light(light_vectors, light_directional, p, px, py, pz)
+    for p in range(light_vectors.shape[0] + _emitter_draws(emitters)):
+        lx, ly, lz, distance, n_dot_l, scale, source, shadowed = _light_from(scene, mesh, constants, emitters, scratch, setup,
+                                                                             hit, p, sx, sy, sz)
         to_light[count, p, 0], to_light[count, p, 1], to_light[count, p, 2] = lx, ly, lz
         light_distance[count, p] = distance
         visible = 0.0
-        if nx * lx + ny * ly + nz * lz > 0.0 and gx * lx + gy * ly + gz * lz > 0.0:
+        if scale > 0.0:
             visible = 1.0
-            if light_shadows[p]:
+            if shadowed:
                 status = shadow_transmittance(sx, sy, sz, lx, ly, lz, distance, hit.first, hit.first + 1, scene, mesh, paths,
                                               scratch)
                 visible = 0.0 if status == SHADOW_BLOCKED else (scratch.transmittance[hit.first] if status == SHADOW_FILTERED
                                                                  else 1.0)
+            if p >= light_vectors.shape[0]:  # an emitter draw: its weight where a light's f_att goes (f_att 1 there)
+                visible *= scale
         visibility[count, p] = visible
     return count + 1
 
@@ -866,7 +873,7 @@ def _hit_texture(constants, maps, paths, scratch, hit, scalar, sphere_repeat):
     layout, texels = maps
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = paths
+     palette, emitters) = paths
     texture, rank = int(coefficients[hit.material, TEXTURE]), 0
     if texture >= 0:
         uv = scratch.uv
@@ -879,14 +886,12 @@ def _hit_texture(constants, maps, paths, scratch, hit, scalar, sphere_repeat):
 
 
 @jit(inline=True)
-def _light_weights(constants, hit, p, n_dot_l, lx, ly, lz, distance):
-    """(body, lobe) weights of light p at the hit: f_att k_d (N·L) and f_att k_s (R·V)^n (the normalised model's
-    lobe × (N·L)(n + 2)/2), the spectra and W(θ, λ) left out."""
+def _light_weights(constants, hit, scale, n_dot_l, lx, ly, lz):
+    """(body, lobe) weights at the hit of a light from l, ``scale`` its f_att (an emitter draw's weight): scale k_d (N·L)
+    and scale k_s (R·V)^n (the normalised model's lobe × (N·L)(n + 2)/2), the spectra and W(θ, λ) left out."""
     coefficients, attenuation = constants
     m = hit.material
     k_d, k_s, shininess = coefficients[m, K_D], coefficients[m, K_S], coefficients[m, SHININESS]
-    scale = attenuation_factor(int(attenuation[p, ATTENUATION_MODEL]), attenuation[p, ATTENUATION_C1],
-                               attenuation[p, ATTENUATION_C2], attenuation[p, ATTENUATION_C3], distance)
     lobe = 0.0
     if k_s > 0.0:  # without a lobe, no pow to pay for
         nx, ny, nz = hit.nx, hit.ny, hit.nz
@@ -918,11 +923,101 @@ def _add_light_samples(sampling, scratch, hit, p, mode, body_fresnel, n_dot_l, b
 
 
 @jit(inline=True)
+def _add_light(constants, sampling, maps, paths, terms, scratch, leaves, setup, hit, p, source, n_dot_l, lx, ly, lz, scale,
+               status, scalar, texture, rank, sampled_reflectance, uniform):
+    """Adds light p's term at the hit from unit l, ``scale`` its f_att (an emitter draw's weight), through a shadow of
+    ``status``: through the FactorizedTerms where the entry's weight is one scalar, the shadow clear and W not exact
+    Fresnel, else sample by sample; on a 1 nm path recorded as a term of light ``source``'s spectrum (the same as p's).
+    Returns whether the reflectances are sampled and whether the weights are still one number (uniform)."""
+    coefficients, attenuation = constants
+    (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
+     texture_basis) = sampling
+    layout, texels = maps
+    (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
+     dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
+     palette, emitters) = paths
+    m, first, stop, fine, uv, weights = hit.material, hit.first, hit.stop, hit.fine, scratch.uv, scratch.weights
+    mode = int(coefficients[m, SPECULAR_MODE])
+    body_fresnel = coefficients[m, DIFFUSE_FRESNEL] > 0.0
+    if fine:
+        scratch.pixel[FINE_SIGNATURE] = _mix(scratch.pixel[FINE_SIGNATURE], status)
+    body_weight, lobe_weight = _light_weights(constants, hit, scale, n_dot_l, lx, ly, lz)
+    if scalar and status == SHADOW_CLEAR and mode != SPECULAR_EXACT:
+        _scalar_light(terms, m, p, texture, rank, scratch.texel, weights[first] * body_weight, weights[first] * lobe_weight,
+                      n_dot_l, mode == SPECULAR_SCHLICK, body_fresnel, scratch.scalar_out)
+        return sampled_reflectance, uniform
+    if not sampled_reflectance:  # a scalar path's filtered shadow or exact Fresnel: sampled
+        _sample_reflectance(m, texture, rank, scratch.texel, texture_basis, diffuse, scratch.sample, first, stop,
+                            scratch.reflectance, layout, texel_palette, palette, uv[0, 0], uv[0, 1], uv[0, 2])
+        sampled_reflectance = True
+        _per_sample(scratch, setup)
+    if uniform:
+        _fill(weights, first, stop)
+        uniform = False
+    f, body = _add_light_samples(sampling, scratch, hit, p, mode, body_fresnel, n_dot_l, body_weight, lobe_weight, status)
+    if fine:  # one sample, whose f and body the loop left: what multiplies light p's spectrum
+        through = weights[first] * (scratch.transmittance[first] if status == SHADOW_FILTERED else 1.0)
+        _leaf(scratch, leaves, _LIGHT - source, through * lobe_weight * f, through * body_weight * body, m, texture, uv[0, 0],
+              uv[0, 1], uv[0, 2])
+    return sampled_reflectance, uniform
+
+
+@jit(inline=True)
+def _draw_emitter(scene, mesh, emitters, scratch, hit, e, j, ox, oy, oz):
+    """Draw j of emitter e's render.light_samples at the hit seen from o (the lifted point), stratified in its first
+    coordinate, from the pixel's key, the hit's depth and (e, j) alone: every wavelength's path through the hit draws
+    the same point. Returns unit l towards it, its distance, N·L and the draw's weight 1/(π p L), p its density per
+    solid angle (a weight of 0 where the draw cannot light the hit)."""
+    (emitter_sphere, emitter_first, emitter_stop, emitter_triangles, emitter_cdf, emitter_area, sphere_emitter,
+     triangle_emitter, emitter_material, light_samples) = emitters
+    index = 2 * ((hit.depth * emitter_sphere.shape[0] + e) * light_samples + j)
+    key = scratch.pixel[PIXEL_DRAWS]
+    u1 = (j + _uniform(key, index)) / light_samples
+    lx, ly, lz, distance, pdf = sample_emitter(scene, mesh, emitters, e, ox, oy, oz, u1, _uniform(key, index + 1))
+    n_dot_l = hit.nx * lx + hit.ny * ly + hit.nz * lz
+    if not (pdf > 0.0 and pdf < math.inf) or n_dot_l <= 0.0 or hit.gx * lx + hit.gy * ly + hit.gz * lz <= 0.0:
+        return lx, ly, lz, distance, n_dot_l, 0.0
+    return lx, ly, lz, distance, n_dot_l, 1.0 / (math.pi * pdf * light_samples)
+
+
+@jit(inline=True)
+def _emitter_draws(emitters):
+    """The emitter draws a shading point takes: render.light_samples per emitter."""
+    (emitter_sphere, emitter_first, emitter_stop, emitter_triangles, emitter_cdf, emitter_area, sphere_emitter,
+     triangle_emitter, emitter_material, light_samples) = emitters
+    return emitter_sphere.shape[0] * light_samples
+
+
+@jit(inline=True)
+def _light_from(scene, mesh, constants, emitters, scratch, setup, hit, p, ox, oy, oz):
+    """Light p at the hit, seen from o (the lifted point): a point or directional light for p < n_lights, else emitter
+    draw p − n_lights (methods.emitters). Returns unit l, the shadow ray's reach, N·L, the light's f_att (the draw's
+    weight; 0 where it cannot light the hit), the light whose spectrum a 1 nm path records, and whether it casts
+    shadows."""
+    (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
+     mesh_uv, light_vectors, light_directional, light_shadows) = scene
+    coefficients, attenuation = constants
+    light_samples = emitters[-1]
+    if p < setup.n_lights:
+        lx, ly, lz, distance = _to_light(light_vectors, light_directional, p, hit.px, hit.py, hit.pz)
+        n_dot_l = hit.nx * lx + hit.ny * ly + hit.nz * lz
+        scale = 0.0
+        if n_dot_l > 0.0 and hit.gx * lx + hit.gy * ly + hit.gz * lz > 0.0:
+            scale = attenuation_factor(int(attenuation[p, ATTENUATION_MODEL]), attenuation[p, ATTENUATION_C1],
+                                       attenuation[p, ATTENUATION_C2], attenuation[p, ATTENUATION_C3], distance)
+        return lx, ly, lz, distance, n_dot_l, scale, p, light_shadows[p]
+    e, j = (p - setup.n_lights) // light_samples, (p - setup.n_lights) % light_samples
+    lx, ly, lz, distance, n_dot_l, scale = _draw_emitter(scene, mesh, emitters, scratch, hit, e, j, ox, oy, oz)
+    return lx, ly, lz, distance * (1.0 - EMITTER_SHRINK), n_dot_l, scale, setup.n_lights + e * light_samples, True
+
+
+@jit(inline=True)
 def _shade_local(scene, mesh, constants, sampling, maps, paths, terms, scratch, leaves, setup, hit, scalar, uniform,
                  sphere_repeat):
-    """Shade the hit: the direct Phong terms of its material, ambient and each light with its (filtered) shadow, added
-    to the entries' radiance (or, for a scalar-weight path, to scalar_out through the FactorizedTerms); returns
-    whether the entry's weights are still kept as one number (uniform)."""
+    """Shade the hit: the direct Phong terms of its material, ambient, each light with its (filtered) shadow and each
+    emitter draw (methods.emitters) with its own, added to the entries' radiance (or, for a scalar-weight path, to
+    scalar_out through the FactorizedTerms); returns whether the entry's weights are still kept as one number
+    (uniform)."""
     (camera, width, height, spheres, sphere_material, planes, plane_material, mesh_normals, mesh_material, mesh_shading,
      mesh_uv, light_vectors, light_directional, light_shadows) = scene
     coefficients, attenuation = constants
@@ -931,7 +1026,7 @@ def _shade_local(scene, mesh, constants, sampling, maps, paths, terms, scratch, 
     layout, texels = maps
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = paths
+     palette, emitters) = paths
     m, first, stop, fine, uv, weights = hit.material, hit.first, hit.stop, hit.fine, scratch.uv, scratch.weights
     texture, rank = _hit_texture(constants, maps, paths, scratch, hit, scalar, sphere_repeat)
     sampled_reflectance = not scalar
@@ -939,8 +1034,6 @@ def _shade_local(scene, mesh, constants, sampling, maps, paths, terms, scratch, 
         _sample_reflectance(m, texture, rank, scratch.texel, texture_basis, diffuse, scratch.sample, first, stop,
                             scratch.reflectance, layout, texel_palette, palette, uv[0, 0], uv[0, 1], uv[0, 2])
     k_a = coefficients[m, K_A]
-    mode = int(coefficients[m, SPECULAR_MODE])
-    body_fresnel = coefficients[m, DIFFUSE_FRESNEL] > 0.0
     if scalar:
         if k_a > 0.0:
             _scalar_ambient(terms, m, texture, rank, scratch.texel, weights[first] * k_a, scratch.scalar_out)
@@ -949,39 +1042,21 @@ def _shade_local(scene, mesh, constants, sampling, maps, paths, terms, scratch, 
             scratch.radiance[k] += weights[k] * k_a * ambient_spd[scratch.sample[k]] * scratch.reflectance[k]
     if fine:
         _leaf(scratch, leaves, _AMBIENT, 0.0, weights[first] * k_a, m, texture, uv[0, 0], uv[0, 1], uv[0, 2])
-    px, py, pz, gx, gy, gz, nx, ny, nz = hit.px, hit.py, hit.pz, hit.gx, hit.gy, hit.gz, hit.nx, hit.ny, hit.nz
-    lift = _shadow_lift(px, py, pz)
-    sx, sy, sz = px + lift * gx, py + lift * gy, pz + lift * gz
-    for p in range(setup.n_lights):
-        lx, ly, lz, distance = _to_light(light_vectors, light_directional, p, px, py, pz)
-        n_dot_l = nx * lx + ny * ly + nz * lz
-        if n_dot_l <= 0.0 or gx * lx + gy * ly + gz * lz <= 0.0:
+    lift = _shadow_lift(hit.px, hit.py, hit.pz)
+    sx, sy, sz = hit.px + lift * hit.gx, hit.py + lift * hit.gy, hit.pz + lift * hit.gz
+    for p in range(setup.n_lights + _emitter_draws(emitters)):  # the point lights, then each emitter draw (one body)
+        lx, ly, lz, distance, n_dot_l, scale, source, shadowed = _light_from(scene, mesh, constants, emitters, scratch, setup,
+                                                                             hit, p, sx, sy, sz)
+        if not scale > 0.0:
             continue
         status = SHADOW_CLEAR
-        if light_shadows[p]:
+        if shadowed:
             status = shadow_transmittance(sx, sy, sz, lx, ly, lz, distance, first, stop, scene, mesh, paths, scratch)
             if status == SHADOW_BLOCKED:
                 continue
-        if fine:
-            scratch.pixel[FINE_SIGNATURE] = _mix(scratch.pixel[FINE_SIGNATURE], status)
-        body_weight, lobe_weight = _light_weights(constants, hit, p, n_dot_l, lx, ly, lz, distance)
-        if scalar and status == SHADOW_CLEAR and mode != SPECULAR_EXACT:
-            _scalar_light(terms, m, p, texture, rank, scratch.texel, weights[first] * body_weight, weights[first] * lobe_weight,
-                          n_dot_l, mode == SPECULAR_SCHLICK, body_fresnel, scratch.scalar_out)
-            continue
-        if not sampled_reflectance:  # a scalar path's filtered shadow or exact Fresnel: sampled
-            _sample_reflectance(m, texture, rank, scratch.texel, texture_basis, diffuse, scratch.sample, first, stop,
-                                scratch.reflectance, layout, texel_palette, palette, uv[0, 0], uv[0, 1], uv[0, 2])
-            sampled_reflectance = True
-            _per_sample(scratch, setup)
-        if uniform:
-            _fill(weights, first, stop)
-            uniform = False
-        f, body = _add_light_samples(sampling, scratch, hit, p, mode, body_fresnel, n_dot_l, body_weight, lobe_weight, status)
-        if fine:  # one sample, whose f and body the loop left: what multiplies light p's spectrum
-            through = weights[first] * (scratch.transmittance[first] if status == SHADOW_FILTERED else 1.0)
-            _leaf(scratch, leaves, _LIGHT - p, through * lobe_weight * f, through * body_weight * body, m, texture, uv[0, 0],
-                  uv[0, 1], uv[0, 2])
+        sampled_reflectance, uniform = _add_light(constants, sampling, maps, paths, terms, scratch, leaves, setup, hit, p,
+                                                  source, n_dot_l, lx, ly, lz, scale, status, scalar, texture, rank,
+                                                  sampled_reflectance, uniform)
     return uniform
 
 
@@ -995,7 +1070,7 @@ def _split_weights(constants, sampling, paths, scratch, hit, cos_v, k_r, k_t, un
      texture_basis) = sampling
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = paths
+     palette, emitters) = paths
     m, first, stop, weights = hit.material, hit.first, hit.stop, scratch.weights
     dispersive = materials[m, PATH_DISPERSIVE] > 0.0
     mirror_mode = int(coefficients[m, SPECULAR_MODE])
@@ -1041,7 +1116,7 @@ def _start_adaptive_split(paths, scratch, setup, hit, cos_v, lift, k_t, top):
     (_next_fine_path); returns the new top."""
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = paths
+     palette, emitters) = paths
     sums, pixel, weights = scratch.pixel_sums, scratch.pixel, scratch.weights
     sums[SPLIT_PX], sums[SPLIT_PY], sums[SPLIT_PZ], sums[SPLIT_DX], sums[SPLIT_DY], sums[SPLIT_DZ] = \
         hit.px, hit.py, hit.pz, hit.dx, hit.dy, hit.dz
@@ -1078,7 +1153,7 @@ def _push_refracted(paths, scratch, setup, hit, cos_v, lift, uniform, largest, t
     the estimate); returns the new top."""
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = paths
+     palette, emitters) = paths
     m, first, stop = hit.material, hit.first, hit.stop
     split = materials[m, PATH_DISPERSIVE] > 0.0 and stop - first > 1
     last = stop
@@ -1117,7 +1192,7 @@ def _split(constants, sampling, paths, scratch, setup, hit, scalar, uniform, top
     the new top."""
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = paths
+     palette, emitters) = paths
     m, first, stop = hit.material, hit.first, hit.stop
     k_r, k_t = materials[m, PATH_K_R], materials[m, PATH_K_T]
     nx, ny, nz, dx, dy, dz = hit.nx, hit.ny, hit.nz, hit.dx, hit.dy, hit.dz
@@ -1173,7 +1248,7 @@ def _midpoint_verified(paths, sampling, maps, scratch, leaves, low, middle, high
     layout, texels = maps
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = paths
+     palette, emitters) = paths
     n_leaves, value = scratch.fine_leaves[low], scratch.fine_value
     if not (_alike(scratch, low, high) and _alike(scratch, middle, low) and _on_chord(leaves, n_leaves, low, middle, high,
                                                                                         layout)):
@@ -1194,7 +1269,7 @@ def _next_fine_sample(paths, sampling, maps, scratch, leaves, setup):
     layout, texels = maps
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = paths
+     palette, emitters) = paths
     pixel, intervals, n_fine = scratch.pixel, scratch.intervals, setup.n_fine
     while True:
         if pixel[FINE_NEXT] < n_fine:
@@ -1250,7 +1325,7 @@ def _start_fine_path(paths, scratch, setup, i, top):
     whether it was pushed (a total internal reflection at this λ ends it at once)."""
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = paths
+     palette, emitters) = paths
     pixel, sums, entry = scratch.pixel, scratch.pixel_sums, setup.n_coarse + i
     n = refraction_n[pixel[SPLIT_MATERIAL], i]
     eta = n if pixel[SPLIT_LEAVING] else 1.0 / n
@@ -1296,7 +1371,7 @@ def _follow_entry(scene, mesh, constants, sampling, maps, paths, terms, nodes, s
      mesh_uv, light_vectors, light_directional, light_shadows) = scene
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = paths
+     palette, emitters) = paths
     ray, weights = scratch.entry_ray, scratch.weights
     ox, oy, oz = ray[top, RAY_OX], ray[top, RAY_OY], ray[top, RAY_OZ]
     dx, dy, dz, started = ray[top, RAY_DX], ray[top, RAY_DY], ray[top, RAY_DZ], ray[top, RAY_STARTED]
@@ -1345,11 +1420,11 @@ def _follow_entry(scene, mesh, constants, sampling, maps, paths, terms, nodes, s
         stop = 2
     hit = Hit(px=px, py=py, pz=pz, gx=gx, gy=gy, gz=gz, nx=nx, ny=ny, nz=nz, dx=dx, dy=dy, dz=dz, material=m, leaving=leaving,
               depth=depth, first=first, stop=stop, fine=fine, width=cone, spread=spread, curvature=curvature)
-    if materials[m, PATH_EMISSIVE] > 0.0:
+    if materials[m, PATH_EMISSIVE] > 0.0 and (kind != _TRIANGLE or not leaving):  # a mesh emits on its winding's side
         _add_emitted(emission[m], emission_outputs[m] if scalar else background_outputs, m, scratch, leaves, first, stop,
                      scalar, fine)  # the outputs are read for a scalar-weight path alone
     if materials[m, PATH_LOCAL] > 0.0 and setup.emit_nodes:
-        count = _emit_node(scene, mesh, paths, nodes, scratch, hit, pixel, count)
+        count = _emit_node(scene, mesh, constants, paths, nodes, scratch, setup, hit, pixel, count)
     elif materials[m, PATH_LOCAL] > 0.0:
         sphere_repeat = spheres[index, SPHERE_REPEAT] if kind == _SPHERE else 0.0
         uniform = _shade_local(scene, mesh, constants, sampling, maps, paths, terms, scratch, leaves, setup, hit, scalar, uniform,
@@ -1382,7 +1457,7 @@ def _accumulate_pixel(sampling, paths, scratch, setup, images, pixel):
      texture_basis) = sampling
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = paths
+     palette, emitters) = paths
     radiance, truncated, sample, share = scratch.radiance, scratch.truncated, scratch.sample, scratch.share
     per_sample, split_used = scratch.pixel[PIXEL_PER_SAMPLE] > 0, scratch.pixel[PIXEL_SPLIT_USED] > 0
     sums = scratch.pixel_xyz
@@ -1416,7 +1491,7 @@ def _pixel_bands(sampling, paths, scratch, setup, spectral_out, pixel, per_sampl
      texture_basis) = sampling
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = paths
+     palette, emitters) = paths
     radiance, n_coarse = scratch.radiance, setup.n_coarse
     for c in range(spectral_out.shape[1]):
         spectral_out[pixel, c] = scratch.scalar_out[3 + c] if setup.scalar_nodes else 0.0
@@ -1476,7 +1551,7 @@ def _transport_setup(scene, sampling, paths, hero_samples, seed, pixel_offset, r
      mesh_uv, light_vectors, light_directional, light_shadows) = scene
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = paths
+     palette, emitters) = paths
     (wavelengths, cmf_weights, diffuse, f0, ior_n, ior_k, light_spd, ambient_spd, band_centres, bands, band_scale,
      texture_basis) = sampling
     n_samples = cmf_weights.shape[0]
@@ -1512,7 +1587,7 @@ def _transport_scratch(setup, paths, maps):
     layout, texels = maps
     (materials, refraction_n, absorption, emission, background, radiance_cap, max_depth, min_weight, hero_policy,
      dispersion_stride, coarse_sample, coarse_cmf, emission_outputs, background_outputs, cap_outputs, texel_palette,
-     palette) = paths
+     palette, emitters) = paths
     n_entries, n_fine, n_coarse = setup.n_entries, setup.n_fine, setup.n_coarse
     capacity = n_entries + 3 * max_depth + 8
     sample = np.arange(n_entries) if not setup.hero else np.empty(n_entries, dtype=np.int64)
@@ -1572,12 +1647,13 @@ def transport_pixels(scene, mesh, constants, sampling, maps, paths, terms, hero_
 
 
 @jit
-def transport_nodes(scene, mesh, constants, sampling, maps, paths, terms, row_start, row_stop, xyz_out, spectral_out, bound_out,
-                    nodes, worker, workers):
+def transport_nodes(scene, mesh, constants, sampling, maps, paths, terms, seed, pixel_offset, row_start, row_stop, xyz_out,
+                    spectral_out, bound_out, nodes, worker, workers):
     """transport_pixels for factorized, whose path weights are scalars: the samples are its C output functionals
     (XYZ, then the bands), and each path node with a direct term is written to ``nodes`` (a
     spectral_phong.methods.transport.PathNodes; up to its capacity) for the factorized kernel to shade, instead of
-    being shaded here. Returns the nodes there were (more than the capacity: run again with room for them).
+    being shaded here; ``seed`` and ``pixel_offset`` key the emitter draws as transport_pixels'. Returns the nodes
+    there were (more than the capacity: run again with room for them).
     ``workers`` must be 1: the nodes are numbered in the order they are met."""
-    return _transport(scene, mesh, constants, sampling, maps, paths, terms, 0, np.empty(0), 0, 0, row_start, row_stop,
+    return _transport(scene, mesh, constants, sampling, maps, paths, terms, 0, np.empty(0), seed, pixel_offset, row_start, row_stop,
                       TransportImages(xyz=xyz_out, spectral=spectral_out, bound=bound_out), nodes, worker, workers, True)

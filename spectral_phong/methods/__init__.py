@@ -1,12 +1,13 @@
 """Evaluation methods: how a scene's spectra are sampled and shaded, and ``auto``'s choice among them.
 
 The package reads in the order the data flows: ``sampling`` and ``quadrature`` (a scene's spectra at a method's
-samples), ``factorized`` (precomputed products of spectra), ``shading`` (the Illuminations that shade direct light),
-``transport`` (the recursion's set-up), ``strategies`` (each method's set-up of a render), ``registry`` (the one
-list of methods) and ``auto``. Its public names are gathered here.
+samples), ``factorized`` (precomputed products of spectra), ``emitters`` (the emitters as lights), ``shading`` (the
+Illuminations that shade direct light), ``transport`` (the recursion's set-up), ``path`` (global illumination),
+``strategies`` (each method's set-up of a render), ``registry`` (the one list of methods) and ``auto``. Its public names are gathered here.
 """
 
 from .auto import choose_method, dispersion_rows
+from .emitters import Emitters, emitter_lights, lit_by_emitters, scene_emitters
 from .factorized import FactorizedTerms, factorized_terms, output_functionals, scalar_path_weights, texture_ranks
 from .quadrature import composite_rule, emitter_rule, gauss_rule, quadrature_samples
 from .registry import METHODS, Method, charted, sampling_for, spectra_for
@@ -40,6 +41,7 @@ __all__ = [
     "RGB_WAVELENGTHS_NM",
     "DirectIllumination",
     "EmittedSpectra",
+    "Emitters",
     "FactorizedIllumination",
     "FactorizedTerms",
     "FactorizedTransport",
@@ -57,6 +59,7 @@ __all__ = [
     "composite_rule",
     "disperses",
     "dispersion_rows",
+    "emitter_lights",
     "emitter_rule",
     "factorized_terms",
     "follow_refraction",
@@ -64,6 +67,7 @@ __all__ = [
     "grid_for_step",
     "hero_cdf",
     "hero_pdf",
+    "lit_by_emitters",
     "output_functionals",
     "path_constants",
     "quadrature_samples",
@@ -71,6 +75,7 @@ __all__ = [
     "unbounded_causes",
     "sampling_for",
     "scalar_path_weights",
+    "scene_emitters",
     "spectra_for",
     "texture_ranks",
 ]

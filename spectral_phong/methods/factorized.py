@@ -129,6 +129,8 @@ def texture_ranks(scene: Scene) -> tuple[tuple[int, ...], float]:
     weights = integration_weights(grid, scene.render.observer, scene.white().on_grid(grid))
     emitters = [(light.spectrum, light.intensity * scene.light_scale) for light in scene.lights]
     emitters += [(scene.ambient.spectrum, scene.ambient.intensity)]
+    if scene.render.light_samples:  # the emitters light the textures too (methods.emitters)
+        emitters += [(m.emission, m.emission_intensity) for m in scene.materials if m.emits]
     functionals = tuple((spd.on_grid(grid) * intensity)[:, None] * weights for spd, intensity in emitters if intensity > 0.0)
     white = scene.white_xyz()
     key = (scene.render.tolerance, b"".join(f.tobytes() for f in functionals), white.tobytes())

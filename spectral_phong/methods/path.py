@@ -1,8 +1,8 @@
 """Global illumination (render.indirect = "path"): the set-up of the path-tracing kernel (_kernels/path.py).
 
 A method's strategy gives its spectral samples; here they become the channels every path carries (all of them for
-reference, grid, quadrature and rgb; hero's k wavelengths drawn per path), and the scene's emitters become lights:
-each emitting sphere one emitter sampled by the cone it subtends, each emitting mesh one emitter sampled by area.
+reference, grid, quadrature and rgb; hero's k wavelengths drawn per path); the scene's emitters are lights drawn
+from the PathConstants' ``emitters`` (methods.emitters).
 What path mode refuses, and why, is ``scene.path_refusal``.
 """
 
@@ -16,7 +16,7 @@ import numpy as np
 from .._jit import in_parallel, serially
 from .._kernels import path as _path
 from .._types import FloatArray
-from ..geometry import Mesh, Sphere, kernel_scene
+from ..geometry import kernel_scene
 from ..illumination import ShadingConstants
 from ..texture import texture_maps
 from .sampling import EmittedSpectra, SpectralSampling, hero_cdf
@@ -30,26 +30,14 @@ __all__ = ["PathIllumination", "PathTracing", "path_tracing"]
 
 
 class PathTracing(NamedTuple):
-    """What trace_paths reads beside the recursion's PathConstants.
+    """What trace_paths reads beside the recursion's PathConstants (whose ``emitters`` it draws lights from).
 
     lobes (M, LOBE_COLUMNS) the probability of continuing a path by each lobe of a material (``lobe_probabilities``);
-    per emitter e < E: emitter_sphere (E,) its sphere (-1: a mesh), emitter_first, emitter_stop (E,) its triangles'
-    range in emitter_triangles (T_e,) with emitter_cdf (T_e,) their cumulative area share, emitter_area (E,) its
-    area; sphere_emitter (S,) and triangle_emitter (T,) the emitter of each sphere and triangle (-1: none);
-    light_samples, min_bounces, max_bounces, paths_per_pixel, seed from ``render``; hero_samples the wavelengths a
-    path carries (0: all of the sampling's).
+    min_bounces, max_bounces, paths_per_pixel, seed from ``render``; hero_samples the wavelengths a path carries (0:
+    all of the sampling's).
     """
 
     lobes: FloatArray
-    emitter_sphere: np.ndarray
-    emitter_first: np.ndarray
-    emitter_stop: np.ndarray
-    emitter_triangles: np.ndarray
-    emitter_cdf: FloatArray
-    emitter_area: FloatArray
-    sphere_emitter: np.ndarray
-    triangle_emitter: np.ndarray
-    light_samples: int
     min_bounces: int
     max_bounces: int
     paths_per_pixel: int
@@ -74,42 +62,10 @@ def lobe_probabilities(scene: Scene, sampling: SpectralSampling) -> FloatArray:
 
 
 def path_tracing(scene: Scene, sampling: SpectralSampling, hero_samples: int = 0) -> PathTracing:
-    """The PathTracing of ``scene``: its emitting spheres and meshes as emitters (an emitting plane is refused by the
-    parser in path mode: it has no area to sample)."""
-    soup = scene.triangle_soup
-    spheres = [o for o in scene.objects if isinstance(o, Sphere)]
-    meshes = [o for o in scene.objects if isinstance(o, Mesh)]
-    sphere_emitter = np.full(len(spheres), -1, np.int64)
-    triangle_emitter = np.full(soup.triangles.shape[0], -1, np.int64)
-    emitter_sphere, first, stop, triangles, cdf, area = [], [], [], [], [], []
-    for s, sphere in enumerate(spheres):
-        if scene.materials[sphere.material].emits:
-            sphere_emitter[s] = len(emitter_sphere)
-            emitter_sphere.append(s)
-            first.append(len(triangles))
-            stop.append(len(triangles))
-            area.append(4.0 * np.pi * sphere.radius**2)
-    triangle_mesh = soup.vertex_mesh[soup.triangles[:, 0]] if soup.triangles.size else np.zeros(0, np.int64)
-    for i, mesh in enumerate(meshes):
-        if not scene.materials[mesh.material].emits:
-            continue
-        own = np.flatnonzero(triangle_mesh == i)
-        corners = soup.vertices[soup.triangles[own]]
-        areas = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
-        triangle_emitter[own] = len(emitter_sphere)
-        emitter_sphere.append(-1)
-        first.append(len(triangles))
-        triangles.extend(own.tolist())
-        stop.append(len(triangles))
-        shares = np.cumsum(areas) / areas.sum()
-        shares[-1] = 1.0
-        cdf.extend(shares.tolist())
-        area.append(float(areas.sum()))
+    """The PathTracing of ``scene``."""
     settings = scene.render
-    return PathTracing(lobe_probabilities(scene, sampling), np.array(emitter_sphere, np.int64), np.array(first, np.int64),
-                       np.array(stop, np.int64), np.array(triangles, np.int64), np.array(cdf, np.float64),
-                       np.array(area, np.float64), sphere_emitter, triangle_emitter, settings.light_samples,
-                       settings.min_bounces, settings.max_bounces, settings.samples_per_pixel, settings.seed, hero_samples)
+    return PathTracing(lobe_probabilities(scene, sampling), settings.min_bounces, settings.max_bounces,
+                       settings.samples_per_pixel, settings.seed, hero_samples)
 
 
 @dataclass

@@ -15,6 +15,7 @@ from ..grid import REFERENCE_GRID
 from ..illumination import ShadingConstants
 from ..schema import SceneError
 from ..texture import texture_maps
+from .emitters import emitter_lights, lit_by_emitters
 from .factorized import factorized_terms, scalar_path_weights, texture_ranks
 from .path import PathIllumination
 from .sampling import EmittedSpectra, SpectralSampling, disperses, hero_cdf, reference_sampling
@@ -33,6 +34,11 @@ _TYPICAL_TABLE_SIZE = 250  # cos θ samples of a table to FRESNEL_TABLE_ERROR (6
 
 def has_exact_fresnel(scene: Scene) -> bool:
     return any(m.exact_fresnel for m in scene.materials)
+
+
+def _lights(scene: Scene) -> int:
+    """The lights a shading point takes: the point lights and, in the local model, each emitter draw."""
+    return len(scene.lights) + (lit_by_emitters(scene) if scene.render.indirect != "path" else 0)
 
 
 def _pixels(scene: Scene) -> int:
@@ -83,7 +89,7 @@ class SampledStrategy(Strategy):
     def cost(self, scene: Scene, samples: int) -> float:
         """pixels × samples × (4 + 2 per light, × the exact-Fresnel cost where one is used)."""
         fresnel = _EXACT_FRESNEL_COST if has_exact_fresnel(scene) else 1.0
-        return _pixels(scene) * samples * (4 + 2 * len(scene.lights) * fresnel)
+        return _pixels(scene) * samples * (4 + 2 * _lights(scene) * fresnel)
 
     def prepare(self, scene: Scene, keep_spectral: bool) -> Illumination:
         if scene.render.indirect == "path":
@@ -163,7 +169,7 @@ class FactorizedStrategy(Strategy):
     def cost(self, scene: Scene, samples: int) -> float:
         """pixels × outputs × (1 + 2 per light), plus the products' set-up (and the Fresnel tables')."""
         outputs = 3 + _band_count(scene)
-        lights = len(scene.lights)
+        lights = _lights(scene)
         table = _TYPICAL_TABLE_SIZE * (_EXACT_FRESNEL_COST + outputs) if has_exact_fresnel(scene) else 0
         setup = max(1, len(scene.materials)) * max(1, lights) * REFERENCE_GRID.size * (5 * outputs + table)
         return _pixels(scene) * outputs * (1 + 2 * lights) + setup
@@ -184,14 +190,22 @@ class FactorizedStrategy(Strategy):
             raise SceneError(scene.source, "render.method", f"'factorized' sums precomputed products of spectra with scalar "
                                                             f"weights, which cannot describe this scene's paths ({why}): use "
                                                             f"reference, grid, quadrature or hero")
-        return FactorizedTransport.of(scene, self.prepare_direct(scene, keep_spectral), reference_sampling(scene, keep_spectral))
+        spectra = reference_sampling(scene, keep_spectral)
+        lit, constants = emitter_lights(scene, spectra, ShadingConstants.of(scene.materials, scene.lights))
+        return FactorizedTransport.of(scene, self._products(scene, keep_spectral, lit[0], constants), spectra)
 
     def prepare_direct(self, scene: Scene, keep_spectral: bool) -> FactorizedIllumination:
         """The products on the 1 nm grid, each texture on its fewest basis spectra within the tolerance."""
-        terms = factorized_terms(scene, keep_spectral)
+        return self._products(scene, keep_spectral, None, ShadingConstants.of(scene.materials, scene.lights))
+
+    @staticmethod
+    def _products(scene: Scene, keep_spectral: bool, base: SpectralSampling | None, constants: ShadingConstants
+                  ) -> FactorizedIllumination:
+        """The FactorizedIllumination of the products of ``base``'s lights (the scene's on the 1 nm grid where None)."""
+        terms = factorized_terms(scene, keep_spectral, base)
         ranks, error = texture_ranks(scene)
-        return FactorizedIllumination(ShadingConstants.of(scene.materials, scene.lights), terms.band_centres,
-                                      REFERENCE_GRID.size, terms=terms, maps=texture_maps(scene.textures, ranks), texture_error=error)
+        return FactorizedIllumination(constants, terms.band_centres, REFERENCE_GRID.size, terms=terms,
+                                      maps=texture_maps(scene.textures, ranks), texture_error=error)
 
     @staticmethod
     def exactness(scene: Scene) -> str | None:

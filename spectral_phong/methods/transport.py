@@ -36,8 +36,9 @@ from .._kernels import transport as _transport
 from .._types import FloatArray
 from ..geometry import GeometryBuffer, kernel_scene
 from ..grid import REFERENCE_GRID
-from ..illumination import ShadingConstants
+from ..illumination import PhongMaterial, ShadingConstants
 from ..texture import texture_maps, texture_palette
+from .emitters import Emitters, emitter_lights, scene_emitters
 from .factorized import FactorizedTerms, factorized_terms, output_functionals
 from .sampling import EmittedSpectra, SpectralSampling, adaptive_nodes, hero_cdf, reference_sampling
 from .shading import FactorizedIllumination, Illumination
@@ -67,7 +68,7 @@ class PathConstants(NamedTuple):
     Σ radiance_cap |c̄| per channel: what a path whose weight is one scalar over the samples adds and truncates,
     summed once (``scalar_outputs``); texel_palette (N,) int64 per texel of the TextureMaps its row of palette (P, S),
     the O_dλ of each distinct texel at the samples, for textures with few distinct texels (else -1, or both empty;
-    ``texture_palette``).
+    ``texture_palette``); emitters the scene's emitters as lights (methods.emitters; none where the scene has none).
     """
 
     materials: FloatArray
@@ -87,13 +88,16 @@ class PathConstants(NamedTuple):
     cap_outputs: FloatArray = np.empty(0)
     texel_palette: np.ndarray = np.empty(0, dtype=np.int64)
     palette: FloatArray = np.empty((0, 0))
+    emitters: Emitters = Emitters.none()
 
 
 def radiance_cap(scene: Scene, sampling: SpectralSampling, emitted: EmittedSpectra) -> FloatArray:
     """(S,) an upper bound of the radiance along any ray, per sample: L* ≥ B and, per material m,
     L* ≥ a_m + r_m L*, with a_m its largest emission plus direct Phong radiance and r_m = k_r + k_t
     the most its two secondary rays weigh together (each W_r, F, e^(−σd) ≤ 1). By induction on the
-    depth no path tree exceeds it. Infinite where a material with r_m = 1 has a_m > 0, or a light's
+    depth no path tree exceeds it. An emitter lights a point with at most its E (it fills at most the hemisphere):
+    there the bound holds for the expected radiance, which the emitter draws estimate. Infinite where a material
+    with r_m = 1 has a_m > 0, or a light's
     f_att has no maximum (inverse square; offset with c = 0): the kernel multiplies it only by a
     truncated weight > 0 and skips CMF weights of 0, so no 0 × inf reaches a pixel."""
     attenuation_max = _attenuation_max(scene)
@@ -112,8 +116,21 @@ def radiance_cap(scene: Scene, sampling: SpectralSampling, emitted: EmittedSpect
         for p, largest in enumerate(attenuation_max):
             term = lights[p] * (material.k_d * reflectance + material.k_s * lobe)
             local = local + _lit(term, largest)
+        for p in _emitter_rows(scene, sampling.light_spd.shape[0]):
+            local = local + lights[p] * (material.k_d * reflectance + material.k_s * _emitter_lobe(material))
         cap = _capped(cap, local, material.k_r + material.k_t)
     return cap
+
+
+def _emitter_rows(scene: Scene, n_rows: int) -> range:
+    """The first light row of each emitter's draws (methods.emitters) among ``n_rows``."""
+    return range(len(scene.lights), n_rows, max(scene.render.light_samples, 1))
+
+
+def _emitter_lobe(material: PhongMaterial) -> float:
+    """The most an emitter's light reaches a viewer by the lobe, per unit of E and k_s: the lobe's integral against
+    cos θ/π over the hemisphere, at most 1 for the classic (R·V)^n and (n + 2)/(n + 1) for the normalised model."""
+    return (material.shininess + 2.0) / (material.shininess + 1.0) if material.model == "normalized" else 1.0
 
 
 def path_constants(scene: Scene, spectra: tuple[SpectralSampling, EmittedSpectra], hero_policy: str = "refraction"
@@ -140,7 +157,8 @@ def path_constants(scene: Scene, spectra: tuple[SpectralSampling, EmittedSpectra
     texel_palette, palette = texture_palette(scene.textures, sampling.texture_basis)
     return PathConstants(materials, refraction_n, absorption, emitted.emission, emitted.background,
                          radiance_cap(scene, sampling, emitted), scene.render.max_depth, scene.render.min_weight,
-                         HERO_POLICIES[hero_policy], texel_palette=texel_palette, palette=palette)
+                         HERO_POLICIES[hero_policy], texel_palette=texel_palette, palette=palette,
+                         emitters=scene_emitters(scene))
 
 
 @dataclass
@@ -162,13 +180,14 @@ class TransportIllumination(Illumination):
         them), with the hero policy at dispersive glass; scalar_paths: a path whose weight is one scalar sums its
         nodes through the products precomputed on the sampling (``scalar_outputs``); refine_dispersion: adaptive's
         1 nm paths at a dispersive refraction (``adaptive_paths``)."""
+        spectra, constants = emitter_lights(scene, spectra, ShadingConstants.of(scene.materials, scene.lights))
         sampling, emitted = spectra
         paths = path_constants(scene, spectra, hero_policy)
         if scalar_paths:
             paths = scalar_outputs(sampling, emitted, paths)
         if refine_dispersion:
             paths = adaptive_paths(scene, sampling, paths)
-        return cls(ShadingConstants.of(scene.materials, scene.lights), sampling.band_centres,
+        return cls(constants, sampling.band_centres,
                    2 * hero_samples or paths.coarse_sample.size or sampling.wavelengths.size, maps=texture_maps(scene.textures),
                    sampling=sampling, paths=paths, terms=factorized_terms(scene, keep_spectral, sampling, fresnel_tables=False),
                    hero_samples=hero_samples, hero_cdf=hero_cdf(sampling.wavelengths) if hero_samples else np.empty(0),
@@ -243,7 +262,7 @@ class FactorizedTransport(Illumination):
         zeros = np.zeros((n_materials, n_outputs))
         sampling = SpectralSampling(
             np.arange(n_outputs, dtype=np.float64), np.eye(n_outputs, 3), zeros, zeros, zeros, zeros,
-            np.zeros((len(scene.lights), n_outputs)), np.zeros(n_outputs), terms.band_centres,
+            np.zeros((terms.diffuse.shape[1], n_outputs)), np.zeros(n_outputs), terms.band_centres,
             np.arange(n_outputs, dtype=np.int64) - 3, np.ones(terms.band_centres.size),
             np.zeros((len(scene.textures), 0, n_outputs)))
         materials = np.zeros((n_materials, _transport.PATH_COLUMNS))
@@ -257,7 +276,7 @@ class FactorizedTransport(Illumination):
         emission, background = emitted.emission @ functionals, emitted.background @ functionals
         paths = PathConstants(materials, refraction_n, np.zeros((n_materials, n_outputs)), emission, background,
                               _functional_cap(scene, terms, emission, background), scene.render.max_depth,
-                              scene.render.min_weight, _transport.HERO_DROP_ON_REFRACTION)
+                              scene.render.min_weight, _transport.HERO_DROP_ON_REFRACTION, emitters=scene_emitters(scene))
         return cls(factorized.constants, terms.band_centres, factorized.n_wavelengths, maps=factorized.maps,
                    texture_error=factorized.texture_error, factorized=factorized, sampling=sampling, paths=paths)
 
@@ -267,16 +286,17 @@ class FactorizedTransport(Illumination):
         shapes, mesh, _ = kernel_scene(scene.camera, scene.objects, scene.lights, width, height, scene.triangle_soup,
                                        scene.uv_repeat)
         nodes = getattr(self._local, "nodes", None)  # reused per thread: fresh pages cost more than the nodes' shading
-        if nodes is None or nodes.pixel.shape[0] < 2 * (row_stop - row_start) * width:
-            nodes = PathNodes.empty(2 * (row_stop - row_start) * width, len(scene.lights))
+        n_lights = self.factorized.terms.diffuse.shape[1]  # the point lights, then each emitter draw
+        if nodes is None or nodes.pixel.shape[0] < 2 * (row_stop - row_start) * width or nodes.visibility.shape[1] != n_lights:
+            nodes = PathNodes.empty(2 * (row_stop - row_start) * width, n_lights)
         while True:
             capacity = nodes.pixel.shape[0]
             count = _transport.transport_nodes(_kernel_tuple(shapes), _kernel_tuple(mesh), self._constants, self._sampling,
-                                               self._maps, self._paths, self._terms, row_start, row_stop, xyz_out, spectral_out,
-                                               bound_out, tuple(nodes), 0, 1)
+                                               self._maps, self._paths, self._terms, scene.render.seed, row_start * width,
+                                               row_start, row_stop, xyz_out, spectral_out, bound_out, tuple(nodes), 0, 1)
             if count <= capacity:
                 break
-            nodes = PathNodes.empty(count, len(scene.lights))
+            nodes = PathNodes.empty(count, n_lights)
         self._local.nodes = nodes
         node_xyz, node_bands = np.empty((count, 3)), np.empty((count, spectral_out.shape[1]), np.float32)
         self.factorized.illuminate(nodes.geometry(count), 0, node_xyz, node_bands, parallel=False)
@@ -316,6 +336,8 @@ def _functional_cap(scene: Scene, terms: FactorizedTerms, emission: FloatArray, 
         for p, largest_attenuation in enumerate(attenuation_max):
             term = material.k_d * body[p] + material.k_s * shininess * lobe[p]
             local = local + _lit(term, largest_attenuation)
+        for p in _emitter_rows(scene, terms.diffuse.shape[1]):
+            local = local + material.k_d * body[p] + material.k_s * _emitter_lobe(material) * lobe[p]
         cap = _capped(cap, local, material.k_r + material.k_t)
     return cap
 
@@ -387,7 +409,8 @@ def _bound_weights(cap: FloatArray, weights: FloatArray) -> FloatArray:
 def _kernel_tuple(values: tuple[object, ...]) -> tuple[object, ...]:
     """``values`` as a plain tuple with every array C-contiguous and writable: numba compiles a kernel once per
     array layout and flag, so this keeps every method on one compiled transport_pixels (10 s each, cold)."""
-    return tuple(np.require(v, requirements=["C", "W"]) if isinstance(v, np.ndarray) else v for v in values)
+    return tuple(np.require(v, requirements=["C", "W"]) if isinstance(v, np.ndarray) else _kernel_tuple(v) if isinstance(v, tuple)
+                 else v for v in values)
 
 
 def follow_refraction(scene: Scene, origin: FloatArray, direction: FloatArray, sample: int, most_surfaces: int = 8) -> FloatArray:
