@@ -179,7 +179,7 @@ def _white_plane(units, light, emission=None):
         material |= {"emission": emission, "k_d": 0}
     return sp.Scene.from_dict({
         "render": {"width": 2, "height": 2, "spectral_step": 5, "spectral_range": [400, 700], "units": units,
-                   "white": "illuminant:D65"},
+                   "white": "illuminant:D65", "light_samples": 0},  # an emitting plane: seen, lighting nothing
         "camera": {"type": "orthographic", "position": [0, 0, 5], "look_at": [0, 0, 0], "height": 0.01},
         "lights": [light], "materials": [material],
         "objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "white"}]})
