@@ -514,14 +514,13 @@ def _mix(signature, event):
     return (signature * _SIGNATURE_PRIME + event) & _SIGNATURE_MASK
 
 
-@jit(inline=True)
-def _leaf(scratch, leaves, source, weight, reflected, material, texture, u, v, footprint):
+@jit(internal=True)
+def _leaf(pixel, leaves, source, weight, reflected, material, texture, u, v, footprint):
     """Records on the 1 nm path being traced (pixel[FINE_CURRENT]) a term (``weight`` + ``reflected`` × O_dλ) × (the
     spectrum of ``source``), O_dλ the diffuse colour of ``material`` (-1: none) or of ``texture`` at (u, v) over
     ``footprint`` where it is textured; a path with more than _LEAVES terms, or landing on a texture where its coordinates are not finite,
     can no longer be interpolated. A term of the same source, material and landing as the last one (an emitter's
-    draws at one hit) adds to it."""
-    pixel = scratch.pixel
+    draws at one hit) adds to it. Out of line: only adaptive's 1 nm paths record terms."""
     n_leaves = pixel[FINE_LEAVES]
     path = pixel[FINE_CURRENT]
     last = n_leaves - 1
@@ -824,7 +823,7 @@ def _add_emitted(spectrum, outputs, source, scratch, leaves, first, stop, scalar
         for k in range(first, stop):
             scratch.radiance[k] += weights[k] * spectrum[scratch.sample[k]]
     if fine:
-        _leaf(scratch, leaves, source, weights[first], 0.0, -1, -1, 0.0, 0.0, 0.0)
+        _leaf(scratch.pixel, leaves, source, weights[first], 0.0, -1, -1, 0.0, 0.0, 0.0)
 
 
 @jit(inline=True)
@@ -957,25 +956,25 @@ def _add_light(constants, sampling, maps, paths, terms, scratch, leaves, setup, 
     f, body = _add_light_samples(sampling, scratch, hit, p, mode, body_fresnel, n_dot_l, body_weight, lobe_weight, status)
     if fine:  # one sample, whose f and body the loop left: what multiplies light p's spectrum
         through = weights[first] * (scratch.transmittance[first] if status == SHADOW_FILTERED else 1.0)
-        _leaf(scratch, leaves, _LIGHT - source, through * lobe_weight * f, through * body_weight * body, m, texture, uv[0, 0],
-              uv[0, 1], uv[0, 2])
+        _leaf(scratch.pixel, leaves, _LIGHT - source, through * lobe_weight * f, through * body_weight * body, m, texture,
+              uv[0, 0], uv[0, 1], uv[0, 2])
     return sampled_reflectance, uniform
 
 
-@jit(inline=True)
-def _draw_emitter(scene, mesh, emitters, scratch, hit, e, j, ox, oy, oz):
-    """Draw j of emitter e's render.light_samples at the hit seen from o (the lifted point), stratified in its first
-    coordinate, from the pixel's key, the hit's depth and (e, j) alone: every wavelength's path through the hit draws
-    the same point. Returns unit l towards it, its distance, N·L and the draw's weight 1/(π p L), p its density per
-    solid angle (a weight of 0 where the draw cannot light the hit)."""
+@jit(internal=True)
+def _draw_emitter(scene, mesh, emitters, key, depth, e, j, ox, oy, oz, nx, ny, nz, gx, gy, gz):
+    """Draw j of emitter e's render.light_samples at a hit of path depth ``depth`` seen from o (the lifted point; n, g
+    its shading and geometric normals), stratified in its first coordinate, from the pixel's ``key``, the depth and
+    (e, j) alone: every wavelength's path through the hit draws the same point. Returns unit l towards it, its
+    distance, N·L and the draw's weight 1/(π p L), p its density per solid angle (a weight of 0 where the draw cannot
+    light the hit). Out of line, as _leaf is: the kernel's size sets its compile time."""
     (emitter_sphere, emitter_first, emitter_stop, emitter_triangles, emitter_cdf, emitter_area, sphere_emitter,
      triangle_emitter, emitter_material, light_samples) = emitters
-    index = 2 * ((hit.depth * emitter_sphere.shape[0] + e) * light_samples + j)
-    key = scratch.pixel[PIXEL_DRAWS]
+    index = 2 * ((depth * emitter_sphere.shape[0] + e) * light_samples + j)
     u1 = (j + _uniform(key, index)) / light_samples
     lx, ly, lz, distance, pdf = sample_emitter(scene, mesh, emitters, e, ox, oy, oz, u1, _uniform(key, index + 1))
-    n_dot_l = hit.nx * lx + hit.ny * ly + hit.nz * lz
-    if not (pdf > 0.0 and pdf < math.inf) or n_dot_l <= 0.0 or hit.gx * lx + hit.gy * ly + hit.gz * lz <= 0.0:
+    n_dot_l = nx * lx + ny * ly + nz * lz
+    if not (pdf > 0.0 and pdf < math.inf) or n_dot_l <= 0.0 or gx * lx + gy * ly + gz * lz <= 0.0:
         return lx, ly, lz, distance, n_dot_l, 0.0
     return lx, ly, lz, distance, n_dot_l, 1.0 / (math.pi * pdf * light_samples)
 
@@ -1007,7 +1006,8 @@ def _light_from(scene, mesh, constants, emitters, scratch, setup, hit, p, ox, oy
                                        attenuation[p, ATTENUATION_C2], attenuation[p, ATTENUATION_C3], distance)
         return lx, ly, lz, distance, n_dot_l, scale, p, light_shadows[p]
     e, j = (p - setup.n_lights) // light_samples, (p - setup.n_lights) % light_samples
-    lx, ly, lz, distance, n_dot_l, scale = _draw_emitter(scene, mesh, emitters, scratch, hit, e, j, ox, oy, oz)
+    lx, ly, lz, distance, n_dot_l, scale = _draw_emitter(scene, mesh, emitters, scratch.pixel[PIXEL_DRAWS], hit.depth, e, j,
+                                                         ox, oy, oz, hit.nx, hit.ny, hit.nz, hit.gx, hit.gy, hit.gz)
     return lx, ly, lz, distance * (1.0 - EMITTER_SHRINK), n_dot_l, scale, setup.n_lights + e * light_samples, True
 
 
@@ -1041,7 +1041,7 @@ def _shade_local(scene, mesh, constants, sampling, maps, paths, terms, scratch, 
         for k in range(first, stop):
             scratch.radiance[k] += weights[k] * k_a * ambient_spd[scratch.sample[k]] * scratch.reflectance[k]
     if fine:
-        _leaf(scratch, leaves, _AMBIENT, 0.0, weights[first] * k_a, m, texture, uv[0, 0], uv[0, 1], uv[0, 2])
+        _leaf(scratch.pixel, leaves, _AMBIENT, 0.0, weights[first] * k_a, m, texture, uv[0, 0], uv[0, 1], uv[0, 2])
     lift = _shadow_lift(hit.px, hit.py, hit.pz)
     sx, sy, sz = hit.px + lift * hit.gx, hit.py + lift * hit.gy, hit.pz + lift * hit.gz
     for p in range(setup.n_lights + _emitter_draws(emitters)):  # the point lights, then each emitter draw (one body)
