@@ -77,7 +77,7 @@ def test_the_glass_scenes_slit_lights_the_floor():
     assert np.all(np.isfinite(lit.xyz))
     assert added.min() >= -1e-12  # light only adds (float rounding aside)
     # A narrow slit 4.5 units behind the prisms: its light on the floor is faint (Y ~1e-3 at most against the white's
-    # 1) but lands on most of the floor in view (656 of 2304 pixels above 1e-5 at this size).
+    # 1) but lands on much of the floor in view (469 of 2304 pixels above 1e-5 at this size, at the scene's 2 draws).
     assert (added[..., 1] > 1e-5).sum() >= 300
 
 
