@@ -2,11 +2,12 @@
 render.light_samples draws a light of its own, reproducible and split-invariant, spectrally exact for factorized, and
 an emitting plane refused where it would have to light."""
 
+import math
 import tomllib
 
 import numpy as np
 import pytest
-from spectral_phong.validation.emitter_lights import _floor_under_panel, polygon_irradiance
+from spectral_phong.validation.emitter_lights import _floor_under_panel, _sigmas, polygon_irradiance
 from spectral_phong.validation.global_illumination import _RADIUS, _plane_under_sphere
 
 import spectral_phong as sp
@@ -31,6 +32,14 @@ def test_lamberts_formula_gives_a_small_square_the_inverse_square_law():
     points = np.array([[0.0, 0.0, 0.0], [d, 0.0, 0.0]])
     irradiance = polygon_irradiance(points, np.array([0.0, 0.0, 1.0]), corners)
     np.testing.assert_allclose(irradiance, side**2 / d**2 / np.pi * np.array([1.0, 0.25]), rtol=1e-6)  # (s/d)² terms
+
+
+def test_a_pixel_that_is_not_finite_fails_the_closed_form_checks():
+    expected = np.ones((4, 4, 3))
+    rendered = expected + np.random.default_rng(0).normal(0.0, 1e-3, expected.shape)
+    assert _sigmas(rendered, expected)[0] < 4.0
+    rendered[1, 2, 0] = np.nan
+    assert _sigmas(rendered, expected)[0] == math.inf
 
 
 def test_the_same_seed_draws_the_same_points_and_another_seed_others():

@@ -16,6 +16,8 @@ the pixel centres have mean 0 where the estimate is unbiased; their mean is comp
 residuals' spread over √N.
 """
 
+import math
+
 import numpy as np
 
 import spectral_phong as sp
@@ -37,7 +39,9 @@ def _sigmas(rendered: np.ndarray, expected: np.ndarray) -> tuple[float, np.ndarr
     """The largest |mean residual| / its standard error over X, Y, Z, the mean rendered XYZ and its standard error."""
     residual = (rendered - expected).reshape(-1, 3)
     error = residual.std(axis=0, ddof=1) / np.sqrt(residual.shape[0])
-    return float(np.max(np.abs(residual.mean(axis=0)) / error)), rendered.reshape(-1, 3).mean(axis=0), error
+    sigmas = float(np.max(np.abs(residual.mean(axis=0)) / error))
+    # A pixel that is not finite fails the check (NaN would slip through the max over methods).
+    return sigmas if np.isfinite(sigmas) else math.inf, rendered.reshape(-1, 3).mean(axis=0), error
 
 
 def _sphere_at_centres(size: int, radius: float, emission: float) -> np.ndarray:

@@ -128,9 +128,11 @@ def _emitter_rows(scene: Scene, n_rows: int) -> range:
 
 
 def _emitter_lobe(material: PhongMaterial) -> float:
-    """The most an emitter's light reaches a viewer by the lobe, per unit of E and k_s: the lobe's integral against
-    cos θ/π over the hemisphere, at most 1 for the classic (R·V)^n and (n + 2)/(n + 1) for the normalised model."""
-    return (material.shininess + 2.0) / (material.shininess + 1.0) if material.model == "normalized" else 1.0
+    """The most an emitter's light reaches a viewer by the lobe, per unit of E and k_s: (1/π) ∫ (R·V)^n dω over the
+    hemisphere for the classic lobe (no cos θ: it is a point light's), at most 2/(n + 1) since reflection keeps
+    solid angle, and for the normalised lobe (1/π) ∫ (n + 2)/2 cos^n α cos θ dω ≤ (n + 2)/(n + 1)."""
+    n = material.shininess
+    return (n + 2.0) / (n + 1.0) if material.model == "normalized" else 2.0 / (n + 1.0)
 
 
 def path_constants(scene: Scene, spectra: tuple[SpectralSampling, EmittedSpectra], hero_policy: str = "refraction"
