@@ -25,7 +25,7 @@ from .sampling import EmittedSpectra, SpectralSampling
 if TYPE_CHECKING:
     from ..scene import Scene
 
-__all__ = ["Emitters", "emitter_lights", "lit_by_emitters", "scene_emitters"]
+__all__ = ["Emitters", "emitter_lights", "emitter_rows", "lit_by_emitters", "scene_emitters"]
 
 
 class Emitters(NamedTuple):
@@ -97,6 +97,12 @@ def lit_by_emitters(scene: Scene) -> int:
         return 0
     return scene.render.light_samples * sum(scene.materials[o.material].emits for o in scene.objects
                                             if isinstance(o, (Sphere, Mesh)))
+
+
+def emitter_rows(scene: Scene) -> range:
+    """The light row of each emitter's first draw (``emitter_lights``' layout: draw j of emitter e is row
+    n_lights + e L + j)."""
+    return range(len(scene.lights), len(scene.lights) + lit_by_emitters(scene), max(scene.render.light_samples, 1))
 
 
 def emitter_lights(scene: Scene, spectra: tuple[SpectralSampling, EmittedSpectra], constants: ShadingConstants

@@ -38,7 +38,7 @@ from ..geometry import GeometryBuffer, kernel_scene
 from ..grid import REFERENCE_GRID
 from ..illumination import PhongMaterial, ShadingConstants
 from ..texture import texture_maps, texture_palette
-from .emitters import Emitters, emitter_lights, scene_emitters
+from .emitters import Emitters, emitter_lights, emitter_rows, scene_emitters
 from .factorized import FactorizedTerms, factorized_terms, output_functionals
 from .sampling import EmittedSpectra, SpectralSampling, adaptive_nodes, hero_cdf, reference_sampling
 from .shading import FactorizedIllumination, Illumination
@@ -116,15 +116,15 @@ def radiance_cap(scene: Scene, sampling: SpectralSampling, emitted: EmittedSpect
         for p, largest in enumerate(attenuation_max):
             term = lights[p] * (material.k_d * reflectance + material.k_s * lobe)
             local = local + _lit(term, largest)
-        for p in _emitter_rows(scene, sampling.light_spd.shape[0]):
+        for p in _drawn(scene, lights.shape[0]):
             local = local + lights[p] * (material.k_d * reflectance + material.k_s * _emitter_lobe(material))
         cap = _capped(cap, local, material.k_r + material.k_t)
     return cap
 
 
-def _emitter_rows(scene: Scene, n_rows: int) -> range:
-    """The first light row of each emitter's draws (methods.emitters) among ``n_rows``."""
-    return range(len(scene.lights), n_rows, max(scene.render.light_samples, 1))
+def _drawn(scene: Scene, n_rows: int) -> range:
+    """The first row of each emitter's draws where the n_rows light rows carry them (path mode's do not)."""
+    return emitter_rows(scene) if n_rows > len(scene.lights) else range(0)
 
 
 def _emitter_lobe(material: PhongMaterial) -> float:
@@ -338,7 +338,7 @@ def _functional_cap(scene: Scene, terms: FactorizedTerms, emission: FloatArray, 
         for p, largest_attenuation in enumerate(attenuation_max):
             term = material.k_d * body[p] + material.k_s * shininess * lobe[p]
             local = local + _lit(term, largest_attenuation)
-        for p in _emitter_rows(scene, terms.diffuse.shape[1]):
+        for p in _drawn(scene, terms.diffuse.shape[1]):
             local = local + material.k_d * body[p] + material.k_s * _emitter_lobe(material) * lobe[p]
         cap = _capped(cap, local, material.k_r + material.k_t)
     return cap
